@@ -1,0 +1,17 @@
+"""Exceptions that the CLI turns into clean messages and exit codes."""
+
+
+class UserError(Exception):
+    """A problem with the user's input (file, value, missing artefact): exit code 2."""
+
+
+class ScenarioError(UserError):
+    """A scenario file that cannot be read or does not validate."""
+
+
+class NetworkError(UserError):
+    """Inconsistent network data: floating island, singular matrix, unknown bus."""
+
+
+class DivergenceError(RuntimeError):
+    """The simulation produced NaN or runaway values; the message names time and quantity."""
