@@ -1,0 +1,208 @@
+"""The supplementary controller entry point, called once per communication interval.
+
+    x_sp_issued = decide(par, st,
+                         q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used,
+                         x_sp, x, t_s, rng, learn, epsilon)
+
+    par     float64[N_PAR]   settings of this inverter (layout.make_par); par[P_KIND] selects
+                             baseline / SPAACE / RL-SPAACE, par[P_AGENT] the agent row
+    st      float64[N_ST]    mutable state of this inverter (layout.new_state), updated in place
+    q ... pool_used          agent tables (rl.model docstring; AgentTables.arrays() order);
+                             read only by RL-SPAACE, pass AgentTables.dummy() arrays otherwise
+    x_sp    float            set point from the secondary controller (pu)
+    x       float            measured controlled variable (pu)
+    t_s     float            simulation time (s), used for bookkeeping only
+    rng     np.random.Generator   drawn from only when learn and epsilon > 0
+    learn   bool             True: epsilon-greedy, model update, eq. 3 backup; a violation is
+                             terminal. False: greedy among tried actions, tables untouched
+    epsilon float            exploration probability (ignored when learn is False)
+    returns float            x'_sp to hand to the primary controller (pu)
+
+Contract: call exactly every par[P_COMM_INTERVAL_S] seconds (the predictor and de/dt use
+that interval), with the same st for the whole run, and call end_run(st) once afterwards.
+The first call only stores x_sp and x and returns x_sp. decide never allocates and never
+raises: problems go to st[ST_ERROR] (first error wins) and x_sp is passed through.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from rlspaace.control.layout import (
+    ERR_BAD_KIND,
+    ERR_NONE,
+    ERR_NONFINITE,
+    ERR_TABLE_SHAPE,
+    KIND_BASELINE,
+    KIND_RL_SPAACE,
+    KIND_SPAACE,
+    P_AGENT,
+    P_COMM_INTERVAL_S,
+    P_GAMMA,
+    P_KIND,
+    P_LAMBDA,
+    P_N_DE,
+    P_N_E,
+    P_PARADIGM_BASE,
+    P_SPAACE_M,
+    P_SPAACE_RELATIVE,
+    P_SPAACE_T_PRED_S,
+    P_SPAACE_X_MAX,
+    P_SPAACE_X_MIN,
+    P_VIOLATION_REWARD,
+    PB_DE_HI,
+    PB_DE_LO,
+    PB_DEFAULT_ACTION,
+    PB_E_HI,
+    PB_E_LO,
+    PB_M0,
+    PB_N_ACTIONS,
+    PB_SIGN,
+    PB_SIZE,
+    REASON_TRUNCATED,
+    ST_ACTIVE,
+    ST_DE_NORM_PER_S,
+    ST_DECISIONS,
+    ST_E_NORM,
+    ST_ERROR,
+    ST_EXPLORATORY,
+    ST_HAS_PENDING,
+    ST_INITIALISED,
+    ST_M_PREV,
+    ST_N_UPDATES,
+    ST_PARADIGM,
+    ST_PEND_ACTION,
+    ST_PEND_DM,
+    ST_PEND_STATE,
+    ST_RETURN,
+    ST_STATE,
+    ST_T_LAST_S,
+    ST_TERMINAL_REASON,
+    ST_VIOLATED,
+    ST_X_PREV,
+    ST_X_SP_ISSUED,
+    ST_X_SP_PREV,
+)
+from rlspaace.control.paradigm import STATUS_ACTIVE, STATUS_IDLE, classify
+from rlspaace.control.spaace import spaace_setpoint
+from rlspaace.rl.discretise import state_index
+from rlspaace.rl.model import backup, choose_action, decision_matrix, record_transition
+from rlspaace.rl.tables import AgentTables
+
+__all__ = ["decide", "end_run", "decision_matrix", "AgentTables"]
+
+
+@numba.njit(cache=True)
+def _set_error(st, code):
+    if st[ST_ERROR] == ERR_NONE:
+        st[ST_ERROR] = code
+
+
+@numba.njit(cache=True)
+def _rl_spaace(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used,
+               x_sp, x, t_s, rng, learn, epsilon):
+    """Eq. 1 with model-based RTDP: classify, reward the pending pair, back it up, act."""
+    status = classify(par, st, x_sp, x, t_s, learn)
+    if status == STATUS_IDLE:
+        st[ST_STATE] = -1.0
+        return x_sp
+
+    g = int(par[P_AGENT])
+    p = int(st[ST_PARADIGM])
+    base = P_PARADIGM_BASE + p * PB_SIZE
+    n_a = int(par[base + PB_N_ACTIONS])
+    n_e = int(par[P_N_E])
+    n_de = int(par[P_N_DE])
+    n_s = n_e * n_de
+    if g >= q.shape[0] or q.shape[2] != n_s + 1 or n_a > q.shape[3]:
+        _set_error(st, ERR_TABLE_SHAPE)
+        return x_sp
+
+    s = state_index(st[ST_E_NORM], st[ST_DE_NORM_PER_S], par[base + PB_E_LO],
+                    par[base + PB_E_HI], par[base + PB_DE_LO], par[base + PB_DE_HI], n_e, n_de)
+    st[ST_STATE] = s
+    terminal = status != STATUS_ACTIVE
+
+    # eq. 2 on the new state, credited to the previous decision's (s, a)
+    if st[ST_HAS_PENDING] != 0.0:
+        if st[ST_VIOLATED] != 0.0:
+            r = par[P_VIOLATION_REWARD]
+        else:
+            r = -abs(st[ST_E_NORM]) - par[P_LAMBDA] * st[ST_PEND_DM]
+        st[ST_RETURN] += r
+        if learn:
+            ps = int(st[ST_PEND_STATE])
+            pa = int(st[ST_PEND_ACTION])
+            s_next = n_s if terminal else s
+            err = record_transition(n_sa, r_sum, head, succ_state, succ_count, succ_next,
+                                    pool_used, g, p, ps, pa, s_next, r)
+            if err != ERR_NONE:
+                _set_error(st, err)
+            else:
+                st[ST_N_UPDATES] += 1.0
+                backup(q, n_sa, r_sum, head, succ_state, succ_count, succ_next,
+                       g, p, ps, pa, n_a, par[P_GAMMA])
+        st[ST_HAS_PENDING] = 0.0
+    if terminal:
+        return x_sp
+
+    a, explored = choose_action(q, n_sa, g, p, s, n_a, int(par[base + PB_DEFAULT_ACTION]),
+                                rng, learn, epsilon)
+    m = par[base + PB_M0 + a]
+    st[ST_PEND_STATE] = s
+    st[ST_PEND_ACTION] = a
+    st[ST_PEND_DM] = abs(m - st[ST_M_PREV])
+    st[ST_M_PREV] = m
+    st[ST_HAS_PENDING] = 1.0
+    st[ST_DECISIONS] += 1.0
+    if explored:
+        st[ST_EXPLORATORY] += 1.0
+    return (1.0 + par[base + PB_SIGN] * m) * x_sp
+
+
+@numba.njit(cache=True)
+def decide(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used,
+           x_sp, x, t_s, rng, learn, epsilon):
+    """x'_sp for this communication interval (see the module docstring for the contract)."""
+    st[ST_T_LAST_S] = t_s
+    if not (np.isfinite(x) and np.isfinite(x_sp)):
+        _set_error(st, ERR_NONFINITE)
+        st[ST_X_SP_ISSUED] = x_sp
+        return x_sp
+    if st[ST_INITIALISED] == 0.0:
+        st[ST_INITIALISED] = 1.0
+        st[ST_X_SP_PREV] = x_sp
+        st[ST_X_PREV] = x
+        st[ST_X_SP_ISSUED] = x_sp
+        return x_sp
+
+    kind = int(par[P_KIND])
+    if kind == KIND_BASELINE:
+        out = x_sp
+    elif kind == KIND_SPAACE:
+        out = spaace_setpoint(x_sp, x, st[ST_X_PREV], par[P_COMM_INTERVAL_S],
+                              par[P_SPAACE_T_PRED_S], par[P_SPAACE_M],
+                              par[P_SPAACE_RELATIVE] != 0.0, par[P_SPAACE_X_MIN],
+                              par[P_SPAACE_X_MAX])
+        if out != x_sp:
+            st[ST_DECISIONS] += 1.0
+    elif kind == KIND_RL_SPAACE:
+        out = _rl_spaace(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next,
+                         pool_used, x_sp, x, t_s, rng, learn, epsilon)
+    else:
+        _set_error(st, ERR_BAD_KIND)
+        out = x_sp
+    st[ST_X_SP_PREV] = x_sp
+    st[ST_X_PREV] = x
+    st[ST_X_SP_ISSUED] = out
+    return out
+
+
+@numba.njit(cache=True)
+def end_run(st):
+    """Close the run: a still-active transient is truncated (not terminal, no update)."""
+    if st[ST_ACTIVE] != 0.0:
+        st[ST_TERMINAL_REASON] = REASON_TRUNCATED
+    st[ST_ACTIVE] = 0.0
+    st[ST_HAS_PENDING] = 0.0
