@@ -1,0 +1,46 @@
+# Case 1 (paper section IV-A): IBR1 i_d set point 0 -> 1.0 pu at 0.2 s, then 1.0 -> 0.2 pu
+# at 0.25 s; S1 and S4 closed. Paper results (peak % / S_e): increase RL-SPAACE 12 / 8.19,
+# SPAACE 44.3 / 6.86, none 65.7 / 9.01; decrease 37 / 6.10, 248 / 7.23, 265 / 7.21.
+#
+# PLANT CALIBRATION PENDING. Assumed until calibrated (DESIGN.md section 6):
+# * the paper's "kP 0.1, kI 0.001" is a PSCAD gain and integral time constant:
+#   current_kp_pu 0.1 pu V / pu A, current_ti_s 1 ms (ki = 100 pu/s);
+# * LCL filter and step-up transformer are the schema defaults (L1 0.08, C 0.074,
+#   transformer 0.06 + j0.005 pu), not the paper's (unknown) values;
+# * SPAACE limits 0.8 / 1.2 pu are absolute, as the paper states them.
+# Calibration target: the baseline ("none") lands near 65.7 % overshoot and 265 % undershoot.
+name: case1
+description: IBR1 grid-following i_d step increase then decrease (paper Case 1)
+seed: 1
+system:
+  network: cigre_mv_na
+  switches: {S1: closed, S2: open, S3: open, S4: closed}
+  load_scale: 1.0
+  grid_voltage_pu: 1.03
+simulation:
+  dt_s: 1.0e-5
+  t_end_s: 0.3
+  comm_interval_s: 1.0e-4        # RL-SPAACE and SPAACE, 100 us
+inverters:
+  - name: IBR1                   # bus 1, 6 MVA
+    mode: grid_following
+    grid_following:
+      current_kp_pu: 0.1
+      current_ti_s: 1.0e-3
+      i_d_pu: 0.0
+      i_q_pu: 0.0
+    tracked_variable: i_d
+events:
+  - {kind: setpoint_step, label: increase, t_s: 0.2, inverter: IBR1, variable: i_d, value_pu: 1.0}
+  - {kind: setpoint_step, label: decrease, t_s: 0.25, inverter: IBR1, variable: i_d, value_pu: 0.2}
+controllers:
+  spaace: {m: 0.4, t_pred_s: 4.0e-4, x_min_pu: 0.8, x_max_pu: 1.2, limits_relative: false}
+  rl_spaace: {penalty_lambda: 0.1, gamma: 0.95, epsilon_start: 0.3, epsilon_end: 0.1}
+training:
+  distributions:
+    - {kind: setpoint_increase, from_pu: 0.0, to_min_pu: 0.1, to_max_pu: 1.1}
+    - {kind: setpoint_decrease, from_pu: 1.0, to_min_pu: 0.1, to_max_pu: 1.0}
+  max_episodes: 2000
+  patience_episodes: 50
+  settle_time_s: 0.2
+  episode_length_s: 0.3
