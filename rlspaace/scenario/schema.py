@@ -303,7 +303,8 @@ class InverterSpec(_Model):
     @model_validator(mode="before")
     @classmethod
     def _defaults_from_name(cls, data):
-        if isinstance(data, dict) and data.get("name") in INVERTER_DEFAULTS:
+        # runs before type validation: `data` may hold anything (lists, None, ...)
+        if isinstance(data, dict) and isinstance(data.get("name"), str) and data["name"] in INVERTER_DEFAULTS:
             data = dict(data)
             d = INVERTER_DEFAULTS[data["name"]]
             if data.get("bus") is None:
