@@ -1,0 +1,145 @@
+"""decide() for RL-SPAACE: reward/model bookkeeping vs a twin, greedy mode leaves tables and
+rng alone, errors are reported not raised, determinism."""
+
+import numpy as np
+import pytest
+
+from rlspaace.control import layout as L
+from rlspaace.control.supplementary import AgentTables, decide, end_run
+from rlspaace.rl.discretise import state_index
+
+T = 1e-3
+
+
+def par_rl(**kw):
+    base = dict(comm_interval_s=T, settle_count=3, n_e=5, n_de=4,
+                e_range=((-1, 1),) * 3, de_range_per_s=((-500, 500),) * 3)
+    base.update(kw)
+    return L.make_par("rl_spaace", **base)
+
+
+def trace():
+    sp = [0.0] * 3 + [1.0] * 12
+    xs = [0.0, 0.0, 0.0, 0.0, 0.3, 0.7, 1.0, 1.15, 1.1, 1.0, 0.97, 1.0, 1.005, 0.999, 1.0]
+    return sp, xs
+
+
+def test_rewards_and_model_match_twin():
+    par = par_rl()
+    st = L.new_state()
+    t = AgentTables.allocate(1, L.n_states(par), L.n_actions_max(par), 64)
+    rng = np.random.default_rng(0)
+    sp, xs = trace()
+    m_inc = L.m_values(par, L.PARADIGM_INCREASE)
+    issued, records = [], []
+    for k, (x_sp, x) in enumerate(zip(sp, xs)):
+        issued.append(decide(par, st, *t.arrays(), x_sp, x, k * T, rng, True, 0.5))
+        records.append(st.copy())
+    end_run(st)
+
+    # twin: the transient starts at k = 3 (scale 1) and settles at k = 13 (3 in-band)
+    lam, S = 0.1, L.n_states(par)
+    exp_ret, trans, m_prev = 0.0, [], 0.0
+    pend = None
+    for k in range(3, 14):
+        e = (1.0 - xs[k]) / 1.0
+        de = -(xs[k] - xs[k - 1]) / T
+        s = state_index(e, de, -1, 1, -500, 500, 5, 4)
+        terminal = k == 13
+        if pend is not None:
+            ps, pa, dm = pend
+            r = -abs(e) - lam * dm
+            exp_ret += r
+            trans.append((ps, pa, S if terminal else s, r))
+        if terminal:
+            break
+        a = int(records[k][L.ST_PEND_ACTION])
+        assert records[k][L.ST_STATE] == s
+        assert issued[k] == pytest.approx((1 - m_inc[a]) * 1.0)
+        pend = (s, a, abs(m_inc[a] - m_prev))
+        m_prev = m_inc[a]
+    assert issued[:3] == [0.0, 0.0, 0.0] and issued[13:] == [1.0, 1.0]
+    assert st[L.ST_RETURN] == pytest.approx(exp_ret, abs=1e-12)
+    assert st[L.ST_TERMINAL_REASON] == L.REASON_SETTLED and st[L.ST_DECISIONS] == 10
+    assert st[L.ST_N_UPDATES] == len(trans) == 10
+
+    n = np.zeros_like(t.n_sa[0, 0])
+    r_sum = np.zeros_like(t.r_sum[0, 0])
+    for ps, pa, s2, r in trans:
+        n[ps, pa] += 1
+        r_sum[ps, pa] += r
+    np.testing.assert_array_equal(t.n_sa[0, 0], n)
+    np.testing.assert_allclose(t.r_sum[0, 0], r_sum, atol=1e-12)
+    assert t.n_sa[0, 1:].sum() == 0  # other paradigms untouched
+    assert S in t.successors(0, 0, trans[-1][0], trans[-1][1])  # settled -> terminal
+
+
+def test_violation_is_terminal_with_penalty_while_learning():
+    par = par_rl()
+    st = L.new_state()
+    t = AgentTables.allocate(1, L.n_states(par), L.n_actions_max(par), 64)
+    rng = np.random.default_rng(1)
+    for k, (x_sp, x) in enumerate([(0, 0), (1, 0), (1, 0.8), (1, 1.3), (1, 1.3), (1, 1.0)]):
+        decide(par, st, *t.arrays(), float(x_sp), x, k * T, rng, True, 0.0)
+    assert st[L.ST_TERMINAL_REASON] == L.REASON_VIOLATION and st[L.ST_LOCKED] == 1
+    assert st[L.ST_N_UPDATES] == 2 and st[L.ST_DECISIONS] == 2
+    assert st[L.ST_RETURN] == pytest.approx(-0.2 - 0.0 - 1000.0)  # eps 0: greedy a=0, m=0
+    S = L.n_states(par)
+    assert t.q[0, 0].min() == pytest.approx(-1000.0)  # r + gamma * V(terminal) = -1000
+    assert t.successors(0, 0, int(st[L.ST_PEND_STATE]), 0) == {S: 1}
+
+
+def test_greedy_mode_touches_neither_tables_nor_rng():
+    par = par_rl()
+    t = AgentTables.allocate(1, L.n_states(par), L.n_actions_max(par), 256)
+    rng = np.random.default_rng(2)
+    sp, xs = trace()
+    for _ in range(5):
+        st = L.new_state()
+        for k, (x_sp, x) in enumerate(zip(sp, xs)):
+            decide(par, st, *t.arrays(), x_sp, x, k * T, rng, True, 0.5)
+    before = [a.copy() for a in t.arrays()]
+    rng_state = rng.bit_generator.state
+    st = L.new_state()
+    out = [decide(par, st, *t.arrays(), x_sp, x, k * T, rng, False, 0.9)
+           for k, (x_sp, x) in enumerate(zip(sp, xs))]
+    for b, a in zip(before, t.arrays()):
+        np.testing.assert_array_equal(b, a)
+    assert rng.bit_generator.state == rng_state
+    assert st[L.ST_EXPLORATORY] == 0
+    # each issued set point is the greedy-visited action (default m = 0 when unvisited)
+    assert all(np.isfinite(out))
+
+
+def test_errors_are_reported_not_raised():
+    par = par_rl()
+    rng = np.random.default_rng(0)
+    small = AgentTables.allocate(1, 3, 7)  # wrong state count
+    st = L.new_state()
+    assert decide(par, st, *small.arrays(), 0.0, 0.0, 0.0, rng, True, 0.1) == 0.0
+    assert decide(par, st, *small.arrays(), 1.0, 0.0, T, rng, True, 0.1) == 1.0
+    assert st[L.ST_ERROR] == L.ERR_TABLE_SHAPE
+    st = L.new_state()
+    t = AgentTables.allocate(1, L.n_states(par), 7)
+    assert decide(par, st, *t.arrays(), 1.0, float("nan"), 0.0, rng, True, 0.1) == 1.0
+    assert st[L.ST_ERROR] == L.ERR_NONFINITE
+    # pool overflow: error code, set point still issued
+    t = AgentTables.allocate(1, L.n_states(par), 7, pool_capacity=1)
+    st = L.new_state()
+    sp, xs = trace()
+    for k, (x_sp, x) in enumerate(zip(sp, xs)):
+        assert np.isfinite(decide(par, st, *t.arrays(), x_sp, x, k * T, rng, True, 1.0))
+    assert st[L.ST_ERROR] == L.ERR_POOL_FULL and t.pool_used[0] == 1
+
+
+def test_end_run_marks_truncation():
+    par = par_rl()
+    st = L.new_state()
+    t = AgentTables.allocate(1, L.n_states(par), 7)
+    rng = np.random.default_rng(0)
+    for k, (x_sp, x) in enumerate([(0, 0), (1, 0), (1, 0.5)]):
+        decide(par, st, *t.arrays(), float(x_sp), x, k * T, rng, True, 0.0)
+    n_before = t.n_sa.sum()
+    end_run(st)
+    assert st[L.ST_TERMINAL_REASON] == L.REASON_TRUNCATED
+    assert t.n_sa.sum() == n_before  # no terminal transition recorded for a time-out
