@@ -1,0 +1,397 @@
+"""The EMT time-step loop (numba): stamp, factorise on topology change, solve, update.
+
+Per step n (t_n = n dt): source EMFs for t_n, right-hand side from the element
+histories, one sparse forward/back substitution, element currents and new histories,
+then primary control of every inverter (its EMF is applied at t_{n+1}), the
+supplementary controllers every communication interval, and recording.
+
+All arrays come from `rlspaace.emt.plant`; node index `n_nodes` is ground (held at 0 V).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+from numba import njit
+
+from rlspaace.emt import inverter_control as ic
+from rlspaace.emt.sparse_lu import factor, solve
+
+#: Static network arrays (see plant.py for shapes). Element lists by update rule:
+#: rl_full / rl_diag (simple RL, coupled or not, incl. sources: u = v_a - v_b + e_src),
+#: c_full / c_diag (simple C), gen_el (general incidence, e.g. Dyn1 transformers);
+#: G elements live only in the matrix.
+Net = namedtuple("Net", [
+    "n_nodes", "nodes", "incidence", "y", "hv", "hi", "na", "nb",
+    "rl_full", "rl_diag", "c_full", "c_diag", "gen_el",
+    "g_on", "g_off", "group", "g_el", "g_fixed",
+    "l_ptr", "l_col", "u_ptr", "u_col",
+    "src_el", "src_amp", "src_phase", "omega0",
+])
+
+#: Mutable simulation state. rhs holds -sum K^T h for the coming step.
+State = namedtuple("State", [
+    "v", "i_el", "h_el", "e_src", "rhs", "group_closed", "g_work", "lu_work",
+    "l_val", "u_val", "d_inv", "inv_st", "step",
+])
+
+STATUS_OK = 0
+STATUS_DIVERGED = 1
+STATUS_SINGULAR = 2
+STATUS_EARLY_STOP = 3
+
+EV_SETPOINT = 0
+EV_GROUP = 1
+
+
+@njit(cache=True)
+def stamp(net, st):
+    """Nodal matrix for the present switch states (fixed part plus switchable G), factorised."""
+    g = st.g_work
+    g[:, :] = net.g_fixed
+    n = net.n_nodes
+    for q in range(net.g_el.shape[0]):
+        e = net.g_el[q]
+        grp = net.group[e]
+        if grp < 0:
+            continue
+        ye = net.g_on[e] if st.group_closed[grp] else net.g_off[e]
+        for r in range(6):
+            nr = net.nodes[e, r]
+            if nr >= n:
+                continue
+            for c in range(6):
+                nc = net.nodes[e, c]
+                if nc >= n:
+                    continue
+                acc = 0.0
+                for p in range(3):
+                    kp = net.incidence[e, p, r]
+                    if kp == 0.0:
+                        continue
+                    for qq in range(3):
+                        acc += kp * ye[p, qq] * net.incidence[e, qq, c]
+                g[nr, nc] += acc
+    return factor(g, net.l_ptr, net.l_col, st.l_val, net.u_ptr, net.u_col, st.u_val, st.d_inv,
+                  st.lu_work, 1e-14)
+
+
+@njit(cache=True)
+def rhs_from_history(net, st):
+    """rhs = -sum K^T h over all elements with history (used once at initialisation)."""
+    rhs = st.rhs
+    rhs[:] = 0.0
+    for lst in (net.rl_full, net.rl_diag, net.c_full, net.c_diag, net.gen_el):
+        for q in range(lst.shape[0]):
+            e = lst[q]
+            for r in range(6):
+                acc = 0.0
+                for p in range(3):
+                    acc += net.incidence[e, p, r] * st.h_el[e, p]
+                rhs[net.nodes[e, r]] -= acc
+
+
+@njit(cache=True)
+def network_step(net, st, t_s):
+    """Advance the network one step to t_s: st.v, st.i_el, next st.h_el and st.rhs.
+
+    Hot loops index arrays directly (no per-element views: a view costs reference-count
+    traffic) and treat uncoupled (diagonal) elements with three scalar laws.
+    """
+    n = net.n_nodes
+    v = st.v
+    rhs = st.rhs
+    y = net.y
+    hv = net.hv
+    hi = net.hi
+    na = net.na
+    nb = net.nb
+    e_src = st.e_src
+    h = st.h_el
+    cur = st.i_el
+    # sources at t_n: grid EMFs from their phasors, converter EMFs already set by control
+    src_el = net.src_el
+    for s in range(src_el.shape[0]):
+        e = src_el[s]
+        amp = net.src_amp[s]
+        if amp != 0.0:
+            ph = net.omega0 * t_s + net.src_phase[s]
+            for p in range(3):
+                e_src[e, p] = amp * math.cos(ph - p * ic.TWO_PI_3)
+        es0 = e_src[e, 0]
+        es1 = e_src[e, 1]
+        es2 = e_src[e, 2]
+        b = nb[e]
+        rhs[b] += y[e, 0, 0] * es0 + y[e, 0, 1] * es1 + y[e, 0, 2] * es2
+        rhs[b + 1] += y[e, 1, 0] * es0 + y[e, 1, 1] * es1 + y[e, 1, 2] * es2
+        rhs[b + 2] += y[e, 2, 0] * es0 + y[e, 2, 1] * es1 + y[e, 2, 2] * es2
+    solve(net.l_ptr, net.l_col, st.l_val, net.u_ptr, net.u_col, st.u_val, st.d_inv, rhs, v)
+    v[n] = 0.0
+    v[n + 1] = 0.0
+    v[n + 2] = 0.0
+    rhs[:] = 0.0
+    # coupled RL (lines): h' = Hv u + Hi i
+    lst = net.rl_full
+    for q in range(lst.shape[0]):
+        e = lst[q]
+        a = na[e]
+        b = nb[e]
+        u0 = v[a] - v[b] + e_src[e, 0]
+        u1 = v[a + 1] - v[b + 1] + e_src[e, 1]
+        u2 = v[a + 2] - v[b + 2] + e_src[e, 2]
+        i0 = y[e, 0, 0] * u0 + y[e, 0, 1] * u1 + y[e, 0, 2] * u2 + h[e, 0]
+        i1 = y[e, 1, 0] * u0 + y[e, 1, 1] * u1 + y[e, 1, 2] * u2 + h[e, 1]
+        i2 = y[e, 2, 0] * u0 + y[e, 2, 1] * u1 + y[e, 2, 2] * u2 + h[e, 2]
+        cur[e, 0] = i0
+        cur[e, 1] = i1
+        cur[e, 2] = i2
+        g0 = (hv[e, 0, 0] * u0 + hv[e, 0, 1] * u1 + hv[e, 0, 2] * u2
+              + hi[e, 0, 0] * i0 + hi[e, 0, 1] * i1 + hi[e, 0, 2] * i2)
+        g1 = (hv[e, 1, 0] * u0 + hv[e, 1, 1] * u1 + hv[e, 1, 2] * u2
+              + hi[e, 1, 0] * i0 + hi[e, 1, 1] * i1 + hi[e, 1, 2] * i2)
+        g2 = (hv[e, 2, 0] * u0 + hv[e, 2, 1] * u1 + hv[e, 2, 2] * u2
+              + hi[e, 2, 0] * i0 + hi[e, 2, 1] * i1 + hi[e, 2, 2] * i2)
+        h[e, 0] = g0
+        h[e, 1] = g1
+        h[e, 2] = g2
+        rhs[a] -= g0
+        rhs[a + 1] -= g1
+        rhs[a + 2] -= g2
+        rhs[b] += g0
+        rhs[b + 1] += g1
+        rhs[b + 2] += g2
+    # uncoupled RL (loads, sources, filter inductors): three scalar laws
+    lst = net.rl_diag
+    for q in range(lst.shape[0]):
+        e = lst[q]
+        a = na[e]
+        b = nb[e]
+        for p in range(3):
+            u = v[a + p] - v[b + p] + e_src[e, p]
+            i = y[e, p, p] * u + h[e, p]
+            cur[e, p] = i
+            g = hv[e, p, p] * u + hi[e, p, p] * i
+            h[e, p] = g
+            rhs[a + p] -= g
+            rhs[b + p] += g
+    # coupled shunt C: h' = -(Y u + i) = h - 2 i
+    lst = net.c_full
+    for q in range(lst.shape[0]):
+        e = lst[q]
+        a = na[e]
+        b = nb[e]
+        u0 = v[a] - v[b]
+        u1 = v[a + 1] - v[b + 1]
+        u2 = v[a + 2] - v[b + 2]
+        i0 = y[e, 0, 0] * u0 + y[e, 0, 1] * u1 + y[e, 0, 2] * u2 + h[e, 0]
+        i1 = y[e, 1, 0] * u0 + y[e, 1, 1] * u1 + y[e, 1, 2] * u2 + h[e, 1]
+        i2 = y[e, 2, 0] * u0 + y[e, 2, 1] * u1 + y[e, 2, 2] * u2 + h[e, 2]
+        cur[e, 0] = i0
+        cur[e, 1] = i1
+        cur[e, 2] = i2
+        g0 = h[e, 0] - 2.0 * i0
+        g1 = h[e, 1] - 2.0 * i1
+        g2 = h[e, 2] - 2.0 * i2
+        h[e, 0] = g0
+        h[e, 1] = g1
+        h[e, 2] = g2
+        rhs[a] -= g0
+        rhs[a + 1] -= g1
+        rhs[a + 2] -= g2
+        rhs[b] += g0
+        rhs[b + 1] += g1
+        rhs[b + 2] += g2
+    # uncoupled shunt C
+    lst = net.c_diag
+    for q in range(lst.shape[0]):
+        e = lst[q]
+        a = na[e]
+        b = nb[e]
+        for p in range(3):
+            i = y[e, p, p] * (v[a + p] - v[b + p]) + h[e, p]
+            cur[e, p] = i
+            g = h[e, p] - 2.0 * i
+            h[e, p] = g
+            rhs[a + p] -= g
+            rhs[b + p] += g
+    # general incidence (transformers), RL law
+    lst = net.gen_el
+    nodes = net.nodes
+    kk = net.incidence
+    for q in range(lst.shape[0]):
+        e = lst[q]
+        u0 = e_src[e, 0]
+        u1 = e_src[e, 1]
+        u2 = e_src[e, 2]
+        for r in range(6):
+            vr = v[nodes[e, r]]
+            u0 += kk[e, 0, r] * vr
+            u1 += kk[e, 1, r] * vr
+            u2 += kk[e, 2, r] * vr
+        i0 = y[e, 0, 0] * u0 + y[e, 0, 1] * u1 + y[e, 0, 2] * u2 + h[e, 0]
+        i1 = y[e, 1, 0] * u0 + y[e, 1, 1] * u1 + y[e, 1, 2] * u2 + h[e, 1]
+        i2 = y[e, 2, 0] * u0 + y[e, 2, 1] * u1 + y[e, 2, 2] * u2 + h[e, 2]
+        cur[e, 0] = i0
+        cur[e, 1] = i1
+        cur[e, 2] = i2
+        g0 = (hv[e, 0, 0] * u0 + hv[e, 0, 1] * u1 + hv[e, 0, 2] * u2
+              + hi[e, 0, 0] * i0 + hi[e, 0, 1] * i1 + hi[e, 0, 2] * i2)
+        g1 = (hv[e, 1, 0] * u0 + hv[e, 1, 1] * u1 + hv[e, 1, 2] * u2
+              + hi[e, 1, 0] * i0 + hi[e, 1, 1] * i1 + hi[e, 1, 2] * i2)
+        g2 = (hv[e, 2, 0] * u0 + hv[e, 2, 1] * u1 + hv[e, 2, 2] * u2
+              + hi[e, 2, 0] * i0 + hi[e, 2, 1] * i1 + hi[e, 2, 2] * i2)
+        h[e, 0] = g0
+        h[e, 1] = g1
+        h[e, 2] = g2
+        for r in range(6):
+            rhs[nodes[e, r]] -= kk[e, 0, r] * g0 + kk[e, 1, r] * g1 + kk[e, 2, r] * g2
+
+
+@njit(cache=True)
+def _finite_and_bounded(x, bound):
+    for k in range(x.shape[0]):
+        if not (abs(x[k]) <= bound[k]):  # also catches NaN
+            return k
+    return -1
+
+
+# recorded per-inverter signals
+R_X_SP = 0        # secondary set point of the tracked variable (pu)
+R_X_ISSUED = 1    # x'_sp issued by the supplementary controller (pu)
+R_X = 2           # measured tracked variable (pu)
+R_ID = 3
+R_IQ = 4
+R_VD = 5
+R_VQ = 6
+R_P = 7
+R_Q = 8
+R_OMEGA = 9       # frame angular frequency (rad/s)
+R_M = 10          # modulation magnitude
+R_SAT = 11        # limit active (0/1)
+N_REC = 12
+
+_MEAS_SLOT = (ic.S_ID, ic.S_IQ, ic.S_VD, ic.S_VQ)
+_REF_SLOT = (ic.S_REF_ID, ic.S_REF_IQ, ic.S_REF_VD, ic.S_REF_VQ)
+
+
+@njit(cache=True)
+def _meas(inv_st_k, var):
+    if var == 0:
+        return inv_st_k[ic.S_ID]
+    elif var == 1:
+        return inv_st_k[ic.S_IQ]
+    elif var == 2:
+        return inv_st_k[ic.S_VD]
+    return inv_st_k[ic.S_VQ]
+
+
+@njit(cache=True)
+def _set_ref(inv_st_k, var, value):
+    if var == 0:
+        inv_st_k[ic.S_REF_ID] = value
+    elif var == 1:
+        inv_st_k[ic.S_REF_IQ] = value
+    elif var == 2:
+        inv_st_k[ic.S_REF_VD] = value
+    else:
+        inv_st_k[ic.S_REF_VQ] = value
+
+
+@njit(cache=True)
+def run(net, st, inv_par, inv_conv, inv_cap, sup_var, sup_every, xsp, issued,
+        ev_step, ev_kind, ev_i0, ev_i1, ev_val, ev_next,
+        step0, n_steps, dt_s, rec_every, rec_t, rec_inv, rec_v, rec_next,
+        v_bound, i_bound_pu, diag):
+    """Advance `n_steps` steps from step index `step0`; returns a status code.
+
+    Events (sorted by step) are applied at the start of their step; a switch event
+    re-stamps and re-factorises the nodal matrix. Every `rec_every` steps one record
+    row is written and the state is checked for NaN or runaway values; on failure
+    diag = [step, kind (0 node voltage, 1 inverter current), index, value].
+    ev_next and rec_next are one-element arrays updated in place (resumable runs).
+    """
+    n_inv = inv_par.shape[0]
+    n_ev = ev_step.shape[0]
+    e_buf = np.zeros(3)
+    v_buf = np.zeros(3)
+    i_buf = np.zeros(3)
+    for step in range(step0, step0 + n_steps):
+        t_s = step * dt_s
+        refactor = False
+        while ev_next[0] < n_ev and ev_step[ev_next[0]] <= step:
+            j = ev_next[0]
+            if ev_kind[j] == EV_SETPOINT:
+                k = ev_i0[j]
+                var = ev_i1[j]
+                xsp[k, var] = ev_val[j]
+                if var != sup_var[k]:
+                    _set_ref(st.inv_st[k], var, ev_val[j])
+            else:
+                st.group_closed[ev_i0[j]] = ev_val[j] != 0.0
+                refactor = True
+            ev_next[0] += 1
+        if refactor:
+            bad = stamp(net, st)
+            if bad >= 0:
+                diag[0] = step
+                diag[1] = 2
+                diag[2] = bad
+                return STATUS_SINGULAR
+        network_step(net, st, t_s)
+        for k in range(n_inv):
+            cap = inv_cap[k]
+            el = inv_conv[k]
+            for p in range(3):
+                v_buf[p] = st.v[cap + p]
+                i_buf[p] = st.i_el[el, p]
+            ic.control_step(inv_par[k], st.inv_st[k], v_buf, i_buf, dt_s, e_buf)
+            for p in range(3):
+                st.e_src[el, p] = e_buf[p]
+            var = sup_var[k]
+            if step % sup_every[k] == 0:
+                x_now = _meas(st.inv_st[k], var)
+                # baseline pass-through; the supplementary controllers hook in here
+                issued[k] = xsp[k, var]
+                _set_ref(st.inv_st[k], var, issued[k])
+        if step % rec_every == 0:
+            r = rec_next[0]
+            if r < rec_t.shape[0]:
+                rec_t[r] = t_s
+                for k in range(n_inv):
+                    s = st.inv_st[k]
+                    var = sup_var[k]
+                    rec_inv[r, k, R_X_SP] = xsp[k, var]
+                    rec_inv[r, k, R_X_ISSUED] = issued[k]
+                    rec_inv[r, k, R_X] = _meas(s, var)
+                    rec_inv[r, k, R_ID] = s[ic.S_ID]
+                    rec_inv[r, k, R_IQ] = s[ic.S_IQ]
+                    rec_inv[r, k, R_VD] = s[ic.S_VD]
+                    rec_inv[r, k, R_VQ] = s[ic.S_VQ]
+                    rec_inv[r, k, R_P] = s[ic.S_P]
+                    rec_inv[r, k, R_Q] = s[ic.S_Q]
+                    rec_inv[r, k, R_OMEGA] = s[ic.S_OMEGA]
+                    rec_inv[r, k, R_M] = s[ic.S_M]
+                    rec_inv[r, k, R_SAT] = s[ic.S_SAT]
+                if rec_v.shape[1] > 0:
+                    rec_v[r, :] = st.v[:rec_v.shape[1]]
+                rec_next[0] = r + 1
+            bad = _finite_and_bounded(st.v[:net.n_nodes], v_bound)
+            if bad >= 0:
+                diag[0] = step
+                diag[1] = 0
+                diag[2] = bad
+                diag[3] = st.v[bad]
+                return STATUS_DIVERGED
+            for k in range(n_inv):
+                s = st.inv_st[k]
+                im = math.sqrt(s[ic.S_ID] ** 2 + s[ic.S_IQ] ** 2)
+                if not (im <= i_bound_pu):
+                    diag[0] = step
+                    diag[1] = 1
+                    diag[2] = k
+                    diag[3] = im
+                    return STATUS_DIVERGED
+    st.step[0] = step0 + n_steps
+    return STATUS_OK

@@ -1,0 +1,185 @@
+"""Network data + inverter sites + switchable events -> EMT element table (SI units)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rlspaace.emt.elements import ElementTable
+from rlspaace.errors import NetworkError
+from rlspaace.network.data import NetworkData
+
+#: Closed-switch resistance (ohm); PSCAD's breaker default is 0.005 ohm.
+SWITCH_R_ON_OHM = 1e-3
+#: Open-switch resistance (ohm): keeps the node pattern fixed and no node floating.
+SWITCH_R_OFF_OHM = 1e6
+
+
+@dataclass(frozen=True)
+class InverterSite:
+    """Where an averaged inverter sits and its power stage (per unit on its own base)."""
+
+    name: str
+    bus: int
+    rating_mva: float
+    switch: str
+    v_lv_kv: float = 0.48
+    l1_pu: float = 0.08
+    r1_pu: float = 0.003
+    c_pu: float = 0.074
+    xfmr_x_pu: float = 0.06
+    xfmr_r_pu: float = 0.005
+    xfmr_connection: str = "YNyn0"
+
+    def z_base_ohm(self) -> float:
+        return (self.v_lv_kv * 1e3) ** 2 / (self.rating_mva * 1e6)
+
+
+@dataclass(frozen=True)
+class ShuntEvent:
+    """A switchable resistance to ground: a fault (per-phase mask) or a resistive load."""
+
+    name: str
+    bus: int
+    resistance_ohm: float
+    phases: tuple[bool, bool, bool] = (True, True, True)
+
+
+@dataclass
+class Assembly:
+    table: ElementTable
+    bus_nodes: dict[int, np.ndarray] = field(default_factory=dict)
+    inverter_cap_nodes: dict[str, np.ndarray] = field(default_factory=dict)
+    inverter_hv_nodes: dict[str, np.ndarray] = field(default_factory=dict)
+    converter_element: dict[str, int] = field(default_factory=dict)
+    grid_element: int = -1
+    grid_emf_peak_v: float = 0.0
+    grid_angle_rad: float = 0.0
+    groups: dict[str, int] = field(default_factory=dict)
+    element_of: dict[str, int] = field(default_factory=dict)
+
+
+def _seq_to_phase(z1: float, z0: float) -> np.ndarray:
+    zs = (z0 + 2.0 * z1) / 3.0
+    zm = (z0 - z1) / 3.0
+    return np.full((3, 3), zm) + np.eye(3) * (zs - zm)
+
+
+def assemble(net: NetworkData, switches: dict[str, bool], sites: list[InverterSite],
+             shunt_events: list[ShuntEvent] = ()) -> Assembly:
+    """Build the element table. `switches` maps S1..S4 (and site switches) -> closed."""
+    w = 2.0 * math.pi * net.f_hz
+    t = ElementTable()
+    asm = Assembly(table=t)
+    known = net.bus_indices()
+    for b in sorted(known):
+        asm.bus_nodes[b] = t.add_node3(f"bus{b}")
+
+    def bus_nodes(bus: int, who: str) -> np.ndarray:
+        if bus not in asm.bus_nodes:
+            raise NetworkError(f"{who}: bus {bus} does not exist (buses {min(known)}..{max(known)})")
+        return asm.bus_nodes[bus]
+
+    def group(name: str) -> int:
+        if name not in asm.groups:
+            if name not in switches:
+                raise NetworkError(f"switch {name!r} has no state; give it in `switches`")
+            asm.groups[name] = t.add_group(name, switches[name])
+        return asm.groups[name]
+
+    g_on = np.eye(3) / SWITCH_R_ON_OHM
+    g_off = np.eye(3) / SWITCH_R_OFF_OHM
+
+    # grid: EMF behind R-L at its terminal, S4 between terminal and bus 0
+    gs = net.grid
+    z = gs.v_kv**2 / gs.sc_mva
+    x = z / math.sqrt(1.0 + gs.r_over_x**2)
+    term = t.add_node3("grid.t")
+    asm.grid_element = t.add_source_rl("grid", term, gs.r_over_x * x * np.eye(3), x / w * np.eye(3))
+    asm.grid_emf_peak_v = gs.v_pu * gs.v_kv * 1e3 * math.sqrt(2.0 / 3.0)
+    asm.grid_angle_rad = math.radians(gs.angle_deg)
+    asm.element_of["S4"] = t.add_conductance("S4", term, bus_nodes(gs.bus, "grid"), g_on, g_off, group("S4"))
+
+    # shunts merged per bus: capacitance, load conductance, load inverse inductance
+    c_bus = {b: np.zeros((3, 3)) for b in known}
+    g_bus = {b: np.zeros((3, 3)) for b in known}
+    gamma_bus = {b: np.zeros((3, 3)) for b in known}
+
+    for ln in net.lines:
+        if not ln.in_service:
+            continue
+        lt = ln.line_type
+        if ln.length_km <= 0:
+            raise NetworkError(f"{ln.name}: length_km must be > 0, got {ln.length_km}")
+        r = _seq_to_phase(lt.r1_ohm_per_km, lt.r0_ohm_per_km) * ln.length_km
+        l = _seq_to_phase(lt.l1_mh_per_km, lt.l0_mh_per_km) * 1e-3 * ln.length_km
+        c = _seq_to_phase(lt.c1_nf_per_km, lt.c0_nf_per_km) * 1e-9 * ln.length_km
+        a, b = bus_nodes(ln.from_bus, ln.name), bus_nodes(ln.to_bus, ln.name)
+        asm.element_of[ln.name] = t.add_series_rl(ln.name, a, b, r, l)
+        c_bus[ln.from_bus] += c / 2.0
+        c_bus[ln.to_bus] += c / 2.0
+
+    for tr in net.transformers:
+        zb_lv = (tr.v_lv_kv * 1e3) ** 2 / (tr.rating_mva * 1e6)
+        x_pu = math.sqrt(max(tr.z_pu**2 - tr.r_pu**2, 0.0))
+        if tr.connection == "Dyn1":
+            n = (tr.v_lv_kv / math.sqrt(3.0)) / tr.v_hv_kv
+        else:
+            n = tr.v_lv_kv / tr.v_hv_kv
+        asm.element_of[tr.name] = t.add_transformer(
+            tr.name, bus_nodes(tr.hv_bus, tr.name), bus_nodes(tr.lv_bus, tr.name), n,
+            tr.r_pu * zb_lv, x_pu * zb_lv / w, tr.connection)
+
+    for ld in net.loads:
+        v2 = (ld.v_rated_kv * 1e3) ** 2
+        bus_nodes(ld.bus, f"load at bus {ld.bus}")
+        if ld.p_mw < 0 or ld.q_mvar < 0:
+            raise NetworkError(f"load at bus {ld.bus}: P and Q must be >= 0 (constant impedance), "
+                               f"got {ld.p_mw} MW, {ld.q_mvar} Mvar")
+        g_bus[ld.bus] += np.eye(3) * ld.p_mw * 1e6 / v2
+        gamma_bus[ld.bus] += np.eye(3) * (ld.q_mvar * 1e6 / v2) * w  # 1/L = w / X
+
+    for b in sorted(known):
+        n3 = asm.bus_nodes[b]
+        if np.any(c_bus[b]):
+            asm.element_of[f"C{b}"] = t.add_shunt_c(f"C{b}", n3, c_bus[b])
+        if np.any(g_bus[b]):
+            asm.element_of[f"GL{b}"] = t.add_conductance(f"GL{b}", n3, None, g_bus[b])
+        if np.any(gamma_bus[b]):
+            asm.element_of[f"LL{b}"] = t.add_shunt_rl(f"LL{b}", n3, np.zeros((3, 3)),
+                                                      np.linalg.inv(gamma_bus[b]))
+
+    for s in sites:
+        zb = s.z_base_ohm()
+        for fld in ("rating_mva", "v_lv_kv", "l1_pu", "c_pu", "xfmr_x_pu"):
+            if getattr(s, fld) <= 0:
+                raise NetworkError(f"inverter {s.name}: {fld} must be > 0, got {getattr(s, fld)}")
+        for fld in ("r1_pu", "xfmr_r_pu"):
+            if getattr(s, fld) < 0:
+                raise NetworkError(f"inverter {s.name}: {fld} must be >= 0, got {getattr(s, fld)}")
+        cap = t.add_node3(f"{s.name}.cap")
+        hv = t.add_node3(f"{s.name}.hv")
+        asm.inverter_cap_nodes[s.name] = cap
+        asm.inverter_hv_nodes[s.name] = hv
+        asm.converter_element[s.name] = t.add_source_rl(
+            f"{s.name}.L1", cap, s.r1_pu * zb * np.eye(3), s.l1_pu * zb / w * np.eye(3))
+        asm.element_of[f"{s.name}.Cf"] = t.add_shunt_c(f"{s.name}.Cf", cap, np.eye(3) * s.c_pu / (w * zb))
+        v_hv_kv = net.v_base_kv(s.bus) if s.bus in asm.bus_nodes else 0.0
+        bus_nodes(s.bus, f"inverter {s.name}")
+        n = s.v_lv_kv / v_hv_kv
+        asm.element_of[f"{s.name}.T"] = t.add_transformer(
+            f"{s.name}.T", hv, cap, n, s.xfmr_r_pu * zb, s.xfmr_x_pu * zb / w, s.xfmr_connection)
+        asm.element_of[s.switch] = t.add_conductance(s.switch, hv, asm.bus_nodes[s.bus], g_on, g_off,
+                                                     group(s.switch))
+
+    for ev in shunt_events:
+        n3 = bus_nodes(ev.bus, ev.name)
+        if not ev.resistance_ohm > 0:
+            raise NetworkError(f"{ev.name}: resistance_ohm must be > 0, got {ev.resistance_ohm}")
+        g = np.diag([1.0 / ev.resistance_ohm if on else 0.0 for on in ev.phases])
+        gid = t.add_group(ev.name, False)
+        asm.groups[ev.name] = gid
+        asm.element_of[ev.name] = t.add_conductance(ev.name, n3, None, g, None, gid)
+    return asm
