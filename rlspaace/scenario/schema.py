@@ -19,7 +19,6 @@ Conventions
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
@@ -684,6 +683,16 @@ class Scenario(_Model):
                         f"{ev.inverter} is {inv.mode}: its set points are {list(inv.allowed_variables)}, received {ev.variable!r}"
                     )))
 
+        seen_steps: dict[tuple, int] = {}
+        for i, ev in enumerate(self.events):
+            if ev.kind == "setpoint_step":
+                key = (ev.inverter, ev.variable, ev.t_s)
+                if key in seen_steps:
+                    issues.append((f"events[{i}]", (
+                        f"second step of {ev.inverter}.{ev.variable} at t_s = {ev.t_s!r} (events[{seen_steps[key]}] is the first)"
+                    )))
+                seen_steps.setdefault(key, i)
+
         spaace = self.controllers.spaace
         if spaace is not None and spaace.comm_interval_s is not None and multiple_of(spaace.comm_interval_s, sim.dt_s) is None:
             issues.append(("controllers.spaace.comm_interval_s", (
@@ -726,6 +735,23 @@ class Scenario(_Model):
     def sorted_events(self) -> list:
         return sorted(self.events, key=lambda e: e.t_s)
 
+    def event_windows(self) -> list[tuple[object, float]]:
+        """``(event, window_s)`` in time order: the metric window of each event runs until
+        the next later event (of any kind), the end of the run, or
+        ``simulation.metric_window_s``, whichever comes first."""
+        events = self.sorted_events()
+        out = []
+        for ev in events:
+            end = self.simulation.t_end_s
+            later = [e.t_s for e in events if e.t_s > ev.t_s]
+            if later:
+                end = min(end, later[0])
+            window = end - ev.t_s
+            if self.simulation.metric_window_s is not None:
+                window = min(window, self.simulation.metric_window_s)
+            out.append((ev, window))
+        return out
+
 
 def _unknown(value: str, valid: list[str], what: str) -> str:
     import difflib
@@ -735,10 +761,3 @@ def _unknown(value: str, valid: list[str], what: str) -> str:
     if close:
         msg += f"; did you mean {close[0]!r}?"
     return msg
-
-
-def paradigm_of_step(old_pu: float, new_pu: float) -> str:
-    """Paradigm of a set point change (DESIGN.md section 2)."""
-    if math.isclose(old_pu, new_pu):
-        return "disturbance"
-    return "increase" if new_pu > old_pu else "decrease"

@@ -142,3 +142,20 @@ def test_parse_scenario_round_trip_dump():
     s = load_scenario(SCENARIOS / "case5.yaml")
     again = Scenario.model_validate_json(s.model_dump_json(by_alias=True))
     assert again.model_dump() == s.model_dump()  # (== also compares the private source text)
+
+
+def test_event_windows_run_to_the_next_event():
+    c1 = load_scenario(SCENARIOS / "case1.yaml")
+    (inc, w_inc), (dec, w_dec) = c1.event_windows()
+    assert inc.label == "increase" and w_inc == pytest.approx(0.05)
+    assert dec.label == "decrease" and w_dec == pytest.approx(0.05)
+    c2 = load_scenario(SCENARIOS / "case2.yaml")  # simultaneous steps share the window
+    assert [w for _, w in c2.event_windows()] == [pytest.approx(0.1)] * 2
+
+
+def test_two_steps_of_one_set_point_at_one_time_rejected(case1_text):
+    from rlspaace.errors import ScenarioError
+
+    bad = case1_text.replace("t_s: 0.25, inverter: IBR1", "t_s: 0.2, inverter: IBR1")
+    with pytest.raises(ScenarioError, match=r"events\[1\]: second step of IBR1.i_d"):
+        parse_scenario(bad, "x.yaml")
