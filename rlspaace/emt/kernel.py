@@ -16,6 +16,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
+from rlspaace.control.layout import KIND_RL_SPAACE, P_KIND, ST_ACTIVE, ST_TRANSIENTS
+from rlspaace.control.supplementary import decide
 from rlspaace.emt import inverter_control as ic
 from rlspaace.emt.sparse_lu import factor, solve
 
@@ -301,10 +303,19 @@ def _set_ref(inv_st_k, var, value):
 
 @njit(cache=True)
 def run(net, st, inv_par, inv_conv, inv_cap, sup_var, sup_every, xsp, issued,
+        sup_par, sup_st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used,
+        rng, learn, epsilon, stop_step,
         ev_step, ev_kind, ev_i0, ev_i1, ev_val, ev_next,
         step0, n_steps, dt_s, rec_every, rec_t, rec_inv, rec_v, rec_next,
         v_bound, i_bound_pu, diag):
     """Advance `n_steps` steps from step index `step0`; returns a status code.
+
+    Every sup_every[k] steps the supplementary controller of inverter k
+    (rlspaace.control.supplementary.decide, settings sup_par[k], state sup_st[k], agent
+    tables q..pool_used) sees the secondary set point and the measured tracked variable
+    and issues x'_sp, held until its next decision. With stop_step >= 0 the run ends
+    early (STATUS_EARLY_STOP) once past stop_step every RL-SPAACE inverter has seen a
+    transient end: a training episode needs nothing after that.
 
     Events (sorted by step) are applied at the start of their step; a switch event
     re-stamps and re-factorises the nodal matrix. Every `rec_every` steps one record
@@ -352,8 +363,9 @@ def run(net, st, inv_par, inv_conv, inv_cap, sup_var, sup_every, xsp, issued,
             var = sup_var[k]
             if step % sup_every[k] == 0:
                 x_now = _meas(st.inv_st[k], var)
-                # baseline pass-through; the supplementary controllers hook in here
-                issued[k] = xsp[k, var]
+                issued[k] = decide(sup_par[k], sup_st[k], q, n_sa, r_sum, head, succ_state,
+                                   succ_count, succ_next, pool_used, xsp[k, var], x_now, t_s,
+                                   rng, learn, epsilon)
                 _set_ref(st.inv_st[k], var, issued[k])
         if step % rec_every == 0:
             r = rec_next[0]
@@ -393,5 +405,17 @@ def run(net, st, inv_par, inv_conv, inv_cap, sup_var, sup_every, xsp, issued,
                     diag[2] = k
                     diag[3] = im
                     return STATUS_DIVERGED
+        if stop_step >= 0 and step > stop_step and step % sup_every[0] == 0:
+            done = False
+            for k in range(n_inv):
+                if sup_par[k, P_KIND] == KIND_RL_SPAACE:
+                    done = True
+            for k in range(n_inv):
+                if sup_par[k, P_KIND] == KIND_RL_SPAACE and (
+                        sup_st[k, ST_TRANSIENTS] == 0.0 or sup_st[k, ST_ACTIVE] != 0.0):
+                    done = False
+            if done:
+                st.step[0] = step + 1
+                return STATUS_EARLY_STOP
     st.step[0] = step0 + n_steps
     return STATUS_OK

@@ -7,7 +7,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rlspaace.control.layout import N_PAR as N_SUP_PAR
+from rlspaace.control.layout import P_COMM_INTERVAL_S, make_par, new_state
+from rlspaace.control.supplementary import end_run
 from rlspaace.emt import kernel as K
+from rlspaace.rl.tables import AgentTables
 from rlspaace.emt.plant import TRACKED, Plant
 from rlspaace.errors import DivergenceError, NetworkError, UserError
 
@@ -57,17 +61,28 @@ def steps_of(t_s: float, dt_s: float, what: str) -> int:
 
 
 class Simulation:
-    """A plant with its state, events and supplementary-controller slots."""
+    """A plant with its state, events and one supplementary controller per inverter.
+
+    `controllers` holds one settings row per inverter (rlspaace.control.layout.make_par;
+    default: baseline at `comm_interval_s`); `tables` the RL-SPAACE agent tables.
+    """
 
     def __init__(self, plant: Plant, events=(), comm_interval_s: float | None = None,
                  record_interval_s: float | None = None, record_nodes: bool = True,
-                 from_rest: bool = False):
+                 from_rest: bool = False, controllers: np.ndarray | None = None,
+                 tables: AgentTables | None = None):
         self.plant = plant
         self.from_rest = from_rest
         dt = plant.dt_s
         self.inv_names = [s.site.name for s in plant.inverters]
-        comm = comm_interval_s if comm_interval_s is not None else dt
-        self.sup_every = np.full(len(plant.inverters), steps_of(comm, dt, "comm_interval_s"), dtype=np.int64)
+        n_inv = len(plant.inverters)
+        if controllers is None:
+            comm = comm_interval_s if comm_interval_s is not None else dt
+            controllers = np.array([make_par("baseline", comm_interval_s=comm) for _ in range(n_inv)])
+        self.sup_par = np.ascontiguousarray(np.asarray(controllers, dtype=np.float64).reshape(n_inv, N_SUP_PAR))
+        self.sup_every = np.array([steps_of(float(r[P_COMM_INTERVAL_S]), dt, "comm_interval_s")
+                                   for r in self.sup_par], dtype=np.int64).reshape(n_inv)
+        self.tables = tables if tables is not None else AgentTables.dummy()
         self.rec_every = steps_of(record_interval_s if record_interval_s is not None else dt, dt,
                                   "record_interval_s")
         self.sup_var = np.array([TRACKED.index(s.control.tracked) for s in plant.inverters], dtype=np.int64)
@@ -106,12 +121,26 @@ class Simulation:
             self.xsp[k] = (c.i_d_pu, c.i_q_pu, c.v_d_pu, c.v_q_pu)
         self.issued = np.array([self.xsp[k, self.sup_var[k]] for k in range(n_inv)])
         self.ev_next = np.zeros(1, dtype=np.int64)
+        self.sup_st = new_state(n_inv).reshape(n_inv, -1)
         self.step = 1
+        self.stopped_early = False
 
-    def run(self, t_end_s: float) -> Trace:
-        """Simulate from the present step to t_end_s; raises DivergenceError on blow-up."""
+    def finish(self):
+        """Close the supplementary controllers' bookkeeping (a running transient is truncated)."""
+        for k in range(self.sup_st.shape[0]):
+            end_run(self.sup_st[k])
+
+    def run(self, t_end_s: float, rng: np.random.Generator | None = None, learn: bool = False,
+            epsilon: float = 0.0, stop_when_done: bool = False) -> Trace:
+        """Simulate from the present step to t_end_s; raises DivergenceError on blow-up.
+
+        learn/epsilon/rng go to RL-SPAACE; stop_when_done ends a training episode once
+        every RL agent's transient after the last event has ended.
+        """
         import time
 
+        if rng is None:
+            rng = np.random.default_rng(0)  # drawn from only when learning with epsilon > 0
         p = self.plant
         n_end = steps_of(t_end_s, p.dt_s, "t_end_s") if t_end_s > 0 else 0
         n_steps = n_end - self.step + 1
@@ -124,8 +153,11 @@ class Simulation:
         rec_next = np.zeros(1, dtype=np.int64)
         diag = np.zeros(4)
         t0 = time.perf_counter()
+        stop_step = int(self.ev_step.max()) if (stop_when_done and len(self.ev_step)) else -1
         status = K.run(p.net, self.state, p.inv_par, p.inv_conv, p.inv_cap, self.sup_var,
-                       self.sup_every, self.xsp, self.issued, self.ev_step, self.ev_kind, self.ev_i0,
+                       self.sup_every, self.xsp, self.issued, self.sup_par, self.sup_st,
+                       *self.tables.arrays(), rng, bool(learn), float(epsilon), stop_step,
+                       self.ev_step, self.ev_kind, self.ev_i0,
                        self.ev_i1, self.ev_val, self.ev_next, self.step, n_steps, p.dt_s,
                        self.rec_every, rec_t, rec_inv, rec_v, rec_next, p.v_bound, 50.0, diag)
         wall = time.perf_counter() - t0
@@ -139,7 +171,8 @@ class Simulation:
             else:
                 what = f"inverter {self.inv_names[int(diag[2])]} current {diag[3]:.4g} pu"
             raise DivergenceError(f"simulation diverged at t = {t:.6f} s: {what} (NaN or beyond bound)")
-        self.step += n_steps
+        self.stopped_early = status == K.STATUS_EARLY_STOP
+        self.step = int(self.state.step[0])
         m = int(rec_next[0])
         return Trace(t_s=rec_t[:m], inv=rec_inv[:m], v_node_v=rec_v[:m], inverter_names=self.inv_names,
                      wall_s=wall)
