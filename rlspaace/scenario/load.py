@@ -2,8 +2,9 @@
 
 Messages name the file and, where it can be found, the line of the offending value:
 
-    scenarios/x.yaml:14: events[1].bus: Input should be less than or equal to 14 (received 15)
-    scenarios/x.yaml:3: system.swiches: unknown key; did you mean 'switches'? valid keys: ...
+    invalid scenario scenarios/x.yaml:14: events[1].bus: Input should be less than or equal to 14; received 15
+    invalid scenario scenarios/x.yaml:3: system.swiches: unknown key 'swiches'; did you mean 'switches'? (valid keys: ...)
+    scenarios/x.yaml:15:7: YAML syntax error: expected ',' or ']', but got ':' (line 15, column 7)
 """
 
 from __future__ import annotations
