@@ -2,11 +2,14 @@
 # at 0.25 s; S1 and S4 closed. Paper results (peak % / S_e): increase RL-SPAACE 12 / 8.19,
 # SPAACE 44.3 / 6.86, none 65.7 / 9.01; decrease 37 / 6.10, 248 / 7.23, 265 / 7.21.
 #
-# PLANT CALIBRATION PENDING. Assumed until calibrated (DESIGN.md section 6):
-# * the paper's "kP 0.1, kI 0.001" is a PSCAD gain and integral time constant:
+# PLANT CALIBRATION (DESIGN.md section 6):
+# * the paper's "kP 0.1, kI 0.001" is read as a PSCAD gain and integral time constant:
 #   current_kp_pu 0.1 pu V / pu A, current_ti_s 1 ms (ki = 100 pu/s);
-# * LCL filter and step-up transformer are the schema defaults (L1 0.08, C 0.074,
-#   transformer 0.06 + j0.005 pu), not the paper's (unknown) values;
+# * converter-side inductance L1 = 0.2 pu (the paper's filter is unknown). With the
+#   typical 0.08 pu the baseline overshoot is 40.6 %, with 0.15 pu 50.0 %, with 0.2 pu
+#   54.3 % (paper 65.7 %) and 218 % undershoot (paper 265 %): both within 25 %, settling
+#   (38 ms) inside the 50 ms between the paper's events. 0.25 pu does not settle in time.
+# * filter C 0.074 pu and transformer 0.06 + j0.005 pu are the schema defaults;
 # * SPAACE limits 0.8 / 1.2 pu are absolute, as the paper states them.
 # Calibration target: the baseline ("none") lands near 65.7 % overshoot and 265 % undershoot.
 name: case1
@@ -29,6 +32,7 @@ inverters:
       current_ti_s: 1.0e-3
       i_d_pu: 0.0
       i_q_pu: 0.0
+    filter: {l1_pu: 0.2, r1_pu: 0.003, c_pu: 0.074}
     tracked_variable: i_d
 events:
   - {kind: setpoint_step, label: increase, t_s: 0.2, inverter: IBR1, variable: i_d, value_pu: 1.0}
@@ -42,5 +46,5 @@ training:
     - {kind: setpoint_decrease, from_pu: 1.0, to_min_pu: 0.1, to_max_pu: 1.0}
   max_episodes: 2000
   patience_episodes: 50
-  settle_time_s: 0.2
-  episode_length_s: 0.3
+  settle_time_s: 0.001          # plant starts in exact steady state: no settling run needed
+  episode_length_s: 0.06

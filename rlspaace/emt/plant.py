@@ -337,6 +337,14 @@ class Plant:
         rhs_from_history(net, st)
         return st
 
+    def set_shunt_resistance(self, name: str, resistance_ohm: float) -> None:
+        """Change the on-resistance of a switchable shunt (fault or load) between runs."""
+        if not resistance_ohm > 0:
+            raise UserError(f"{name}: resistance_ohm must be > 0, got {resistance_ohm}")
+        e = self.asm.element_of[name]
+        mask = np.diag(self.net.g_on[e]) != 0.0
+        self.net.g_on[e] = np.diag(np.where(mask, 1.0 / resistance_ohm, 0.0))
+
     def rest_state(self, group_closed: np.ndarray | None = None):
         """All currents and voltages zero at t = 0, sources at their t = 0 values.
 

@@ -70,9 +70,10 @@ class Simulation:
     def __init__(self, plant: Plant, events=(), comm_interval_s: float | None = None,
                  record_interval_s: float | None = None, record_nodes: bool = True,
                  from_rest: bool = False, controllers: np.ndarray | None = None,
-                 tables: AgentTables | None = None):
+                 tables: AgentTables | None = None, initial_state=None):
         self.plant = plant
         self.from_rest = from_rest
+        self._initial_state = initial_state  # copied at every reset
         dt = plant.dt_s
         self.inv_names = [s.site.name for s in plant.inverters]
         n_inv = len(plant.inverters)
@@ -113,7 +114,10 @@ class Simulation:
 
     def reset(self):
         p = self.plant
-        self.state = p.rest_state() if self.from_rest else p.initial_state()
+        if self._initial_state is not None:
+            self.state = type(self._initial_state)(*[a.copy() for a in self._initial_state])
+        else:
+            self.state = p.rest_state() if self.from_rest else p.initial_state()
         n_inv = len(p.inverters)
         self.xsp = np.zeros((n_inv, 4))
         for k, s in enumerate(p.inverters):

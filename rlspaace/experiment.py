@@ -1,0 +1,195 @@
+"""Orchestration of the user's workflow: train, evaluate, compare, simulate, tune, bench, plot.
+
+Each function takes a validated Scenario, calls the engine (rlspaace.emt via
+rlspaace.build), the controllers and the trainer, and writes HDF5 through rlspaace.store.
+The CLI only parses arguments, calls these and prints.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from rlspaace import provenance, store
+from rlspaace.build import CONTROLLERS, build_plant, controller_rows, evaluation_events, new_tables
+from rlspaace.emt.simulate import SIGNAL_UNITS, SIGNALS, Simulation
+from rlspaace.episodes import EpisodeRunner
+from rlspaace.errors import UserError
+from rlspaace.metrics import event_metrics, paradigm_for
+from rlspaace.rl.tables import AgentTables
+from rlspaace.rl.trainer import TrainerSettings
+from rlspaace.rl.trainer import train as rtdp_train
+from rlspaace.scenario.schema import PARADIGMS, Scenario
+
+TABLES_GROUP = "agent_tables"
+
+
+# -- training --------------------------------------------------------------------------------
+def trainer_settings(s: Scenario, max_episodes: int | None = None) -> TrainerSettings:
+    rl = s.controllers.rl_spaace
+    tr = s.training
+    n_dec = int(round((tr.episode_length_s + 0.01) / s.simulation.comm_interval_s)) * max(1, len(s.supervised_inverters))
+    return TrainerSettings(
+        n_episodes=max_episodes or tr.max_episodes, max_decisions_per_episode=n_dec + 16,
+        epsilon_start=rl.epsilon_start, epsilon_end=rl.epsilon_end, decay_episodes=rl.epsilon_decay_episodes,
+        patience=tr.patience_episodes,
+    )
+
+
+def train(s: Scenario, *, results_dir: Path, max_episodes: int | None = None, progress=None) -> Path:
+    """Algorithm 1 on the scenario's training distribution; writes the training file."""
+    t0 = time.time()
+    runner = EpisodeRunner(s)
+    tables = new_tables(s)
+    rng = np.random.default_rng(s.seed)
+    settings = trainer_settings(s, max_episodes)
+
+    def report(episode, n_episodes, row):
+        if progress is not None:
+            progress({"episode": episode + 1, "of": n_episodes, **{k: row[k] for k in row if k != "episode"}})
+
+    result = rtdp_train(tables, runner.run_episode, runner.sample, rng, settings, report)
+    tables.check_size()
+    out = store.training_file(results_dir, s.name)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    agents = _agent_records(s, tables, result)
+    prov = provenance.from_scenario(s, command="train", wall_time_start_s=t0,
+                                    extra={"episodes": result.episodes, "converged": int(result.converged)})
+    store.save_results(out, provenance=prov, kind="training", agents=agents,
+                       hyperparameters={"trainer": json.dumps(asdict(settings)),
+                                        "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
+                                        "converged": int(result.converged), "episodes": result.episodes})
+    with store.atomic_h5(out, start_from_existing=True) as f:
+        g = f.create_group(TABLES_GROUP)
+        for k, v in tables.to_dict().items():
+            g.create_dataset(k, data=v if v.dtype.kind != "U" else v.astype("S"))
+        c = f.create_group("training_curve")
+        for k, v in result.curve.items():
+            c.create_dataset(k, data=np.asarray(v))
+    return out
+
+
+def _agent_records(s: Scenario, tables: AgentTables, result) -> list:
+    rl = s.controllers.rl_spaace
+    recs = []
+    for g, inv in enumerate(s.supervised_inverters):
+        for p, name in enumerate(PARADIGMS):
+            n_a = len(getattr(rl.paradigms, name).actions_m)
+            q = tables.q[g, p, :-1, :n_a]
+            ss, aa, nn, cc = [], [], [], []
+            for si, ai in zip(*np.nonzero(tables.n_sa[g, p, :, :n_a])):
+                for sn, cnt in tables.successors(g, p, int(si), int(ai)).items():
+                    ss.append(si), aa.append(ai), nn.append(sn), cc.append(cnt)
+            dm = tables.decision_matrix(g, p).reshape(rl.n_e_bins, rl.n_de_bins)
+            recs.append(store.AgentRecord(
+                inverter=inv.name, paradigm=name, q=q, actions_m=np.array(getattr(rl.paradigms, name).actions_m),
+                visits=tables.n_sa[g, p, :, :n_a], reward_sum=tables.r_sum[g, p, :, :n_a],
+                transitions=store.SparseTransitions(ss, aa, nn, cc), decision_matrix=dm,
+                decision_history={"episode": np.asarray(result.curve["episode"]),
+                                  "n_changed": np.asarray(result.curve["dm_changes"])},
+                training_curve={k: np.asarray(v) for k, v in result.curve.items()},
+            ))
+    return recs
+
+
+def load_tables(s: Scenario, results_dir: Path) -> AgentTables:
+    path = store.training_file(results_dir, s.name)
+    if not path.exists():
+        raise UserError(f"no trained agent for scenario {s.name!r}: {path} does not exist "
+                        f"(run `rlspaace train` on the scenario first)")
+    prov = store.read_provenance(path)
+    if prov.get("scenario_sha256") != s.source_sha256 and s.source_sha256 is not None:
+        # a changed scenario may still be evaluated, but say which agent is used
+        pass
+    with h5py.File(path, "r") as f:
+        if TABLES_GROUP not in f:
+            raise UserError(f"{path}: no agent tables in this file")
+        d = {k: f[TABLES_GROUP][k][()] for k in f[TABLES_GROUP]}
+    return AgentTables.from_dict(d, extra_capacity=16)
+
+
+# -- evaluation ------------------------------------------------------------------------------
+def run_scenario(s: Scenario, controller: str, tables: AgentTables | None = None,
+                 spaace_override: dict | None = None, events=None, plant=None):
+    """One evaluation run of the scenario's events with `controller`; returns the Trace."""
+    plant = plant or build_plant(s)
+    rows = controller_rows(s, controller, spaace_override)
+    sim = Simulation(plant, evaluation_events(s) if events is None else events,
+                     record_interval_s=s.simulation.record_interval_effective_s, record_nodes=False,
+                     controllers=rows, tables=tables)
+    trace = sim.run(s.simulation.t_end_s)
+    sim.finish()
+    return trace
+
+
+def trace_metrics(s: Scenario, trace, controller: str) -> list[dict]:
+    """Metric rows (one per supervised inverter and event) of a trace."""
+    rows = []
+    rl = s.controllers.rl_spaace
+    for inv in s.supervised_inverters:
+        x = trace.signal(inv.name, "x")
+        x_sp = trace.signal(inv.name, "x_sp")
+        for ev, window in s.event_windows():
+            if ev.kind == "setpoint_step" and ev.inverter != inv.name:
+                continue
+            if ev.kind == "setpoint_step" and ev.variable != inv.tracked_variable:
+                continue
+            before = x_sp[trace.t_s < ev.t_s]
+            pre = float(before[-1]) if len(before) else float(x_sp[0])
+            paradigm = paradigm_for(pre, ev.value_pu) if ev.kind == "setpoint_step" else "disturbance"
+            m = event_metrics(trace.t_s, x, x_sp, t_event_s=ev.t_s, window_s=window, paradigm=paradigm,
+                              comm_interval_s=s.simulation.comm_interval_s, settle_band=0.02,
+                              limit_band=rl.limit_band)
+            rows.append({"controller": controller, "inverter": inv.name, "event": ev.display_name,
+                         "t_event_s": ev.t_s, **m.as_dict()})
+    return rows
+
+
+def _run_record(name: str, s: Scenario, trace) -> store.RunRecord:
+    sig = {}
+    for inv in trace.inverter_names:
+        for k, (nm, un) in enumerate(zip(SIGNALS, SIGNAL_UNITS)):
+            sig[f"{inv}/{nm}"] = store.Signal(trace.signal(inv, nm), un)
+        sig[f"{inv}/error"] = store.Signal(trace.signal(inv, "x_sp") - trace.signal(inv, "x"), "pu",
+                                           "x_sp - x")
+    return store.RunRecord(name=name, time_s=trace.t_s, signals=sig, attrs={"wall_s": trace.wall_s})
+
+
+def evaluate(s: Scenario, *, results_dir: Path, controllers: list[str], progress=None) -> list[dict]:
+    """Run the scenario's events with each controller; write the evaluation file; metric rows."""
+    t0 = time.time()
+    rows, runs = [], []
+    tables = load_tables(s, results_dir) if "rl-spaace" in controllers else None
+    plant = build_plant(s)
+    order = [c for c in CONTROLLERS if c in controllers]
+    for c in order:
+        if c == "spaace" and s.controllers.spaace is None:
+            continue
+        trace = run_scenario(s, c, tables if c == "rl-spaace" else None, plant=plant)
+        runs.append(_run_record(c, s, trace))
+        rows.extend(trace_metrics(s, trace, c))
+        if progress is not None:
+            progress({"controller": c, "wall_s": round(trace.wall_s, 3)})
+    out = store.evaluation_file(results_dir, s.name)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    store.save_results(out, provenance=provenance.from_scenario(s, command="evaluate", wall_time_start_s=t0),
+                       kind="evaluation", runs=runs, metrics=rows)
+    return rows
+
+
+def simulate(s: Scenario, *, controller: str, results_dir: Path, output: Path | None = None) -> Path:
+    t0 = time.time()
+    tables = load_tables(s, results_dir) if controller == "rl-spaace" else None
+    trace = run_scenario(s, controller, tables)
+    out = Path(output) if output is not None else store.simulation_file(results_dir, s.name, controller)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    store.save_results(out, provenance=provenance.from_scenario(s, command=f"simulate {controller}",
+                                                                wall_time_start_s=t0),
+                       kind="simulation", runs=[_run_record(controller, s, trace)],
+                       metrics=trace_metrics(s, trace, controller))
+    return out
