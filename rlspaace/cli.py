@@ -282,13 +282,12 @@ def bench(
     """Time the EMT engine: us per step, real-time factor, decisions per second."""
     s = _load(scenario) if scenario is not None else None
     fn = _experiment("bench")
-    result: dict[str, Any] = dict(fn(scenario=s, n_steps=n_steps))
+    rows: list[dict[str, Any]] = list(fn(scenario=s, n_steps=n_steps))
     if as_json:
-        typer.echo(json.dumps(result, indent=2, default=str))
+        typer.echo(json.dumps(rows, indent=2, default=str))
     else:
-        width = max((len(k) for k in result), default=0)
-        for key, value in result.items():
-            typer.echo(f"{key:<{width}}  {value:.4g}" if isinstance(value, float) else f"{key:<{width}}  {value}")
+        for row in rows:
+            typer.echo("  ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()))
 
 
 @tune_app.command("spaace")

@@ -38,7 +38,9 @@ events:
   - {kind: setpoint_step, label: increase, t_s: 0.2, inverter: IBR1, variable: i_d, value_pu: 1.0}
   - {kind: setpoint_step, label: decrease, t_s: 0.25, inverter: IBR1, variable: i_d, value_pu: 0.2}
 controllers:
-  spaace: {m: 0.4, t_pred_s: 4.0e-4, x_min_pu: 0.8, x_max_pu: 1.2, limits_relative: false}
+  # limits relative to x_sp: at the 1.0 pu set point they are the paper's 0.8 / 1.2 pu; absolute
+  # limits would hold x'_sp at (1+m) x_sp forever after the step down to 0.2 pu
+  spaace: {m: 0.4, t_pred_s: 4.0e-4, x_min_pu: 0.8, x_max_pu: 1.2, limits_relative: true}
   rl_spaace: {penalty_lambda: 0.1, gamma: 0.95, epsilon_start: 0.3, epsilon_end: 0.1}
 training:
   distributions:

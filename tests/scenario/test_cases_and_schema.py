@@ -20,7 +20,7 @@ def test_case_file_loads_and_keeps_provenance(case):
     assert s.name == case
     assert s.source_text == path.read_text()
     assert len(s.source_sha256) == 64
-    assert "CALIBRATION PENDING" in s.source_text  # each case says what is assumed
+    assert "CALIBRATION" in s.source_text  # each case says how its plant is calibrated (or that it is pending)
 
 
 def test_case_settings_match_design_table():

@@ -1,0 +1,30 @@
+# rlspaace: `make run` sets up and runs Case 1 (train, evaluate, compare); `make test` the tests.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache
+STAMP := $(VENV)/.installed
+
+.PHONY: setup run test bench clean
+
+$(STAMP): pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[test]'
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/rlspaace train scenarios/case1.yaml
+	$(BIN)/rlspaace evaluate
+	$(BIN)/rlspaace compare spaace baseline
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+bench: $(STAMP)
+	$(BIN)/rlspaace bench --json
+
+clean:
+	rm -rf $(VENV) .numba_cache results/*/

@@ -1,0 +1,142 @@
+"""EMT and training benchmarks (run by `rlspaace bench` / `make bench`, never as tests).
+
+Each benchmark reports us per EMT step, real-time factor (simulated s per wall s) and
+the cold start (a fresh interpreter: import, build, first step, numba cache warm).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
+from rlspaace.emt.simulate import SetpointEvent, Simulation, SwitchEvent
+from rlspaace.network.assemble import InverterSite, ShuntEvent, assemble
+from rlspaace.network.cigre_mv_na import CABLE, IBR_SITES, cigre_mv_na
+from rlspaace.network.data import Bus, GridSource, Line, NetworkData
+
+DT_S = 1e-5
+
+
+def single_inverter_plant() -> Plant:
+    """3-phase slack + 1 km pi-line + one averaged grid-following inverter (with step-up
+    transformer) + a 0.5 MW resistive load switched at the inverter bus."""
+    net = NetworkData(
+        name="single-inverter", f_hz=60.0,
+        buses=(Bus(0, "slack", 12.47), Bus(1, "pcc", 12.47)),
+        lines=(Line("line", 0, 1, 1.0, CABLE),), transformers=(), loads=(),
+        grid=GridSource(bus=0, v_kv=12.47, v_pu=1.0, sc_mva=500.0, r_over_x=0.1),
+    )
+    site = InverterSite("IBR", 1, 1.0, "S1")
+    load_r = 12.47e3**2 / 0.5e6
+    asm = assemble(net, {"S1": True, "S4": True}, [site], [ShuntEvent("load", 1, load_r)])
+    ctl = InverterControl(current_kp_pu=0.1, current_ki_pu_per_s=100.0, i_d_pu=0.5)
+    return Plant(asm, [InverterSpec(site, ctl)], DT_S, 60.0)
+
+
+def cigre_plant(names: list[str]) -> Plant:
+    switches = {"S1": False, "S2": False, "S3": False, "S4": True}
+    sites = []
+    for n in names:
+        bus, mva, sw = IBR_SITES[n]
+        switches[sw] = True
+        sites.append(InverterSite(n, bus, mva, sw, l1_pu=0.2))
+    asm = assemble(cigre_mv_na(), switches, sites)
+    ctl = InverterControl(current_kp_pu=0.1, current_ki_pu_per_s=100.0)
+    return Plant(asm, [InverterSpec(s, ctl) for s in sites], DT_S, 60.0)
+
+
+CASES = {
+    "single-inverter": (single_inverter_plant, lambda: [SwitchEvent(0.1, "load", True)], "IBR"),
+    "cigre-case1": (lambda: cigre_plant(["IBR1"]), lambda: [SetpointEvent(0.1, "IBR1", "i_d", 1.0)], "IBR1"),
+    "cigre-case2": (lambda: cigre_plant(["IBR2", "IBR3"]),
+                    lambda: [SetpointEvent(0.1, "IBR2", "i_d", 1.0), SetpointEvent(0.1, "IBR3", "i_d", 1.0)],
+                    "IBR2"),
+}
+
+
+def time_case(name: str, n_steps: int = 20000, repeats: int = 3) -> dict:
+    make, events, _ = CASES[name]
+    plant = make()
+    sim = Simulation(plant, events(), comm_interval_s=1e-4, record_interval_s=1e-4, record_nodes=False)
+    sim.run(10 * DT_S)  # compile / load from cache
+    best = float("inf")
+    t_end = n_steps * DT_S
+    for _ in range(repeats):
+        sim.reset()
+        tr = sim.run(t_end)
+        best = min(best, tr.wall_s)
+    us = best / n_steps * 1e6
+    return {"name": name, "us_per_step": us, "rtf": t_end / best, "n_steps": n_steps,
+            "n_nodes": plant.net.n_nodes, "n_elements": len(plant.el.names)}
+
+
+def cold_start_s(name: str) -> float:
+    """Wall time of a fresh interpreter that imports, builds and runs one step."""
+    code = ("import time; t=time.perf_counter(); from rlspaace.bench import CASES, DT_S; "
+            "from rlspaace.emt.simulate import Simulation; "
+            f"m,e,_=CASES[{name!r}]; s=Simulation(m(), e(), comm_interval_s=1e-4); s.run(DT_S); "
+            "print(time.perf_counter()-t)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def training_rate(n_episodes: int = 200) -> dict:
+    """Decisions per second while training Case 1, and the RL bookkeeping overhead."""
+    from rlspaace.build import controller_rows, new_tables
+    from rlspaace.episodes import EpisodeRunner
+    from rlspaace.scenario.load import load_scenario
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scenarios" / "case1.yaml"
+    s = load_scenario(path)
+    runner = EpisodeRunner(s)
+    tables = new_tables(s)
+    rng = np.random.default_rng(0)
+    evs = [runner.sample(rng) for _ in range(n_episodes)]
+    tables.ensure_capacity(100000)
+    runner.run_episode(tables, evs[0], rng, 0.3, True)  # warm-up
+    # learning episodes, run to the full episode length so both sides time the same steps
+    t_rl = 0.0
+    decisions = 0
+    for ev in evs:
+        tables.ensure_capacity(2000)
+        sim = runner.simulation(ev, tables)
+        tr = sim.run(runner.t_end_s, rng=rng, learn=True, epsilon=0.2)
+        t_rl += tr.wall_s
+        sim.finish()
+        decisions += int(sim.sup_st[:, _decisions_slot()].sum())
+    base_rows = controller_rows(s, "baseline")
+    t_base = 0.0
+    for ev in evs:
+        sim = runner.simulation(ev, tables, rows=base_rows)
+        tr = sim.run(runner.t_end_s)
+        t_base += tr.wall_s
+    n_comm = n_episodes * int(round(runner.t_end_s / s.simulation.comm_interval_s))
+    return {"name": "training-case1", "decisions_per_s": n_comm / t_rl, "rl_decisions": decisions,
+            "episodes": n_episodes, "bookkeeping_overhead_pct": 100.0 * (t_rl - t_base) / t_base,
+            "episode_wall_ms": 1e3 * t_rl / n_episodes}
+
+
+def _decisions_slot() -> int:
+    from rlspaace.control.layout import ST_DECISIONS
+
+    return ST_DECISIONS
+
+
+def run_all(n_steps: int = 20000) -> list[dict]:
+    rows = []
+    for name in CASES:
+        r = time_case(name, n_steps)
+        r["cold_start_s"] = cold_start_s(name)
+        rows.append(r)
+    rows.append(training_rate())
+    return rows
+
+
+if __name__ == "__main__":
+    print(json.dumps(run_all(), indent=2))

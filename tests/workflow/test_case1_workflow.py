@@ -1,0 +1,68 @@
+"""The paper workflow on the real EMT plant, with a tiny training budget (CleanRL-style smoke)."""
+
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from rlspaace import experiment
+from rlspaace.cli import app
+from rlspaace.scenario.load import load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+CASE1 = ROOT / "scenarios" / "case1.yaml"
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    results = tmp_path_factory.mktemp("results")
+    runner = CliRunner()
+    r = runner.invoke(app, ["train", str(CASE1), "--results-dir", str(results), "--max-episodes", "40"])
+    assert r.exit_code == 0, r.output
+    return results
+
+
+def test_train_evaluate_compare_with_no_further_arguments(trained):
+    runner = CliRunner()
+    r = runner.invoke(app, ["evaluate", "--results-dir", str(trained), "--json"])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["compare", "spaace", "baseline", "--results-dir", str(trained), "--json"])
+    assert r.exit_code == 0, r.output
+    rows = json.loads(r.output[r.output.index("["):])
+    got = {(x["controller"], x["event"]) for x in rows}
+    assert got == {(c, e) for c in ("baseline", "spaace", "rl-spaace") for e in ("increase", "decrease")}
+    for x in rows:
+        assert np.isfinite(x["peak_excursion_pct"]) and x["s_e"] > 0
+    base = {x["event"]: x for x in rows if x["controller"] == "baseline"}
+    # the calibrated Case 1 baseline: within 25 % of the paper's 65.7 % / 265 %
+    assert 0.75 * 65.7 <= base["increase"]["peak_excursion_pct"] <= 1.25 * 65.7
+    assert 0.75 * 265.0 <= base["decrease"]["peak_excursion_pct"] <= 1.25 * 265.0
+
+
+def test_training_file_holds_agents_curve_and_provenance(trained):
+    path = trained / "case1" / "training.h5"
+    with h5py.File(path, "r") as f:
+        assert set(f["agents/IBR1"]) == {"increase", "decrease", "disturbance"}
+        dm = f["agents/IBR1/increase/decision_matrix"][()]
+        assert dm.shape == (25, 100) and (dm >= 0).any()
+        assert len(f["training_curve/episode"][()]) == 40
+        assert f.attrs["seed"] == 1 and len(f.attrs["scenario_sha256"]) == 64
+        assert "agent_tables" in f
+
+
+def test_same_seed_same_bits_on_the_emt_plant(tmp_path):
+    s = load_scenario(CASE1)
+    a = experiment.train(s, results_dir=tmp_path / "a", max_episodes=15)
+    b = experiment.train(s, results_dir=tmp_path / "b", max_episodes=15)
+    with h5py.File(a, "r") as fa, h5py.File(b, "r") as fb:
+        for k in ("q", "n_sa", "succ_state", "succ_count"):
+            assert np.array_equal(fa["agent_tables"][k][()], fb["agent_tables"][k][()]), k
+
+
+def test_evaluate_without_training_is_a_user_error(tmp_path):
+    r = CliRunner().invoke(app, ["evaluate", str(CASE1), "--results-dir", str(tmp_path)])
+    assert r.exit_code == 2
+    assert "run `rlspaace train`" in r.output
