@@ -2,7 +2,8 @@
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache
+# numba cache under .numba_cache/<hash of the sources> (see rlspaace/__init__.py)
+export RLSPAACE_NUMBA_CACHE := $(CURDIR)/.numba_cache
 STAMP := $(VENV)/.installed
 
 .PHONY: setup run test bench clean

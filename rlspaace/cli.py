@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import difflib
 import functools
+import importlib
 import json
 import os
 import sys
@@ -72,7 +73,9 @@ def _handles_user_errors(fn: Callable) -> Callable:
 def _experiment(name: str) -> Callable:
     """``rlspaace.experiment.<name>``, or a clean FeatureUnavailable."""
     try:
-        import rlspaace.experiment as experiment
+        # import_module, not `import a.b as c`: the latter prefers the package attribute,
+        # so a stand-in put in sys.modules (the CLI tests do) would be ignored
+        experiment = importlib.import_module("rlspaace.experiment")
     except ModuleNotFoundError as exc:
         if exc.name != "rlspaace.experiment":
             raise  # a missing dependency inside experiment.py is a bug, not absent work

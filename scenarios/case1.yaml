@@ -41,7 +41,15 @@ controllers:
   # limits relative to x_sp: at the 1.0 pu set point they are the paper's 0.8 / 1.2 pu; absolute
   # limits would hold x'_sp at (1+m) x_sp forever after the step down to 0.2 pu
   spaace: {m: 0.4, t_pred_s: 4.0e-4, x_min_pu: 0.8, x_max_pu: 1.2, limits_relative: true}
-  rl_spaace: {penalty_lambda: 0.1, gamma: 0.95, epsilon_start: 0.3, epsilon_end: 0.1}
+  # gamma 0.99 (the paper gives none): with 0.95 the discounted cost of holding x'_sp off the
+  # set point forever (-|e|/(1-gamma)) is below that of settling through the oscillation, and
+  # the learned policy parks the response 0.09 pu off the 0.2 pu target.
+  # limit band on max(|x_sp|, |step|): read literally (0.2 x_sp) the step down to 0.2 pu allows
+  # only 0.04 pu of undershoot, which releasing any held x'_sp crosses; the agent then learns
+  # to park x'_sp above the target for good (seen: x settles at 0.29 pu). DESIGN.md reads the
+  # limit as a band beyond the target; this keeps that and scales it with the step.
+  rl_spaace: {penalty_lambda: 0.1, gamma: 0.99, epsilon_start: 0.3, epsilon_end: 0.1,
+              limit_reference: setpoint_or_step}
 training:
   distributions:
     - {kind: setpoint_increase, from_pu: 0.0, to_min_pu: 0.1, to_max_pu: 1.1}

@@ -67,7 +67,8 @@ P_GAMMA = 16  # 1, discount factor of eq. 3
 P_VIOLATION_REWARD = 17  # reward on a limit violation (-1000 in the paper)
 P_N_E = 18  # number of e_norm bins
 P_N_DE = 19  # number of de_norm/dt bins
-P_PARADIGM_BASE = 20  # first slot of the per-paradigm blocks
+P_LIMIT_OF_STEP = 20  # 1: set point steps measure the limit band on max(|x_sp|, |step|)
+P_PARADIGM_BASE = 21  # first slot of the per-paradigm blocks
 
 # --- par: per-paradigm block, at P_PARADIGM_BASE + p * PB_SIZE + PB_* -----------------------
 PB_E_LO = 0  # 1, lower edge of the e_norm range
@@ -142,6 +143,7 @@ def make_par(
     settle_band: float = 0.02,
     settle_count: int = 10,
     limit_band: float = 0.2,
+    limit_of_step: bool = False,
     scale_floor: float = 0.1,
     dist_scale_mode: int = DIST_SCALE_SETPOINT,
     lam: float = 0.1,
@@ -199,6 +201,7 @@ def make_par(
     par[P_SETTLE_BAND] = settle_band
     par[P_SETTLE_COUNT] = settle_count
     par[P_LIMIT_BAND] = limit_band
+    par[P_LIMIT_OF_STEP] = 1.0 if limit_of_step else 0.0
     par[P_SCALE_FLOOR] = scale_floor
     par[P_DIST_SCALE_MODE] = dist_scale_mode
     par[P_LAMBDA] = lam

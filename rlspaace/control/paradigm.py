@@ -25,6 +25,7 @@ from rlspaace.control.layout import (
     P_COMM_INTERVAL_S,
     P_DIST_SCALE_MODE,
     P_LIMIT_BAND,
+    P_LIMIT_OF_STEP,
     P_SCALE_FLOOR,
     P_SETTLE_BAND,
     P_SETTLE_COUNT,
@@ -124,7 +125,12 @@ def classify(par, st, x_sp, x, t_s, learn):
     st[ST_E_NORM] = e_norm
     st[ST_DE_NORM_PER_S] = -(x - st[ST_X_PREV]) / (scale * par[P_COMM_INTERVAL_S])
 
-    viol = is_violation(int(st[ST_PARADIGM]), x_sp, x, par[P_LIMIT_BAND], par[P_SCALE_FLOOR])
+    floor = par[P_SCALE_FLOOR]
+    if par[P_LIMIT_OF_STEP] != 0.0 and st[ST_PARADIGM] != PARADIGM_DISTURBANCE:
+        # a step down to a small set point: 20 % of the target alone is a few hundredths of
+        # a pu, which every release of a held x'_sp crosses; measure the band on the step too
+        floor = max(floor, scale)
+    viol = is_violation(int(st[ST_PARADIGM]), x_sp, x, par[P_LIMIT_BAND], floor)
     if viol and st[ST_VIOLATED] == 0.0:
         st[ST_VIOLATIONS] += 1.0
     st[ST_VIOLATED] = 1.0 if viol else 0.0

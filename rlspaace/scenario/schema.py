@@ -490,7 +490,10 @@ class RlSpaaceSettings(_Model):
     n_e_bins: int = Field(25, ge=2, description="number of error bins")
     n_de_bins: int = Field(100, ge=2, description="number of error-rate bins")
     penalty_lambda: float = Field(0.1, ge=0, description="penalty on |delta m| in the reward (eq. 2, lambda)")
-    gamma: float = Field(0.95, ge=0, lt=1, description="discount factor (eq. 3)")
+    gamma: float = Field(
+        0.99, ge=0, lt=1,
+        description="discount factor (eq. 3); near 1 so a held offset (-|e| forever) costs more than settling",
+    )
     epsilon_start: float = Field(0.3, ge=0, le=1, description="exploration rate at the first episode")
     epsilon_end: float = Field(0.1, ge=0, le=1, description="exploration rate after the decay")
     epsilon_decay_episodes: int = Field(200, ge=1, description="episodes over which epsilon decays linearly")
@@ -499,6 +502,10 @@ class RlSpaaceSettings(_Model):
     )
     settle_hold_decisions: int = Field(10, ge=1, description="decisions inside the band before the transient ends")
     limit_band: float = Field(0.2, gt=0, description="overshoot/undershoot limit beyond the target, fraction of |x_sp|")
+    limit_reference: Literal["setpoint", "setpoint_or_step"] = Field(
+        "setpoint",
+        description="the limit band is a fraction of |x_sp| (paper) or, for set point steps, of max(|x_sp|, |step|)",
+    )
     violation_reward: float = Field(-1000.0, lt=0, description="reward for leaving the limit band (episode ends)")
 
     @model_validator(mode="after")

@@ -74,7 +74,8 @@ def test_defaults_match_paper():
         "inverters": [{"name": "IBR1"}], "system": {"switches": {"S1": "closed"}},
     })
     rl = s.controllers.rl_spaace
-    assert (rl.n_e_bins, rl.n_de_bins, rl.penalty_lambda, rl.gamma) == (25, 100, 0.1, 0.95)
+    # gamma is not in the paper; 0.99 (see the schema description)
+    assert (rl.n_e_bins, rl.n_de_bins, rl.penalty_lambda, rl.gamma) == (25, 100, 0.1, 0.99)
     assert (rl.epsilon_start, rl.epsilon_end, rl.limit_band) == (0.3, 0.1, 0.2)
     assert rl.paradigms.increase.actions_m == [0.0, 0.2375, 0.475, 0.7125, 0.95]
     assert rl.paradigms.decrease.actions_m[-1] == 1.75 and len(rl.paradigms.decrease.actions_m) == 5

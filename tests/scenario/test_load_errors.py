@@ -100,7 +100,7 @@ def test_comm_interval_multiple_within_rounding_is_accepted(case1_text):
 
 
 def test_spaace_comm_interval_must_be_multiple(case1_text):
-    msg = _err(_sub(case1_text, "limits_relative: false}", "limits_relative: false, comm_interval_s: 2.5e-5}"))
+    msg = _err(_sub(case1_text, "limits_relative: true}", "limits_relative: false, comm_interval_s: 2.5e-5}"))
     assert "controllers.spaace.comm_interval_s" in msg
 
 
