@@ -45,6 +45,8 @@ from rlspaace.control.layout import (
     P_N_DE,
     P_N_E,
     P_PARADIGM_BASE,
+    P_PASS_IN_BAND,
+    P_SETTLE_BAND,
     P_SPAACE_M,
     P_SPAACE_RELATIVE,
     P_SPAACE_T_PRED_S,
@@ -147,8 +149,14 @@ def _rl_spaace(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next,
     if terminal:
         return x_sp
 
-    a, explored = choose_action(q, n_sa, g, p, s, n_a, int(par[base + PB_DEFAULT_ACTION]),
-                                rng, learn, epsilon)
+    if par[P_PASS_IN_BAND] != 0.0 and abs(st[ST_E_NORM]) <= par[P_SETTLE_BAND]:
+        # eq. 1: x'_sp = x_sp once |e| ~ 0. Recorded as the m = 0 action so the values
+        # upstream see what really follows (the response may leave the band again).
+        a = int(par[base + PB_DEFAULT_ACTION])
+        explored = False
+    else:
+        a, explored = choose_action(q, n_sa, g, p, s, n_a, int(par[base + PB_DEFAULT_ACTION]),
+                                    rng, learn, epsilon)
     m = par[base + PB_M0 + a]
     st[ST_PEND_STATE] = s
     st[ST_PEND_ACTION] = a

@@ -125,7 +125,7 @@ class Simulation:
             self.xsp[k] = (c.i_d_pu, c.i_q_pu, c.v_d_pu, c.v_q_pu)
         self.issued = np.array([self.xsp[k, self.sup_var[k]] for k in range(n_inv)])
         self.ev_next = np.zeros(1, dtype=np.int64)
-        self.sup_st = new_state(n_inv).reshape(n_inv, -1)
+        self.sup_st = new_state(n_inv)
         self.step = 1
         self.stopped_early = False
 

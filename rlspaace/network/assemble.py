@@ -67,6 +67,14 @@ def _seq_to_phase(z1: float, z0: float) -> np.ndarray:
     return np.full((3, 3), zm) + np.eye(3) * (zs - zm)
 
 
+def _turns_ratio(v_lv_kv: float, v_hv_kv: float, connection: str) -> float:
+    """Winding ratio of the incidence in ElementTable.add_transformer: LV phase voltage per
+    HV winding voltage (phase for YNyn0, line-to-line for the Dyn1 delta)."""
+    if connection == "Dyn1":
+        return (v_lv_kv / math.sqrt(3.0)) / v_hv_kv
+    return v_lv_kv / v_hv_kv
+
+
 def assemble(net: NetworkData, switches: dict[str, bool], sites: list[InverterSite],
              shunt_events: list[ShuntEvent] = ()) -> Assembly:
     """Build the element table. `switches` maps S1..S4 (and site switches) -> closed."""
@@ -124,10 +132,7 @@ def assemble(net: NetworkData, switches: dict[str, bool], sites: list[InverterSi
     for tr in net.transformers:
         zb_lv = (tr.v_lv_kv * 1e3) ** 2 / (tr.rating_mva * 1e6)
         x_pu = math.sqrt(max(tr.z_pu**2 - tr.r_pu**2, 0.0))
-        if tr.connection == "Dyn1":
-            n = (tr.v_lv_kv / math.sqrt(3.0)) / tr.v_hv_kv
-        else:
-            n = tr.v_lv_kv / tr.v_hv_kv
+        n = _turns_ratio(tr.v_lv_kv, tr.v_hv_kv, tr.connection)
         asm.element_of[tr.name] = t.add_transformer(
             tr.name, bus_nodes(tr.hv_bus, tr.name), bus_nodes(tr.lv_bus, tr.name), n,
             tr.r_pu * zb_lv, x_pu * zb_lv / w, tr.connection)
@@ -166,9 +171,8 @@ def assemble(net: NetworkData, switches: dict[str, bool], sites: list[InverterSi
         asm.converter_element[s.name] = t.add_source_rl(
             f"{s.name}.L1", cap, s.r1_pu * zb * np.eye(3), s.l1_pu * zb / w * np.eye(3))
         asm.element_of[f"{s.name}.Cf"] = t.add_shunt_c(f"{s.name}.Cf", cap, np.eye(3) * s.c_pu / (w * zb))
-        v_hv_kv = net.v_base_kv(s.bus) if s.bus in asm.bus_nodes else 0.0
         bus_nodes(s.bus, f"inverter {s.name}")
-        n = s.v_lv_kv / v_hv_kv
+        n = _turns_ratio(s.v_lv_kv, net.v_base_kv(s.bus), s.xfmr_connection)
         asm.element_of[f"{s.name}.T"] = t.add_transformer(
             f"{s.name}.T", hv, cap, n, s.xfmr_r_pu * zb, s.xfmr_x_pu * zb / w, s.xfmr_connection)
         asm.element_of[s.switch] = t.add_conductance(s.switch, hv, asm.bus_nodes[s.bus], g_on, g_off,

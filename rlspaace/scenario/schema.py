@@ -502,6 +502,9 @@ class RlSpaaceSettings(_Model):
     )
     settle_hold_decisions: int = Field(10, ge=1, description="decisions inside the band before the transient ends")
     limit_band: float = Field(0.2, gt=0, description="overshoot/undershoot limit beyond the target, fraction of |x_sp|")
+    pass_through_in_band: bool = Field(
+        True, description="inside the settle band issue x_sp unchanged (eq. 1 'otherwise'); false: the agent acts until settled",
+    )
     limit_reference: Literal["setpoint", "setpoint_or_step"] = Field(
         "setpoint",
         description="the limit band is a fraction of |x_sp| (paper) or, for set point steps, of max(|x_sp|, |step|)",

@@ -52,24 +52,8 @@ def run_sampled(sim: Simulation, t_samples, element: int):
     return out
 
 
-class PassiveSimulation(Simulation):
-    """Simulation of a plant without inverters.
-
-    WORKAROUND for an engine bug (see test_engine_bugs.py): Simulation.reset() does
-    `new_state(n_inv).reshape(n_inv, -1)`, which raises ValueError for n_inv = 0 (numpy
-    cannot infer -1 for an empty array). Everything reset() sets before that line is kept;
-    the rest is completed here exactly as reset() would.
-    """
-
-    def reset(self):
-        try:
-            super().reset()
-        except ValueError:
-            if self.plant.inverters:
-                raise
-            self.sup_st = new_state(0)
-            self.step = 1
-            self.stopped_early = False
+#: Plants without inverters run in the plain Simulation (the reset bug is fixed).
+PassiveSimulation = Simulation
 
 
 # -- CIGRE helpers -----------------------------------------------------------------------------

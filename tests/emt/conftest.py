@@ -7,4 +7,4 @@ import sys
 ROOT = str(pathlib.Path(__file__).resolve().parents[2])
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
-os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(ROOT, ".numba_cache"))
+os.environ.setdefault("RLSPAACE_NUMBA_CACHE", os.path.join(ROOT, ".numba_cache"))

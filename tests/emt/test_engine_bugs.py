@@ -21,23 +21,19 @@ from tests.reference import analytic, inverter_ode
 DT = 1e-5
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError, reason=(
-    "rlspaace/emt/simulate.py:128 Simulation.reset(): new_state(n_inv).reshape(n_inv, -1) "
-    "raises 'cannot reshape array of size 0 into shape (0,newaxis)' for a plant without "
-    "inverters; new_state(n_inv) is already (n_inv, N_ST), the reshape is not needed. "
-    "The other tests work around it with tests/emt/_circuits.PassiveSimulation."))
+# fixed: Simulation.reset() no longer reshapes new_state(n_inv) (failed for n_inv = 0)
 def test_simulation_of_a_plant_without_inverters():
     plant, _, _ = dc_plant("rlc", 100.0, 2.0, 10e-3, 100e-6, DT)
     Simulation(plant, from_rest=True).run(0.001)
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "rlspaace/emt/plant.py:364 rest_state() sets i_0 = 0 and h_1 = Hv e_src for every R-L "
+    "rlspaace/emt/plant.py rest_state() sets i_0 = 0 and h_1 = Hv e_src for every R-L "
     "element; for an R-L element with L = 0 (a resistive source, legal per elements.py) the "
     "law is algebraic, i_0 = u_0/R, and since Hi = -1 the inconsistency never decays: the "
     "source current of a series RC from rest alternates 19.90, -0.20, 19.70, -0.39 A ... "
-    "instead of 9.90, 9.80, 9.70 A (error V/R = 10 A every other step, forever; v_C is "
-    "right because the capacitor sees the two-step average)."))
+    "instead of 9.90, 9.80, 9.70 A. Setting i_0 = Y u_0 alone breaks KCL with the capacitor "
+    "(i_C(0+) = V/R too): a consistent t = 0+ solve or critical damping adjustment is needed."))
 def test_rc_source_current_from_rest():
     v, r, c = 100.0, 10.0, 100e-6
     plant, src, _ = dc_plant("rc", v, r, 0.0, c, DT)
@@ -70,12 +66,7 @@ def test_from_rest_no_numerical_oscillation_at_bus0():
     assert alt / v_base < 1e-3
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "rlspaace/network/assemble.py:171 the inverter transformer ratio is n = v_lv_kv / v_hv_kv "
-    "for both connections, but add_transformer (elements.py:113) needs n = V_LV,phase / "
-    "V_HV,line for Dyn1 (as assemble.py:128 does for network transformers): a Dyn1 "
-    "inverter site sees sqrt(3) too much voltage -- v_d 1.7475 pu at no load on a 1.0 pu "
-    "12.47 kV grid where the ODE reference (correct ratio) gives 1.0059 (YNyn0: 1.0059 both)."))
+# fixed: assemble._turns_ratio gives Dyn1 inverter sites V_LV,phase / V_HV,line
 def test_dyn1_inverter_site_no_load_voltage():
     site = dataclasses.replace(SITE, xfmr_connection="Dyn1")
     ctl = InverterControl(v_dc_kv=3.0)  # room for the wrong voltage, so the run starts
