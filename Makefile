@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 export RLSPAACE_NUMBA_CACHE := $(CURDIR)/.numba_cache
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test bench clean
+.PHONY: setup run test bench reproduce clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -29,3 +29,6 @@ bench: $(STAMP)
 
 clean:
 	rm -rf $(VENV) .numba_cache results/*/
+
+reproduce: $(STAMP)
+	$(BIN)/rlspaace reproduce

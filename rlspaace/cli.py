@@ -306,6 +306,19 @@ def tune_spaace(
     typer.echo(json.dumps(best, indent=2, default=str))
 
 
+@app.command()
+@_handles_user_errors
+def reproduce(
+    results_dir: Path = ResultsDir,
+    scenarios_dir: Path = typer.Option(Path("scenarios"), "--scenarios", help="directory of the case files"),
+    max_episodes: Optional[int] = typer.Option(None, "--max-episodes", min=1, help="override every episode budget"),
+) -> None:
+    """Train, tune, evaluate and report all five case studies (results/report.md)."""
+    fn = _experiment("reproduce")
+    out = fn(scenarios_dir=scenarios_dir, results_dir=results_dir, max_episodes=max_episodes, progress=_progress)
+    typer.echo(f"report: {out}")
+
+
 def main() -> None:
     """Console entry point (pyproject: rlspaace = rlspaace.cli:main)."""
     app(prog_name="rlspaace")

@@ -1,0 +1,155 @@
+"""`rlspaace reproduce`: every case of the paper trained, tuned, evaluated and reported.
+
+Writes results/report.md (our figures beside the paper's, generalisation over random
+events drawn with a seed not used in training) and PNG figures per case.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from rlspaace import experiment as X
+from rlspaace import plots, store
+from rlspaace.build import controller_rows
+from rlspaace.episodes import EpisodeRunner
+from rlspaace.metrics import event_metrics, paradigm_for
+from rlspaace.rl.tables import AgentTables
+from rlspaace.scenario.load import load_scenario
+
+#: The paper's tables (peak overshoot/undershoot %, S_e): case -> event label -> controller.
+PAPER = {
+    "case1": {"increase": {"rl-spaace": (12, 8.19), "spaace": (44.3, 6.86), "baseline": (65.7, 9.01)},
+              "decrease": {"rl-spaace": (37, 6.10), "spaace": (248, 7.23), "baseline": (265, 7.21)}},
+    "case1b": {"increase": {"spaace": (20.3, 5.19)}},
+    "case2": {"IBR2": {"rl-spaace": (7.7, 6.75)}, "IBR3": {"rl-spaace": (12.5, 6.89)}},
+    "case3": {"*": {"rl-spaace": (13.9, 1.46), "spaace": (21.3, 1.87), "baseline": (27.0, 2.34)}},
+    "case4": {"*": {"rl-spaace": (28.7, 2.48), "spaace": (34.9, 2.49), "baseline": (48.3, 4.84)}},
+    "case5": {"*": {"rl-spaace": (24.4, None), "spaace": (37.7, None), "baseline": (42.2, None)}},
+}
+CASES = ("case1", "case1b", "case2", "case3", "case4", "case5")
+N_GENERALISATION = 50
+
+
+def _paper(case: str, inverter: str, event: str, controller: str):
+    table = PAPER.get(case, {})
+    for key in (event, inverter, "*"):
+        if key in table and controller in table[key]:
+            return table[key][controller]
+    return None
+
+
+def generalisation(s, tables: AgentTables | None, spaace_override: dict | None, n: int, seed: int) -> dict:
+    """Mean and spread of the peak excursion over `n` random training-distribution events."""
+    runner = EpisodeRunner(s)
+    rng = np.random.default_rng(seed)
+    events = [runner.sample(rng) for _ in range(n)]
+    out = {}
+    dummy = AgentTables.dummy()
+    for c in ("baseline", "spaace", "rl-spaace"):
+        if c == "spaace" and s.controllers.spaace is None:
+            continue
+        if c == "rl-spaace" and tables is None:
+            continue
+        rows = controller_rows(s, c, spaace_override if c == "spaace" else None)
+        peaks = []
+        for ev in events:
+            sim = runner.simulation(ev, tables if c == "rl-spaace" else dummy, rows=rows)
+            tr = sim.run(runner.t_end_s)
+            for inv in s.supervised_inverters:
+                x, x_sp = tr.signal(inv.name, "x"), tr.signal(inv.name, "x_sp")
+                pre, post = float(x_sp[tr.t_s < runner.t_event_s][-1]), float(x_sp[-1])
+                par = paradigm_for(pre, post) if ev["kind"].startswith("setpoint") else "disturbance"
+                m = event_metrics(tr.t_s, x, x_sp, t_event_s=runner.t_event_s,
+                                  window_s=runner.t_end_s - runner.t_event_s, paradigm=par,
+                                  comm_interval_s=s.simulation.comm_interval_s)
+                # the step-relative figure: comparable across random step sizes
+                peaks.append(m.peak_excursion_step_pct if par != "disturbance" else m.peak_excursion_pct)
+        a = np.array(peaks)
+        out[c] = {"mean": float(a.mean()), "std": float(a.std()), "median": float(np.median(a)),
+                  "max": float(a.max()), "n": int(a.size)}
+    return out
+
+
+def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES,
+              max_episodes: int | None = None) -> Path:
+    t_start = time.time()
+    sections = []
+    summary = []
+    for case in cases:
+        path = scenarios_dir / f"{case}.yaml"
+        s = load_scenario(path)
+        t0 = time.time()
+        say = (lambda msg: progress({"case": case, "step": msg})) if progress else (lambda msg: None)
+        rl = case != "case1b"  # Table II compares SPAACE only
+        tables = None
+        train_info = ""
+        if rl:
+            say("train")
+            out = X.train(s, results_dir=results_dir, max_episodes=max_episodes)
+            tables = X.load_tables(s, results_dir)
+            prov = store.read_provenance(out)
+            train_info = f"{prov.get('episodes')} episodes, converged {bool(prov.get('converged'))}"
+        tuned = None
+        if s.controllers.spaace is not None and case != "case1b":
+            say("tune spaace")
+            tuned = X.tune_spaace(s, results_dir=results_dir)["best"]
+        say("evaluate")
+        controllers = ["baseline", "spaace"] + (["rl-spaace"] if rl else [])
+        rows = X.evaluate(s, results_dir=results_dir, controllers=controllers)
+        if tuned is not None:
+            trace = X.run_scenario(s, "spaace", spaace_override={"m": tuned["m"], "t_pred_s": tuned["t_pred_s"]})
+            for r in X.trace_metrics(s, trace, "spaace"):
+                r["controller"] = "spaace-tuned"
+                rows.append(r)
+        say("generalisation")
+        gen = generalisation(s, tables, {"m": tuned["m"], "t_pred_s": tuned["t_pred_s"]} if tuned else None,
+                             N_GENERALISATION, s.seed + 1_000_003)
+        figs = plots.plot_file(store.evaluation_file(results_dir, s.name), results_dir / "figures" / case)
+        if rl:
+            figs += plots.plot_file(store.training_file(results_dir, s.name), results_dir / "figures" / case)
+        wall = time.time() - t0
+        sections.append(_section(case, s, rows, tuned, gen, figs, results_dir, train_info, wall))
+        summary.append((case, wall))
+    report = results_dir / "report.md"
+    head = ["# rlspaace: reproduction of the RL-SPAACE paper", "",
+            f"Wall time {time.time() - t_start:.0f} s in all (" + ", ".join(f"{c} {w:.0f} s" for c, w in summary) + ").",
+            "Peak % is the paper's convention (overshoot or undershoot relative to |x_sp|; for a disturbance the "
+            "largest excursion from the pre-event value relative to it). S_e is sampled at each case's "
+            "communication interval, so compare ratios, not absolute values, with the paper.", ""]
+    with store.atomic_path(report) as tmp:
+        tmp.write_text("\n".join(head + sections) + "\n")
+    return report
+
+
+def _section(case, s, rows, tuned, gen, figs, results_dir, train_info, wall) -> str:
+    lines = [f"## {case}: {s.description}", ""]
+    header = [ln[2:] for ln in (s.source_text or "").splitlines() if ln.startswith("# ")]
+    if header:
+        lines += ["Calibration and assumptions (from the case file):", "", "> " + "\n> ".join(header), ""]
+    lines += ["| inverter | event | controller | peak % | paper peak % | S_e | paper S_e | settling ms |",
+              "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        p = _paper(case, r["inverter"], r["event"], r["controller"].replace("-tuned", ""))
+        st = r["settling_time_s"]
+        lines.append(f"| {r['inverter']} | {r['event']} | {r['controller']} | {r['peak_excursion_pct']:.1f} | "
+                     f"{'' if p is None else p[0]} | {r['s_e']:.2f} | {'' if p is None or p[1] is None else p[1]} | "
+                     f"{'n/a' if st is None or not np.isfinite(st) else f'{1e3 * st:.1f}'} |")
+    lines.append("")
+    if tuned is not None:
+        lines += [f"SPAACE tuned on the training distribution (never the evaluation events): m = {tuned['m']}, "
+                  f"t_pred = {tuned['t_pred_s'] * 1e6:.0f} us (case file: m = {s.controllers.spaace.m}, "
+                  f"t_pred = {s.controllers.spaace.t_pred_s * 1e6:.0f} us); `spaace` rows use the case file's "
+                  "settings, `spaace-tuned` the tuned ones.", ""]
+    if train_info:
+        lines += [f"Training: {train_info}.", ""]
+    lines += [f"Generalisation over {N_GENERALISATION} random training-distribution events (seed not used in "
+              "training), peak excursion % of the step (set point paradigms) or of the pre-event value "
+              "(disturbances):", "", "| controller | mean | std | median | max |", "|---|---|---|---|---|"]
+    for c, g in gen.items():
+        lines.append(f"| {c} | {g['mean']:.1f} | {g['std']:.1f} | {g['median']:.1f} | {g['max']:.1f} |")
+    lines += ["", "Figures: " + ", ".join(f"[{Path(f).name}]({Path(f).relative_to(results_dir)})" for f in figs),
+              "", f"Case wall time {wall:.0f} s.", ""]
+    return "\n".join(lines)
