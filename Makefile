@@ -24,7 +24,9 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
+# DPsim (the side-by-side reference) goes into this venv only through the `bench` extra
 bench: $(STAMP)
+	$(BIN)/pip install -q -e '.[bench]'
 	$(BIN)/rlspaace bench --json
 
 clean:

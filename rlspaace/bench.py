@@ -128,12 +128,31 @@ def _decisions_slot() -> int:
     return ST_DECISIONS
 
 
+def dpsim_reference() -> dict:
+    """DPsim 1.4 on the single-inverter circuit (bench/dpsim_single_inverter.py), if installed."""
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent.parent / "bench" / "dpsim_single_inverter.py"
+    if not script.exists():
+        return {"name": "dpsim-single-inverter", "skipped": "bench/dpsim_single_inverter.py not found"}
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True)
+    try:
+        return json.loads(out.stdout.strip().splitlines()[-1])
+    except (ValueError, IndexError):
+        return {"name": "dpsim-single-inverter", "skipped": f"failed: {out.stderr.strip()[-300:]}"}
+
+
 def run_all(n_steps: int = 20000) -> list[dict]:
+    """Every benchmark, side by side in one run (DPsim first, while the machine is as it is)."""
+    dps = dpsim_reference()
     rows = []
     for name in CASES:
         r = time_case(name, n_steps)
         r["cold_start_s"] = cold_start_s(name)
         rows.append(r)
+    if "us_per_step" in dps:
+        rows[0]["speedup_vs_dpsim"] = dps["us_per_step"] / rows[0]["us_per_step"]
+    rows.append(dps)
     rows.append(training_rate())
     return rows
 
