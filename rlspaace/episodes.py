@@ -74,7 +74,8 @@ class EpisodeRunner:
             events = [SetpointEvent(self.t_event_s, n, self.s.inverter(n).tracked_variable, v)
                       for n, v in zip(ev["inverters"], ev["to_pu"])]
         else:
-            r = shunt_resistance_ohm(ev["p_mw"], 12.47) if d.kind == "load_energisation" else ev["resistance_ohm"]
+            r = (shunt_resistance_ohm(ev["p_mw"], plant.asm.bus_v_base_kv[d.bus]) if d.kind == "load_energisation"
+                 else ev["resistance_ohm"])
             plant.set_shunt_resistance(TRAINING_SHUNT, r)
             events = [SwitchEvent(self.t_event_s, TRAINING_SHUNT, True)]
         sim = Simulation(plant, events, record_interval_s=record_interval_s or self.s.simulation.comm_interval_s,

@@ -60,11 +60,14 @@ def train(s: Scenario, *, results_dir: Path, max_episodes: int | None = None, pr
     agents = _agent_records(s, tables, result)
     prov = provenance.from_scenario(s, command="train", wall_time_start_s=t0,
                                     extra={"episodes": result.episodes, "converged": int(result.converged)})
-    store.save_results(out, provenance=prov, kind="training", agents=agents,
-                       hyperparameters={"trainer": json.dumps(asdict(settings)),
-                                        "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
-                                        "converged": int(result.converged), "episodes": result.episodes})
-    with store.atomic_h5(out, start_from_existing=True) as f:
+    hyper = {"trainer": json.dumps(asdict(settings)), "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
+             "converged": int(result.converged), "episodes": result.episodes}
+    # one atomic write: an interrupted run never leaves agents without their tables
+    with store.atomic_h5(out) as f:
+        store.write_provenance(f, prov, "training")
+        store.write_attrs(f.create_group("hyperparameters"), hyper)
+        for a in agents:
+            store.write_agent(f, a)
         g = f.create_group(TABLES_GROUP)
         for k, v in tables.to_dict().items():
             g.create_dataset(k, data=v if v.dtype.kind != "U" else v.astype("S"))
@@ -102,10 +105,6 @@ def load_tables(s: Scenario, results_dir: Path) -> AgentTables:
     if not path.exists():
         raise UserError(f"no trained agent for scenario {s.name!r}: {path} does not exist "
                         f"(run `rlspaace train` on the scenario first)")
-    prov = store.read_provenance(path)
-    if prov.get("scenario_sha256") != s.source_sha256 and s.source_sha256 is not None:
-        # a changed scenario may still be evaluated, but say which agent is used
-        pass
     with h5py.File(path, "r") as f:
         if TABLES_GROUP not in f:
             raise UserError(f"{path}: no agent tables in this file")

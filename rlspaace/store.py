@@ -155,7 +155,7 @@ def atomic_h5(path: str | Path, *, start_from_existing: bool = False) -> Iterato
 # --------------------------------------------------------------------------------------
 
 
-def _put_attrs(obj: h5py.HLObject, attrs: Mapping) -> None:
+def write_attrs(obj: h5py.HLObject, attrs: Mapping) -> None:
     for key, value in attrs.items():
         if value is None:
             value = ""
@@ -170,7 +170,7 @@ def write_provenance(f: h5py.File, provenance: Mapping, kind: str) -> None:
     missing = [k for k in REQUIRED_ATTRS if k not in provenance]
     if missing:
         raise ValueError(f"provenance lacks {missing}")
-    _put_attrs(f, provenance)
+    write_attrs(f, provenance)
     f.attrs["format_version"] = FORMAT_VERSION
     f.attrs["kind"] = kind
 
@@ -198,7 +198,7 @@ def write_run(f: h5py.File, run: RunRecord) -> h5py.Group:
         ds.attrs["units"] = sig.units
         if sig.description:
             ds.attrs["description"] = sig.description
-    _put_attrs(g, run.attrs)
+    write_attrs(g, run.attrs)
     return g
 
 
@@ -228,7 +228,7 @@ def write_agent(f: h5py.File, agent: AgentRecord) -> h5py.Group:
     g.create_dataset("decision_matrix", data=np.asarray(agent.decision_matrix, dtype=np.int16))
     _write_columns(g.create_group("decision_history"), agent.decision_history)
     _write_columns(g.create_group("training_curve"), agent.training_curve)
-    _put_attrs(g, agent.attrs)
+    write_attrs(g, agent.attrs)
     return g
 
 
@@ -298,7 +298,7 @@ def save_results(
     with atomic_h5(path) as f:
         write_provenance(f, provenance, kind)
         if hyperparameters is not None:
-            _put_attrs(f.create_group("hyperparameters"), hyperparameters)
+            write_attrs(f.create_group("hyperparameters"), hyperparameters)
         for run in runs:
             write_run(f, run)
         for agent in agents:

@@ -51,6 +51,7 @@ class ShuntEvent:
 class Assembly:
     table: ElementTable
     bus_nodes: dict[int, np.ndarray] = field(default_factory=dict)
+    bus_v_base_kv: dict[int, float] = field(default_factory=dict)
     inverter_cap_nodes: dict[str, np.ndarray] = field(default_factory=dict)
     inverter_hv_nodes: dict[str, np.ndarray] = field(default_factory=dict)
     converter_element: dict[str, int] = field(default_factory=dict)
@@ -84,6 +85,7 @@ def assemble(net: NetworkData, switches: dict[str, bool], sites: list[InverterSi
     known = net.bus_indices()
     for b in sorted(known):
         asm.bus_nodes[b] = t.add_node3(f"bus{b}")
+        asm.bus_v_base_kv[b] = net.v_base_kv(b)
 
     def bus_nodes(bus: int, who: str) -> np.ndarray:
         if bus not in asm.bus_nodes:
