@@ -325,17 +325,7 @@ class Plant:
                 raise UserError(f"inverter {s.site.name}: steady state needs a converter voltage of "
                                 f"{abs(edq):.3f} pu, above the modulation limit {e_max:.3f} pu "
                                 f"(v_dc_kv {c.v_dc_kv}, modulation_limit {c.modulation_limit})")
-        st = State(
-            v=v0, i_el=i0, h_el=h1, e_src=e_src, rhs=np.zeros(n + 3),
-            group_closed=gc.copy(), g_work=np.zeros((n, n)), lu_work=np.zeros((n, n)),
-            l_val=np.zeros((len(net.l_col), 3, 3)), u_val=np.zeros((len(net.u_col), 3, 3)),
-            d_inv=np.zeros((n // 3, 3, 3)), inv_st=inv_st, step=np.zeros(1, dtype=np.int64),
-        )
-        bad = stamp(net, st)
-        if bad >= 0:
-            raise NetworkError(f"singular network matrix at node {self._node_name(bad)}")
-        rhs_from_history(net, st)
-        return st
+        return self._state(v0, i0, h1, e_src, gc, inv_st)
 
     def set_shunt_resistance(self, name: str, resistance_ohm: float) -> None:
         """Change the on-resistance of a switchable shunt (fault or load) between runs."""
@@ -365,9 +355,15 @@ class Plant:
         inv_st = np.zeros((len(self.inverters), ic.N_STATE))
         for k in range(len(self.inverters)):
             inv_st[k, ic.S_OMEGA] = self.omega0
+        return self._state(np.zeros(n + 3), np.zeros((el.n, 3)), h1, e_src, gc, inv_st)
+
+    def _state(self, v, i_el, h_el, e_src, group_closed, inv_st):
+        """A State with work arrays allocated, the matrix factorised and rhs from the histories."""
+        net = self.net
+        n = net.n_nodes
         st = State(
-            v=np.zeros(n + 3), i_el=np.zeros((el.n, 3)), h_el=h1, e_src=e_src, rhs=np.zeros(n + 3),
-            group_closed=gc.copy(), g_work=np.zeros((n, n)), lu_work=np.zeros((n, n)),
+            v=v, i_el=i_el, h_el=h_el, e_src=e_src, rhs=np.zeros(n + 3),
+            group_closed=group_closed.copy(), g_work=np.zeros((n, n)), lu_work=np.zeros((n, n)),
             l_val=np.zeros((len(net.l_col), 3, 3)), u_val=np.zeros((len(net.u_col), 3, 3)),
             d_inv=np.zeros((n // 3, 3, 3)), inv_st=inv_st, step=np.zeros(1, dtype=np.int64),
         )
