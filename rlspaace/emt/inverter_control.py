@@ -66,23 +66,37 @@ S_IQREF_USED = 20
 N_STATE = 21
 
 TWO_PI_3 = 2.0 * math.pi / 3.0
+COS_120 = -0.5
+SIN_120 = math.sqrt(3.0) / 2.0
+SQRT3 = math.sqrt(3.0)
 
 
 @njit(cache=True)
 def abc_to_dq(a, b, c, theta):
     """Amplitude-invariant Park transform."""
+    return abc_to_dq_cs(a, b, c, math.cos(theta), math.sin(theta))
+
+
+@njit(cache=True)
+def abc_to_dq_cs(a, b, c, ct, st):
+    """Park transform with cos/sin of the frame angle given (one sincos serves v and i)."""
     alpha = (2.0 * a - b - c) / 3.0
-    beta = (b - c) / math.sqrt(3.0)
-    ct = math.cos(theta)
-    st = math.sin(theta)
+    beta = (b - c) / SQRT3
     return alpha * ct + beta * st, -alpha * st + beta * ct
 
 
 @njit(cache=True)
 def dq_to_abc(d, q, theta, out):
-    for p in range(3):
-        th = theta - p * TWO_PI_3
-        out[p] = d * math.cos(th) - q * math.sin(th)
+    """Inverse Park: phases b, c by rotating phase a's angle by -120 and +120 degrees."""
+    ct = math.cos(theta)
+    st = math.sin(theta)
+    out[0] = d * ct - q * st
+    cb = ct * COS_120 + st * SIN_120  # cos(theta - 120)
+    sb = st * COS_120 - ct * SIN_120  # sin(theta - 120)
+    out[1] = d * cb - q * sb
+    cc = ct * COS_120 - st * SIN_120  # cos(theta + 120)
+    sc = st * COS_120 + ct * SIN_120  # sin(theta + 120)
+    out[2] = d * cc - q * sc
 
 
 @njit(cache=True)
@@ -134,8 +148,10 @@ def control_step(par, st, v_abc, i_abc, dt_s, e_out):
     vb = par[P_V_BASE_PEAK_V]
     ib = par[P_I_BASE_PEAK_A]
     theta = st[S_THETA]
-    v_d, v_q = abc_to_dq(v_abc[0], v_abc[1], v_abc[2], theta)
-    i_d, i_q = abc_to_dq(i_abc[0], i_abc[1], i_abc[2], theta)
+    ct = math.cos(theta)
+    sn = math.sin(theta)
+    v_d, v_q = abc_to_dq_cs(v_abc[0], v_abc[1], v_abc[2], ct, sn)
+    i_d, i_q = abc_to_dq_cs(i_abc[0], i_abc[1], i_abc[2], ct, sn)
     v_d /= vb
     v_q /= vb
     i_d /= ib

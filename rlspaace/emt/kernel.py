@@ -120,8 +120,11 @@ def network_step(net, st, t_s):
         amp = net.src_amp[s]
         if amp != 0.0:
             ph = net.omega0 * t_s + net.src_phase[s]
-            for p in range(3):
-                e_src[e, p] = amp * math.cos(ph - p * ic.TWO_PI_3)
+            ca = amp * math.cos(ph)
+            sa = amp * math.sin(ph)
+            e_src[e, 0] = ca
+            e_src[e, 1] = ca * ic.COS_120 + sa * ic.SIN_120  # cos(ph - 120)
+            e_src[e, 2] = ca * ic.COS_120 - sa * ic.SIN_120  # cos(ph + 120)
         es0 = e_src[e, 0]
         es1 = e_src[e, 1]
         es2 = e_src[e, 2]
