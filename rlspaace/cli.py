@@ -30,7 +30,7 @@ from typing import Any, Callable, Optional
 
 import typer
 
-from rlspaace.errors import UserError
+from rlspaace.errors import DivergenceError, UserError
 
 EXPERIMENT_API = ("train", "evaluate", "simulate", "plot", "bench", "tune_spaace")
 CONTROLLERS = ("baseline", "spaace", "rl-spaace")
@@ -64,6 +64,10 @@ def _handles_user_errors(fn: Callable) -> Callable:
         try:
             return fn(*args, **kwargs)
         except UserError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(2) from None
+        except DivergenceError as exc:
+            # the scenario's plant (gains, limits, time step) blew up: the user's to fix
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(2) from None
 
