@@ -2,10 +2,22 @@
 # bus 5 at 0.25 s; topology of Case 3 (S2, S4 closed). Paper (peak % / S_e): RL-SPAACE
 # 28.7 / 2.48, SPAACE 34.9 / 2.49, none 48.3 / 4.84. 50 us communication.
 #
-# PLANT CALIBRATION PENDING. Assumed: kI read as a time constant; default LCL / transformer.
-# The paper neither says when the fault clears (here: never, within the run) nor gives the
-# SPAACE settings for this case ("tuned"): Case 3's m 0.6 / t_pred 100 us are the starting
-# point; `rlspaace tune spaace scenarios/case4.yaml` searches them on this scenario.
+# PLANT CALIBRATION PENDING: blocked by the engine, not by this file. Measured (baseline):
+# * bus 5 (and the capacitor) collapses to 0.005 pu; IBR2 keeps 1.0 pu into the fault (no
+#   limit reached). The unfiltered voltage feed-forward cancels the collapse within a step:
+#   i_d moves 3.4 % (L1 0.2), 7.6 % (L1 0.08), 13.2 % (L1 0.04), 28.2 % (L1 0.01). C, x and
+#   PLL gains change it by < 1 point. voltage_feedforward false: 281 % (L1 0.2), 358 % (L1
+#   0.08), 179 % (L1 0.3, x 0.2). Neither is within 25 % of 48.3 %.
+# * a 0.15 ms low-pass on the feed-forward voltage (missing from the engine; prototyped outside
+#   the tree) gives 41.5 % / S_e 2.28 (0.2 ms: 49.7 %), with Case 3 at 28.4 % and Case 1 at
+#   56.9 % / 230 %. No fault clearing is needed for that: the peak is at 0.65 ms; the paper does
+#   not say the fault clears, so it stays on (the window is 100 ms).
+# Kept: Case 1's plant (kP 0.1 pu, ti 1 ms; L1 0.2 pu, C 0.074 pu, transformer 0.06 + j0.005).
+# Disturbance e range widened to +-0.5 (the prototype's excursion is 0.41 pu).
+# SPAACE: m 0.8 / t_pred 1.6 ms, from tune_spaace on the training distribution with the 0.15 ms
+# prototype (mean peak 26.5 %; the corner of the grid). On the current engine nothing is to be
+# tuned: every grid point gives the baseline's 2.8 % mean. Re-run the tuning once the
+# feed-forward filter exists.
 name: case4
 description: Three-phase fault at IBR2's bus (paper Case 4)
 seed: 4
@@ -18,13 +30,20 @@ simulation:
 inverters:
   - name: IBR2
     grid_following: {current_kp_pu: 0.1, current_ti_s: 1.0e-3, i_d_pu: 1.0, i_q_pu: 0.0}
+    filter: {l1_pu: 0.2, r1_pu: 0.003, c_pu: 0.074}
     tracked_variable: i_d
 events:
   - {kind: fault, label: fault, t_s: 0.25, bus: 5, fault_type: three_phase, resistance_ohm: 0.01}
 controllers:
-  spaace: {m: 0.6, t_pred_s: 1.0e-4, x_min_pu: 0.8, x_max_pu: 1.2, limits_relative: false}
+  rl_spaace:
+    paradigms:
+      disturbance: {actions_m: [-0.8, -0.5333333333, -0.2666666667, 0.0, 0.2666666667, 0.5333333333, 0.8],
+                    e_range: [-0.5, 0.5], de_dt_range_per_s: [-2000.0, 2000.0], normalise_by: setpoint}
+  spaace: {m: 0.8, t_pred_s: 1.6e-3, x_min_pu: 0.8, x_max_pu: 1.2, limits_relative: false}
 training:
   distributions:
     - {kind: fault, bus: 5, fault_type: three_phase, resistance_min_ohm: 0.01, resistance_max_ohm: 10.0, operating_point_pu: 1.0}
-  settle_time_s: 0.25
-  episode_length_s: 0.35
+  max_episodes: 1500            # 6-12 s wall on the 0.15 ms prototype plant (episodes end when settled)
+  patience_episodes: 400
+  settle_time_s: 0.001          # plant starts in exact steady state: no settling run needed
+  episode_length_s: 0.05        # the prototype transient settles in 21-30 ms
