@@ -48,6 +48,7 @@ def _control(inv, initial: dict[str, float] | None = None) -> InverterControl:
         return InverterControl(
             mode="grid_following", v_dc_kv=inv.v_dc_kv, current_kp_pu=c.current_kp_pu,
             current_ki_pu_per_s=c.current_ki_pu_per_s, voltage_feedforward=c.voltage_feedforward,
+            feedforward_filter_tau_s=c.feedforward_filter_tau_s,
             decoupling=c.decoupling, current_limit_pu=c.current_limit_pu, modulation_limit=c.modulation_limit,
             pll_kp_rad_per_s_per_pu=c.pll_kp_rad_per_s_per_pu, pll_ki_rad_per_s2_per_pu=c.pll_ki_rad_per_s2_per_pu,
             i_d_pu=init.get("i_d", c.i_d_pu), i_q_pu=init.get("i_q", c.i_q_pu), tracked=inv.tracked_variable,

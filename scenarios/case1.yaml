@@ -5,12 +5,14 @@
 # PLANT CALIBRATION (DESIGN.md section 6):
 # * the paper's "kP 0.1, kI 0.001" is read as a PSCAD gain and integral time constant:
 #   current_kp_pu 0.1 pu V / pu A, current_ti_s 1 ms (ki = 100 pu/s);
-# * converter-side inductance L1 = 0.2 pu (the paper's filter is unknown). With the
-#   typical 0.08 pu the baseline overshoot is 40.6 %, with 0.15 pu 50.0 %, with 0.2 pu
-#   54.3 % (paper 65.7 %) and 218 % undershoot (paper 265 %): both within 25 %, settling
-#   (38 ms) inside the 50 ms between the paper's events. 0.25 pu does not settle in time.
+# * converter-side inductance L1 = 0.2 pu (the paper's filter is unknown). Unfiltered
+#   feed-forward: with the typical 0.08 pu the baseline overshoot is 40.6 %, with 0.15 pu
+#   50.0 %, with 0.2 pu 54.3 % / 218 % undershoot; 0.25 pu does not settle in time.
+# * feed-forward voltage low-pass filtered, tau 0.15 ms (needed by Cases 3 and 4, whose
+#   disturbances an unfiltered feed-forward cancels within one step): 56.9 % overshoot
+#   (paper 65.7 %) and 230 % undershoot (paper 265 %), both within 25 %, settling 44 ms
+#   inside the 50 ms between the paper's events.
 # * filter C 0.074 pu and transformer 0.06 + j0.005 pu are the schema defaults;
-# * SPAACE limits 0.8 / 1.2 pu are absolute, as the paper states them.
 # Calibration target: the baseline ("none") lands near 65.7 % overshoot and 265 % undershoot.
 name: case1
 description: IBR1 grid-following i_d step increase then decrease (paper Case 1)
@@ -30,6 +32,7 @@ inverters:
     grid_following:
       current_kp_pu: 0.1
       current_ti_s: 1.0e-3
+      feedforward_filter_tau_s: 1.5e-4   # see the calibration note above
       i_d_pu: 0.0
       i_q_pu: 0.0
     filter: {l1_pu: 0.2, r1_pu: 0.003, c_pu: 0.074}

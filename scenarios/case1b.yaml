@@ -2,7 +2,7 @@
 # m 0.6, t_pred 800 us. Paper: SPAACE 20.3 % overshoot, S_e 5.19 for the increase.
 #
 # PLANT CALIBRATION: the Case 1 plant (case1.yaml: kI read as a 1 ms integral time constant,
-# L1 = 0.2 pu); SPAACE limits relative to x_sp as in case1.yaml. Only SPAACE is compared
+# L1 = 0.2 pu, feed-forward filtered with 0.15 ms); SPAACE limits relative to x_sp as in case1.yaml. Only SPAACE is compared
 # here (the paper's Table II). RL-SPAACE keeps the 100 us interval (simulation.comm_interval_s);
 # waveforms are recorded at 10 us so SPAACE's faster set point updates are visible.
 name: case1b
@@ -18,7 +18,8 @@ simulation:
 inverters:
   - name: IBR1
     mode: grid_following
-    grid_following: {current_kp_pu: 0.1, current_ti_s: 1.0e-3, i_d_pu: 0.0, i_q_pu: 0.0}
+    grid_following: {current_kp_pu: 0.1, current_ti_s: 1.0e-3, feedforward_filter_tau_s: 1.5e-4,
+                     i_d_pu: 0.0, i_q_pu: 0.0}
     filter: {l1_pu: 0.2, r1_pu: 0.003, c_pu: 0.074}
     tracked_variable: i_d
 events:

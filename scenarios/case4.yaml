@@ -2,22 +2,19 @@
 # bus 5 at 0.25 s; topology of Case 3 (S2, S4 closed). Paper (peak % / S_e): RL-SPAACE
 # 28.7 / 2.48, SPAACE 34.9 / 2.49, none 48.3 / 4.84. 50 us communication.
 #
-# PLANT CALIBRATION PENDING: blocked by the engine, not by this file. Measured (baseline):
-# * bus 5 (and the capacitor) collapses to 0.005 pu; IBR2 keeps 1.0 pu into the fault (no
-#   limit reached). The unfiltered voltage feed-forward cancels the collapse within a step:
-#   i_d moves 3.4 % (L1 0.2), 7.6 % (L1 0.08), 13.2 % (L1 0.04), 28.2 % (L1 0.01). C, x and
-#   PLL gains change it by < 1 point. voltage_feedforward false: 281 % (L1 0.2), 358 % (L1
-#   0.08), 179 % (L1 0.3, x 0.2). Neither is within 25 % of 48.3 %.
-# * a 0.15 ms low-pass on the feed-forward voltage (missing from the engine; prototyped outside
-#   the tree) gives 41.5 % / S_e 2.28 (0.2 ms: 49.7 %), with Case 3 at 28.4 % and Case 1 at
-#   56.9 % / 230 %. No fault clearing is needed for that: the peak is at 0.65 ms; the paper does
-#   not say the fault clears, so it stays on (the window is 100 ms).
+# PLANT CALIBRATION: the feed-forward voltage is low-pass filtered, tau 0.15 ms (about 1 kHz),
+# as PSCAD grid-following models commonly do; measured baseline 40.6 % / S_e 2.21 (paper
+# 48.3 %, -16 %). Without the filter bus 5 (and the capacitor) collapses to 0.005 pu and
+# the unfiltered feed-forward cancels the collapse within a step: i_d moves 3.4 % (L1 0.2),
+# 7.6 % (0.08), 13.2 % (0.04), 28.2 % (0.01); C, x and PLL gains change it by < 1 point;
+# voltage_feedforward false gives 179-358 %. tau 0.10 / 0.15 / 0.20 / 0.30 ms gives
+# 31.3 / 41.5 / 49.7 / 62.2 %; 0.15 ms is shared with Cases 1 and 3. No fault clearing: the
+# peak is at 0.65 ms and the paper does not say the fault clears (window 100 ms).
 # Kept: Case 1's plant (kP 0.1 pu, ti 1 ms; L1 0.2 pu, C 0.074 pu, transformer 0.06 + j0.005).
 # Disturbance e range widened to +-0.5 (the prototype's excursion is 0.41 pu).
 # SPAACE: m 0.8 / t_pred 1.6 ms, from tune_spaace on the training distribution with the 0.15 ms
-# prototype (mean peak 26.5 %; the corner of the grid). On the current engine nothing is to be
-# tuned: every grid point gives the baseline's 2.8 % mean. Re-run the tuning once the
-# feed-forward filter exists.
+# prototype (mean peak 26.5 %; the corner of the grid). Without the filter nothing is to be
+# tuned: every grid point gives the baseline's 2.8 % mean.
 name: case4
 description: Three-phase fault at IBR2's bus (paper Case 4)
 seed: 4
@@ -29,7 +26,8 @@ simulation:
   comm_interval_s: 5.0e-5
 inverters:
   - name: IBR2
-    grid_following: {current_kp_pu: 0.1, current_ti_s: 1.0e-3, i_d_pu: 1.0, i_q_pu: 0.0}
+    grid_following: {current_kp_pu: 0.1, current_ti_s: 1.0e-3, feedforward_filter_tau_s: 1.5e-4,
+                     i_d_pu: 1.0, i_q_pu: 0.0}
     filter: {l1_pu: 0.2, r1_pu: 0.003, c_pu: 0.074}
     tracked_variable: i_d
 events:

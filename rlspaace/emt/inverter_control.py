@@ -39,7 +39,8 @@ P_KI_VD = 16        # (pu A / (pu V s))
 P_KP_VQ = 17
 P_KI_VQ = 18
 P_OMEGA_DEV_MAX = 19  # PLL frequency excursion limit (rad/s)
-N_PAR = 20
+P_FF_TAU_S = 20     # time constant of the first-order low-pass on the feed-forward voltage (s), 0 = none
+N_PAR = 21
 
 # -- state slots ----------------------------------------------------------------------------
 S_THETA = 0      # angle of the dq frame for the NEXT converter voltage (rad)
@@ -63,7 +64,9 @@ S_M = 17         # modulation magnitude of the last output
 S_SAT = 18       # 1 when the voltage or current limit was active
 S_IDREF_USED = 19  # current references after the limit (pu)
 S_IQREF_USED = 20
-N_STATE = 21
+S_VFF_D = 21     # low-pass filtered feed-forward voltage (pu)
+S_VFF_Q = 22
+N_STATE = 23
 
 TWO_PI_3 = 2.0 * math.pi / 3.0
 COS_120 = -0.5
@@ -122,8 +125,17 @@ def _current_loop(par, st, v_d, v_q, i_d, i_q, id_ref, iq_ref, omega, dt_s):
     e_d = par[P_KP_I] * err_d + st[S_X_ID]
     e_q = par[P_KP_I] * err_q + st[S_X_IQ]
     if par[P_FEEDFORWARD] != 0.0:
-        e_d += v_d
-        e_q += v_q
+        tau = par[P_FF_TAU_S]
+        if tau > 0.0:
+            # exact discretisation of 1/(1 + s tau) for a input held over the step
+            a = 1.0 - math.exp(-dt_s / tau)
+            st[S_VFF_D] += a * (v_d - st[S_VFF_D])
+            st[S_VFF_Q] += a * (v_q - st[S_VFF_Q])
+        else:
+            st[S_VFF_D] = v_d
+            st[S_VFF_Q] = v_q
+        e_d += st[S_VFF_D]
+        e_q += st[S_VFF_Q]
     if par[P_DECOUPLE] != 0.0:
         e_d -= x_l * i_q
         e_q += x_l * i_d

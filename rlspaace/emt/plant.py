@@ -39,6 +39,7 @@ class InverterControl:
     pll_kp_rad_per_s_per_pu: float = 50.0
     pll_ki_rad_per_s2_per_pu: float = 2000.0
     pll_max_deviation_rad_s: float = 2.0 * math.pi * 10.0
+    feedforward_filter_tau_s: float = 0.0
     voltage_kp_d_pu: float = 1.0
     voltage_ki_d_pu_per_s: float = 100.0
     voltage_kp_q_pu: float = 1.0
@@ -79,6 +80,7 @@ def _param_vector(site: InverterSite, c: InverterControl, omega0: float) -> np.n
     p[ic.P_KP_VQ] = c.voltage_kp_q_pu
     p[ic.P_KI_VQ] = c.voltage_ki_q_pu_per_s
     p[ic.P_OMEGA_DEV_MAX] = c.pll_max_deviation_rad_s
+    p[ic.P_FF_TAU_S] = c.feedforward_filter_tau_s
     return p
 
 
@@ -309,6 +311,7 @@ class Plant:
             st[ic.S_REF_VD], st[ic.S_REF_VQ] = c.v_d_pu, c.v_q_pu
             st[ic.S_ID], st[ic.S_IQ] = idq.real, idq.imag
             st[ic.S_VD], st[ic.S_VQ] = vdq.real, vdq.imag
+            st[ic.S_VFF_D], st[ic.S_VFF_Q] = vdq.real, vdq.imag
             if abs(idq) > c.current_limit_pu + 1e-9:
                 raise UserError(f"inverter {s.site.name}: steady state needs |i| = {abs(idq):.3f} pu, "
                                 f"above current_limit_pu {c.current_limit_pu}")

@@ -206,6 +206,10 @@ class GridFollowingControl(_Model):
         None, gt=0, description="current PI integral time constant, s (ki = kp/ti); the paper's kI is read as this"
     )
     voltage_feedforward: bool = Field(True, description="feed the measured grid voltage forward into the modulator")
+    feedforward_filter_tau_s: float = Field(
+        0.0, ge=0, le=0.1,
+        description="time constant of the first-order low-pass on the feed-forward voltage, s (0 = unfiltered)",
+    )
     decoupling: bool = Field(True, description="cancel the dq cross-coupling omega*L*i terms")
     current_limit_pu: float = Field(1.2, gt=0, description="magnitude limit of the current reference, pu")
     modulation_limit: float = Field(
