@@ -11,6 +11,8 @@
 # * measured baseline (i_d 0 -> 1.0 pu together): IBR2 54.4 % overshoot, S_e 5.19, settles
 #   in 38 ms (Case 1's IBR1 with the same gains and L1: 54.3 %); IBR3 39.6 %, S_e 3.92,
 #   22 ms. With the default L1 0.08 pu: IBR2 40.9 %, IBR3 26.4 %.
+# MEASURED (2000 episodes, both agents at once, 32 s wall): RL-SPAACE IBR2 7.0 % / S_e 3.65,
+#   IBR3 4.7 % / 3.10 (paper 7.7 / 6.75 and 12.5 / 6.89; S_e depends on the sampling).
 name: case2
 description: Simultaneous i_d steps at IBR2 and IBR3 with one agent each (paper Case 2)
 seed: 2

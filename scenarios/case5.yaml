@@ -22,7 +22,7 @@
 #   gives no value) and a light resistive load of 0.025 MW at bus 5; all CIGRE loads are
 #   scaled to zero (they far exceed IBR2's 1 MVA). Baseline 37.1 % (paper 42.2 %, -12 %),
 #   settling 180 ms, peak |i| 0.48 pu (limit 1.2 pu): well within the 1 MVA rating, also at
-#   a 1.1 pu step. The light load is forced by the paper's kP 0.01: a 0.5 MW load damps the
+#   a 1.1 pu step (0.57 pu). The light load is forced by the paper's kP 0.01: a 0.5 MW load damps the
 #   step to 0.2 % overshoot whatever the capacitor.
 #   Why C 0.2 and not C 0.5 + 0.05 MW (39.3 %): with C 0.5 the voltage loop is slower
 #   (peak at 22 ms but the integrator dominates the rise) and SPAACE with the paper's
@@ -33,6 +33,8 @@
 #   The energised feeder-1 cables (S4 open) add about 0.12 pu of charging susceptance that
 #   the omega*C decoupling does not know about, and the weak d loop lets v_d swing
 #   -0.23 .. 0.86 pu during the q step (strong d-q coupling).
+# MEASURED (2000 episodes, 54 s wall): none 37.1 % / S_e 7.71, SPAACE (paper settings, 10 us)
+#   31.8 % / 6.71, RL-SPAACE (100 us) 4.0 % / 6.40 (paper 42.2 / 37.7 / 24.4 %).
 # * t_end 0.4 s: the lightly damped response needs ~0.18 s to settle (paper run length unknown).
 # * L1 0.08 pu, transformer 0.06 + j0.005 pu: schema defaults. Steady start at v_d 0.1,
 #   v_q 0 is exact (i 0.04 / 0.03 pu, far from the current and modulation limits).
