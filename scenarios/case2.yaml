@@ -6,12 +6,13 @@
 # PLANT CALIBRATION (DESIGN.md section 6), the same as Case 1 (no "none" figure to aim at):
 # * kP / kI read as PSCAD gain and integral time constant: IBR2 kp 0.1 pu V / pu A, ti 1 ms
 #   (ki 100 pu/s); IBR3 kp 0.18, ti 1.5 ms (ki 120 pu/s); per unit on each inverter's rating;
+# * feed-forward voltage low-pass filtered with 0.15 ms, as in Cases 1, 3 and 4 (one plant);
 # * converter-side inductance L1 = 0.2 pu on both, as Case 1 chose it; C 0.074 pu and
 #   transformer 0.06 + j0.005 pu are the schema defaults; CIGRE loads as in Case 1.
-# * measured baseline (i_d 0 -> 1.0 pu together): IBR2 54.4 % overshoot, S_e 5.19, settles
+# * measured baseline before the feed-forward filter (i_d 0 -> 1.0 pu together): IBR2 54.4 % overshoot, S_e 5.19, settles
 #   in 38 ms (Case 1's IBR1 with the same gains and L1: 54.3 %); IBR3 39.6 %, S_e 3.92,
 #   22 ms. With the default L1 0.08 pu: IBR2 40.9 %, IBR3 26.4 %.
-# MEASURED (2000 episodes, both agents at once, 32 s wall): RL-SPAACE IBR2 7.0 % / S_e 3.65,
+# MEASURED before the feed-forward filter (2000 episodes, both agents at once, 32 s wall): RL-SPAACE IBR2 7.0 % / S_e 3.65,
 #   IBR3 4.7 % / 3.10 (paper 7.7 / 6.75 and 12.5 / 6.89; S_e depends on the sampling).
 name: case2
 description: Simultaneous i_d steps at IBR2 and IBR3 with one agent each (paper Case 2)
@@ -24,11 +25,11 @@ simulation:
   comm_interval_s: 1.0e-4
 inverters:
   - name: IBR2                   # bus 5, 1 MVA
-    grid_following: {current_kp_pu: 0.1, current_ti_s: 1.0e-3}
+    grid_following: {current_kp_pu: 0.1, current_ti_s: 1.0e-3, feedforward_filter_tau_s: 1.5e-4}
     filter: {l1_pu: 0.2, r1_pu: 0.003, c_pu: 0.074}
     tracked_variable: i_d
   - name: IBR3                   # bus 6, 0.5 MVA
-    grid_following: {current_kp_pu: 0.18, current_ti_s: 1.5e-3}
+    grid_following: {current_kp_pu: 0.18, current_ti_s: 1.5e-3, feedforward_filter_tau_s: 1.5e-4}
     filter: {l1_pu: 0.2, r1_pu: 0.003, c_pu: 0.074}
     tracked_variable: i_d
 events:

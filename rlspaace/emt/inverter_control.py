@@ -196,8 +196,10 @@ def control_step(par, st, v_abc, i_abc, dt_s, e_out):
         if par[P_DECOUPLE] != 0.0:
             id_ref -= par[P_C_PU] * v_q
             iq_ref += par[P_C_PU] * v_d
-        st[S_X_VD] += par[P_KI_VD] * err_d * dt_s
-        st[S_X_VQ] += par[P_KI_VQ] * err_q * dt_s
+        # anti-windup: hold the voltage integrators while the current reference is limited
+        if id_ref * id_ref + iq_ref * iq_ref <= par[P_I_LIMIT_PU] * par[P_I_LIMIT_PU]:
+            st[S_X_VD] += par[P_KI_VD] * err_d * dt_s
+            st[S_X_VQ] += par[P_KI_VQ] * err_q * dt_s
     st[S_OMEGA] = omega
     e_d, e_q = _current_loop(par, st, v_d, v_q, i_d, i_q, id_ref, iq_ref, omega, dt_s)
     theta_next = theta + omega * dt_s
