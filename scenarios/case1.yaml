@@ -51,8 +51,21 @@ controllers:
   # only 0.04 pu of undershoot, which releasing any held x'_sp crosses; the agent then learns
   # to park x'_sp above the target for good (seen: x settles at 0.29 pu). DESIGN.md reads the
   # limit as a band beyond the target; this keeps that and scales it with the step.
-  rl_spaace: {penalty_lambda: 0.1, gamma: 0.99, epsilon_start: 0.3, epsilon_end: 0.1,
-              limit_reference: setpoint_or_step}
+  # e ranges cover the baseline's excursions (57 % overshoot is e_norm -0.57; the 230 %
+  # undershoot at 0.2 pu is e_norm +0.58): the defaults (-0.3 / +0.3 edges) clip them into the
+  # edge bins. de/dt over +-2000 /s: the fastest normalised rate of this loop is ~1500 /s.
+  # Measured: decrease 142 % -> 115 %, increase 12.4 % -> 8.8 %.
+  rl_spaace:
+    paradigms:
+      increase: {actions_m: [0.0, 0.2375, 0.475, 0.7125, 0.95], e_range: [-0.7, 1.05],
+                 de_dt_range_per_s: [-2000.0, 2000.0], normalise_by: step_size}
+      decrease: {actions_m: [0.0, 0.4375, 0.875, 1.3125, 1.75], e_range: [-1.05, 0.7],
+                 de_dt_range_per_s: [-2000.0, 2000.0], normalise_by: step_size}
+    penalty_lambda: 0.1
+    gamma: 0.99
+    epsilon_start: 0.3
+    epsilon_end: 0.1
+    limit_reference: setpoint_or_step
 training:
   distributions:
     - {kind: setpoint_increase, from_pu: 0.0, to_min_pu: 0.1, to_max_pu: 1.1}
