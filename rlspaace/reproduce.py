@@ -146,7 +146,7 @@ def _section(case, s, rows, tuned, gen, figs, results_dir, train_info, wall) -> 
     if train_info:
         lines += [f"Training: {train_info}.", ""]
     lines += [f"Generalisation over {N_GENERALISATION} random training-distribution events (seed not used in "
-              "training), peak excursion % of the step (set point paradigms) or of the pre-event value "
+              "training; SPAACE with the tuned m and t_pred where tuned), peak excursion % of the step (set point paradigms) or of the pre-event value "
               "(disturbances):", "", "| controller | mean | std | median | max |", "|---|---|---|---|---|"]
     for c, g in gen.items():
         lines.append(f"| {c} | {g['mean']:.1f} | {g['std']:.1f} | {g['median']:.1f} | {g['max']:.1f} |")
