@@ -77,6 +77,7 @@ class TrainerSettings:
     decay_episodes: int | None = None  # episodes to reach epsilon_end; None: n_episodes
     patience: int = 50  # converged when the decision matrices are unchanged this many episodes
     min_episodes: int = 0  # never declare convergence before this many episodes
+    change_tolerance: int = 0  # an episode is "unchanged" if at most this many states changed
 
     def validate(self) -> None:
         bad = []
@@ -92,6 +93,8 @@ class TrainerSettings:
             bad.append("exponential schedule needs epsilon_start, epsilon_end > 0")
         if self.patience < 1:
             bad.append("patience >= 1")
+        if self.change_tolerance < 0:
+            bad.append("change_tolerance >= 0")
         if self.decay_episodes is not None and self.decay_episodes < 1:
             bad.append("decay_episodes >= 1 or None")
         if bad:
@@ -151,7 +154,7 @@ def train(
         dm = tables.decision_matrices()
         changes = int(np.count_nonzero(dm != dm_prev))
         dm_prev = dm
-        unchanged = unchanged + 1 if changes == 0 else 0
+        unchanged = unchanged + 1 if changes <= settings.change_tolerance else 0
 
         row = {
             "episode": episode,

@@ -598,6 +598,11 @@ class TrainingSpec(_Model):
     patience_episodes: int = Field(
         50, ge=1, description="stop when the decision matrix is unchanged for this many successive episodes"
     )
+    convergence_tolerance_states: int = Field(
+        0, ge=0,
+        description="an episode counts as unchanged when at most this many states changed their greedy action "
+                    "(0: the strict reading; with epsilon > 0 exploration keeps adding states)",
+    )
     episode_length_s: float = Field(0.3, gt=0, description="simulated time of one episode, s")
     settle_time_s: float = Field(0.2, gt=0, description="time from the start of an episode to its event, s")
 

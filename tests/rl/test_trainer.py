@@ -124,3 +124,21 @@ def test_epsilon_schedules():
     assert short.epsilon(2) == pytest.approx(0.1) and short.epsilon(50) == pytest.approx(0.1)
     with pytest.raises(ValueError, match="epsilon_schedule"):
         TrainerSettings(epsilon_schedule="cosine").validate()
+
+
+def test_change_tolerance_lets_a_noisy_decision_matrix_converge():
+    """With epsilon > 0 a few states keep changing; a tolerance declares convergence, 0 does not."""
+    from rlspaace.rl.toy import ToyPlant, ZETA_60_PERCENT, step_sampler
+    from rlspaace.control.layout import make_par
+    from rlspaace.rl.tables import AgentTables
+    from rlspaace.rl.trainer import TrainerSettings, train
+
+    par = make_par("rl_spaace", comm_interval_s=1e-4, n_e=10, n_de=10)[None, :]
+    plant = ToyPlant(par=par, omega_rad_s=np.array([700.0]), zeta=np.array([ZETA_60_PERCENT]))
+    results = {}
+    for tol in (0, 10_000):
+        tables = AgentTables.allocate(1, 100, 7)
+        st = TrainerSettings(n_episodes=120, patience=5, change_tolerance=tol, max_decisions_per_episode=400)
+        results[tol] = train(tables, plant.run_episode, step_sampler(0.0, 0.1, 1.1), np.random.default_rng(0), st)
+    assert results[10_000].converged and results[10_000].episodes == 5
+    assert results[0].episodes > 5
