@@ -59,20 +59,22 @@ CASES = {
 }
 
 
-def time_case(name: str, n_steps: int = 20000, repeats: int = 3) -> dict:
+def time_case(name: str, n_steps: int = 20000, repeats: int = 7) -> dict:
+    """us per step: best and median of `repeats` runs (the machine is shared: the best is
+    the engine's own cost, the median what a user sees on a busy day)."""
     make, events, _ = CASES[name]
     plant = make()
     sim = Simulation(plant, events(), comm_interval_s=1e-4, record_interval_s=1e-4, record_nodes=False)
     sim.run(10 * DT_S)  # compile / load from cache
-    best = float("inf")
+    walls = []
     t_end = n_steps * DT_S
     for _ in range(repeats):
         sim.reset()
-        tr = sim.run(t_end)
-        best = min(best, tr.wall_s)
-    us = best / n_steps * 1e6
-    return {"name": name, "us_per_step": us, "rtf": t_end / best, "n_steps": n_steps,
-            "n_nodes": plant.net.n_nodes, "n_elements": len(plant.el.names)}
+        walls.append(sim.run(t_end).wall_s)
+    best = min(walls)
+    return {"name": name, "us_per_step": best / n_steps * 1e6, "rtf": t_end / best,
+            "us_per_step_median": float(np.median(walls)) / n_steps * 1e6, "n_steps": n_steps,
+            "repeats": repeats, "n_nodes": plant.net.n_nodes, "n_elements": len(plant.el.names)}
 
 
 def cold_start_s(name: str) -> float:
