@@ -135,8 +135,10 @@ def controller_rows(s: Scenario, controller: str, spaace_override: dict | None =
         pars = [getattr(rl.paradigms, p) for p in PARADIGMS]
         rows.append(make_par(
             kind, agent=agents.get(inv.name, 0), comm_interval_s=comm,
-            settle_band=rl.settle_band, settle_count=rl.settle_hold_decisions, limit_band=rl.limit_band,
+            settle_band=rl.settle_band, trigger_band=rl.trigger_band, settle_count=rl.settle_hold_decisions,
+            limit_band=rl.limit_band,
             limit_of_step=rl.limit_reference == "setpoint_or_step", pass_in_band=rl.pass_through_in_band,
+            violation_terminal=rl.violation_terminal,
             dist_scale_mode=DIST_SCALE_SETPOINT if rl.paradigms.disturbance.normalise_by == "setpoint"
             else DIST_SCALE_FIXED,
             lam=rl.penalty_lambda, gamma=rl.gamma, violation_reward=rl.violation_reward,

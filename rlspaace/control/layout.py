@@ -69,7 +69,8 @@ P_N_E = 18  # number of e_norm bins
 P_N_DE = 19  # number of de_norm/dt bins
 P_LIMIT_OF_STEP = 20  # 1: set point steps measure the limit band on max(|x_sp|, |step|)
 P_PASS_IN_BAND = 21  # 1: inside the settle band x'_sp = x_sp (eq. 1 'otherwise'), as forced action m = 0
-P_PARADIGM_BASE = 22  # first slot of the per-paradigm blocks
+P_VIOLATION_TERMINAL = 22  # 1: a limit violation ends the transient while learning (paper); 0: reward only
+P_PARADIGM_BASE = 23  # first slot of the per-paradigm blocks
 
 # --- par: per-paradigm block, at P_PARADIGM_BASE + p * PB_SIZE + PB_* -----------------------
 PB_E_LO = 0  # 1, lower edge of the e_norm range
@@ -146,6 +147,7 @@ def make_par(
     limit_band: float = 0.2,
     limit_of_step: bool = False,
     pass_in_band: bool = True,
+    violation_terminal: bool = True,
     scale_floor: float = 0.1,
     dist_scale_mode: int = DIST_SCALE_SETPOINT,
     lam: float = 0.1,
@@ -205,6 +207,7 @@ def make_par(
     par[P_LIMIT_BAND] = limit_band
     par[P_LIMIT_OF_STEP] = 1.0 if limit_of_step else 0.0
     par[P_PASS_IN_BAND] = 1.0 if pass_in_band else 0.0
+    par[P_VIOLATION_TERMINAL] = 1.0 if violation_terminal else 0.0
     par[P_SCALE_FLOOR] = scale_floor
     par[P_DIST_SCALE_MODE] = dist_scale_mode
     par[P_LAMBDA] = lam

@@ -26,6 +26,7 @@ from rlspaace.control.layout import (
     P_DIST_SCALE_MODE,
     P_LIMIT_BAND,
     P_LIMIT_OF_STEP,
+    P_VIOLATION_TERMINAL,
     P_SCALE_FLOOR,
     P_SETTLE_BAND,
     P_SETTLE_COUNT,
@@ -140,7 +141,7 @@ def classify(par, st, x_sp, x, t_s, learn):
     else:
         st[ST_SETTLE_RUN] = 0.0
 
-    if viol and learn:
+    if viol and learn and par[P_VIOLATION_TERMINAL] != 0.0:
         st[ST_ACTIVE] = 0.0
         st[ST_LOCKED] = 1.0
         st[ST_TERMINAL_REASON] = REASON_VIOLATION

@@ -504,6 +504,10 @@ class RlSpaaceSettings(_Model):
     settle_band: float = Field(
         0.02, gt=0, lt=1, description="|e| below this fraction (of |step| or |x_sp|) counts as settled"
     )
+    trigger_band: float = Field(
+        0.05, gt=0, lt=1,
+        description="a disturbance transient starts when |e| exceeds this fraction of |x_sp| (above settle_band)",
+    )
     settle_hold_decisions: int = Field(10, ge=1, description="decisions inside the band before the transient ends")
     limit_band: float = Field(0.2, gt=0, description="overshoot/undershoot limit beyond the target, fraction of |x_sp|")
     pass_through_in_band: bool = Field(
@@ -513,10 +517,17 @@ class RlSpaaceSettings(_Model):
         "setpoint",
         description="the limit band is a fraction of |x_sp| (paper) or, for set point steps, of max(|x_sp|, |step|)",
     )
-    violation_reward: float = Field(-1000.0, lt=0, description="reward for leaving the limit band (episode ends)")
+    violation_reward: float = Field(-1000.0, lt=0, description="reward for a decision beyond the limit band")
+    violation_terminal: bool = Field(
+        True, description="a limit violation ends the training transient (paper); false: it is only penalised",
+    )
 
     @model_validator(mode="after")
     def _eps(self) -> "RlSpaaceSettings":
+        if self.trigger_band <= self.settle_band:
+            raise _nested_error([(
+                "trigger_band", f"trigger_band = {self.trigger_band!r} must exceed settle_band = {self.settle_band!r}"
+            )])
         if self.epsilon_end > self.epsilon_start:
             raise _nested_error([(
                 "epsilon_end", f"epsilon_end = {self.epsilon_end!r} exceeds epsilon_start = {self.epsilon_start!r}"
