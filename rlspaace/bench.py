@@ -144,16 +144,26 @@ def dpsim_reference() -> dict:
         return {"name": "dpsim-single-inverter", "skipped": f"failed: {out.stderr.strip()[-300:]}"}
 
 
-def run_all(n_steps: int = 20000) -> list[dict]:
-    """Every benchmark, side by side in one run (DPsim first, while the machine is as it is)."""
-    dps = dpsim_reference()
+def run_all(n_steps: int = 20000, rounds: int = 3) -> list[dict]:
+    """Every benchmark in one run. The DPsim reference and our single-inverter case are
+    timed in alternation, `rounds` times, so both see the same machine (its speed drifts
+    by up to 2x over minutes here); the speed-up is the ratio of the two medians."""
+    ours, theirs = [], []
+    dps = {"name": "dpsim-single-inverter", "skipped": "not run"}
+    for _ in range(rounds):
+        dps = dpsim_reference()
+        if "us_per_step" in dps:
+            theirs.append(dps["us_per_step"])
+        ours.append(time_case("single-inverter", n_steps, repeats=3)["us_per_step"])
     rows = []
     for name in CASES:
         r = time_case(name, n_steps)
         r["cold_start_s"] = cold_start_s(name)
         rows.append(r)
-    if "us_per_step" in dps:
-        rows[0]["speedup_vs_dpsim"] = dps["us_per_step"] / rows[0]["us_per_step"]
+    if theirs:
+        dps["us_per_step_rounds"] = theirs
+        rows[0]["us_per_step_rounds"] = ours
+        rows[0]["speedup_vs_dpsim"] = float(np.median(theirs) / np.median(ours))
     rows.append(dps)
     rows.append(training_rate())
     return rows
