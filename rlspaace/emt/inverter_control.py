@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 MODE_GRID_FOLLOWING = 0
@@ -210,6 +209,3 @@ def control_step(par, st, v_abc, i_abc, dt_s, e_out):
     st[S_THETA] = theta_next
     dq_to_abc(e_d * vb, e_q * vb, theta_next, e_out)
 
-
-def new_state() -> np.ndarray:
-    return np.zeros(N_STATE)

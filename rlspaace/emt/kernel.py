@@ -277,9 +277,6 @@ R_M = 10          # modulation magnitude
 R_SAT = 11        # limit active (0/1)
 N_REC = 12
 
-_MEAS_SLOT = (ic.S_ID, ic.S_IQ, ic.S_VD, ic.S_VQ)
-_REF_SLOT = (ic.S_REF_ID, ic.S_REF_IQ, ic.S_REF_VD, ic.S_REF_VQ)
-
 
 @njit(cache=True)
 def _meas(inv_st_k, var):
