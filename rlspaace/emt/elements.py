@@ -176,15 +176,17 @@ class FrozenElements:
 
 
 def companion(el: FrozenElements, dt_s: float):
-    """Trapezoidal companion matrices (Y, Hv, Hi) of every element, each (n, 3, 3).
+    """Trapezoidal companion matrices (Y, Hv, Hi, Hb) of every element, each (n, 3, 3).
 
-    i_n = Y u_n + h_n,  h_{n+1} = Hv u_n + Hi i_n.
+    i_n = Y u_n + h_n,  h_{n+1} = Hv u_n + Hi i_n (trapezoidal step dt), or for RL
+    elements h = Hb i_n before a backward-Euler half step (Hb = Y 2L/dt; same Y).
     G elements get Y from the closed/open state in the kernel (Hv = Hi = 0).
     """
     n = el.n
     y = np.zeros((n, 3, 3))
     hv = np.zeros((n, 3, 3))
     hi = np.zeros((n, 3, 3))
+    hb = np.zeros((n, 3, 3))
     eye = np.eye(3)
     for e in range(n):
         if el.kind[e] == KIND_RL:
@@ -193,6 +195,7 @@ def companion(el: FrozenElements, dt_s: float):
             y[e] = ye
             hv[e] = ye
             hi[e] = ye @ (2.0 * el.l_h[e] / dt_s - el.r_ohm[e])
+            hb[e] = ye @ (2.0 * el.l_h[e] / dt_s)
         elif el.kind[e] == KIND_C:
             ye = 2.0 * el.c_f[e] / dt_s
             y[e] = ye
@@ -200,4 +203,4 @@ def companion(el: FrozenElements, dt_s: float):
             hi[e] = -eye
         else:
             y[e] = el.g_on_s[e] if (el.group[e] < 0 or el.group_closed[el.group[e]]) else el.g_off_s[e]
-    return y, hv, hi
+    return y, hv, hi, hb

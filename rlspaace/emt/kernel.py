@@ -26,7 +26,7 @@ from rlspaace.emt.sparse_lu import factor, solve
 #: c_full / c_diag (simple C), gen_el (general incidence, e.g. Dyn1 transformers);
 #: G elements live only in the matrix.
 Net = namedtuple("Net", [
-    "n_nodes", "nodes", "incidence", "y", "hv", "hi", "na", "nb",
+    "n_nodes", "nodes", "incidence", "y", "hv", "hi", "hb", "na", "nb",
     "rl_full", "rl_diag", "c_full", "c_diag", "gen_el",
     "g_on", "g_off", "group", "g_el", "g_fixed",
     "l_ptr", "l_col", "u_ptr", "u_col",
@@ -93,6 +93,48 @@ def rhs_from_history(net, st):
                 for p in range(3):
                     acc += net.incidence[e, p, r] * st.h_el[e, p]
                 rhs[net.nodes[e, r]] -= acc
+
+
+@njit(cache=True)
+def backward_euler_history(net, st):
+    """Histories for a backward-Euler half step from the present state (i, v).
+
+    Critical damping adjustment: after a discontinuity (a switch, fault or load operation,
+    or a start from rest) the trapezoidal rule turns any inconsistency of an algebraic
+    node into a sustained two-step oscillation. Two backward-Euler steps of dt/2 damp it;
+    they have the very same conductances as a trapezoidal step of dt (Y = (R + 2L/dt)^-1,
+    2C/dt), so the factorised matrix is reused. RL: h = Y (2L/dt) i; C: h = -Y u.
+    """
+    v = st.v
+    h = st.h_el
+    for lst in (net.rl_full, net.rl_diag, net.gen_el):
+        for q in range(lst.shape[0]):
+            e = lst[q]
+            for p in range(3):
+                acc = 0.0
+                for r in range(3):
+                    acc += net.hb[e, p, r] * st.i_el[e, r]
+                h[e, p] = acc
+    for lst in (net.c_full, net.c_diag):
+        for q in range(lst.shape[0]):
+            e = lst[q]
+            a = net.na[e]
+            b = net.nb[e]
+            for p in range(3):
+                acc = 0.0
+                for r in range(3):
+                    acc -= net.y[e, p, r] * (v[a + r] - v[b + r])
+                h[e, p] = acc
+    rhs_from_history(net, st)
+
+
+@njit(cache=True)
+def damped_step(net, st, t_s, dt_s):
+    """One step to t_s as two backward-Euler half steps (then trapezoidal histories)."""
+    backward_euler_history(net, st)
+    network_step(net, st, t_s - 0.5 * dt_s)
+    backward_euler_history(net, st)
+    network_step(net, st, t_s)
 
 
 @njit(cache=True)
@@ -304,7 +346,7 @@ def _set_ref(inv_st_k, var, value):
 @njit(cache=True)
 def run(net, st, inv_par, inv_conv, inv_cap, sup_var, sup_every, xsp, issued,
         sup_par, sup_st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used,
-        rng, learn, epsilon, stop_step,
+        rng, learn, epsilon, stop_step, damp_first,
         ev_step, ev_kind, ev_i0, ev_i1, ev_val, ev_next,
         step0, n_steps, dt_s, rec_every, rec_t, rec_inv, rec_v, rec_next,
         v_bound, i_bound_pu, diag):
@@ -318,7 +360,8 @@ def run(net, st, inv_par, inv_conv, inv_cap, sup_var, sup_every, xsp, issued,
     transient end: a training episode needs nothing after that.
 
     Events (sorted by step) are applied at the start of their step; a switch event
-    re-stamps and re-factorises the nodal matrix. Every `rec_every` steps one record
+    re-stamps and re-factorises the nodal matrix, and that step is taken as two damped
+    half steps (damped_step), as is the first step when damp_first (a start from rest). Every `rec_every` steps one record
     row is written and the state is checked for NaN or runaway values; on failure
     diag = [step, kind (0 node voltage, 1 inverter current), index, value].
     ev_next and rec_next are one-element arrays updated in place (resumable runs).
@@ -350,7 +393,10 @@ def run(net, st, inv_par, inv_conv, inv_cap, sup_var, sup_every, xsp, issued,
                 diag[1] = 2
                 diag[2] = bad
                 return STATUS_SINGULAR
-        network_step(net, st, t_s)
+        if refactor or (damp_first and step == step0):
+            damped_step(net, st, t_s, dt_s)
+        else:
+            network_step(net, st, t_s)
         for k in range(n_inv):
             cap = inv_cap[k]
             el = inv_conv[k]

@@ -135,7 +135,7 @@ class Plant:
                 simple[e] = True
                 na[e] = nodes[e, 0]
                 nbk[e] = nodes[e, 3]
-        y, hv, hi = companion(el, self.dt_s)
+        y, hv, hi, hb = companion(el, self.dt_s)
         # fixed part of G (every element without a switch group); block pattern of G
         g_fixed = np.zeros((n, n))
         bpat_new = np.eye(nb, dtype=bool)
@@ -167,7 +167,7 @@ class Plant:
         src_phase = [asm.grid_angle_rad] + [0.0] * len(inverters)
         as_i = lambda x: np.array(x, dtype=np.int64)  # noqa: E731
         self.net = Net(
-            n_nodes=n, nodes=nodes, incidence=el.incidence.copy(), y=y, hv=hv, hi=hi, na=na, nb=nbk,
+            n_nodes=n, nodes=nodes, incidence=el.incidence.copy(), y=y, hv=hv, hi=hi, hb=hb, na=na, nb=nbk,
             rl_full=as_i([e for e in rl_el if not diagonal(e)]), rl_diag=as_i([e for e in rl_el if diagonal(e)]),
             c_full=as_i([e for e in c_el if not diagonal(e)]), c_diag=as_i([e for e in c_el if diagonal(e)]),
             gen_el=as_i(gen_el),

@@ -161,6 +161,7 @@ class Simulation:
         status = K.run(p.net, self.state, p.inv_par, p.inv_conv, p.inv_cap, self.sup_var,
                        self.sup_every, self.xsp, self.issued, self.sup_par, self.sup_st,
                        *self.tables.arrays(), rng, bool(learn), float(epsilon), stop_step,
+                       bool(self.from_rest and self.step == 1),
                        self.ev_step, self.ev_kind, self.ev_i0,
                        self.ev_i1, self.ev_val, self.ev_next, self.step, n_steps, p.dt_s,
                        self.rec_every, rec_t, rec_inv, rec_v, rec_next, p.v_bound, 50.0, diag)

@@ -44,13 +44,17 @@ def test_rl_step_current_err_1p25e7():
     """Series RL (R 1 + 1 ohm, L 10 mH, tau 5 ms) over 5 tau: source current (sampled
     from the state every 0.2 ms) and the load-resistor voltage R_load i (every step).
 
-    Measured 1.25e-7 for both. Estimate (dt/tau)^2/12 = 3.3e-7 (bound 2x: 6.7e-7).
+    Measured 9.5e-7 (1.25e-7 before the first step was damped). Estimate: the start from
+    rest is taken as two backward-Euler half steps (critical damping adjustment), whose
+    local error is 2 * (1/2) (dt/2 / tau)^2 = (dt/tau)^2/4 = 1.0e-6, plus the trapezoidal
+    (dt/tau)^2/12 = 3.3e-7 of the rest; bound 2x their sum.
     """
     tr, nodes, ts, i = _rl(DT)
     r_tot = RL["r_ohm"] + RL["r_load_ohm"]
     i_ref = analytic.rl_step_current(ts, V, r_tot, RL["l_h"])
     v_ref = RL["r_load_ohm"] * analytic.rl_step_current(tr.t_s, V, r_tot, RL["l_h"])
-    bound = 2 * (DT * r_tot / RL["l_h"]) ** 2 / 12
+    x = DT * r_tot / RL["l_h"]
+    bound = 2 * (x**2 / 12 + x**2 / 4)
     assert _rel(i, i_ref[:, None] * PHASE) < bound
     assert _rel(tr.v_node_v[:, nodes], v_ref[:, None] * PHASE) < bound
 
@@ -58,14 +62,17 @@ def test_rl_step_current_err_1p25e7():
 def test_rc_step_capacitor_voltage_err_3p1e6():
     """Series RC (10 ohm, 100 uF, tau 1 ms) over 20 tau, capacitor voltage every step.
 
-    Measured 3.07e-6. Estimate (dt/tau)^2/12 = 8.3e-6 (bound 2x). The source current of
-    this circuit is wrong from rest (test_engine_bugs.py), so only v_C is checked here.
+    Measured 2.47e-5 (3.07e-6 before the first step was damped): the damped start's
+    (dt/tau)^2/4 = 2.5e-5, as in test_rl_step_current; plus (dt/tau)^2/12 = 8.3e-6 for the
+    trapezoidal steps; bound 2x their sum. The source current is checked in
+    test_engine_bugs.py.
     """
     plant, src, nodes = dc_plant("rc", V, RC["r_ohm"], 0.0, RC["c_f"], DT)
     tr = PassiveSimulation(plant, from_rest=True, record_interval_s=DT).run(0.02)
     v_ref = analytic.rc_step_voltage(tr.t_s, V, RC["r_ohm"], RC["c_f"])
     tau = RC["r_ohm"] * RC["c_f"]
-    assert _rel(tr.v_node_v[:, nodes], v_ref[:, None] * PHASE) < 2 * (DT / tau) ** 2 / 12
+    x = DT / tau
+    assert _rel(tr.v_node_v[:, nodes], v_ref[:, None] * PHASE) < 2 * (x**2 / 12 + x**2 / 4)
 
 
 def _rlc(dt, t_end=0.02, sample_every_s=2e-4):

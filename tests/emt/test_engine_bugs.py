@@ -1,6 +1,5 @@
-"""Engine defects found while validating (xfail strict: each turns into an XPASS failure
-once the engine is fixed, so the marker must then be removed). Not fixed here: the
-tests' part of the tree is tests/ only. Numbers are measured at dt = 10 us."""
+"""Engine defects found while validating, all four now fixed; each test guards its fix.
+Numbers are measured at dt = 10 us."""
 
 from __future__ import annotations
 
@@ -27,13 +26,7 @@ def test_simulation_of_a_plant_without_inverters():
     Simulation(plant, from_rest=True).run(0.001)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "rlspaace/emt/plant.py rest_state() sets i_0 = 0 and h_1 = Hv e_src for every R-L "
-    "element; for an R-L element with L = 0 (a resistive source, legal per elements.py) the "
-    "law is algebraic, i_0 = u_0/R, and since Hi = -1 the inconsistency never decays: the "
-    "source current of a series RC from rest alternates 19.90, -0.20, 19.70, -0.39 A ... "
-    "instead of 9.90, 9.80, 9.70 A. Setting i_0 = Y u_0 alone breaks KCL with the capacitor "
-    "(i_C(0+) = V/R too): a consistent t = 0+ solve or critical damping adjustment is needed."))
+# fixed by the critical damping adjustment of the first step from rest (kernel.damped_step)
 def test_rc_source_current_from_rest():
     v, r, c = 100.0, 10.0, 100e-6
     plant, src, _ = dc_plant("rc", v, r, 0.0, c, DT)
@@ -43,16 +36,7 @@ def test_rc_source_current_from_rest():
     assert np.abs(i[:, 0] - i_ref).max() / (v / r) < 1e-4  # measured 1.0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "rlspaace/emt/plant.py:348-374 rest_state(): all node voltages are set to 0 at t = 0 "
-    "while the source EMF is applied; nodes joined only by inductive branches and "
-    "resistive switches (bus 0, the Dyn1 delta side, and grid.t) have an algebraic "
-    "voltage (the inductive divider) that is not 0 at t = 0+, and the trapezoidal rule "
-    "never damps the resulting two-step oscillation there: from rest on the CIGRE network "
-    "bus 0 carries +-0.951 pu (of 93.9 kV) alternating every step, unchanged from 0.1 s to "
-    "1 s, while its 60 Hz part is right to 2e-7 (test_cigre_steady_state). A consistent "
-    "start (solve the t = 0+ network for the node voltages, or damp the first steps, e.g. "
-    "critical damping adjustment) would remove it."))
+# fixed by the critical damping adjustment of the first step from rest (kernel.damped_step)
 def test_from_rest_no_numerical_oscillation_at_bus0():
     net = cigre_mv_na()
     plant = Plant(assemble(net, {"S4": True}, []), [], DT, 60.0)
