@@ -34,6 +34,15 @@ events:
   - {kind: fault, label: fault, t_s: 0.25, bus: 5, fault_type: three_phase, resistance_ohm: 0.01}
 controllers:
   rl_spaace:
+    # Selected on the TRAINING distribution (50 random faults, seed + 2000003, apart from the
+    # training and the report's generalisation seeds), never on the evaluation event: mean
+    # peak of RL-SPAACE 32.6 % with the paper's reading (a violation ends learning), 31.4 %
+    # without that, 29.9 % also triggering at 2.5 % (30.1 % with gamma 0.95); tuned SPAACE
+    # 28.1 %, none 35.9 %. The 20 % band is crossed in every severe fault, and ending the
+    # transient there left the agent without a policy for the rest of the rise (seen: it
+    # released x'_sp mid-rise in never-visited states).
+    violation_terminal: false
+    trigger_band: 0.025
     paradigms:
       disturbance: {actions_m: [-0.8, -0.5333333333, -0.2666666667, 0.0, 0.2666666667, 0.5333333333, 0.8],
                     e_range: [-0.5, 0.5], de_dt_range_per_s: [-2000.0, 2000.0], normalise_by: setpoint}
