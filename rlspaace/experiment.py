@@ -196,10 +196,19 @@ def simulate(s: Scenario, *, controller: str, results_dir: Path, output: Path | 
 
 # -- benchmarks, tuning, plots -----------------------------------------------------------------
 def bench(*, scenario: Scenario | None = None, n_steps: int = 20000) -> list[dict]:
-    """The engine benchmarks (rlspaace.bench); one JSON object per benchmark."""
+    """The engine benchmarks (rlspaace.bench), or with a scenario the timing of its own
+    plant over its whole run (baseline, best of 3); one JSON object per benchmark."""
     from rlspaace import bench as B
 
-    return B.run_all(n_steps)
+    if scenario is None:
+        return B.run_all(n_steps)
+    plant = build_plant(scenario)
+    run_scenario(scenario, "baseline", plant=plant)  # compile / load from cache
+    walls = [run_scenario(scenario, "baseline", plant=plant).wall_s for _ in range(3)]
+    n = scenario.simulation.n_steps
+    best = min(walls)
+    return [{"name": scenario.name, "us_per_step": best / n * 1e6, "rtf": scenario.simulation.t_end_s / best,
+             "n_steps": n, "n_nodes": plant.net.n_nodes, "n_elements": len(plant.el.names)}]
 
 
 SPAACE_GRID_M = (0.1, 0.2, 0.4, 0.6, 0.8)
