@@ -66,3 +66,10 @@ def test_evaluate_without_training_is_a_user_error(tmp_path):
     r = CliRunner().invoke(app, ["evaluate", str(CASE1), "--results-dir", str(tmp_path)])
     assert r.exit_code == 2
     assert "run `rlspaace train`" in r.output
+
+
+def test_bench_of_a_scenario_prints_json_rows():
+    r = CliRunner().invoke(app, ["bench", str(CASE1), "--json"])
+    assert r.exit_code == 0, r.output
+    rows = json.loads(r.output[r.output.index("["):])
+    assert rows[0]["name"] == "case1" and rows[0]["us_per_step"] > 0 and rows[0]["n_steps"] == 30000
