@@ -16,6 +16,7 @@ from rlspaace.store import atomic_path  # noqa: E402
 
 
 def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=120, format="png")
     plt.close(fig)
@@ -43,6 +44,12 @@ def plot_file(path: Path, out_dir: Path) -> list[Path]:
                 axes[0, 0].legend(loc="best", fontsize=8)
                 axes[-1, 0].set_xlabel("time (s)")
                 made.append(_save(fig, out_dir / f"response_{inv}.png"))
+        ranges = {}
+        if "hyperparameters" in f and "rl_spaace" in f["hyperparameters"].attrs:
+            import json
+
+            paradigms = json.loads(f["hyperparameters"].attrs["rl_spaace"]).get("paradigms", {})
+            ranges = {k: (v["e_range"], v["de_dt_range_per_s"]) for k, v in paradigms.items()}
         if "agents" in f:
             for inv in f["agents"]:
                 for par in f["agents"][inv]:
@@ -52,11 +59,16 @@ def plot_file(path: Path, out_dir: Path) -> list[Path]:
                     fig, ax = plt.subplots(figsize=(8, 3.5))
                     cmap = plt.get_cmap("viridis", len(m))
                     shown = np.ma.masked_less(dm, 0)
-                    im = ax.imshow(shown, aspect="auto", origin="lower", cmap=cmap, vmin=-0.5, vmax=len(m) - 0.5)
+                    extent = None
+                    if par in ranges:
+                        (e_lo, e_hi), (de_lo, de_hi) = ranges[par]
+                        extent = (de_lo, de_hi, e_lo, e_hi)
+                    im = ax.imshow(shown, aspect="auto", origin="lower", cmap=cmap, vmin=-0.5, vmax=len(m) - 0.5,
+                                   extent=extent)
                     cb = fig.colorbar(im, ax=ax, ticks=range(len(m)))
                     cb.ax.set_yticklabels([f"m={v:g}" for v in m])
-                    ax.set_xlabel("de/dt bin")
-                    ax.set_ylabel("e bin")
+                    ax.set_xlabel("d(e/scale)/dt (1/s)" if extent else "de/dt bin")
+                    ax.set_ylabel("e / scale" if extent else "e bin")
                     ax.set_title(f"decision matrix {inv} {par} (blank: never visited)")
                     made.append(_save(fig, out_dir / f"decision_{inv}_{par}.png"))
         if "training_curve" in f:
