@@ -73,3 +73,12 @@ def test_bench_of_a_scenario_prints_json_rows():
     assert r.exit_code == 0, r.output
     rows = json.loads(r.output[r.output.index("["):])
     assert rows[0]["name"] == "case1" and rows[0]["us_per_step"] > 0 and rows[0]["n_steps"] == 30000
+
+
+def test_plot_writes_decision_matrices_and_training_curve(trained, tmp_path):
+    r = CliRunner().invoke(app, ["plot", str(trained / "case1" / "training.h5"), "--out", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    names = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert names == ["decision_IBR1_decrease.png", "decision_IBR1_disturbance.png",
+                     "decision_IBR1_increase.png", "training_curve.png"]
+    assert all(p.stat().st_size > 5000 for p in tmp_path.glob("*.png"))
