@@ -34,6 +34,13 @@ events:
   - {kind: load_energisation, label: load, t_s: 0.25, bus: 5, p_mw: 10.0}
 controllers:
   rl_spaace:
+    # Selected on the TRAINING distribution (50 random loads, seed + 2000003, apart from the
+    # training and the report's generalisation seeds), never on the evaluation event, as in
+    # case4.yaml: mean peak of RL-SPAACE 17.3 % with the paper's reading, 16.8 % without
+    # ending learning at a violation, 16.5 % also triggering at 2.5 %; SPAACE (this file's
+    # settings) 19.4 %, none 21.0 %.
+    violation_terminal: false
+    trigger_band: 0.025
     paradigms:
       disturbance: {actions_m: [-0.8, -0.5333333333, -0.2666666667, 0.0, 0.2666666667, 0.5333333333, 0.8],
                     e_range: [-0.3, 0.3], de_dt_range_per_s: [-2000.0, 2000.0], normalise_by: setpoint}
