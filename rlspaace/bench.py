@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 
 import numpy as np
 
@@ -90,6 +89,7 @@ def cold_start_s(name: str) -> float:
 def training_rate(n_episodes: int = 200) -> dict:
     """Decisions per second while training Case 1, and the RL bookkeeping overhead."""
     from rlspaace.build import controller_rows, new_tables
+    from rlspaace.control.layout import ST_DECISIONS
     from rlspaace.episodes import EpisodeRunner
     from rlspaace.scenario.load import load_scenario
     from pathlib import Path
@@ -111,7 +111,7 @@ def training_rate(n_episodes: int = 200) -> dict:
         tr = sim.run(runner.t_end_s, rng=rng, learn=True, epsilon=0.2)
         t_rl += tr.wall_s
         sim.finish()
-        decisions += int(sim.sup_st[:, _decisions_slot()].sum())
+        decisions += int(sim.sup_st[:, ST_DECISIONS].sum())
     base_rows = controller_rows(s, "baseline")
     t_base = 0.0
     for ev in evs:
@@ -122,12 +122,6 @@ def training_rate(n_episodes: int = 200) -> dict:
     return {"name": "training-case1", "decisions_per_s": n_comm / t_rl, "rl_decisions": decisions,
             "episodes": n_episodes, "bookkeeping_overhead_pct": 100.0 * (t_rl - t_base) / t_base,
             "episode_wall_ms": 1e3 * t_rl / n_episodes}
-
-
-def _decisions_slot() -> int:
-    from rlspaace.control.layout import ST_DECISIONS
-
-    return ST_DECISIONS
 
 
 def dpsim_reference() -> dict:

@@ -6,8 +6,6 @@ live in rlspaace.emt, rlspaace.control and rlspaace.rl.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from rlspaace.control.layout import DIST_SCALE_FIXED, DIST_SCALE_SETPOINT, make_par
@@ -155,6 +153,3 @@ def new_tables(s: Scenario) -> AgentTables:
     n_a = max(len(getattr(rl.paradigms, p).actions_m) for p in PARADIGMS)
     return AgentTables.allocate(max(1, len(s.supervised_inverters)), rl.n_e_bins * rl.n_de_bins, n_a)
 
-
-def steps(t_s: float, dt_s: float) -> int:
-    return int(math.ceil(t_s / dt_s - 1e-9))

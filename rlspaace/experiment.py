@@ -30,10 +30,11 @@ TABLES_GROUP = "agent_tables"
 
 
 # -- training --------------------------------------------------------------------------------
-def trainer_settings(s: Scenario, max_episodes: int | None = None) -> TrainerSettings:
+def trainer_settings(s: Scenario, episode_end_s: float, max_episodes: int | None = None) -> TrainerSettings:
     rl = s.controllers.rl_spaace
     tr = s.training
-    n_dec = int(round((tr.episode_length_s + 0.01) / s.simulation.comm_interval_s)) * max(1, len(s.supervised_inverters))
+    # pool headroom: at most one new successor entry per decision of every agent
+    n_dec = int(round(episode_end_s / s.simulation.comm_interval_s)) * max(1, len(s.supervised_inverters))
     return TrainerSettings(
         n_episodes=max_episodes or tr.max_episodes, max_decisions_per_episode=n_dec + 16,
         epsilon_start=rl.epsilon_start, epsilon_end=rl.epsilon_end, decay_episodes=rl.epsilon_decay_episodes,
@@ -47,7 +48,7 @@ def train(s: Scenario, *, results_dir: Path, max_episodes: int | None = None, pr
     runner = EpisodeRunner(s)
     tables = new_tables(s)
     rng = np.random.default_rng(s.seed)
-    settings = trainer_settings(s, max_episodes)
+    settings = trainer_settings(s, runner.t_end_s, max_episodes)
 
     def report(episode, n_episodes, row):
         if progress is not None:

@@ -74,14 +74,9 @@ SQRT3 = math.sqrt(3.0)
 
 
 @njit(cache=True)
-def abc_to_dq(a, b, c, theta):
-    """Amplitude-invariant Park transform."""
-    return abc_to_dq_cs(a, b, c, math.cos(theta), math.sin(theta))
-
-
-@njit(cache=True)
 def abc_to_dq_cs(a, b, c, ct, st):
-    """Park transform with cos/sin of the frame angle given (one sincos serves v and i)."""
+    """Amplitude-invariant Park transform, cos/sin of the frame angle given (one sincos
+    serves v and i)."""
     alpha = (2.0 * a - b - c) / 3.0
     beta = (b - c) / SQRT3
     return alpha * ct + beta * st, -alpha * st + beta * ct

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -41,7 +41,6 @@ class Trace:
     inv: np.ndarray
     v_node_v: np.ndarray
     inverter_names: list[str]
-    signal_names: list[str] = field(default_factory=lambda: list(SIGNALS))
     wall_s: float = 0.0
 
     def signal(self, inverter: str, name: str) -> np.ndarray:

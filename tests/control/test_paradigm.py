@@ -1,7 +1,6 @@
 """Paradigm classifier on crafted traces: increase, decrease, disturbance, settle, violation,
 restart, lock."""
 
-import numpy as np
 import pytest
 
 from rlspaace.control import layout as L

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from rlspaace.control.layout import new_state
 from rlspaace.emt.elements import ElementTable
 from rlspaace.emt.plant import Plant
 from rlspaace.emt.simulate import Simulation

@@ -7,7 +7,6 @@ import dataclasses
 import math
 
 import numpy as np
-import pytest
 
 from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
 from rlspaace.emt.simulate import Simulation
