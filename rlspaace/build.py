@@ -143,7 +143,8 @@ def controller_rows(s: Scenario, controller: str, spaace_override: dict | None =
             n_e=rl.n_e_bins, n_de=rl.n_de_bins,
             e_range=tuple(tuple(p.e_range) for p in pars),
             de_range_per_s=tuple(tuple(p.de_dt_range_per_s) for p in pars),
-            m_values=tuple(tuple(p.actions_m) for p in pars), **kw,
+            m_values=tuple(tuple(p.actions_m) for p in pars),
+            action_of_scale=tuple(p.action_reference == "scale" for p in pars), **kw,
         ))
     return np.array(rows)
 

@@ -55,11 +55,18 @@ controllers:
   # undershoot at 0.2 pu is e_norm +0.58): the defaults (-0.3 / +0.3 edges) clip them into the
   # edge bins. de/dt over +-2000 /s: the fastest normalised rate of this loop is ~1500 /s.
   # Measured: decrease 142 % -> 115 %, increase 12.4 % -> 8.8 %.
+  # decrease actions in step units (action_reference: scale): x' = x_sp + m |step|. Eq. 1's
+  # (1 + m) x_sp gives the same normalised state a different offset for every target (m 0.4375
+  # is 4.4 step sizes for 1.0 -> 0.9 pu, 0.11 for 1.0 -> 0.2 pu), so the table averaged over
+  # targets and left the deep steps unbraked. Selected on 50 training-distribution decreases
+  # (seed + 2_000_003, not the evaluation event), seeds 1-4: mean undershoot 8.0 % of the step
+  # (7.4 / 8.3 / 8.8 / 7.5) against 9.7 % with eq. 1 (7.8 / 12.9 / 8.3 / 9.8). Increases start
+  # at 0 pu, where both readings are identical.
   rl_spaace:
     paradigms:
       increase: {actions_m: [0.0, 0.2375, 0.475, 0.7125, 0.95], e_range: [-0.7, 1.05],
                  de_dt_range_per_s: [-2000.0, 2000.0], normalise_by: step_size}
-      decrease: {actions_m: [0.0, 0.4375, 0.875, 1.3125, 1.75], e_range: [-1.05, 0.7],
+      decrease: {action_reference: scale, actions_m: [0.0, 0.4375, 0.875, 1.3125, 1.75], e_range: [-1.05, 0.7],
                  de_dt_range_per_s: [-2000.0, 2000.0], normalise_by: step_size}
     penalty_lambda: 0.1
     gamma: 0.99

@@ -80,7 +80,8 @@ PB_DE_HI = 3  # 1/s, upper edge of the de_norm/dt range
 PB_SIGN = 4  # x'_sp = (1 + sign * m) x_sp: -1 increase, +1 decrease and disturbance
 PB_N_ACTIONS = 5  # number of m values
 PB_DEFAULT_ACTION = 6  # action of the greedy policy in a never-visited state (smallest |m|)
-PB_M0 = 7  # first of MAX_ACTIONS m values
+PB_ACTION_OF_SCALE = 7  # 1: x'_sp = x_sp + sign * m * scale (m in units of the step); 0: eq. 1
+PB_M0 = 8  # first of MAX_ACTIONS m values
 PB_SIZE = PB_M0 + MAX_ACTIONS
 
 N_PAR = P_PARADIGM_BASE + N_PARADIGMS * PB_SIZE
@@ -158,11 +159,12 @@ def make_par(
     e_range: tuple = ((-1.0, 1.2), (-1.2, 1.0), (-1.0, 1.0)),
     de_range_per_s: tuple = ((-2000.0, 2000.0), (-2000.0, 2000.0), (-2000.0, 2000.0)),
     m_values: tuple = (DEFAULT_M_INCREASE, DEFAULT_M_DECREASE, DEFAULT_M_DISTURBANCE),
+    action_of_scale: tuple = (False, False, False),
 ) -> np.ndarray:
     """Validated float64 `par` vector of length N_PAR for one inverter.
 
-    `e_range`, `de_range_per_s` and `m_values` are per paradigm (increase, decrease,
-    disturbance). Ranges are of e_norm = e/scale (1) and of d(e_norm)/dt (1/s).
+    `e_range`, `de_range_per_s`, `m_values` and `action_of_scale` are per paradigm (increase,
+    decrease, disturbance). Ranges are of e_norm = e/scale (1) and of d(e_norm)/dt (1/s).
     """
     if isinstance(kind, str):
         if kind not in KIND_NAMES:
@@ -188,8 +190,8 @@ def make_par(
     bad = [k for k, ok in checks.items() if not ok]
     if bad:
         raise ValueError("invalid controller settings, need: " + "; ".join(bad))
-    if not (len(e_range) == len(de_range_per_s) == len(m_values) == N_PARADIGMS):
-        raise ValueError("e_range, de_range_per_s and m_values need one entry per paradigm")
+    if not (len(e_range) == len(de_range_per_s) == len(m_values) == len(action_of_scale) == N_PARADIGMS):
+        raise ValueError("e_range, de_range_per_s, m_values and action_of_scale need one entry per paradigm")
 
     par = np.zeros(N_PAR)
     par[P_KIND] = kind
@@ -230,6 +232,7 @@ def make_par(
         par[paradigm_slot(p, PB_DE_HI)] = de_hi
         par[paradigm_slot(p, PB_SIGN)] = signs[p]
         par[paradigm_slot(p, PB_N_ACTIONS)] = m.size
+        par[paradigm_slot(p, PB_ACTION_OF_SCALE)] = 1.0 if action_of_scale[p] else 0.0
         # argmin picks the lowest index on ties, like the greedy policy
         par[paradigm_slot(p, PB_DEFAULT_ACTION)] = int(np.argmin(np.abs(m)))
         par[paradigm_slot(p, PB_M0) : paradigm_slot(p, PB_M0) + m.size] = m

@@ -55,6 +55,7 @@ from rlspaace.control.layout import (
     P_VIOLATION_REWARD,
     PB_DE_HI,
     PB_DE_LO,
+    PB_ACTION_OF_SCALE,
     PB_DEFAULT_ACTION,
     PB_E_HI,
     PB_E_LO,
@@ -78,6 +79,7 @@ from rlspaace.control.layout import (
     ST_PEND_DM,
     ST_PEND_STATE,
     ST_RETURN,
+    ST_SCALE,
     ST_STATE,
     ST_T_LAST_S,
     ST_TERMINAL_REASON,
@@ -166,6 +168,10 @@ def _rl_spaace(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next,
     st[ST_DECISIONS] += 1.0
     if explored:
         st[ST_EXPLORATORY] += 1.0
+    if par[base + PB_ACTION_OF_SCALE] != 0.0:
+        # m in units of the transient's scale (the step size): the same (e_norm, de_norm)
+        # state then asks for the same action whatever the step's target
+        return x_sp + par[base + PB_SIGN] * m * st[ST_SCALE]
     return (1.0 + par[base + PB_SIGN] * m) * x_sp
 
 

@@ -446,6 +446,11 @@ class ParadigmSettings(_Model):
     normalise_by: Literal["step_size", "setpoint", "none"] = Field(
         description="divide e and de/dt by |step size|, by |x_sp|, or not at all"
     )
+    action_reference: Literal["setpoint", "scale"] = Field(
+        "setpoint",
+        description="setpoint: x' = (1 -/+ m) x_sp (eq. 1); scale: x' = x_sp -/+ m * scale, m in units of "
+        "the normalisation scale (the step size for set point steps), so one table serves every target",
+    )
 
     @model_validator(mode="after")
     def _ranges(self) -> "ParadigmSettings":

@@ -143,3 +143,19 @@ def test_end_run_marks_truncation():
     end_run(st)
     assert st[L.ST_TERMINAL_REASON] == L.REASON_TRUNCATED
     assert t.n_sa.sum() == n_before  # no terminal transition recorded for a time-out
+
+
+@pytest.mark.parametrize("of_scale, expected", [(False, (1 + 0.875) * 0.2), (True, 0.2 + 0.875 * 0.8)])
+def test_action_reference_setpoint_is_eq1_and_scale_is_in_step_units(of_scale, expected):
+    # a greedy decrease table that always picks m = 0.875 (index 2 of linspace(0, 1.75, 5))
+    par = par_rl(action_of_scale=(False, of_scale, False))
+    t = AgentTables.allocate(1, L.n_states(par), L.n_actions_max(par), 64)
+    t.n_sa[0, L.PARADIGM_DECREASE, :, :5] = 1
+    t.q[0, L.PARADIGM_DECREASE, :, :5] = -1.0
+    t.q[0, L.PARADIGM_DECREASE, :, 2] = 0.0
+    st = L.new_state()
+    rng = np.random.default_rng(3)
+    decide(par, st, *t.arrays(), 1.0, 1.0, 0.0, rng, False, 0.0)
+    out = decide(par, st, *t.arrays(), 0.2, 1.0, T, rng, False, 0.0)  # step 1.0 -> 0.2 pu
+    assert st[L.ST_PARADIGM] == L.PARADIGM_DECREASE and st[L.ST_SCALE] == pytest.approx(0.8)
+    assert out == pytest.approx(expected, rel=1e-12)
