@@ -13,6 +13,7 @@ import numpy as np
 
 from rlspaace import experiment as X
 from rlspaace import plots, store
+from rlspaace.bounds import DISTURBANCES, brake_bounds
 from rlspaace.build import controller_rows
 from rlspaace.episodes import EpisodeRunner
 from rlspaace.metrics import event_metrics, paradigm_for
@@ -107,11 +108,12 @@ def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES
         say("generalisation")
         gen = generalisation(s, tables, {"m": tuned["m"], "t_pred_s": tuned["t_pred_s"]} if tuned else None,
                              N_GENERALISATION, s.seed + 1_000_003)
+        bounds = brake_bounds(s) if any(ev.kind in DISTURBANCES for ev in s.events) else []
         figs = plots.plot_file(store.evaluation_file(results_dir, s.name), results_dir / "figures" / case)
         if rl:
             figs += plots.plot_file(store.training_file(results_dir, s.name), results_dir / "figures" / case)
         wall = time.time() - t0
-        sections.append(_section(case, s, rows, tuned, gen, figs, results_dir, train_info, wall))
+        sections.append(_section(case, s, rows, tuned, gen, bounds, figs, results_dir, train_info, wall))
         summary.append((case, wall))
     report = results_dir / "report.md"
     head = ["# rlspaace: reproduction of the RL-SPAACE paper", "",
@@ -124,7 +126,7 @@ def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES
     return report
 
 
-def _section(case, s, rows, tuned, gen, figs, results_dir, train_info, wall) -> str:
+def _section(case, s, rows, tuned, gen, bounds, figs, results_dir, train_info, wall) -> str:
     lines = [f"## {case}: {s.description}", ""]
     header = [ln[2:] for ln in (s.source_text or "").splitlines() if ln.startswith("# ")]
     if header:
@@ -143,6 +145,19 @@ def _section(case, s, rows, tuned, gen, figs, results_dir, train_info, wall) -> 
                   f"t_pred = {tuned['t_pred_s'] * 1e6:.0f} us (case file: m = {s.controllers.spaace.m}, "
                   f"t_pred = {s.controllers.spaace.t_pred_s * 1e6:.0f} us); `spaace` rows use the case file's "
                   "settings, `spaace-tuned` the tuned ones.", ""]
+    for b in bounds:
+        paper = _paper(case, b["inverter"], b["event"], "rl-spaace")
+        verdict = ""
+        if paper is not None:
+            verdict = (f" The paper's RL-SPAACE figure, {paper[0]} %, is "
+                       + ("below" if paper[0] < b["bound_pct"] else "above")
+                       + " this bound on this plant.")
+        lines += [f"Bound ({b['inverter']}, {b['event']}): holding the strongest brake, x'_sp = "
+                  f"{b['x_sp_brake_pu']:.2f} pu (m = {b['m']:g}), from the event instant itself, before any "
+                  f"measurement can show the disturbance, the first peak is {b['bound_pct']:.1f} % "
+                  f"(none: {b['baseline_first_peak_pct']:.1f} %). While the loop's response to its set point "
+                  "still rises over that lobe (tests/workflow/test_bounds.py), no controller with this action set "
+                  "gets the first peak lower." + verdict, ""]
     if train_info:
         lines += [f"Training: {train_info}.", ""]
     lines += [f"Generalisation over {N_GENERALISATION} random training-distribution events (seed not used in "
