@@ -50,7 +50,9 @@ controllers:
 training:
   distributions:
     - {kind: fault, bus: 5, fault_type: three_phase, resistance_min_ohm: 0.01, resistance_max_ohm: 10.0, operating_point_pu: 1.0}
-  max_episodes: 1500            # 6-12 s wall on the 0.15 ms prototype plant (episodes end when settled)
+  # 4000 episodes (16 s): on 50 training-distribution faults (seed + 2_000_003) the mean peak
+  # goes 29.9 % -> 29.0 % (28.0 % with seed 5); 8000 gave 29.0 %, no further gain
+  max_episodes: 4000
   patience_episodes: 400
   settle_time_s: 0.001          # plant starts in exact steady state: no settling run needed
   episode_length_s: 0.05        # the prototype transient settles in 21-30 ms
