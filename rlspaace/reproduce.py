@@ -9,6 +9,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import h5py
 import numpy as np
 
 from rlspaace import experiment as X
@@ -92,7 +93,8 @@ def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES
             out = X.train(s, results_dir=results_dir, max_episodes=max_episodes)
             tables = X.load_tables(s, results_dir)
             prov = store.read_provenance(out)
-            train_info = f"{prov.get('episodes')} episodes, converged {bool(prov.get('converged'))}"
+            train_info = (f"{prov.get('episodes')} episodes, converged {bool(prov.get('converged'))}; "
+                          + _decision_matrix_drift(out, tables))
         tuned = None
         if s.controllers.spaace is not None and case != "case1b":
             say("tune spaace")
@@ -124,6 +126,16 @@ def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES
     with store.atomic_path(report) as tmp:
         tmp.write_text("\n".join(head + sections) + "\n")
     return report
+
+
+def _decision_matrix_drift(training_file: Path, tables: AgentTables) -> str:
+    """How far from converged: decision-matrix changes per episode over the last 10 %."""
+    with h5py.File(training_file, "r") as f:
+        changes = np.asarray(f["training_curve/dm_changes"])
+    tail = changes[-max(1, changes.size // 10):]
+    visited = int(np.count_nonzero(tables.n_sa.sum(axis=-1)))
+    return (f"over the last {tail.size} episodes the decision matrices changed in {tail.mean():.1f} states per "
+            f"episode (max {tail.max()}) of {visited} visited states")
 
 
 def _section(case, s, rows, tuned, gen, bounds, figs, results_dir, train_info, wall) -> str:

@@ -1,0 +1,19 @@
+"""`reproduce` end to end on one disturbance case with a small episode budget."""
+
+from pathlib import Path
+
+from rlspaace.reproduce import reproduce
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+
+
+def test_reproduce_writes_report_with_paper_figures_bound_and_figures(tmp_path):
+    report = reproduce(SCENARIOS, tmp_path, cases=("case3",), max_episodes=30)
+    text = report.read_text()
+    assert "| IBR2 | load | rl-spaace |" in text and "| 13.9 |" in text  # ours beside the paper's
+    assert "Bound (IBR2, load)" in text and "is below this bound" in text
+    assert "Training: 30 episodes" in text and "states per episode" in text
+    assert text.count("| rl-spaace |") == 2  # evaluation row and generalisation row
+    figures = sorted(p.name for p in (tmp_path / "figures" / "case3").glob("*.png"))
+    assert "response_IBR2.png" in figures and "training_curve.png" in figures
+    assert any(f.startswith("decision_IBR2_") for f in figures)
