@@ -303,7 +303,7 @@ def tune_spaace(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     results_dir: Path = ResultsDir,
 ) -> None:
-    """Search SPAACE's m and t_pred on the scenario's events (as the paper tuned Case 4)."""
+    """Grid-search SPAACE's m and t_pred on the training distribution, never the evaluation events."""
     s = _load(scenario)
     fn = _experiment("tune_spaace")
     best = fn(s, results_dir=results_dir, progress=_progress)

@@ -212,8 +212,10 @@ def bench(*, scenario: Scenario | None = None, n_steps: int = 20000) -> list[dic
              "n_steps": n, "n_nodes": plant.net.n_nodes, "n_elements": len(plant.el.names)}]
 
 
+# m stops at 0.8, the reach of RL-SPAACE's disturbance actions (x'_sp down to 0.2 x_sp)
 SPAACE_GRID_M = (0.1, 0.2, 0.4, 0.6, 0.8)
-SPAACE_GRID_T_PRED_S = (100e-6, 200e-6, 400e-6, 800e-6, 1600e-6)
+SPAACE_GRID_T_PRED_S = (100e-6, 200e-6, 400e-6, 800e-6, 1600e-6, 3200e-6, 6400e-6, 12800e-6, 25600e-6,
+                        51200e-6, 102400e-6)
 
 
 def tune_spaace(s: Scenario, *, results_dir: Path, progress=None, n_events: int = 8) -> dict:
@@ -227,32 +229,38 @@ def tune_spaace(s: Scenario, *, results_dir: Path, progress=None, n_events: int 
     rng = np.random.default_rng(s.seed + 7919)  # a stream apart from training's
     events = [runner.sample(rng) for _ in range(n_events)]
     dummy = AgentTables.dummy()
+
+    def score(rows) -> tuple[float, float]:
+        peaks, ses = [], []
+        for ev in events:
+            tr = runner.simulation(ev, dummy, rows=rows).run(runner.t_end_s)
+            for inv in s.supervised_inverters:
+                x, x_sp = tr.signal(inv.name, "x"), tr.signal(inv.name, "x_sp")
+                pre = float(x_sp[tr.t_s < runner.t_event_s][-1])
+                post = float(x_sp[-1])
+                par = paradigm_for(pre, post) if ev["kind"].startswith("setpoint") else "disturbance"
+                r = em(tr.t_s, x, x_sp, t_event_s=runner.t_event_s, window_s=runner.t_end_s - runner.t_event_s,
+                       paradigm=par, comm_interval_s=s.simulation.comm_interval_s)
+                peaks.append(r.peak_excursion_step_pct if par != "disturbance" else r.peak_excursion_pct)
+                ses.append(r.s_e)
+        return float(np.mean(peaks)), float(np.mean(ses))
+
+    # recorded for context: a long horizon brakes on the sign of dx/dt alone, and its S_e
+    # tells whether a low peak came with a slow approach
+    _, s_e_baseline = score(controller_rows(s, "baseline"))
     results = []
     for m in SPAACE_GRID_M:
         for tp in SPAACE_GRID_T_PRED_S:
-            rows = controller_rows(s, "spaace", {"m": m, "t_pred_s": tp})
-            peaks, ses = [], []
-            for ev in events:
-                sim = runner.simulation(ev, dummy, rows=rows)
-                tr = sim.run(runner.t_end_s)
-                for inv in s.supervised_inverters:
-                    x, x_sp = tr.signal(inv.name, "x"), tr.signal(inv.name, "x_sp")
-                    pre = float(x_sp[tr.t_s < runner.t_event_s][-1])
-                    post = float(x_sp[-1])
-                    par = paradigm_for(pre, post) if ev["kind"].startswith("setpoint") else "disturbance"
-                    r = em(tr.t_s, x, x_sp, t_event_s=runner.t_event_s, window_s=runner.t_end_s - runner.t_event_s,
-                           paradigm=par, comm_interval_s=s.simulation.comm_interval_s)
-                    peaks.append(r.peak_excursion_step_pct if par != "disturbance" else r.peak_excursion_pct)
-                    ses.append(r.s_e)
-            results.append({"m": m, "t_pred_s": tp, "mean_peak_pct": float(np.mean(peaks)),
-                            "mean_s_e": float(np.mean(ses))})
+            peak, s_e = score(controller_rows(s, "spaace", {"m": m, "t_pred_s": tp}))
+            results.append({"m": m, "t_pred_s": tp, "mean_peak_pct": peak, "mean_s_e": s_e})
             if progress is not None:
                 progress(results[-1])
     best = min(results, key=lambda r: (round(r["mean_peak_pct"], 6), r["mean_s_e"]))
     out = store.scenario_dir(results_dir, s.name) / "spaace_tuning.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     with store.atomic_path(out) as tmp:
-        tmp.write_text(json.dumps({"best": best, "grid": results, "n_events": n_events}, indent=2))
+        tmp.write_text(json.dumps({"best": best, "grid": results, "n_events": n_events,
+                                   "baseline_mean_s_e": s_e_baseline}, indent=2))
     return {"best": best, "file": str(out), "scenario_setting": {"m": s.controllers.spaace.m,
                                                                   "t_pred_s": s.controllers.spaace.t_pred_s}}
 

@@ -156,7 +156,12 @@ def _section(case, s, rows, tuned, gen, bounds, figs, results_dir, train_info, w
         lines += [f"SPAACE tuned on the training distribution (never the evaluation events): m = {tuned['m']}, "
                   f"t_pred = {tuned['t_pred_s'] * 1e6:.0f} us (case file: m = {s.controllers.spaace.m}, "
                   f"t_pred = {s.controllers.spaace.t_pred_s * 1e6:.0f} us); `spaace` rows use the case file's "
-                  "settings, `spaace-tuned` the tuned ones.", ""]
+                  "settings, `spaace-tuned` the tuned ones."
+                  + (" The optimum lies on the grid's edge in t_pred (the grid ends at "
+                     f"{X.SPAACE_GRID_T_PRED_S[-1] * 1e6:.0f} us)." if tuned["t_pred_s"] == X.SPAACE_GRID_T_PRED_S[-1]
+                     else "")
+                  + (" m is at the grid's top, 0.8, the reach of RL-SPAACE's disturbance actions."
+                     if tuned["m"] == X.SPAACE_GRID_M[-1] else ""), ""]
     for b in bounds:
         paper = _paper(case, b["inverter"], b["event"], "rl-spaace")
         verdict = ""
