@@ -14,7 +14,8 @@
 # L1 0.2 pu, C 0.074 pu, transformer 0.06 + j0.005 pu: Case 1's calibrated plant (one filter
 # design in per unit for both inverters). SPAACE: the paper's m 0.6 / t_pred 100 us;
 # 0.8 / 1.2 pu limits absolute are assumed (x_min / x_max not given). With the 0.15 ms
-# prototype, tune_spaace picks m 0.8 / t_pred 1.6 ms (the grid's corner), which gives 20.7 %.
+# prototype, tune_spaace picked m 0.8 / t_pred 1.6 ms (the old grid's corner), 20.7 %; with the
+# grid extended to 102.4 ms it picks 0.8 / 3.2 ms, 20.2 % (results/report.md, spaace-tuned).
 name: case3
 description: Resistive load energisation at IBR2's bus (paper Case 3)
 seed: 3

@@ -15,6 +15,8 @@
 # SPAACE: m 0.8 / t_pred 1.6 ms, from tune_spaace on the training distribution with the 0.15 ms
 # prototype (mean peak 26.5 %; the corner of the grid). Without the filter nothing is to be
 # tuned: every grid point gives the baseline's 2.8 % mean.
+# With the t_pred grid extended to 102.4 ms tune_spaace now picks m 0.8 / 6.4 ms (31.6 % on
+# this event); the case file keeps 1.6 ms, the setting chosen before the grid grew.
 name: case4
 description: Three-phase fault at IBR2's bus (paper Case 4)
 seed: 4
