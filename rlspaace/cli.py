@@ -316,10 +316,14 @@ def reproduce(
     results_dir: Path = ResultsDir,
     scenarios_dir: Path = typer.Option(Path("scenarios"), "--scenarios", help="directory of the case files"),
     max_episodes: Optional[int] = typer.Option(None, "--max-episodes", min=1, help="override every episode budget"),
+    extra_seeds: Optional[int] = typer.Option(
+        None, "--extra-seeds", min=0, help="retrain RL-SPAACE with this many other seeds and report the spread "
+        "(default 2, rlspaace.reproduce.N_EXTRA_SEEDS)"),
 ) -> None:
     """Train, tune, evaluate and report all five case studies (results/report.md)."""
     fn = _experiment("reproduce")
-    out = fn(scenarios_dir=scenarios_dir, results_dir=results_dir, max_episodes=max_episodes, progress=_progress)
+    out = fn(scenarios_dir=scenarios_dir, results_dir=results_dir, max_episodes=max_episodes, progress=_progress,
+             extra_seeds=extra_seeds)
     typer.echo(f"report: {out}")
 
 

@@ -271,11 +271,13 @@ def plot(results_file: Path, *, out_dir: Path) -> list[Path]:
     return plots.plot_file(Path(results_file), Path(out_dir))
 
 
-def reproduce(*, scenarios_dir: Path, results_dir: Path, max_episodes: int | None = None, progress=None) -> Path:
+def reproduce(*, scenarios_dir: Path, results_dir: Path, max_episodes: int | None = None, progress=None,
+              extra_seeds: int | None = None) -> Path:
     """All case studies of the paper: rlspaace.reproduce."""
     from rlspaace import reproduce as R
 
     missing = [c for c in R.CASES if not (Path(scenarios_dir) / f"{c}.yaml").exists()]
     if missing:
         raise UserError(f"{scenarios_dir}: missing case files {missing}")
-    return R.reproduce(Path(scenarios_dir), Path(results_dir), progress, max_episodes=max_episodes)
+    return R.reproduce(Path(scenarios_dir), Path(results_dir), progress, max_episodes=max_episodes,
+                       n_extra_seeds=R.N_EXTRA_SEEDS if extra_seeds is None else extra_seeds)

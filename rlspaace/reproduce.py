@@ -33,6 +33,7 @@ PAPER = {
 }
 CASES = ("case1", "case1b", "case2", "case3", "case4", "case5")
 N_GENERALISATION = 50
+N_EXTRA_SEEDS = 2  # RL-SPAACE retrained with seed + 1 and seed + 2: the spread one seed hides
 
 
 def _paper(case: str, inverter: str, event: str, controller: str):
@@ -76,7 +77,7 @@ def generalisation(s, tables: AgentTables | None, spaace_override: dict | None, 
 
 
 def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES,
-              max_episodes: int | None = None) -> Path:
+              max_episodes: int | None = None, n_extra_seeds: int = N_EXTRA_SEEDS) -> Path:
     t_start = time.time()
     sections = []
     summary = []
@@ -99,6 +100,10 @@ def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES
         if s.controllers.spaace is not None and case != "case1b":
             say("tune spaace")
             tuned = X.tune_spaace(s, results_dir=results_dir)["best"]
+        spread = []
+        if rl and n_extra_seeds > 0:
+            say("train other seeds")
+            spread = seed_spread(s, results_dir, n_extra_seeds, max_episodes)
         say("evaluate")
         controllers = ["baseline", "spaace"] + (["rl-spaace"] if rl else [])
         rows = X.evaluate(s, results_dir=results_dir, controllers=controllers)
@@ -115,7 +120,7 @@ def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES
         if rl:
             figs += plots.plot_file(store.training_file(results_dir, s.name), results_dir / "figures" / case)
         wall = time.time() - t0
-        sections.append(_section(case, s, rows, tuned, gen, bounds, figs, results_dir, train_info, wall))
+        sections.append(_section(case, s, rows, tuned, gen, bounds, spread, figs, results_dir, train_info, wall))
         summary.append((case, wall))
     report = results_dir / "report.md"
     head = ["# rlspaace: reproduction of the RL-SPAACE paper", "",
@@ -128,6 +133,20 @@ def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES
     return report
 
 
+def seed_spread(s, results_dir: Path, n_extra: int, max_episodes: int | None) -> list[dict]:
+    """RL-SPAACE metric rows on the evaluation events, retrained with seeds s.seed + 1 ..
+    s.seed + n_extra (training files under results_dir/seeds, apart from the case's own)."""
+    rows = []
+    for k in range(1, n_extra + 1):
+        sk = s.model_copy(update={"seed": s.seed + k, "name": f"{s.name}-seed{s.seed + k}"})
+        sk._source_text = None  # provenance then records the copy itself, with its seed
+        X.train(sk, results_dir=results_dir / "seeds", max_episodes=max_episodes)
+        tables = X.load_tables(sk, results_dir / "seeds")
+        for r in X.trace_metrics(sk, X.run_scenario(sk, "rl-spaace", tables), "rl-spaace"):
+            rows.append({"seed": sk.seed, **r})
+    return rows
+
+
 def _decision_matrix_drift(training_file: Path, tables: AgentTables) -> str:
     """How far from converged: decision-matrix changes per episode over the last 10 %."""
     with h5py.File(training_file, "r") as f:
@@ -138,7 +157,7 @@ def _decision_matrix_drift(training_file: Path, tables: AgentTables) -> str:
             f"episode (max {tail.max()}) of {visited} visited states")
 
 
-def _section(case, s, rows, tuned, gen, bounds, figs, results_dir, train_info, wall) -> str:
+def _section(case, s, rows, tuned, gen, bounds, spread, figs, results_dir, train_info, wall) -> str:
     lines = [f"## {case}: {s.description}", ""]
     header = [ln[2:] for ln in (s.source_text or "").splitlines() if ln.startswith("# ")]
     if header:
@@ -177,6 +196,8 @@ def _section(case, s, rows, tuned, gen, bounds, figs, results_dir, train_info, w
                   "gets the first peak lower." + verdict, ""]
     if train_info:
         lines += [f"Training: {train_info}.", ""]
+    if spread:
+        lines += _spread_table(s, rows, spread)
     lines += [f"Generalisation over {N_GENERALISATION} random training-distribution events (seed not used in "
               "training; SPAACE with the tuned m and t_pred where tuned), peak excursion % of the step (set point paradigms) or of the pre-event value "
               "(disturbances):", "", "| controller | mean | std | median | max |", "|---|---|---|---|---|"]
@@ -185,3 +206,21 @@ def _section(case, s, rows, tuned, gen, bounds, figs, results_dir, train_info, w
     lines += ["", "Figures: " + ", ".join(f"[{Path(f).name}]({Path(f).relative_to(results_dir)})" for f in figs),
               "", f"Case wall time {wall:.0f} s.", ""]
     return "\n".join(lines)
+
+
+def _spread_table(s, rows, spread) -> list[str]:
+    """RL-SPAACE's peak % on each evaluation event per training seed, mean and std."""
+    seeds = [s.seed] + sorted({r["seed"] for r in spread})
+    by = {(r["inverter"], r["event"], s.seed): r for r in rows if r["controller"] == "rl-spaace"}
+    by.update({(r["inverter"], r["event"], r["seed"]): r for r in spread})
+    keys = list(dict.fromkeys((r["inverter"], r["event"]) for r in rows if r["controller"] == "rl-spaace"))
+    lines = [f"RL-SPAACE retrained with other seeds (same evaluation events; seed {s.seed} is the one above), "
+             "peak % / S_e:", "",
+             "| inverter | event | " + " | ".join(f"seed {k}" for k in seeds) + " | mean peak % | std |",
+             "|---|---|" + "---|" * len(seeds) + "---|---|"]
+    for inv, ev in keys:
+        got = [by[(inv, ev, k)] for k in seeds if (inv, ev, k) in by]
+        peaks = np.array([g["peak_excursion_pct"] for g in got])
+        cells = " | ".join(f"{g['peak_excursion_pct']:.1f} / {g['s_e']:.2f}" for g in got)
+        lines.append(f"| {inv} | {ev} | {cells} | {peaks.mean():.1f} | {peaks.std():.1f} |")
+    return lines + [""]

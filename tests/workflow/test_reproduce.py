@@ -8,12 +8,14 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
 
 def test_reproduce_writes_report_with_paper_figures_bound_and_figures(tmp_path):
-    report = reproduce(SCENARIOS, tmp_path, cases=("case3",), max_episodes=30)
+    report = reproduce(SCENARIOS, tmp_path, cases=("case3",), max_episodes=30, n_extra_seeds=1)
     text = report.read_text()
     assert "| IBR2 | load | rl-spaace |" in text and "| 13.9 |" in text  # ours beside the paper's
     assert "Bound (IBR2, load)" in text and "is below this bound" in text
     assert "Training: 30 episodes" in text and "states per episode" in text
     assert text.count("| rl-spaace |") == 2  # evaluation row and generalisation row
+    assert "| inverter | event | seed 3 | seed 4 | mean peak % | std |" in text
+    assert (tmp_path / "seeds" / "case3-seed4" / "training.h5").exists()
     figures = sorted(p.name for p in (tmp_path / "figures" / "case3").glob("*.png"))
     assert "response_IBR2.png" in figures and "training_curve.png" in figures
     assert any(f.startswith("decision_IBR2_") for f in figures)
