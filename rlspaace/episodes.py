@@ -11,6 +11,7 @@ import numpy as np
 
 from rlspaace.build import TRAINING_SHUNT, build_plant, controller_rows, shunt_resistance_ohm
 from rlspaace.emt.simulate import SetpointEvent, Simulation, SwitchEvent
+from rlspaace.metrics import event_metrics, paradigm_for
 from rlspaace.rl.trainer import EpisodeStats
 from rlspaace.scenario.schema import Scenario
 
@@ -88,3 +89,20 @@ class EpisodeRunner:
         sim.run(self.t_end_s, rng=rng, learn=learn, epsilon=epsilon, stop_when_done=learn)
         sim.finish()
         return EpisodeStats.from_state(sim.sup_st)
+
+    def event_metrics(self, ev: dict, tables, rows) -> list:
+        """Metrics of one greedy run of training event `ev`, one per supervised inverter.
+
+        `peak` is the step-relative peak % for set point steps (comparable across random
+        step sizes) and the %-of-pre-event-value excursion for disturbances."""
+        tr = self.simulation(ev, tables, rows=rows).run(self.t_end_s)
+        out = []
+        for inv in self.s.supervised_inverters:
+            x, x_sp = tr.signal(inv.name, "x"), tr.signal(inv.name, "x_sp")
+            pre, post = float(x_sp[tr.t_s < self.t_event_s][-1]), float(x_sp[-1])
+            par = paradigm_for(pre, post) if ev["kind"].startswith("setpoint") else "disturbance"
+            m = event_metrics(tr.t_s, x, x_sp, t_event_s=self.t_event_s, window_s=self.t_end_s - self.t_event_s,
+                              paradigm=par, comm_interval_s=self.s.simulation.comm_interval_s)
+            peak = m.peak_excursion_step_pct if par != "disturbance" else m.peak_excursion_pct
+            out.append({"inverter": inv.name, "paradigm": par, "peak": peak, "s_e": m.s_e})
+        return out

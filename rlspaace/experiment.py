@@ -221,8 +221,6 @@ SPAACE_GRID_T_PRED_S = (100e-6, 200e-6, 400e-6, 800e-6, 1600e-6, 3200e-6, 6400e-
 def tune_spaace(s: Scenario, *, results_dir: Path, progress=None, n_events: int = 8) -> dict:
     """Grid search of SPAACE's m and t_pred on the TRAINING distribution (never the
     evaluation events): the lowest mean peak excursion, S_e breaking ties."""
-    from rlspaace.metrics import event_metrics as em
-
     if s.controllers.spaace is None:
         raise UserError(f"scenario {s.name!r} has no SPAACE settings (controllers.spaace is null)")
     runner = EpisodeRunner(s)
@@ -231,19 +229,8 @@ def tune_spaace(s: Scenario, *, results_dir: Path, progress=None, n_events: int 
     dummy = AgentTables.dummy()
 
     def score(rows) -> tuple[float, float]:
-        peaks, ses = [], []
-        for ev in events:
-            tr = runner.simulation(ev, dummy, rows=rows).run(runner.t_end_s)
-            for inv in s.supervised_inverters:
-                x, x_sp = tr.signal(inv.name, "x"), tr.signal(inv.name, "x_sp")
-                pre = float(x_sp[tr.t_s < runner.t_event_s][-1])
-                post = float(x_sp[-1])
-                par = paradigm_for(pre, post) if ev["kind"].startswith("setpoint") else "disturbance"
-                r = em(tr.t_s, x, x_sp, t_event_s=runner.t_event_s, window_s=runner.t_end_s - runner.t_event_s,
-                       paradigm=par, comm_interval_s=s.simulation.comm_interval_s)
-                peaks.append(r.peak_excursion_step_pct if par != "disturbance" else r.peak_excursion_pct)
-                ses.append(r.s_e)
-        return float(np.mean(peaks)), float(np.mean(ses))
+        got = [r for ev in events for r in runner.event_metrics(ev, dummy, rows)]
+        return float(np.mean([r["peak"] for r in got])), float(np.mean([r["s_e"] for r in got]))
 
     # recorded for context: a long horizon brakes on the sign of dx/dt alone, and its S_e
     # tells whether a low peak came with a slow approach

@@ -17,7 +17,6 @@ from rlspaace import plots, store
 from rlspaace.bounds import DISTURBANCES, brake_bounds
 from rlspaace.build import controller_rows
 from rlspaace.episodes import EpisodeRunner
-from rlspaace.metrics import event_metrics, paradigm_for
 from rlspaace.rl.tables import AgentTables
 from rlspaace.scenario.load import load_scenario
 
@@ -57,19 +56,8 @@ def generalisation(s, tables: AgentTables | None, spaace_override: dict | None, 
         if c == "rl-spaace" and tables is None:
             continue
         rows = controller_rows(s, c, spaace_override if c == "spaace" else None)
-        peaks = []
-        for ev in events:
-            sim = runner.simulation(ev, tables if c == "rl-spaace" else dummy, rows=rows)
-            tr = sim.run(runner.t_end_s)
-            for inv in s.supervised_inverters:
-                x, x_sp = tr.signal(inv.name, "x"), tr.signal(inv.name, "x_sp")
-                pre, post = float(x_sp[tr.t_s < runner.t_event_s][-1]), float(x_sp[-1])
-                par = paradigm_for(pre, post) if ev["kind"].startswith("setpoint") else "disturbance"
-                m = event_metrics(tr.t_s, x, x_sp, t_event_s=runner.t_event_s,
-                                  window_s=runner.t_end_s - runner.t_event_s, paradigm=par,
-                                  comm_interval_s=s.simulation.comm_interval_s)
-                # the step-relative figure: comparable across random step sizes
-                peaks.append(m.peak_excursion_step_pct if par != "disturbance" else m.peak_excursion_pct)
+        peaks = [r["peak"] for ev in events
+                 for r in runner.event_metrics(ev, tables if c == "rl-spaace" else dummy, rows)]
         a = np.array(peaks)
         out[c] = {"mean": float(a.mean()), "std": float(a.std()), "median": float(np.median(a)),
                   "max": float(a.max()), "n": int(a.size)}
