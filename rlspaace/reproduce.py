@@ -167,8 +167,8 @@ def _section(case, s, rows, tuned, gen, bounds, spread, figs, results_dir, train
                   + (" The optimum lies on the grid's edge in t_pred (the grid ends at "
                      f"{X.SPAACE_GRID_T_PRED_S[-1] * 1e6:.0f} us)." if tuned["t_pred_s"] == X.SPAACE_GRID_T_PRED_S[-1]
                      else "")
-                  + (" m is at the grid's top, 0.8, the reach of RL-SPAACE's disturbance actions."
-                     if tuned["m"] == X.SPAACE_GRID_M[-1] else ""), ""]
+                  + (f" m is at the grid's top, {X.SPAACE_GRID_M[-1]:g}, the reach of RL-SPAACE's disturbance "
+                     "actions." if tuned["m"] == X.SPAACE_GRID_M[-1] else ""), ""]
     for b in bounds:
         paper = _paper(case, b["inverter"], b["event"], "rl-spaace")
         verdict = ""
