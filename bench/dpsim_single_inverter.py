@@ -126,6 +126,21 @@ def controller_init(v_pcc_rms_ll: complex) -> dict:
     return states, vs_abc
 
 
+def _topology(dpsimpy, nodes, slack, src, line, inv, ideal_slack: bool):
+    """slack - [grid impedance] - line - inverter; the same wiring in the SP and EMT domains.
+    With `ideal_slack` the grid impedance is left out and the line starts at the slack."""
+    n0, n1, n2 = nodes
+    if ideal_slack:
+        n1 = n0
+    slack.connect([n0])
+    line.connect([n1, n2])
+    inv.connect([n2])
+    if ideal_slack:
+        return dpsimpy.SystemTopology(F_HZ, [n0, n2], [slack, line, inv])
+    src.connect([n0, n1])
+    return dpsimpy.SystemTopology(F_HZ, [n0, n1, n2], [slack, src, line, inv])
+
+
 def _powerflow(dpsimpy, ideal_slack: bool):
     """Single-phase SP power flow that DPsim uses to initialise the EMT model."""
     sp = dpsimpy.sp
@@ -139,22 +154,13 @@ def _powerflow(dpsimpy, ideal_slack: bool):
     src = sp.ph1.PiLine("src_z", dpsimpy.LogLevel.off)
     src.set_parameters(R=R_SRC, L=L_SRC)
     src.set_base_voltage(V_MV)
-    if ideal_slack:
-        n1 = n0
     line = sp.ph1.PiLine("line", dpsimpy.LogLevel.off)
     line.set_parameters(R=R_LINE, L=L_LINE, C=C_LINE)
     line.set_base_voltage(V_MV)
     inv = sp.ph1.Load("inv_pq", dpsimpy.LogLevel.off)  # the inverter as a negative load
     inv.set_parameters(active_power=-P_INV, reactive_power=-Q_INV, nominal_voltage=V_MV)
     inv.modify_power_flow_bus_type(dpsimpy.PowerflowBusType.PQ)
-    slack.connect([n0])
-    line.connect([n1, n2])
-    inv.connect([n2])
-    if ideal_slack:
-        system = dpsimpy.SystemTopology(F_HZ, [n0, n2], [slack, line, inv])
-    else:
-        src.connect([n0, n1])
-        system = dpsimpy.SystemTopology(F_HZ, [n0, n1, n2], [slack, src, line, inv])
+    system = _topology(dpsimpy, (n0, n1, n2), slack, src, line, inv, ideal_slack)
     sim = dpsimpy.Simulation("pf", dpsimpy.LogLevel.off)
     sim.set_system(system)
     sim.set_time_step(1.0)
@@ -198,16 +204,7 @@ def build(dpsimpy, dt: float, t_final: float, ideal_slack: bool = False):
                                    resistance=0.0, inductance=L_TR, omega=OMEGA)
     inv.with_control(True)
 
-    if ideal_slack:
-        n1 = n0
-    slack.connect([n0])
-    line.connect([n1, n2])
-    inv.connect([n2])
-    if ideal_slack:
-        system = dpsimpy.SystemTopology(F_HZ, [n0, n2], [slack, line, inv])
-    else:
-        src.connect([n0, n1])
-        system = dpsimpy.SystemTopology(F_HZ, [n0, n1, n2], [slack, src, line, inv])
+    system = _topology(dpsimpy, (n0, n1, n2), slack, src, line, inv, ideal_slack)
     system.init_with_powerflow(system_pf, dpsimpy.Domain.EMT)
     # controller integrators at their steady-state values (DPsim's example leaves them at
     # zero, which starts the run with a large control transient)
