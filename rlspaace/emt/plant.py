@@ -18,6 +18,7 @@ from rlspaace.emt.elements import KIND_C, KIND_G, KIND_RL, companion
 from rlspaace.emt.kernel import Net, State, rhs_from_history, stamp
 from rlspaace.emt.sparse_lu import minimum_degree_order, symbolic
 from rlspaace.emt.steady_state import balanced, element_admittances, positive_sequence, solve_phasors
+from rlspaace.emt.steady_state import LimitCheck, SteadyPhasors, limit_checks
 from rlspaace.errors import NetworkError, UserError
 from rlspaace.network.assemble import Assembly, InverterSite
 
@@ -221,16 +222,15 @@ class Plant:
         return self.new_of_old[self.asm.bus_nodes[bus]]
 
     # -- initial condition -----------------------------------------------------------------
-    def initial_state(self, group_closed: np.ndarray | None = None, max_iter: int = 50):
-        """Discrete steady state at t = 0 with the given (default: initial) switch states."""
-        el, net = self.el, self.net
-        n = el.n_nodes
+    def steady_phasors(self, group_closed: np.ndarray | None = None, max_iter: int = 50) -> SteadyPhasors:
+        """Phasor solution of the discrete steady state at t = 0 with the given (default:
+        initial) switch states. Limits are not applied: see `start_limit_checks`."""
+        el = self.el
         gc = el.group_closed.copy() if group_closed is None else np.asarray(group_closed, dtype=np.bool_)
         yph = element_admittances(el, gc, self.omega0, self.dt_s)
         e_ph = np.zeros((el.n, 3), dtype=complex)
         e_ph[self.asm.grid_element] = balanced(self.asm.grid_emf_peak_v * np.exp(1j * self.asm.grid_angle_rad))
         excluded = set(int(x) for x in self.inv_conv)
-        inv_st = np.zeros((len(self.inverters), ic.N_STATE))
         cap_old = [self.asm.inverter_cap_nodes[s.site.name] for s in self.inverters]
         fixed: dict[int, complex] = {}
         theta0 = np.zeros(len(self.inverters))
@@ -242,7 +242,6 @@ class Plant:
                 for p, node in enumerate(cap_old[k]):
                     fixed[int(node)] = balanced(va)[p]
         inj: dict[int, complex] = {}
-        v = None
         for _ in range(max_iter):
             v, ybus, jsrc = solve_phasors(el, yph, e_ph, excluded, inj, fixed)
             new_inj: dict[int, complex] = {}
@@ -273,16 +272,57 @@ class Plant:
                 i_c = np.array([inj[int(x)] for x in cn])
             else:
                 i_c = (ybus[cn] @ v) - jsrc[cn]
-                v1 = positive_sequence(v[cn])
                 theta0[k] = 0.0
             e = self.inv_conv[k]
-            z = np.linalg.inv(yph[e])
-            e_ph[e] = v[cn] + z @ i_c
+            e_ph[e] = v[cn] + np.linalg.inv(yph[e]) @ i_c
         i_ph = np.zeros((el.n, 3), dtype=complex)
         for e in range(el.n):
             u = el.incidence[e] @ np.where(el.nodes[e] >= 0, v[np.maximum(el.nodes[e], 0)], 0.0) + e_ph[e]
             i_ph[e] = yph[e] @ u
-        # instantaneous values at t = 0 (phasors are peak, cosine reference)
+        n_inv = len(self.inverters)
+        vdq, idq, edq = (np.zeros(n_inv, dtype=complex) for _ in range(3))
+        for k in range(n_inv):
+            vb, ib = self.inv_par[k, ic.P_V_BASE_PEAK_V], self.inv_par[k, ic.P_I_BASE_PEAK_A]
+            rot = np.exp(-1j * theta0[k])
+            e = self.inv_conv[k]
+            vdq[k] = positive_sequence(v[cap_old[k]]) * rot / vb
+            idq[k] = positive_sequence(i_ph[e]) * rot / ib
+            edq[k] = positive_sequence(e_ph[e]) * rot / vb
+        return SteadyPhasors(group_closed=gc, v_node_v=v, i_el_a=i_ph, e_el_v=e_ph, theta0_rad=theta0,
+                             v_dq_pu=vdq, i_dq_pu=idq, e_dq_pu=edq)
+
+    def modulation_index(self, k: int, e_pu: complex) -> float:
+        """|e_conv| / (v_dc/2) of inverter k for a converter EMF e_pu (pu of its LV peak base)."""
+        par = self.inv_par[k]
+        return abs(e_pu) * par[ic.P_V_BASE_PEAK_V] / (0.5 * par[ic.P_V_DC_V])
+
+    def start_limit_checks(self, sp: SteadyPhasors) -> list[LimitCheck]:
+        """Modulation and current of every inverter at the start against their limits."""
+        out: list[LimitCheck] = []
+        for k, s in enumerate(self.inverters):
+            c = s.control
+            out += limit_checks(s.site.name, abs(sp.i_dq_pu[k]), c.current_limit_pu,
+                                self.modulation_index(k, sp.e_dq_pu[k]), c.modulation_limit, c.v_dc_kv)
+        return out
+
+    def initial_state(self, group_closed: np.ndarray | None = None, max_iter: int = 50):
+        """Discrete steady state at t = 0 with the given (default: initial) switch states.
+
+        Raises UserError when the start needs a current or converter voltage beyond the
+        primary control's limits: the limiter would act, so no steady-state start exists.
+        """
+        sp = self.steady_phasors(group_closed, max_iter)
+        over = [chk for chk in self.start_limit_checks(sp) if chk.exceeded]
+        if over:
+            raise UserError("no steady-state start: " + "; ".join(chk.message() for chk in over))
+        return self._state_of_phasors(sp)
+
+    def _state_of_phasors(self, sp: SteadyPhasors):
+        """Instantaneous values at t = 0 and controller states consistent with `sp`."""
+        el, net = self.el, self.net
+        n = el.n_nodes
+        v, i_ph, e_ph = sp.v_node_v, sp.i_el_a, sp.e_el_v
+        # phasors are peak, cosine reference: the value at t = 0 is the real part
         v0 = np.zeros(n + 3)
         v0[self.new_of_old] = v.real
         i0 = i_ph.real.copy()
@@ -292,6 +332,7 @@ class Plant:
             u0 = el.incidence[e] @ np.where(el.nodes[e] >= 0, v.real[np.maximum(el.nodes[e], 0)], 0.0) + e0[e]
             h1[e] = net.hv[e] @ u0 + net.hi[e] @ i0[e]
         # converter EMFs for step 1 and controller states consistent with them
+        inv_st = np.zeros((len(self.inverters), ic.N_STATE))
         e_src = np.zeros((el.n, 3))
         step_phase = np.exp(1j * self.omega0 * self.dt_s)
         for k, s in enumerate(self.inverters):
@@ -300,21 +341,14 @@ class Plant:
             st = inv_st[k]
             e = self.inv_conv[k]
             e_src[e] = (e_ph[e] * step_phase).real
-            vb, ib = par[ic.P_V_BASE_PEAK_V], par[ic.P_I_BASE_PEAK_A]
-            rot = np.exp(-1j * theta0[k])
-            vdq = positive_sequence(v[cap_old[k]]) * rot / vb
-            idq = positive_sequence(i_ph[e]) * rot / ib
-            edq = positive_sequence(e_ph[e]) * rot / vb
-            st[ic.S_THETA] = theta0[k] + self.omega0 * self.dt_s
+            vdq, idq, edq = sp.v_dq_pu[k], sp.i_dq_pu[k], sp.e_dq_pu[k]
+            st[ic.S_THETA] = sp.theta0_rad[k] + self.omega0 * self.dt_s
             st[ic.S_OMEGA] = self.omega0
             st[ic.S_REF_ID], st[ic.S_REF_IQ] = c.i_d_pu, c.i_q_pu
             st[ic.S_REF_VD], st[ic.S_REF_VQ] = c.v_d_pu, c.v_q_pu
             st[ic.S_ID], st[ic.S_IQ] = idq.real, idq.imag
             st[ic.S_VD], st[ic.S_VQ] = vdq.real, vdq.imag
             st[ic.S_VFF_D], st[ic.S_VFF_Q] = vdq.real, vdq.imag
-            if abs(idq) > c.current_limit_pu + 1e-9:
-                raise UserError(f"inverter {s.site.name}: steady state needs |i| = {abs(idq):.3f} pu, "
-                                f"above current_limit_pu {c.current_limit_pu}")
             x_l = par[ic.P_L1_PU]
             ff = float(c.voltage_feedforward)
             dec = float(c.decoupling)
@@ -323,12 +357,7 @@ class Plant:
             if c.mode == "grid_forming":
                 st[ic.S_X_VD] = idq.real + dec * par[ic.P_C_PU] * vdq.imag
                 st[ic.S_X_VQ] = idq.imag - dec * par[ic.P_C_PU] * vdq.real
-            e_max = c.modulation_limit * 0.5 * c.v_dc_kv * 1e3 / vb
-            if abs(edq) > e_max:
-                raise UserError(f"inverter {s.site.name}: steady state needs a converter voltage of "
-                                f"{abs(edq):.3f} pu, above the modulation limit {e_max:.3f} pu "
-                                f"(v_dc_kv {c.v_dc_kv}, modulation_limit {c.modulation_limit})")
-        return self._state(v0, i0, h1, e_src, gc, inv_st)
+        return self._state(v0, i0, h1, e_src, sp.group_closed, inv_st)
 
     def set_shunt_resistance(self, name: str, resistance_ohm: float) -> None:
         """Change the on-resistance of a switchable shunt (fault or load) between runs."""

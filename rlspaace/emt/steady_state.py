@@ -10,6 +10,7 @@ the network data, and knows nothing of this table.)
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -78,3 +79,62 @@ def solve_phasors(el: FrozenElements, y: np.ndarray, e_src: np.ndarray, excluded
     except np.linalg.LinAlgError as exc:
         raise NetworkError("the network matrix is singular: some nodes have no path to ground") from exc
     return v, ybus, j
+
+
+@dataclass(frozen=True)
+class SteadyPhasors:
+    """The discrete steady state at t = 0 as peak phasors (cosine reference), SI units.
+
+    Node and element indices are those of the element table (rlspaace.emt.elements), not
+    the kernel's reordered nodes. Per-inverter dq quantities are complex (d + jq) in per
+    unit on the inverter's own base, in its frame at t = 0 (PLL angle, or 0 for grid-forming).
+    """
+
+    group_closed: np.ndarray  # (n_groups,) bool: switch states the solution is for
+    v_node_v: np.ndarray  # (n_nodes,) complex node voltages, phase to ground
+    i_el_a: np.ndarray  # (n_el, 3) complex element port currents
+    e_el_v: np.ndarray  # (n_el, 3) complex source EMFs (grid and converters, zero elsewhere)
+    theta0_rad: np.ndarray  # (n_inv,) dq-frame angle at t = 0
+    v_dq_pu: np.ndarray  # (n_inv,) complex filter-capacitor voltage
+    i_dq_pu: np.ndarray  # (n_inv,) complex converter current (into the filter node)
+    e_dq_pu: np.ndarray  # (n_inv,) complex converter EMF
+
+
+#: Relative roundoff allowed above a limit before the start counts as over it (the phasor
+#: solution is exact to ~1e-12; a set point equal to the limit is not a saturation).
+LIMIT_REL_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class LimitCheck:
+    """One inverter quantity at the start against the limit the primary control enforces."""
+
+    inverter: str
+    quantity: str  # "modulation" or "current"
+    value: float
+    limit: float
+    settings: str  # the settings that fix the limit, for the message
+
+    @property
+    def exceeded(self) -> bool:
+        """True when the limiter would act at t = 0: no steady-state start exists."""
+        return self.value > self.limit * (1.0 + LIMIT_REL_TOL)
+
+    def message(self) -> str:
+        """One line: the value, the limit and how far apart they are."""
+        if self.exceeded:
+            rel = f"above its limit {self.limit:.3f}"
+        else:
+            rel = f"{100.0 * (1.0 - self.value / self.limit):.1f} % below its limit {self.limit:.3f}"
+        what = "modulation index |e_conv|/(v_dc/2)" if self.quantity == "modulation" else "current |i| (pu)"
+        return f"inverter {self.inverter}: {what} at the start {self.value:.3f}, {rel} ({self.settings})"
+
+
+def limit_checks(inverter: str, current_pu: float, current_limit_pu: float, modulation_index: float,
+                 modulation_limit: float, v_dc_kv: float) -> tuple[LimitCheck, LimitCheck]:
+    """The modulation and current checks of one inverter's start (see LimitCheck)."""
+    return (
+        LimitCheck(inverter, "modulation", modulation_index, modulation_limit,
+                   f"modulation_limit {modulation_limit:g}, v_dc_kv {v_dc_kv:g}"),
+        LimitCheck(inverter, "current", current_pu, current_limit_pu, f"current_limit_pu {current_limit_pu:g}"),
+    )
