@@ -5,6 +5,10 @@ X = (2L/dt) tan(w dt/2), B = (2C/dt) tan(w dt/2), so the sampled sinusoids are a
 steady state of the discrete network and nothing but the scheduled events starts a
 transient. (The independent 60 Hz reference used in the tests is built elsewhere, from
 the network data, and knows nothing of this table.)
+
+`SteadyPhasors` holds such a solution; `LimitCheck` compares one inverter quantity at the
+start with the limit its primary control enforces (one wording for Plant.initial_state's
+refusal and rlspaace.operating_point's verdict).
 """
 
 from __future__ import annotations
