@@ -149,9 +149,12 @@ def feasibility(op: OperatingPoint, plant: Plant) -> list[Finding]:
         if not lo <= ip.v_pcc_pu <= hi:
             edge = hi if ip.v_pcc_pu > hi else lo
             side = "above" if edge == hi else "below"
+            c = controls[ip.name]
+            why = (f" (it forms this voltage: v_d_pu {c.v_d_pu:g}, v_q_pu {c.v_q_pu:g})"
+                   if c.mode == "grid_forming" else "")
             out.append(Finding("warning", ip.name, "pcc_voltage", ip.v_pcc_pu, edge,
                                f"inverter {ip.name}: PCC voltage (bus {ip.bus}) at the start {ip.v_pcc_pu:.3f} pu, "
-                               f"{side} the {lo:g}-{hi:g} pu band"))
+                               f"{side} the {lo:g}-{hi:g} pu band{why}"))
     return sorted(out, key=lambda f: -LEVELS.index(f.level))
 
 

@@ -270,6 +270,23 @@ def test_current_above_limit_infeasible_and_near_limit_warned(case1):
     near.initial_state()  # a warning does not stop the start
 
 
+def test_grid_forming_low_voltage_start_is_warned_and_explained():
+    """Case 5: islanded grid-forming IBR2 forming v_d = 0.1 pu (the paper's start). Its
+    filter capacitor sits at 0.1 pu by construction, the PCC (bus 5, through the 0.06 pu
+    transformer feeding a 25 kW load) within 2 % of it: below the band, a warning that
+    says the inverter itself sets it."""
+    plant = build_plant(load_scenario("scenarios/case5.yaml"))
+    op = operating_point(plant)
+    ip = op.inverters[0]
+    assert ip.mode == "grid_forming" and ip.v_pcc_pu == pytest.approx(0.1, rel=0.02)
+    # at 0.1 pu the 25 kW load draws 0.25 kW; the open S4 (1 MOhm from the 1.03 pu grid
+    # EMF) leaks 1.06 kW into bus 0, so IBR2 absorbs the difference: |P| below 1e-3 pu
+    assert abs(ip.p_pcc_pu) < 1e-3 and ip.current_pu < 0.1
+    findings = feasibility(op, plant)
+    assert [(f.level, f.quantity) for f in findings] == [("warning", "pcc_voltage")]
+    assert "below the 0.9-1.1 pu band (it forms this voltage: v_d_pu 0.1" in findings[0].message
+
+
 def test_as_dict_round_trips_through_json(case1):
     plant = build_plant(_moved(case1, 14, -1.0, v_dc_kv=1.0))
     op = operating_point(plant)
