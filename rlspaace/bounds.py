@@ -15,11 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from rlspaace import experiment as X
-from rlspaace.build import evaluation_events
-from rlspaace.emt.simulate import SetpointEvent
+from rlspaace import api
+from rlspaace.engine import SetpointEvent
+from rlspaace.runner import Runner
 
-DISTURBANCES = ("fault", "load_energisation")
 LOBE_THRESHOLD = 0.01  # of |x_pre|: a lobe starts once the excursion exceeds this
 
 
@@ -40,16 +39,17 @@ def first_lobe_peak(t_s: np.ndarray, x: np.ndarray, x_pre: float, t_event_s: flo
 def brake_bounds(s) -> list[dict]:
     """Per supervised inverter and disturbance event: first-lobe peak % of the baseline and
     under the clairvoyant strongest brake, the brake's m and x'_sp."""
-    baseline = X.run_scenario(s, "baseline")
-    actions = np.asarray(s.controllers.rl_spaace.paradigms.disturbance.actions_m, dtype=float)
+    runner = Runner(s)
+    run = s.evaluation_run()
+    baseline = api.run_scenario(s, "baseline", runner=runner)
     out = []
     for inv in s.supervised_inverters:
+        actions = np.asarray(s.rl_spaace_of(inv.name).paradigms.disturbance.actions_m, dtype=float)
         x0 = baseline.signal(inv.name, "x")
-        x_sp = baseline.signal(inv.name, "x_sp")
-        for ev, window_s in s.event_windows():
-            if ev.kind not in DISTURBANCES:
+        for ev, window_s in run.windows():
+            if ev.paradigm(run, inv.name, inv.tracked_variable) != "disturbance":
                 continue
-            pre = float(x_sp[baseline.t_s < ev.t_s][-1])
+            pre = run.setpoint_before(inv.name, inv.tracked_variable, ev.t_s)
             w = (baseline.t_s >= ev.t_s) & (baseline.t_s <= ev.t_s + window_s)
             k = int(np.argmax(np.abs(x0[w] - pre)))
             sign = 1.0 if x0[w][k] >= pre else -1.0
@@ -57,8 +57,7 @@ def brake_bounds(s) -> list[dict]:
             m = float(actions.min() if sign * pre > 0 else actions.max())
             brake = [SetpointEvent(ev.t_s, inv.name, inv.tracked_variable, (1.0 + m) * pre),
                      SetpointEvent(ev.t_s + window_s, inv.name, inv.tracked_variable, pre)]
-            events = sorted(evaluation_events(s) + brake, key=lambda e: e.t_s)
-            braked = X.run_scenario(s, "baseline", events=events)
+            braked = api.run_scenario(s, "baseline", extra_actions=brake, runner=runner)
             scale = abs(pre)
             lobe = LOBE_THRESHOLD * scale
             out.append({

@@ -1,33 +1,30 @@
-"""Scenario -> plant, events and supplementary-controller settings (the one translation point).
+"""Scenario -> plant, controller settings rows and agent tables (the one translation point).
 
-Everything here is plain mapping from the validated scenario to engine objects; numerics
-live in rlspaace.emt, rlspaace.control and rlspaace.rl.
+Plain mapping from the validated scenario to engine objects; event translation lives with
+each event model (rlspaace.scenario.events), numerics in rlspaace.emt, control, rl, engine.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from rlspaace.control.layout import DIST_SCALE_FIXED, DIST_SCALE_SETPOINT, make_par
 from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
-from rlspaace.emt.simulate import SetpointEvent, SwitchEvent
-from rlspaace.network.assemble import InverterSite, ShuntEvent, assemble
-from rlspaace.network.cigre_mv_na import cigre_mv_na
+from rlspaace.network.assemble import InverterSite, assemble
 from rlspaace.rl.tables import AgentTables
 from rlspaace.scenario.schema import PARADIGMS, Scenario
+from rlspaace.slots import DIST_SCALE_FIXED, DIST_SCALE_SETPOINT, make_par
 
 CONTROLLERS = ("baseline", "spaace", "rl-spaace")
 _KIND = {"baseline": "baseline", "spaace": "spaace", "rl-spaace": "rl_spaace"}
-#: Name of the switchable shunt that training episodes re-use for random loads and faults.
-TRAINING_SHUNT = "training-shunt"
 
 
 def network_of(s: Scenario):
+    """The scenario's network data (the chosen network's builder with the scenario's options)."""
     sysd = s.system
-    return cigre_mv_na(
+    return sysd.definition.build(
         load_scale=sysd.load_scale,
         load_overrides={b: (o.p_mw, o.q_mvar) for b, o in sysd.load_overrides.items()},
-        grid_voltage_pu=sysd.grid_voltage_pu,
+        grid_voltage_pu=sysd.grid_voltage_pu, grid_sc_mva=sysd.grid_sc_mva, grid_x_over_r=sysd.grid_x_over_r,
     )
 
 
@@ -39,9 +36,9 @@ def _site(inv) -> InverterSite:
     )
 
 
-def _control(inv, initial: dict[str, float] | None = None) -> InverterControl:
+def _control(inv, initial_pu: float | None = None) -> InverterControl:
     c = inv.control
-    init = initial or {}
+    init = {} if initial_pu is None else {inv.tracked_variable: float(initial_pu)}
     if inv.mode == "grid_following":
         return InverterControl(
             mode="grid_following", v_dc_kv=inv.v_dc_kv, current_kp_pu=c.current_kp_pu,
@@ -61,48 +58,20 @@ def _control(inv, initial: dict[str, float] | None = None) -> InverterControl:
     )
 
 
-def shunt_resistance_ohm(p_mw: float, v_ll_kv: float) -> float:
-    """Per-phase resistance of a grounded-wye resistive load drawing p_mw at v_ll_kv."""
-    return (v_ll_kv * 1e3) ** 2 / (p_mw * 1e6)
+def switch_states(s: Scenario) -> dict[str, bool]:
+    """Closed state of the grid switch and of every inverter's switch."""
+    names = [s.system.grid_switch] + [inv.switch for inv in s.inverters]
+    return {n: s.system.is_closed(n) for n in names}
 
 
-def _event_shunts(s: Scenario, net) -> list[ShuntEvent]:
-    out = []
-    for i, ev in enumerate(s.events):
-        if ev.kind == "load_energisation":
-            out.append(ShuntEvent(f"event{i}", ev.bus, shunt_resistance_ohm(ev.p_mw, net.v_base_kv(ev.bus))))
-        elif ev.kind == "fault":
-            mask = (True, True, True) if ev.fault_type == "three_phase" else tuple(p == ev.phase for p in "abc")
-            out.append(ShuntEvent(f"event{i}", ev.bus, ev.resistance_ohm, mask))
-    return out
-
-
-def build_plant(s: Scenario, initial: dict[str, dict[str, float]] | None = None,
-                training_shunt: tuple[int, tuple[bool, bool, bool]] | None = None) -> Plant:
-    """The scenario's plant. `initial` overrides initial set points per inverter;
-    `training_shunt` (bus, phase mask) adds a switchable shunt whose resistance episodes set."""
+def build_plant(s: Scenario, initial_pu: dict[str, float] | None = None, shunts=()) -> Plant:
+    """The scenario's plant. `initial_pu` overrides inverters' tracked set points at t = 0;
+    `shunts` are the switchable fault and load shunts of a run (rlspaace.scenario.runs.Run)."""
     net = network_of(s)
-    switches = {k: s.system.switches.is_closed(k) for k in ("S1", "S2", "S3", "S4")}
-    specs = [InverterSpec(_site(inv), _control(inv, (initial or {}).get(inv.name))) for inv in s.inverters]
-    shunts = _event_shunts(s, net)
-    if training_shunt is not None:
-        shunts.append(ShuntEvent(TRAINING_SHUNT, training_shunt[0], 1.0, training_shunt[1]))
-    asm = assemble(net, switches, [sp.site for sp in specs], shunts)
+    initial_pu = initial_pu or {}
+    specs = [InverterSpec(_site(inv), _control(inv, initial_pu.get(inv.name))) for inv in s.inverters]
+    asm = assemble(net, switch_states(s), [sp.site for sp in specs], list(shunts))
     return Plant(asm, specs, s.simulation.dt_s, net.f_hz)
-
-
-def evaluation_events(s: Scenario) -> list:
-    """Engine events of the scenario: set point steps and switch operations."""
-    out = []
-    for i, ev in enumerate(s.events):
-        if ev.kind == "setpoint_step":
-            out.append(SetpointEvent(ev.t_s, ev.inverter, ev.variable, ev.value_pu))
-        else:
-            out.append(SwitchEvent(ev.t_s, f"event{i}", True))
-            later = ev.t_off_s if ev.kind == "load_energisation" else ev.clear_t_s
-            if later is not None:
-                out.append(SwitchEvent(later, f"event{i}", False))
-    return out
 
 
 def agent_index(s: Scenario) -> dict[str, int]:
@@ -114,25 +83,26 @@ def controller_rows(s: Scenario, controller: str, spaace_override: dict | None =
     """One decide() settings row per inverter for `controller` (baseline / spaace / rl-spaace)."""
     if controller not in CONTROLLERS:
         raise ValueError(controller)
-    sim = s.simulation
-    rl = s.controllers.rl_spaace
-    sp = s.controllers.spaace
     agents = agent_index(s)
     rows = []
     for inv in s.inverters:
         kind = _KIND[controller] if inv.supplementary else "baseline"
-        comm = sim.comm_interval_s
-        kw = {}
+        rl = s.rl_spaace_of(inv.name)
+        sp = s.spaace_of(inv.name)
+        comm = s.comm_interval_of(inv.name)
         if kind == "spaace":
             if sp is None:
-                raise ValueError("the scenario has no SPAACE settings (controllers.spaace is null)")
-            settings = {"m": sp.m, "t_pred_s": sp.t_pred_s, **(spaace_override or {})}
+                raise ValueError(f"the scenario has no SPAACE settings for {inv.name} (controllers.spaace is null)")
             comm = sp.comm_interval_s or comm
-            kw = dict(spaace_m=settings["m"], spaace_t_pred_s=settings["t_pred_s"],
-                      spaace_relative=sp.limits_relative, spaace_x_min=sp.x_min_pu, spaace_x_max=sp.x_max_pu)
+        settings = {}
+        if sp is not None:
+            settings = {"m": sp.m, "t_pred_s": sp.t_pred_s, **(spaace_override or {})}
         pars = [getattr(rl.paradigms, p) for p in PARADIGMS]
         rows.append(make_par(
-            kind, agent=agents.get(inv.name, 0), comm_interval_s=comm,
+            kind, agent=agents.get(inv.name, 0), comm_interval_s=comm, delay_intervals=inv.delay_intervals,
+            spaace_m=settings.get("m", 0.0), spaace_t_pred_s=settings.get("t_pred_s", 0.0),
+            spaace_relative=bool(sp.limits_relative) if sp is not None else False,
+            spaace_x_min=sp.x_min_pu if sp is not None else 0.0, spaace_x_max=sp.x_max_pu if sp is not None else 1.0,
             settle_band=rl.settle_band, trigger_band=rl.trigger_band, settle_count=rl.settle_hold_decisions,
             limit_band=rl.limit_band,
             limit_of_step=rl.limit_reference == "setpoint_or_step", pass_in_band=rl.pass_through_in_band,
@@ -144,13 +114,13 @@ def controller_rows(s: Scenario, controller: str, spaace_override: dict | None =
             e_range=tuple(tuple(p.e_range) for p in pars),
             de_range_per_s=tuple(tuple(p.de_dt_range_per_s) for p in pars),
             m_values=tuple(tuple(p.actions_m) for p in pars),
-            action_of_scale=tuple(p.action_reference == "scale" for p in pars), **kw,
+            action_of_scale=tuple(p.action_reference == "scale" for p in pars),
         ))
     return np.array(rows)
 
 
 def new_tables(s: Scenario) -> AgentTables:
-    rl = s.controllers.rl_spaace
-    n_a = max(len(getattr(rl.paradigms, p).actions_m) for p in PARADIGMS)
-    return AgentTables.allocate(max(1, len(s.supervised_inverters)), rl.n_e_bins * rl.n_de_bins, n_a)
-
+    sup = s.supervised_inverters
+    rls = [s.rl_spaace_of(inv.name) for inv in sup] or [s.controllers.rl_spaace]
+    n_a = max(len(getattr(rl.paradigms, p).actions_m) for rl in rls for p in PARADIGMS)
+    return AgentTables.allocate(max(1, len(sup)), rls[0].n_e_bins * rls[0].n_de_bins, n_a)

@@ -3,15 +3,18 @@
 Exit codes: 0 success; 2 user error (bad file or value, missing trained agent; printed as
 ``error: <message>`` on stderr, no traceback); 1 anything else (a bug: traceback shown).
 
-The work is done by :mod:`rlspaace.experiment`, imported lazily per command. Functions
-this module expects there (see ``EXPERIMENT_API``):
+The work is done by :mod:`rlspaace.workflows`, imported lazily per command. Functions
+this module expects there (see ``WORKFLOWS``):
 
     train(scenario, *, results_dir: Path, max_episodes: int | None, progress) -> Path
     evaluate(scenario, *, results_dir: Path, controllers: list[str], progress) -> list[dict]
-    simulate(scenario, *, controller: str, results_dir: Path, output: Path | None) -> Path
+    simulate(scenario, *, controller: str, results_dir: Path, output: Path | None) -> (Path, list[dict])
     plot(results_file: Path, *, out_dir: Path) -> list[Path]
-    bench(*, scenario, n_steps: int) -> dict[str, float]
+    bench(*, scenario, n_steps: int) -> list[dict]
     tune_spaace(scenario, *, results_dir: Path, progress) -> dict
+    steady_state(scenario) -> dict (text, dict, findings)
+    start_warnings(scenario) -> list[str]
+    migrate(path, *, in_place: bool) -> (text, notes)
 
 ``scenario`` is a loaded :class:`rlspaace.scenario.Scenario` (its ``source_text`` and
 ``source_sha256`` carry the provenance); ``progress`` is a callable taking one dict.
@@ -32,14 +35,15 @@ import typer
 
 from rlspaace.errors import DivergenceError, UserError
 
-EXPERIMENT_API = ("train", "evaluate", "simulate", "plot", "bench", "tune_spaace")
+WORKFLOWS = ("train", "evaluate", "simulate", "plot", "bench", "tune_spaace", "steady_state", "start_warnings",
+             "migrate", "reproduce")
 CONTROLLERS = ("baseline", "spaace", "rl-spaace")
 _ALIASES = {"rl_spaace": "rl-spaace", "rlspaace": "rl-spaace", "rl": "rl-spaace", "none": "baseline"}
 DEFAULT_RESULTS = os.environ.get("RLSPAACE_RESULTS", "results")
 
 
 class FeatureUnavailable(UserError):
-    """The command needs a piece of rlspaace.experiment that is not implemented yet."""
+    """The command needs a piece of rlspaace.workflows that is not implemented yet."""
 
 
 app = typer.Typer(
@@ -74,22 +78,28 @@ def _handles_user_errors(fn: Callable) -> Callable:
     return wrapper
 
 
-def _experiment(name: str) -> Callable:
-    """``rlspaace.experiment.<name>``, or a clean FeatureUnavailable."""
+def _workflow(name: str) -> Callable:
+    """``rlspaace.workflows.<name>``, or a clean FeatureUnavailable."""
     try:
         # import_module, not `import a.b as c`: the latter prefers the package attribute,
         # so a stand-in put in sys.modules (the CLI tests do) would be ignored
-        experiment = importlib.import_module("rlspaace.experiment")
+        workflows = importlib.import_module("rlspaace.workflows")
     except ModuleNotFoundError as exc:
-        if exc.name != "rlspaace.experiment":
-            raise  # a missing dependency inside experiment.py is a bug, not absent work
+        if exc.name != "rlspaace.workflows":
+            raise  # a missing dependency inside workflows.py is a bug, not absent work
         raise FeatureUnavailable(
-            f"this command needs rlspaace.experiment.{name}(), and rlspaace/experiment.py does not exist yet"
+            f"this command needs rlspaace.workflows.{name}(), and rlspaace/workflows.py does not exist yet"
         ) from None
-    fn = getattr(experiment, name, None)
+    fn = getattr(workflows, name, None)
     if fn is None:
-        raise FeatureUnavailable(f"this command needs rlspaace.experiment.{name}(), which is not implemented yet")
+        raise FeatureUnavailable(f"this command needs rlspaace.workflows.{name}(), which is not implemented yet")
     return fn
+
+
+def _warn_start(s) -> None:
+    """The scenario's start-feasibility findings on stderr (the `steady-state` verdict)."""
+    for line in _workflow("start_warnings")(s):
+        typer.echo(line, err=True)
 
 
 def parse_controller(name: str) -> str:
@@ -177,11 +187,13 @@ def validate(
 @_handles_user_errors
 def schema(
     output: Optional[Path] = typer.Option(None, "--output", "-o", help="write to this file instead of stdout"),
+    markdown: bool = typer.Option(False, "--markdown", help="the Markdown reference of docs/scenario_format.md instead"),
 ) -> None:
-    """Print the JSON Schema of the scenario format (for editor completion)."""
+    """Print the JSON Schema of the scenario format (for editor completion), or its Markdown reference."""
     from rlspaace.scenario.load import scenario_json_schema_text
+    from rlspaace.scenario.reference import markdown_reference
 
-    text = scenario_json_schema_text()
+    text = markdown_reference().rstrip("\n") if markdown else scenario_json_schema_text()
     if output is None:
         typer.echo(text)
     else:
@@ -200,7 +212,8 @@ def train(
     from rlspaace.store import write_last_scenario
 
     s = _load(scenario)
-    fn = _experiment("train")
+    _warn_start(s)
+    fn = _workflow("train")
     out = Path(fn(s, results_dir=results_dir, max_episodes=max_episodes, progress=_progress))
     write_last_scenario(
         results_dir, scenario_path=scenario, scenario_name=s.name, scenario_sha256=s.source_sha256, results_file=out
@@ -217,7 +230,8 @@ def evaluate(
 ) -> None:
     """Run the learned RL-SPAACE policy on the scenario's events and report metrics."""
     s = _resolve_scenario(scenario, results_dir)
-    fn = _experiment("evaluate")
+    _warn_start(s)
+    fn = _workflow("evaluate")
     rows = fn(s, results_dir=results_dir, controllers=["rl-spaace"], progress=_progress)
     _print_rows(list(rows), as_json)
 
@@ -239,7 +253,8 @@ def compare(
     s = _resolve_scenario(scenario, results_dir)
     if "spaace" in names and s.controllers.spaace is None:
         raise UserError(f"scenario {s.name!r} has no SPAACE settings (controllers.spaace is null)")
-    fn = _experiment("evaluate")
+    _warn_start(s)
+    fn = _workflow("evaluate")
     rows = fn(s, results_dir=results_dir, controllers=names, progress=_progress)
     _print_rows(list(rows), as_json)
 
@@ -251,13 +266,16 @@ def simulate(
     controller: str = typer.Option("baseline", "--controller", "-c", help="baseline, spaace or rl-spaace"),
     output: Optional[Path] = typer.Option(None, "--output", "-o", help="result file (default under results/)"),
     results_dir: Path = ResultsDir,
+    as_json: bool = typer.Option(False, "--json", help="print a JSON list instead of a table"),
 ) -> None:
-    """Simulate the scenario's events once with one controller and store the waveforms."""
+    """Simulate the scenario's events once with one controller, store the waveforms, print the metrics."""
     name = parse_controller(controller)
     s = _load(scenario)
-    fn = _experiment("simulate")
-    out = fn(s, controller=name, results_dir=results_dir, output=output)
-    typer.echo(f"wrote {out}")
+    _warn_start(s)
+    fn = _workflow("simulate")
+    out, rows = fn(s, controller=name, results_dir=results_dir, output=output)
+    _print_rows(list(rows), as_json)
+    typer.echo(f"wrote {out}", err=True)
 
 
 @app.command()
@@ -274,7 +292,7 @@ def plot(
         results_file = Path(read_last_scenario(results_dir).results_file)
     if not results_file.exists():
         raise UserError(f"{results_file}: no such result file")
-    fn = _experiment("plot")
+    fn = _workflow("plot")
     for p in fn(results_file, out_dir=out_dir or results_file.parent / "figures"):
         typer.echo(str(p))
 
@@ -288,7 +306,7 @@ def bench(
 ) -> None:
     """Time the EMT engine: us per step, real-time factor, decisions per second."""
     s = _load(scenario) if scenario is not None else None
-    fn = _experiment("bench")
+    fn = _workflow("bench")
     rows: list[dict[str, Any]] = list(fn(scenario=s, n_steps=n_steps))
     if as_json:
         typer.echo(json.dumps(rows, indent=2, default=str))
@@ -305,7 +323,7 @@ def tune_spaace(
 ) -> None:
     """Grid-search SPAACE's m and t_pred on the training distribution, never the evaluation events."""
     s = _load(scenario)
-    fn = _experiment("tune_spaace")
+    fn = _workflow("tune_spaace")
     best = fn(s, results_dir=results_dir, progress=_progress)
     typer.echo(json.dumps(best, indent=2, default=str))
 
@@ -321,10 +339,38 @@ def reproduce(
         "(default 2, rlspaace.reproduce.N_EXTRA_SEEDS)"),
 ) -> None:
     """Train, tune, evaluate and report all five case studies (results/report.md)."""
-    fn = _experiment("reproduce")
+    fn = _workflow("reproduce")
     out = fn(scenarios_dir=scenarios_dir, results_dir=results_dir, max_episodes=max_episodes, progress=_progress,
              extra_seeds=extra_seeds)
     typer.echo(f"report: {out}")
+
+
+@app.command("steady-state")
+@_handles_user_errors
+def steady_state(
+    scenario: Path = typer.Argument(..., help="scenario YAML file"),
+    as_json: bool = typer.Option(False, "--json", help="print JSON instead of tables"),
+) -> None:
+    """Print the initial operating point (bus voltages, inverter P, Q, modulation, current) and its feasibility."""
+    s = _load(scenario)
+    out = _workflow("steady_state")(s)
+    typer.echo(json.dumps(out["dict"], indent=2) if as_json else out["text"])
+
+
+@app.command()
+@_handles_user_errors
+def migrate(
+    scenario: Path = typer.Argument(..., help="scenario YAML file of format 1"),
+    in_place: bool = typer.Option(False, "--in-place", "-i", help="rewrite the file instead of printing"),
+) -> None:
+    """Rewrite a format-1 scenario as format 2 (comments kept); see docs/scenario_format.md."""
+    text, notes = _workflow("migrate")(scenario, in_place=in_place)
+    if not in_place:
+        typer.echo(text, nl=False)
+    for n in notes:
+        typer.echo(f"migrated: {n}", err=True)
+    if not notes:
+        typer.echo(f"{scenario}: already format 2, nothing to do", err=True)
 
 
 def main() -> None:

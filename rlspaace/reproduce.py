@@ -9,14 +9,14 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import h5py
 import numpy as np
 
-from rlspaace import experiment as X
+from rlspaace import api
+from rlspaace import workflows as W
 from rlspaace import plots, store
-from rlspaace.bounds import DISTURBANCES, brake_bounds
+from rlspaace.bounds import brake_bounds
 from rlspaace.build import controller_rows
-from rlspaace.episodes import EpisodeRunner
+from rlspaace.runner import TrainingEpisodes
 from rlspaace.rl.tables import AgentTables
 from rlspaace.scenario.load import load_scenario
 
@@ -45,7 +45,7 @@ def _paper(case: str, inverter: str, event: str, controller: str):
 
 def generalisation(s, tables: AgentTables | None, spaace_override: dict | None, n: int, seed: int) -> dict:
     """Mean and spread of the peak excursion over `n` random training-distribution events."""
-    runner = EpisodeRunner(s)
+    runner = TrainingEpisodes(s)
     rng = np.random.default_rng(seed)
     events = [runner.sample(rng) for _ in range(n)]
     out = {}
@@ -79,31 +79,31 @@ def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES
         train_info = ""
         if rl:
             say("train")
-            out = X.train(s, results_dir=results_dir, max_episodes=max_episodes)
-            tables = X.load_tables(s, results_dir)
+            out = W.train(s, results_dir=results_dir, max_episodes=max_episodes)
+            tables = api.load_tables(s, results_dir)
             prov = store.read_provenance(out)
             train_info = (f"{prov.get('episodes')} episodes, converged {bool(prov.get('converged'))}; "
                           + _decision_matrix_drift(out, tables))
         tuned = None
         if s.controllers.spaace is not None and case != "case1b":
             say("tune spaace")
-            tuned = X.tune_spaace(s, results_dir=results_dir)["best"]
+            tuned = W.tune_spaace(s, results_dir=results_dir)["best"]
         spread = []
         if rl and n_extra_seeds > 0:
             say("train other seeds")
             spread = seed_spread(s, results_dir, n_extra_seeds, max_episodes)
         say("evaluate")
         controllers = ["baseline", "spaace"] + (["rl-spaace"] if rl else [])
-        rows = X.evaluate(s, results_dir=results_dir, controllers=controllers)
+        rows = W.evaluate(s, results_dir=results_dir, controllers=controllers)
         if tuned is not None:
-            trace = X.run_scenario(s, "spaace", spaace_override={"m": tuned["m"], "t_pred_s": tuned["t_pred_s"]})
-            for r in X.trace_metrics(s, trace, "spaace"):
+            trace = api.run_scenario(s, "spaace", spaace_override={"m": tuned["m"], "t_pred_s": tuned["t_pred_s"]})
+            for r in api.trace_metrics(s, trace, "spaace"):
                 r["controller"] = "spaace-tuned"
                 rows.append(r)
         say("generalisation")
         gen = generalisation(s, tables, {"m": tuned["m"], "t_pred_s": tuned["t_pred_s"]} if tuned else None,
                              N_GENERALISATION, s.seed + 1_000_003)
-        bounds = brake_bounds(s) if any(ev.kind in DISTURBANCES for ev in s.events) else []
+        bounds = brake_bounds(s) if any(ev.paradigm(s.evaluation_run(), inv.name, inv.tracked_variable) == "disturbance" for ev in s.events for inv in s.supervised_inverters) else []
         figs = plots.plot_file(store.evaluation_file(results_dir, s.name), results_dir / "figures" / case)
         if rl:
             figs += plots.plot_file(store.training_file(results_dir, s.name), results_dir / "figures" / case)
@@ -128,17 +128,16 @@ def seed_spread(s, results_dir: Path, n_extra: int, max_episodes: int | None) ->
     for k in range(1, n_extra + 1):
         sk = s.model_copy(update={"seed": s.seed + k, "name": f"{s.name}-seed{s.seed + k}"})
         sk._source_text = None  # provenance then records the copy itself, with its seed
-        X.train(sk, results_dir=results_dir / "seeds", max_episodes=max_episodes)
-        tables = X.load_tables(sk, results_dir / "seeds")
-        for r in X.trace_metrics(sk, X.run_scenario(sk, "rl-spaace", tables), "rl-spaace"):
+        W.train(sk, results_dir=results_dir / "seeds", max_episodes=max_episodes)
+        tables = api.load_tables(sk, results_dir / "seeds")
+        for r in api.trace_metrics(sk, api.run_scenario(sk, "rl-spaace", tables), "rl-spaace"):
             rows.append({"seed": sk.seed, **r})
     return rows
 
 
 def _decision_matrix_drift(training_file: Path, tables: AgentTables) -> str:
     """How far from converged: decision-matrix changes per episode over the last 10 %."""
-    with h5py.File(training_file, "r") as f:
-        changes = np.asarray(f["training_curve/dm_changes"])
+    changes = np.asarray(store.read_training_curve(training_file)["dm_changes"])
     tail = changes[-max(1, changes.size // 10):]
     visited = int(np.count_nonzero(tables.n_sa.sum(axis=-1)))
     return (f"over the last {tail.size} episodes the decision matrices changed in {tail.mean():.1f} states per "
@@ -165,10 +164,10 @@ def _section(case, s, rows, tuned, gen, bounds, spread, figs, results_dir, train
                   f"t_pred = {s.controllers.spaace.t_pred_s * 1e6:.0f} us); `spaace` rows use the case file's "
                   "settings, `spaace-tuned` the tuned ones."
                   + (" The optimum lies on the grid's edge in t_pred (the grid ends at "
-                     f"{X.SPAACE_GRID_T_PRED_S[-1] * 1e6:.0f} us)." if tuned["t_pred_s"] == X.SPAACE_GRID_T_PRED_S[-1]
+                     f"{W.SPAACE_GRID_T_PRED_S[-1] * 1e6:.0f} us)." if tuned["t_pred_s"] == W.SPAACE_GRID_T_PRED_S[-1]
                      else "")
-                  + (f" m is at the grid's top, {X.SPAACE_GRID_M[-1]:g}, the reach of RL-SPAACE's disturbance "
-                     "actions." if tuned["m"] == X.SPAACE_GRID_M[-1] else ""), ""]
+                  + (f" m is at the grid's top, {W.SPAACE_GRID_M[-1]:g}, the reach of RL-SPAACE's disturbance "
+                     "actions." if tuned["m"] == W.SPAACE_GRID_M[-1] else ""), ""]
     for b in bounds:
         paper = _paper(case, b["inverter"], b["event"], "rl-spaace")
         verdict = ""

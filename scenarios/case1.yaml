@@ -14,6 +14,7 @@
 #   inside the 50 ms between the paper's events.
 # * filter C 0.074 pu and transformer 0.06 + j0.005 pu are the schema defaults;
 # Calibration target: the baseline ("none") lands near 65.7 % overshoot and 265 % undershoot.
+format_version: 2
 name: case1
 description: IBR1 grid-following i_d step increase then decrease (paper Case 1)
 seed: 1
@@ -79,5 +80,5 @@ training:
     - {kind: setpoint_decrease, from_pu: 1.0, to_min_pu: 0.1, to_max_pu: 1.0}
   max_episodes: 2000
   patience_episodes: 50
-  settle_time_s: 0.001          # plant starts in exact steady state: no settling run needed
-  episode_length_s: 0.06
+  pre_event_s: 0.001          # plant starts in exact steady state: no settling run needed
+  post_event_s: 0.06

@@ -5,6 +5,7 @@
 # L1 = 0.2 pu, feed-forward filtered with 0.15 ms); SPAACE limits relative to x_sp as in case1.yaml. Only SPAACE is compared
 # here (the paper's Table II). RL-SPAACE keeps the 100 us interval (simulation.comm_interval_s);
 # waveforms are recorded at 10 us so SPAACE's faster set point updates are visible.
+format_version: 2
 name: case1b
 description: Case 1 with SPAACE at a 10 us communication interval (paper Table II)
 seed: 1

@@ -14,6 +14,7 @@
 #   22 ms. With the default L1 0.08 pu: IBR2 40.9 %, IBR3 26.4 %.
 # MEASURED before the feed-forward filter (2000 episodes, both agents at once, 32 s wall): RL-SPAACE IBR2 7.0 % / S_e 3.65,
 #   IBR3 4.7 % / 3.10 (paper 7.7 / 6.75 and 12.5 / 6.89; S_e depends on the sampling).
+format_version: 2
 name: case2
 description: Simultaneous i_d steps at IBR2 and IBR3 with one agent each (paper Case 2)
 seed: 2
@@ -46,5 +47,5 @@ training:
     - {kind: setpoint_decrease, from_pu: 1.0, to_min_pu: 0.1, to_max_pu: 1.0}
   max_episodes: 2000
   patience_episodes: 50
-  settle_time_s: 0.001          # plant starts in exact steady state: no settling run needed
-  episode_length_s: 0.06        # baseline settles in 22 ms (IBR3) and 38 ms (IBR2) after the step
+  pre_event_s: 0.001          # plant starts in exact steady state: no settling run needed
+  post_event_s: 0.06        # baseline settles in 22 ms (IBR3) and 38 ms (IBR2) after the step

@@ -16,6 +16,7 @@
 # 0.8 / 1.2 pu limits absolute are assumed (x_min / x_max not given). With the 0.15 ms
 # prototype, tune_spaace picked m 0.8 / t_pred 1.6 ms (the old grid's corner), 20.7 %; with the
 # grid extended to 102.4 ms it picks 0.8 / 3.2 ms, 20.2 % (results/report.md, spaace-tuned).
+format_version: 2
 name: case3
 description: Resistive load energisation at IBR2's bus (paper Case 3)
 seed: 3
@@ -51,5 +52,5 @@ training:
     - {kind: load_energisation, bus: 5, p_min_mw: 1.0, p_max_mw: 10.0, operating_point_pu: 1.0}
   max_episodes: 1500            # 6-12 s wall on the 0.15 ms prototype plant (episodes end when settled)
   patience_episodes: 400
-  settle_time_s: 0.001          # plant starts in exact steady state: no settling run needed
-  episode_length_s: 0.05        # the prototype transient settles in 21-30 ms
+  pre_event_s: 0.001          # plant starts in exact steady state: no settling run needed
+  post_event_s: 0.05        # the prototype transient settles in 21-30 ms

@@ -17,6 +17,7 @@
 # tuned: every grid point gives the baseline's 2.8 % mean.
 # With the t_pred grid extended to 102.4 ms tune_spaace now picks m 0.8 / 6.4 ms (31.6 % on
 # this event); the case file keeps 1.6 ms, the setting chosen before the grid grew.
+format_version: 2
 name: case4
 description: Three-phase fault at IBR2's bus (paper Case 4)
 seed: 4
@@ -56,5 +57,5 @@ training:
   # goes 29.9 % -> 29.0 % (28.0 % with seed 5); 8000 gave 29.0 %, no further gain
   max_episodes: 4000
   patience_episodes: 400
-  settle_time_s: 0.001          # plant starts in exact steady state: no settling run needed
-  episode_length_s: 0.05        # the prototype transient settles in 21-30 ms
+  pre_event_s: 0.001          # plant starts in exact steady state: no settling run needed
+  post_event_s: 0.05        # the prototype transient settles in 21-30 ms

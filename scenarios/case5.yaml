@@ -38,6 +38,7 @@
 # * t_end 0.4 s: the lightly damped response needs ~0.18 s to settle (paper run length unknown).
 # * L1 0.08 pu, transformer 0.06 + j0.005 pu: schema defaults. Steady start at v_d 0.1,
 #   v_q 0 is exact (i 0.04 / 0.03 pu, far from the current and modulation limits).
+format_version: 2
 name: case5
 description: Islanded grid-forming IBR2, v_q reference step (paper Case 5)
 seed: 5
@@ -93,5 +94,5 @@ training:
     - {kind: setpoint_increase, from_pu: 0.0, to_min_pu: 0.1, to_max_pu: 1.1}
   max_episodes: 2000
   patience_episodes: 50
-  settle_time_s: 0.001          # plant starts in exact steady state: no settling run needed
-  episode_length_s: 0.1         # baseline peak at 33 ms after the step, period ~65 ms
+  pre_event_s: 0.001          # plant starts in exact steady state: no settling run needed
+  post_event_s: 0.1         # baseline peak at 33 ms after the step, period ~65 ms

@@ -31,9 +31,9 @@ def _invoke(*args):
 
 
 @pytest.fixture
-def fake_experiment(monkeypatch, tmp_path):
-    """A stand-in rlspaace.experiment so the CLI is tested without the EMT engine."""
-    mod = types.ModuleType("rlspaace.experiment")
+def fake_workflows(monkeypatch, tmp_path):
+    """A stand-in rlspaace.workflows so the CLI is tested without the EMT engine."""
+    mod = types.ModuleType("rlspaace.workflows")
     calls = []
 
     def train(scenario, *, results_dir, max_episodes, progress):
@@ -49,7 +49,7 @@ def fake_experiment(monkeypatch, tmp_path):
         return [dict(r, controller=c) for c in controllers for r in ROWS[:1]]
 
     mod.train, mod.evaluate = train, evaluate
-    monkeypatch.setitem(sys.modules, "rlspaace.experiment", mod)
+    monkeypatch.setitem(sys.modules, "rlspaace.workflows", mod)
     return mod, calls
 
 
@@ -104,20 +104,20 @@ def test_evaluate_without_training_is_a_user_error(tmp_path):
     assert r.exit_code == 2 and "rlspaace train" in r.stderr
 
 
-def test_missing_experiment_module_fails_cleanly(monkeypatch, tmp_path):
-    monkeypatch.setitem(sys.modules, "rlspaace.experiment", None)  # import raises ModuleNotFoundError
+def test_missing_workflows_module_fails_cleanly(monkeypatch, tmp_path):
+    monkeypatch.setitem(sys.modules, "rlspaace.workflows", None)  # import raises ModuleNotFoundError
     r = _invoke("train", CASE1, "--results-dir", tmp_path)
-    assert r.exit_code == 2 and "rlspaace.experiment.train" in r.stderr
+    assert r.exit_code == 2 and "rlspaace.workflows.train" in r.stderr
     assert "Traceback" not in r.output
 
 
-def test_missing_experiment_function_fails_cleanly(fake_experiment, tmp_path):
+def test_missing_workflows_function_fails_cleanly(fake_workflows, tmp_path):
     r = _invoke("tune", "spaace", CASE1, "--results-dir", tmp_path)
     assert r.exit_code == 2 and "tune_spaace" in r.stderr and "not implemented" in r.stderr
 
 
-def test_workflow_train_then_evaluate_and_compare_without_arguments(fake_experiment, tmp_path):
-    _, calls = fake_experiment
+def test_workflow_train_then_evaluate_and_compare_without_arguments(fake_workflows, tmp_path):
+    _, calls = fake_workflows
     r = _invoke("train", CASE1, "--results-dir", tmp_path, "--max-episodes", 3)
     assert r.exit_code == 0, r.output
     assert "episode 1" in r.stderr and "epsilon 0.3" in r.stderr  # progress lines
@@ -133,13 +133,13 @@ def test_workflow_train_then_evaluate_and_compare_without_arguments(fake_experim
                      ("evaluate", "case1", ("rl-spaace", "spaace", "baseline"))]
 
 
-def test_compare_spaace_on_a_case_without_spaace(fake_experiment, tmp_path):
+def test_compare_spaace_on_a_case_without_spaace(fake_workflows, tmp_path):
     r = _invoke("compare", "spaace", "--scenario", ROOT / "scenarios" / "case2.yaml", "--results-dir", tmp_path)
     assert r.exit_code == 2 and "no SPAACE settings" in r.stderr
 
 
-def test_a_bug_exits_1_with_traceback(fake_experiment, tmp_path):
-    mod, _ = fake_experiment
+def test_a_bug_exits_1_with_traceback(fake_workflows, tmp_path):
+    mod, _ = fake_workflows
 
     def evaluate(*a, **k):
         raise RuntimeError("engine bug")

@@ -4,8 +4,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rlspaace.build import build_plant, evaluation_events
-from rlspaace.emt.simulate import Simulation
+from rlspaace.engine import Simulation
+from rlspaace.runner import Runner
 from rlspaace.scenario.load import load_scenario
 
 CASE4 = Path(__file__).resolve().parents[2] / "scenarios" / "case4.yaml"
@@ -18,8 +18,9 @@ def test_bolted_fault_voltage_has_no_step_to_step_alternation():
     with the event step taken as two backward-Euler half steps only the network's own
     kHz ringing remains (measured 1 sign change in 20 steps)."""
     s = load_scenario(CASE4)
-    plant = build_plant(s)
-    tr = Simulation(plant, evaluation_events(s), record_interval_s=1e-5).run(0.2505)
+    run = s.evaluation_run()
+    plant, _ = Runner(s).plant(run)
+    tr = Simulation(plant, run.terms().actions, record_interval_s=1e-5).run(0.2505)
     v = tr.v_node_v[:, plant.bus_node_indices(5)[0]]
     after = v[tr.t_s >= 0.25][:21]
     sign_changes = int(np.count_nonzero(np.diff(np.sign(np.diff(after))) != 0))

@@ -26,7 +26,7 @@ def test_case_file_loads_and_keeps_provenance(case):
 def test_case_settings_match_design_table():
     c1, c1b, c2, c3, c4, c5 = (load_scenario(SCENARIOS / f"{c}.yaml") for c in CASES)
     assert [(e.t_s, e.value_pu) for e in c1.events] == [(0.2, 1.0), (0.25, 0.2)]
-    assert c1.system.switches.is_closed("S1") and c1.system.switches.is_closed("S4")
+    assert c1.system.is_closed("S1") and c1.system.is_closed("S4")
     assert (c1.controllers.spaace.m, c1.controllers.spaace.t_pred_s) == (0.4, 4e-4)
     assert c1.simulation.comm_interval_s == 1e-4
     assert (c1b.controllers.spaace.m, c1b.controllers.spaace.t_pred_s, c1b.controllers.spaace.comm_interval_s) == (0.6, 8e-4, 1e-5)
@@ -37,19 +37,24 @@ def test_case_settings_match_design_table():
     assert c4.events[0].resistance_ohm == 0.01 and c4.events[0].fault_type == "three_phase"
     inv = c5.inverter("IBR2")
     assert inv.mode == "grid_forming" and inv.tracked_variable == "v_q"
-    assert not c5.system.switches.is_closed("S4")
+    assert not c5.system.is_closed("S4")
     assert c5.system.load_overrides[5].p_mw <= inv.rating_mva
     assert inv.grid_forming.v_d_pu == 0.1 and c5.events[0].value_pu == 0.9
     assert c5.controllers.spaace.comm_interval_s == 1e-5 and c5.simulation.comm_interval_s == 1e-4
 
 
-def test_inverter_defaults_from_name():
-    for name, bus, rating in (("IBR1", 1, 6.0), ("IBR2", 5, 1.0), ("IBR3", 6, 0.5)):
-        inv = InverterSpec(name=name)
+def _with_inverter(**inv) -> Scenario:
+    return Scenario.model_validate({"name": "t", "seed": 0, "simulation": {"t_end_s": 0.1}, "inverters": [inv]})
+
+
+def test_inverter_defaults_from_the_network():
+    for name, bus, rating, switch in (("IBR1", 1, 6.0, "S1"), ("IBR2", 5, 1.0, "S2"), ("IBR3", 6, 0.5, "S3")):
+        (inv,) = _with_inverter(name=name).inverters
         assert (inv.bus, inv.rating_mva, inv.mode, inv.tracked_variable) == (bus, rating, "grid_following", "i_d")
+        assert inv.switch == switch
         assert inv.filter.l1_pu == 0.08 and inv.filter.c_pu == 0.074 and inv.transformer.x_pu == 0.06
         assert inv.v_dc_kv == 1.2 and inv.v_lv_kv == 0.48
-    assert InverterSpec(name="IBR2", bus=7, rating_mva=2.0).bus == 7
+    assert _with_inverter(name="IBR2", bus=7, rating_mva=2.0).inverters[0].bus == 7
 
 
 def test_integral_gain_forms():
@@ -92,7 +97,7 @@ def test_models_are_frozen_and_reject_extra():
     with pytest.raises(ValidationError):
         s.seed = 3
     with pytest.raises(ValidationError, match="extra"):
-        InverterSpec(name="IBR1", colour="red")
+        InverterSpec(name="IBR1", bus=1, rating_mva=6.0, colour="red")
 
 
 def test_multiple_of():

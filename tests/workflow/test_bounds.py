@@ -5,10 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlspaace import experiment
+from rlspaace import api, workflows
 from rlspaace.bounds import LOBE_THRESHOLD, brake_bounds, first_lobe_peak
-from rlspaace.build import evaluation_events
-from rlspaace.emt.simulate import SetpointEvent
+from rlspaace.engine import SetpointEvent
+from rlspaace.scenario.events import SetpointStep
 from rlspaace.scenario.load import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
@@ -25,7 +25,8 @@ def test_first_lobe_peak_by_hand():
 def test_loop_response_to_its_set_point_is_monotone_over_the_lobe():
     """The bound's premise: a set point step moves i_d one way for longer than the lobe."""
     s = load_scenario(SCENARIOS / "case4.yaml")
-    tr = experiment.run_scenario(s, "baseline", events=[SetpointEvent(0.25, "IBR2", "i_d", 0.2)])
+    step = SetpointStep(kind="setpoint_step", t_s=0.25, inverter="IBR2", variable="i_d", value_pu=0.2)
+    tr = api.run_scenario(s.model_copy(update={"events": [step]}), "baseline")
     w = (tr.t_s >= 0.25) & (tr.t_s <= 0.25 + 2e-3)  # fault and load lobes end within ~1 ms
     assert np.all(np.diff(tr.signal("IBR2", "x")[w]) <= 1e-12)
 
@@ -41,9 +42,8 @@ def test_no_sampled_action_sequence_beats_the_bound(case):
     ev = s.events[0]
     for _ in range(4):  # random sequences, clairvoyant from the event instant, within the action set
         seq = [SetpointEvent(round(ev.t_s + k * T, 9), "IBR2", "i_d", float(1 + rng.choice(m))) for k in range(30)]
-        events = sorted(evaluation_events(s) + seq, key=lambda e: e.t_s)
-        tr = experiment.run_scenario(s, "baseline", events=events)
+        tr = api.run_scenario(s, "baseline", extra_actions=seq)
         peak = 100 * first_lobe_peak(tr.t_s, tr.signal("IBR2", "x"), 1.0, ev.t_s, 1.0, LOBE_THRESHOLD)
         assert peak >= b["bound_pct"] - 1e-9
-    spaace = experiment.trace_metrics(s, experiment.run_scenario(s, "spaace"), "spaace")[0]
+    spaace = api.trace_metrics(s, api.run_scenario(s, "spaace"), "spaace")[0]
     assert spaace["peak_excursion_pct"] >= b["bound_pct"]

@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlspaace import experiment
+from rlspaace import api, workflows
 from rlspaace.emt.inverter_control import S_VFF_D, S_VD
 from rlspaace.scenario.load import load_scenario, parse_scenario
 
@@ -19,7 +19,7 @@ PAPER_NONE = {("case1", "increase"): 65.7, ("case1", "decrease"): 265.0,
 @pytest.mark.parametrize("case", ["case3", "case4"])
 def test_disturbance_baselines_within_25_percent_of_the_paper(case):
     s = load_scenario(SCENARIOS / f"{case}.yaml")
-    rows = experiment.trace_metrics(s, experiment.run_scenario(s, "baseline"), "baseline")
+    rows = api.trace_metrics(s, api.run_scenario(s, "baseline"), "baseline")
     for r in rows:
         target = PAPER_NONE[(case, r["event"])]
         assert 0.75 * target <= r["peak_excursion_pct"] <= 1.25 * target, (r["event"], r["peak_excursion_pct"])
@@ -31,8 +31,8 @@ def test_unfiltered_feedforward_cancels_the_load_step():
     assert "feedforward_filter_tau_s: 1.5e-4" in text
     s0 = parse_scenario(text.replace("feedforward_filter_tau_s: 1.5e-4", "feedforward_filter_tau_s: 0.0"))
     s1 = parse_scenario(text)
-    p0 = experiment.trace_metrics(s0, experiment.run_scenario(s0, "baseline"), "baseline")[0]["peak_excursion_pct"]
-    p1 = experiment.trace_metrics(s1, experiment.run_scenario(s1, "baseline"), "baseline")[0]["peak_excursion_pct"]
+    p0 = api.trace_metrics(s0, api.run_scenario(s0, "baseline"), "baseline")[0]["peak_excursion_pct"]
+    p1 = api.trace_metrics(s1, api.run_scenario(s1, "baseline"), "baseline")[0]["peak_excursion_pct"]
     assert p0 < 5.0 < 20.0 < p1  # measured 2.3 % and 27.8 %
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from rlspaace import experiment
+from rlspaace import api, workflows
 from rlspaace.cli import app
 from rlspaace.scenario.load import load_scenario
 
@@ -55,8 +55,8 @@ def test_training_file_holds_agents_curve_and_provenance(trained):
 
 def test_same_seed_same_bits_on_the_emt_plant(tmp_path):
     s = load_scenario(CASE1)
-    a = experiment.train(s, results_dir=tmp_path / "a", max_episodes=15)
-    b = experiment.train(s, results_dir=tmp_path / "b", max_episodes=15)
+    a = workflows.train(s, results_dir=tmp_path / "a", max_episodes=15)
+    b = workflows.train(s, results_dir=tmp_path / "b", max_episodes=15)
     with h5py.File(a, "r") as fa, h5py.File(b, "r") as fb:
         for k in ("q", "n_sa", "succ_state", "succ_count"):
             assert np.array_equal(fa["agent_tables"][k][()], fb["agent_tables"][k][()]), k

@@ -3,7 +3,7 @@
 import json
 from pathlib import Path
 
-from rlspaace import experiment
+from rlspaace import api, workflows
 from rlspaace.scenario.load import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
@@ -11,10 +11,10 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
 def test_tuning_picks_the_grid_minimum_and_beats_the_case_file_setting(tmp_path):
     s = load_scenario(SCENARIOS / "case3.yaml")
-    out = experiment.tune_spaace(s, results_dir=tmp_path, n_events=2)
+    out = workflows.tune_spaace(s, results_dir=tmp_path, n_events=2)
     saved = json.loads(Path(out["file"]).read_text())
     grid = saved["grid"]
-    assert len(grid) == len(experiment.SPAACE_GRID_M) * len(experiment.SPAACE_GRID_T_PRED_S)
+    assert len(grid) == len(workflows.SPAACE_GRID_M) * len(workflows.SPAACE_GRID_T_PRED_S)
     assert out["best"] == saved["best"] == min(grid, key=lambda r: (round(r["mean_peak_pct"], 6), r["mean_s_e"]))
     case_file = [r for r in grid if (r["m"], r["t_pred_s"]) == (0.6, 1.0e-4)]
     assert len(case_file) == 1 and out["best"]["mean_peak_pct"] < case_file[0]["mean_peak_pct"]

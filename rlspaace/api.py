@@ -1,0 +1,73 @@
+"""Library functions: run a scenario, score a trace, train tables, load tables.
+
+Nothing here writes result files; the workflows the CLI calls (rlspaace.workflows) do,
+through rlspaace.store.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from rlspaace import store
+from rlspaace.build import controller_rows, new_tables
+from rlspaace.errors import UserError
+from rlspaace.rl.tables import AgentTables
+from rlspaace.rl.trainer import TrainerSettings
+from rlspaace.rl.trainer import train as rtdp_train
+from rlspaace.runner import Runner, TrainingEpisodes
+from rlspaace.scenario.schema import Scenario
+
+
+def run_scenario(s: Scenario, controller: str, tables: AgentTables | None = None,
+                 spaace_override: dict | None = None, extra_actions=(), runner: Runner | None = None):
+    """One evaluation run of the scenario's events with `controller`; the Trace.
+    `extra_actions` are engine events added to the run (e.g. a held brake)."""
+    runner = runner or Runner(s)
+    rows = controller_rows(s, controller, spaace_override)
+    trace, _ = runner.run(s.evaluation_run(), rows, tables,
+                          record_interval_s=s.simulation.record_interval_effective_s, extra_actions=extra_actions)
+    return trace
+
+
+def trace_metrics(s: Scenario, trace, controller: str) -> list[dict]:
+    """Metric rows (one per supervised inverter and its events) of an evaluation trace."""
+    return Runner(s).metrics(s.evaluation_run(), trace, controller)
+
+
+def trainer_settings(s: Scenario, max_episodes: int | None = None) -> TrainerSettings:
+    rl = s.controllers.rl_spaace
+    tr = s.training
+    # pool headroom: at most one new successor entry per decision of every agent
+    comm = min(s.comm_interval_of(inv.name) for inv in s.supervised_inverters)
+    n_dec = int(round(tr.t_end_s / comm)) * max(1, len(s.supervised_inverters))
+    return TrainerSettings(
+        n_episodes=max_episodes or tr.max_episodes, max_decisions_per_episode=n_dec + 16,
+        epsilon_start=rl.epsilon_start, epsilon_end=rl.epsilon_end, decay_episodes=rl.epsilon_decay_episodes,
+        patience=tr.patience_episodes, change_tolerance=tr.convergence_tolerance_states,
+    )
+
+
+def train_tables(s: Scenario, *, max_episodes: int | None = None, progress=None):
+    """Algorithm 1 on the scenario's training distribution: (tables, TrainingResult, settings)."""
+    episodes = TrainingEpisodes(s)
+    tables = new_tables(s)
+    rng = np.random.default_rng(s.seed)
+    settings = trainer_settings(s, max_episodes)
+
+    def report(episode, n_episodes, row):
+        if progress is not None:
+            progress({"episode": episode + 1, "of": n_episodes, **{k: row[k] for k in row if k != "episode"}})
+
+    result = rtdp_train(tables, episodes.run_episode, episodes.sample, rng, settings, report)
+    return tables, result, settings
+
+
+def load_tables(s: Scenario, results_dir: Path) -> AgentTables:
+    """The trained tables of scenario `s` from its training file."""
+    path = store.training_file(results_dir, s.name)
+    if not path.exists():
+        raise UserError(f"no trained agent for scenario {s.name!r}: {path} does not exist "
+                        f"(run `rlspaace train` on the scenario first)")
+    return store.read_tables(path)

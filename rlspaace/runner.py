@@ -1,0 +1,115 @@
+"""Run and score runs (rlspaace.scenario.runs.Run): the one path for evaluation runs and
+training episodes alike.
+
+A `Runner` keeps one built plant and its steady state per run structure (initial set
+points, shunt kinds and buses), so a training episode costs only its own EMT steps; the
+shunt values of each run (fault type, phases, resistance; load P and Q) are set on the
+cached plant before it runs, which leaves the cached steady state exact because every
+event shunt is open in it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rlspaace.build import build_plant, controller_rows
+from rlspaace.engine import Simulation
+from rlspaace.metrics import event_metrics
+from rlspaace.rl.trainer import EpisodeStats
+from rlspaace.scenario.events import Fault, LoadEnergisation
+from rlspaace.scenario.runs import EpisodeSampler, Run
+from rlspaace.scenario.schema import Scenario
+
+#: the settle band of the reported settling time (DESIGN.md section 3: 2 %)
+METRIC_SETTLE_BAND = 0.02
+
+
+class Runner:
+    """Builds, caches and runs the plants of a scenario's runs."""
+
+    def __init__(self, s: Scenario):
+        self.s = s
+        self._plants: dict[tuple, tuple] = {}
+
+    def plant(self, run: Run):
+        """(plant, steady state) for `run`, with this run's shunt values set."""
+        key = run.structure()
+        if key not in self._plants:
+            shunts = [ev.shunt(run.shunt_name(i)) for i, ev in enumerate(run.events) if ev.shunt_key() is not None]
+            plant = build_plant(self.s, dict(run.initial_pu), shunts)
+            self._plants[key] = (plant, plant.initial_state())
+        plant, st0 = self._plants[key]
+        for i, ev in enumerate(run.events):
+            name = run.shunt_name(i)
+            if isinstance(ev, Fault):
+                plant.set_fault(name, ev.fault_type, ev.faulted_phases, ev.resistance_ohm)
+            elif isinstance(ev, LoadEnergisation):
+                plant.set_switched_load(name, ev.p_mw, ev.q_mvar)
+        return plant, st0
+
+    def simulation(self, run: Run, rows, tables=None, record_interval_s: float | None = None,
+                   extra_actions=()) -> Simulation:
+        """A ready-to-run simulation of `run` (steady state copied from the cache)."""
+        plant, st0 = self.plant(run)
+        actions = sorted(list(run.terms().actions) + list(extra_actions), key=lambda a: a.t_s)
+        return Simulation(plant, actions, record_interval_s=record_interval_s or self.s.simulation.comm_interval_s,
+                          record_nodes=False, controllers=rows, tables=tables, initial_state=st0)
+
+    def run(self, run: Run, rows, tables=None, *, rng=None, learn: bool = False, epsilon: float = 0.0,
+            stop_when_done: bool = False, record_interval_s: float | None = None, extra_actions=()):
+        """Simulate `run` to its end with controller settings `rows`; the Trace."""
+        sim = self.simulation(run, rows, tables, record_interval_s, extra_actions)
+        trace = sim.run(run.t_end_s, rng=rng, learn=learn, epsilon=epsilon, stop_when_done=stop_when_done)
+        sim.finish()
+        return trace, sim
+
+    def metrics(self, run: Run, trace, controller: str) -> list[dict]:
+        """Metric rows of a trace: one per supervised inverter and event of that inverter."""
+        rows = []
+        for inv in self.s.supervised_inverters:
+            x = trace.signal(inv.name, "x")
+            x_sp = trace.signal(inv.name, "x_sp")
+            limit_band = self.s.rl_spaace_of(inv.name).limit_band
+            for ev, window in run.windows():
+                paradigm = ev.paradigm(run, inv.name, inv.tracked_variable)
+                if paradigm is None:
+                    continue
+                m = event_metrics(trace.t_s, x, x_sp, t_event_s=ev.t_s, window_s=window, paradigm=paradigm,
+                                  comm_interval_s=self.s.comm_interval_of(inv.name), settle_band=METRIC_SETTLE_BAND,
+                                  limit_band=limit_band)
+                rows.append({"controller": controller, "inverter": inv.name, "event": ev.display_name,
+                             "t_event_s": ev.t_s, **m.as_dict()})
+        return rows
+
+
+def comparable_peak(row: dict) -> float:
+    """The peak that compares across random events: % of the step for set point changes,
+    % of the pre-event value for disturbances."""
+    return row["peak_excursion_pct"] if row["paradigm"] == "disturbance" else row["peak_excursion_step_pct"]
+
+
+class TrainingEpisodes(Runner):
+    """The trainer's episode contract (rlspaace.rl.trainer): `sample(rng)` draws a run from
+    the scenario's training distribution, `run_episode` runs it with learning."""
+
+    def __init__(self, s: Scenario):
+        super().__init__(s)
+        self.sampler = EpisodeSampler(s)
+        self.rows = controller_rows(s, "rl-spaace")
+        self.t_event_s = self.sampler.t_event_s
+        self.t_end_s = self.sampler.t_end_s
+
+    def sample(self, rng: np.random.Generator) -> Run:
+        return self.sampler.sample(rng)
+
+    def run_episode(self, tables, run: Run, rng: np.random.Generator, epsilon: float, learn: bool) -> EpisodeStats:
+        _, sim = self.run(run, self.rows, tables, rng=rng, learn=learn, epsilon=epsilon, stop_when_done=learn)
+        return EpisodeStats.from_state(sim.sup_st)
+
+    def event_metrics(self, run: Run, tables, rows, controller: str = "") -> list[dict]:
+        """Metric rows of one greedy run of `run`, each with its `peak` (comparable_peak)."""
+        trace, _ = self.run(run, rows, tables)
+        out = self.metrics(run, trace, controller)
+        for r in out:
+            r["peak"] = comparable_peak(r)
+        return out

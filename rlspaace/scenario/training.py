@@ -1,0 +1,70 @@
+"""The training distribution and budget of RL-SPAACE (Algorithm 1)."""
+
+from __future__ import annotations
+
+from pydantic import Field, StrictInt, model_validator
+
+from rlspaace.scenario.base import Model, nested_error
+from rlspaace.scenario.events import IncreaseDistribution, DecreaseDistribution, TrainingDistribution
+
+#: keys of format 1 and what replaced them (rlspaace migrate rewrites them)
+RENAMED_TRAINING_KEYS = {"settle_time_s": "pre_event_s", "episode_length_s": "post_event_s"}
+
+
+def _default_distributions() -> list:
+    return [IncreaseDistribution(kind="setpoint_increase"), DecreaseDistribution(kind="setpoint_decrease")]
+
+
+class TrainingSpec(Model):
+    distributions: list[TrainingDistribution] = Field(
+        default_factory=_default_distributions, min_length=1,
+        description="what a training episode does; each episode draws one (by weight) from the seeded generator",
+    )
+    max_episodes: StrictInt = Field(2000, ge=1, le=10_000_000, description="episode budget")
+    patience_episodes: StrictInt = Field(
+        50, ge=1, description="stop when the decision matrix is unchanged for this many successive episodes"
+    )
+    convergence_tolerance_states: StrictInt = Field(
+        0, ge=0,
+        description="an episode counts as unchanged when at most this many states changed their greedy action "
+                    "(0: the strict reading; with epsilon > 0 exploration keeps adding states)",
+    )
+    pre_event_s: float = Field(
+        1e-3, gt=0, le=10.0,
+        description="time from the start of an episode to its event, s (the plant starts in exact steady "
+        "state, so a few communication intervals suffice)",
+    )
+    post_event_s: float = Field(
+        0.3, gt=0, le=10.0,
+        description="simulated time after the event, s; an episode ends earlier once every agent's transient has ended",
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _format1_keys(cls, data):
+        if isinstance(data, dict):
+            old = [k for k in RENAMED_TRAINING_KEYS if k in data]
+            if old:
+                renames = ", ".join(f"{k} -> {RENAMED_TRAINING_KEYS[k]}" for k in old)
+                raise ValueError(
+                    f"{old[0]}: renamed in scenario format 2 ({renames}; the episode's event came at "
+                    "min(settle_time_s, 1 ms) and it ran episode_length_s after it); "
+                    "run `rlspaace migrate FILE` to rewrite the file"
+                )
+        return data
+
+    @model_validator(mode="after")
+    def _ranges(self) -> "TrainingSpec":
+        issues = []
+        for i, d in enumerate(self.distributions):
+            for name, lo, hi in d.bounds():
+                if lo > hi:
+                    issues.append((f"distributions[{i}].{name}", f"lower end {lo!r} exceeds upper end {hi!r}"))
+            issues.extend((f"distributions[{i}].{name}", msg) for name, msg in d.order_issues())
+        if issues:
+            raise nested_error(issues)
+        return self
+
+    @property
+    def t_end_s(self) -> float:
+        return self.pre_event_s + self.post_event_s
