@@ -166,10 +166,10 @@ def test_exit_codes_in_a_real_process(tmp_path):
 
 def test_format_json_rows():
     rows = json.loads(format_json(ROWS))
-    assert [r["controller"] for r in rows] == ["spaace", "rl-spaace", "baseline"]  # by event, then controller
+    assert [r["controller"] for r in rows] == ["spaace", "baseline", "rl-spaace"]  # no t_event_s: by inverter, event, then baseline, spaace, rl-spaace
     for r in rows:
         assert {"controller", "inverter", "event", "peak_excursion_pct", "s_e", "settling_time_s"} <= set(r)
-    assert rows[1]["settling_time_s"] is None  # NaN -> null (valid JSON)
+    assert rows[2]["settling_time_s"] is None  # NaN -> null (valid JSON)
     with pytest.raises(ValueError, match="lacks"):
         format_json([{"controller": "baseline"}])
 
