@@ -2,7 +2,9 @@
 
 A row is a mapping with at least ``controller``, ``inverter``, ``event``,
 ``peak_excursion_pct``, ``s_e`` and ``settling_time_s``; other keys of
-:class:`rlspaace.metrics.EventMetrics` are shown when present.
+:class:`rlspaace.metrics.EventMetrics` are shown when present. Every key and column header
+is defined in docs/metrics.md. Rows are ordered by event time (``t_event_s``; rows without
+it last), then inverter, event, and controller (baseline, spaace, rl-spaace, others).
 """
 
 from __future__ import annotations
@@ -11,26 +13,55 @@ import json
 import math
 from typing import Any, Iterable, Mapping
 
-CONTROLLERS = ("rl-spaace", "spaace", "baseline")
+CONTROLLERS = ("baseline", "spaace", "rl-spaace")  # display order
 REQUIRED_KEYS = ("controller", "inverter", "event", "peak_excursion_pct", "s_e", "settling_time_s")
+ROW_HEADERS = ("inverter", "event", "controller")
 
-# (key, header, scale, format)
-_COLUMNS = (
-    ("peak_excursion_pct", "peak %", 1.0, "{:.1f}"),
-    ("peak_excursion_step_pct", "peak % of step", 1.0, "{:.1f}"),
-    ("s_e", "S_e", 1.0, "{:.3g}"),
-    ("s_e_ratio", "S_e / baseline", 1.0, "{:.2f}"),
-    ("settling_time_s", "settling ms", 1e3, "{:.2f}"),
-    ("rise_time_s", "rise ms", 1e3, "{:.3f}"),
-    ("iae", "IAE pu*ms", 1e3, "{:.3g}"),
-    ("limit_violation_count", "violations", 1.0, "{:d}"),
+# blocks of (key, header, scale, format); a block is printed when one of its keys is in a row.
+# The first block is the paper's view, the second the textbook's, the third the effort and limits.
+BLOCKS = (
+    ("", (
+        ("t_event_s", "event s", 1.0, "{:.4g}"),
+        ("peak_excursion_pct", "peak %", 1.0, "{:.1f}"),
+        ("overshoot_pct", "over %", 1.0, "{:.1f}"),
+        ("undershoot_pct", "under %", 1.0, "{:.1f}"),
+        ("rebound_pct", "rebound %", 1.0, "{:.1f}"),
+        ("s_e", "S_e", 1.0, "{:.3g}"),
+        ("s_e_ratio", "S_e / baseline", 1.0, "{:.2f}"),
+        ("s_e_per_s", "S_e L2 pu*s^0.5", 1.0, "{:.3g}"),
+        ("settling_time_s", "settling ms", 1e3, "{:.2f}"),
+    )),
+    ("relative to the step, error integral, limit band", (
+        ("peak_excursion_step_pct", "peak % of step", 1.0, "{:.1f}"),
+        ("overshoot_step_pct", "over % of step", 1.0, "{:.1f}"),
+        ("undershoot_step_pct", "under % of step", 1.0, "{:.1f}"),
+        ("rebound_step_pct", "rebound % of step", 1.0, "{:.1f}"),
+        ("rise_time_s", "rise ms", 1e3, "{:.3f}"),
+        ("iae", "IAE pu*ms", 1e3, "{:.3g}"),
+        ("limit_violation_count", "violations", 1.0, "{:d}"),
+        ("limit_violation_time_s", "violation ms", 1e3, "{:.2f}"),
+    )),
+    ("actuator effort and operating limits", (
+        ("actuator_moves", "moves", 1.0, "{:d}"),
+        ("actuator_travel_pu", "travel pu", 1.0, "{:.3g}"),
+        ("saturation_time_frac", "saturated %", 100.0, "{:.1f}"),
+        ("max_current_pu", "I max pu", 1.0, "{:.3f}"),
+        ("pcc_voltage_min_pu", "V pcc min pu", 1.0, "{:.3f}"),
+        ("pcc_voltage_max_pu", "V pcc max pu", 1.0, "{:.3f}"),
+    )),
 )
+COLUMNS = tuple(c for _, cols in BLOCKS for c in cols)
+
+
+def _event_time(row: Mapping) -> float:
+    v = row.get("t_event_s")
+    return float(v) if _finite(v) else math.inf
 
 
 def _order(row: Mapping) -> tuple:
     ctrl = str(row.get("controller", ""))
     rank = CONTROLLERS.index(ctrl) if ctrl in CONTROLLERS else len(CONTROLLERS)
-    return (str(row.get("inverter", "")), str(row.get("event", "")), rank, ctrl)
+    return (_event_time(row), str(row.get("inverter", "")), str(row.get("event", "")), rank, ctrl)
 
 
 def check_rows(rows: Iterable[Mapping]) -> list[dict]:
@@ -65,29 +96,18 @@ def _finite(v: Any) -> bool:
 def _cell(value: Any, scale: float, fmt: str) -> str:
     if value is None:
         return "-"
-    if fmt == "{:d}":
-        try:
-            return str(int(value))
-        except (TypeError, ValueError):
-            return "-"
     if not _finite(value):
         return "n/a"
+    if fmt == "{:d}":
+        return str(int(value))
     return fmt.format(float(value) * scale)
 
 
-def format_table(rows: Iterable[Mapping]) -> str:
-    """A fixed-width table a person reads; "n/a" marks undefined values (e.g. not settled)."""
-    rows = sorted(with_baseline_ratio(check_rows(rows)), key=_order)
-    if not rows:
-        return "(no results)"
-    cols = [c for c in _COLUMNS if any(c[0] in r for r in rows)]
-    headers = ["inverter", "event", "controller"] + [c[1] for c in cols]
-    body = [
-        [str(r["inverter"]), str(r["event"]), str(r["controller"])] + [_cell(r.get(k), s, f) for k, _, s, f in cols]
-        for r in rows
-    ]
+def _block(rows: list[dict], cols) -> list[str]:
+    headers = list(ROW_HEADERS) + [c[1] for c in cols]
+    body = [[str(r[k]) for k in ROW_HEADERS] + [_cell(r.get(k), s, f) for k, _, s, f in cols] for r in rows]
     widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(headers)]
-    align = ["<", "<", "<"] + [">"] * len(cols)
+    align = ["<"] * len(ROW_HEADERS) + [">"] * len(cols)
 
     def line(cells):
         return "  ".join(f"{c:{a}{w}}" for c, a, w in zip(cells, align, widths)).rstrip()
@@ -95,14 +115,45 @@ def format_table(rows: Iterable[Mapping]) -> str:
     out = [line(headers), "  ".join("-" * w for w in widths)]
     prev = None
     for r, b in zip(rows, body):
-        key = (r["inverter"], r["event"])
+        key = (_event_time(r), r["inverter"], r["event"])
         if prev is not None and key != prev:
             out.append("")
         prev = key
         out.append(line(b))
+    return out
+
+
+def _notes(rows: list[dict]) -> list[str]:
+    def any_nan(key):
+        return any(key in r and not _finite(r[key]) for r in rows)
+
     notes = []
-    if any(not _finite(r.get("settling_time_s")) for r in rows):
+    if any_nan("settling_time_s"):
         notes.append("settling n/a: not within the 2 % band at the end of the window")
+    if any_nan("rebound_pct"):
+        notes.append("rebound n/a: never entered the settle band")
+    if any(r.get("paradigm") == "disturbance" for r in rows) and any_nan("overshoot_step_pct"):
+        notes.append("% of step n/a: a disturbance has no step")
+    unrecorded = [h for k, h, _, _ in BLOCKS[2][1] if any_nan(k)]
+    if unrecorded:
+        notes.append(f"{', '.join(unrecorded)} n/a: the signal was not recorded")
+    return notes
+
+
+def format_table(rows: Iterable[Mapping]) -> str:
+    """A fixed-width table a person reads, in up to three blocks; "n/a" marks undefined values."""
+    rows = sorted(with_baseline_ratio(check_rows(rows)), key=_order)
+    if not rows:
+        return "(no results)"
+    out = []
+    for title, cols in BLOCKS:
+        cols = [c for c in cols if any(c[0] in r for r in rows)]
+        if not cols:
+            continue
+        if out:
+            out += ["", f"-- {title} --"]
+        out += _block(rows, cols)
+    notes = _notes(rows)
     if notes:
         out += [""] + notes
     return "\n".join(out)
