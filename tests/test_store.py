@@ -1,4 +1,6 @@
-"""HDF5 store: round trips, provenance, atomic replacement, the last-scenario pointer."""
+"""HDF5 store: round trips, provenance, atomic replacement, the last-scenario pointer.
+
+Agent tables, integrity, the safe reader, paths, locks: tests/store/."""
 
 import hashlib
 import math
@@ -149,7 +151,7 @@ def test_missing_file_is_a_user_error(tmp_path):
     with pytest.raises(UserError, match="no such result file"):
         store.read_metrics(tmp_path / "none.h5")
     (tmp_path / "junk.h5").write_text("not hdf5")
-    with pytest.raises(UserError, match="not a readable HDF5"):
+    with pytest.raises(UserError, match="not an HDF5 file"):
         store.read_provenance(tmp_path / "junk.h5")
     path = store.save_results(tmp_path / "a.h5", provenance=_prov(), kind="training")
     with pytest.raises(UserError, match="no trained agent"):
@@ -161,6 +163,11 @@ def test_last_scenario_pointer(tmp_path):
         store.read_last_scenario(tmp_path)
     scen = tmp_path / "case1.yaml"
     scen.write_text("x")
+    with pytest.raises(UserError, match="no such result file"):  # the pointer names complete files only
+        store.write_last_scenario(tmp_path, scenario_path=scen, scenario_name="case1", scenario_sha256="ab" * 32,
+                                  results_file=store.training_file(tmp_path, "case1"))
+    assert not (tmp_path / store.LAST_SCENARIO_FILE).exists()
+    store.save_results(store.training_file(tmp_path, "case1"), provenance=_prov(), kind="training")
     store.write_last_scenario(tmp_path, scenario_path=scen, scenario_name="case1", scenario_sha256="ab" * 32,
                               results_file=store.training_file(tmp_path, "case1"))
     last = store.read_last_scenario(tmp_path)

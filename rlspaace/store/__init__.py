@@ -1,0 +1,40 @@
+"""HDF5 result files, the ``results/last_scenario`` pointer and the results-folder lock.
+
+Layout: docs/results_layout.md. Modules: ``records`` (in-memory records), ``atomic``
+(atomic replacement, stale temporary files, umask), ``h5`` (checksummed datasets,
+provenance, the safe reader :func:`open_result`), ``results`` (runs and metrics),
+``training`` (agent tables: the one format and its exact reconstruction), ``paths``
+(result paths, last_scenario, :func:`results_lock`).
+
+Every reader raises :class:`ResultFileError` (a UserError: exit 2) naming the file and
+the problem; :class:`ResultsLocked` refuses a second writer of one scenario folder.
+"""
+
+from rlspaace.store.atomic import STALE_TMP_AGE_S, atomic_path, remove_stale_tmp
+from rlspaace.store.errors import ResultFileError, ResultsLocked
+from rlspaace.store.h5 import (DIGEST_ATTR, FILTERS, FORMAT_VERSION, KINDS, atomic_h5, attributes_digest,
+                               open_result, read_provenance, verify, write_attrs, write_dataset,
+                               write_provenance)
+from rlspaace.store.paths import (LAST_SCENARIO_FILE, LOCK_FILE, LastScenario, evaluation_file, figures_dir,
+                                  lock_holder, read_last_scenario, results_lock, results_path, scenario_dir,
+                                  simulation_file, training_file, tuning_file, write_last_scenario)
+from rlspaace.store.records import AgentMeta, AgentRecord, RunRecord, Signal, SparseTransitions
+from rlspaace.store.results import (DEFAULT_METRIC_UNITS, append_results, list_runs, read_metrics,
+                                    read_metrics_from, read_run, read_runs, save_results, write_metrics,
+                                    write_run)
+from rlspaace.store.training import (DecisionMatrix, agent_metas_from_scenario, agent_records, list_agents,
+                                     read_agent, read_agent_metas, read_decision_matrices, read_tables,
+                                     read_training_curve, write_agent, write_training)
+
+__all__ = [
+    "STALE_TMP_AGE_S", "atomic_path", "remove_stale_tmp", "ResultFileError", "ResultsLocked", "DIGEST_ATTR",
+    "FILTERS", "FORMAT_VERSION", "KINDS", "atomic_h5", "attributes_digest", "open_result", "read_provenance",
+    "verify", "write_attrs", "write_dataset", "write_provenance", "LAST_SCENARIO_FILE", "LOCK_FILE",
+    "LastScenario", "evaluation_file", "figures_dir", "lock_holder", "read_last_scenario", "results_lock",
+    "results_path", "scenario_dir", "simulation_file", "training_file", "tuning_file", "write_last_scenario",
+    "AgentMeta", "AgentRecord", "RunRecord", "Signal", "SparseTransitions", "DEFAULT_METRIC_UNITS",
+    "append_results", "list_runs", "read_metrics", "read_metrics_from", "read_run", "read_runs",
+    "save_results", "write_metrics", "write_run", "DecisionMatrix", "agent_metas_from_scenario",
+    "agent_records", "list_agents", "read_agent", "read_agent_metas", "read_decision_matrices", "read_tables",
+    "read_training_curve", "write_agent", "write_training",
+]
