@@ -19,6 +19,7 @@ from typing import Iterable, Iterator, Mapping
 import h5py
 import numpy as np
 
+from rlspaace.errors import DivergenceError
 from rlspaace.provenance import REQUIRED_ATTRS
 from rlspaace.store.atomic import atomic_path
 from rlspaace.store.errors import ResultFileError
@@ -167,6 +168,7 @@ def _problem(exc: BaseException) -> str:
     return f"is not a readable HDF5 result file (HDF5: {msg})"
 
 
+_H5_ERRORS = (OSError, KeyError, RuntimeError, ValueError)  # ValueError: e.g. undecodable text
 _RERUN = "restore it or run the command that writes it again"
 
 
@@ -200,13 +202,15 @@ def open_result(path: str | Path, kind: str | Iterable[str] | None = None) -> It
         f = h5py.File(p, "r")
     except PermissionError:
         raise ResultFileError(p, "cannot be read (permission denied)") from None
-    except OSError as exc:
+    except _H5_ERRORS as exc:
         raise ResultFileError(p, _problem(exc), _RERUN) from None
     with f:
         try:
             _check_header(p, f, want)
             yield f
-        except (OSError, KeyError) as exc:
+        except _H5_ERRORS as exc:  # raised by h5py on damaged structure or data
+            if isinstance(exc, DivergenceError):
+                raise
             raise ResultFileError(p, _problem(exc), _RERUN) from None
 
 
@@ -223,7 +227,7 @@ def _check_header(p: Path, f: h5py.File, want: tuple[str, ...]) -> None:
                                  f"{', '.join(map(str, READABLE_VERSIONS))}")
     kind = attr(f.attrs["kind"])
     if kind not in want:
-        raise ResultFileError(p, f"is a {kind!r} file, expected {' or '.join(map(repr, want))}")
+        raise ResultFileError(p, f"is a result of kind {kind!r}, expected kind {' or '.join(map(repr, want))}")
     if version >= 2:
         if DIGEST_ATTR not in f.attrs:
             raise ResultFileError(p, f"lacks its attribute checksum `{DIGEST_ATTR}` (not written by the store)",

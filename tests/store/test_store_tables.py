@@ -3,7 +3,7 @@
 import h5py
 import numpy as np
 import pytest
-from conftest import ACTIONS, INVERTERS, N_DE, N_E, curve, learn, metas, prov
+from store_helpers import ACTIONS, INVERTERS, N_DE, N_E, curve, learn, metas, prov
 
 from rlspaace import store
 from rlspaace.control.layout import PARADIGM_NAMES
