@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from rlspaace import cli
+from rlspaace import cli, provenance, store
 from rlspaace.report_table import format_json, format_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,9 +40,9 @@ def fake_experiment(monkeypatch, tmp_path):
         calls.append(("train", scenario.name, max_episodes))
         progress({"episode": 1, "epsilon": 0.3, "return": -12.5, "n_changed": 40})
         out = Path(results_dir) / scenario.name / "training.h5"
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text("fake")
-        return out
+        # a real (empty) training file: last_scenario may only name a complete one
+        return store.save_results(out, provenance=provenance.from_scenario(scenario, command="train"),
+                                  kind="training")
 
     def evaluate(scenario, *, results_dir, controllers, progress):
         calls.append(("evaluate", scenario.name, tuple(controllers)))
