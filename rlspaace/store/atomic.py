@@ -109,24 +109,37 @@ def _new_tmp(dest: Path) -> Path:
 
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
-    """Yield a temporary path next to ``path``; on normal exit move it over ``path``."""
+    """Yield a temporary path next to ``path``; on normal exit move it over ``path``.
+
+    The store's own steps (folder, temporary file, rename) raise ResultFileError on an
+    OSError; errors of the caller's block pass through unchanged.
+    """
     dest = Path(path)
-    dest.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ResultFileError(dest.parent, f"cannot be made a folder for results ({exc.strerror or exc})") from None
     if dest.is_dir():
         raise ResultFileError(dest, "is a directory, but a file is to be written there",
                               "move or remove that directory")
-    remove_stale_tmp(dest.parent)
-    tmp = _new_tmp(dest)
+    try:
+        remove_stale_tmp(dest.parent)
+        tmp = _new_tmp(dest)
+    except OSError as exc:
+        raise ResultFileError(dest, f"cannot be written ({exc.strerror or exc})") from None
     try:
         yield tmp
-        fd = os.open(tmp, os.O_RDONLY)
         try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        # writers that recreate the file (h5py, savefig) keep the mode; set it again anyway
-        os.chmod(tmp, 0o666 & ~current_umask())
-        os.replace(tmp, dest)
+            fd = os.open(tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+            # writers that recreate the file (h5py, savefig) keep the mode; set it again anyway
+            os.chmod(tmp, 0o666 & ~current_umask())
+            os.replace(tmp, dest)
+        except OSError as exc:
+            raise ResultFileError(dest, f"cannot be written ({exc.strerror or exc})") from None
         _fsync_dir(dest.parent)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

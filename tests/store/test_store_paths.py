@@ -56,3 +56,9 @@ def test_writing_a_file_where_a_directory_sits_is_a_clear_error(tmp_path):
     (tmp_path / "evaluation.h5").mkdir()
     with pytest.raises(store.ResultFileError, match="is a directory, but a file is to be written"):
         store.save_results(tmp_path / "evaluation.h5", provenance=prov(), kind="evaluation")
+
+
+def test_a_file_where_the_results_folder_should_be_is_a_clear_error(tmp_path):
+    (tmp_path / "results").write_text("not a folder")
+    with pytest.raises(store.ResultFileError, match="cannot be made a folder for results"):
+        store.save_results(store.evaluation_file(tmp_path / "results", "c"), provenance=prov(), kind="evaluation")
