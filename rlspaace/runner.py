@@ -22,6 +22,9 @@ from rlspaace.scenario.schema import Scenario
 
 #: the settle band of the reported settling time (DESIGN.md section 3: 2 %)
 METRIC_SETTLE_BAND = 0.02
+#: event_metrics keyword -> recorded signal (rlspaace.engine.SIGNALS)
+METRIC_SIGNALS = {"x_sp_issued": "x_sp_issued", "saturation": "sat", "i_max_pu": "i_abc_max",
+                  "v_pcc_pu": "v_pcc", "v_pcc_min_pu": "v_pcc_min", "v_pcc_max_pu": "v_pcc_max"}
 
 
 class Runner:
@@ -70,13 +73,14 @@ class Runner:
             x = trace.signal(inv.name, "x")
             x_sp = trace.signal(inv.name, "x_sp")
             limit_band = self.s.rl_spaace_of(inv.name).limit_band
+            signals = {key: trace.signal(inv.name, name) for key, name in METRIC_SIGNALS.items()}
             for ev, window in run.windows():
                 paradigm = ev.paradigm(run, inv.name, inv.tracked_variable)
                 if paradigm is None:
                     continue
                 m = event_metrics(trace.t_s, x, x_sp, t_event_s=ev.t_s, window_s=window, paradigm=paradigm,
                                   comm_interval_s=self.s.comm_interval_of(inv.name), settle_band=METRIC_SETTLE_BAND,
-                                  limit_band=limit_band)
+                                  limit_band=limit_band, **signals)
                 rows.append({"controller": controller, "inverter": inv.name, "event": ev.display_name,
                              "t_event_s": ev.t_s, **m.as_dict()})
         return rows

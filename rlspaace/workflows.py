@@ -23,13 +23,14 @@ from rlspaace.scenario.schema import PARADIGMS, Scenario
 
 # -- training --------------------------------------------------------------------------------
 def _agent_meta(s: Scenario) -> list:
+    """What the store records of each agent (one per supervised inverter) and paradigm."""
     out = []
-    for inv in s.supervised_inverters:
+    for g, inv in enumerate(s.supervised_inverters):
         rl = s.rl_spaace_of(inv.name)
         for name in PARADIGMS:
             p = getattr(rl.paradigms, name)
             out.append(store.AgentMeta(
-                inverter=inv.name, paradigm=name, actions_m=np.asarray(p.actions_m, dtype=float),
+                inverter=inv.name, paradigm=name, agent_index=g, actions_m=tuple(p.actions_m),
                 n_e=rl.n_e_bins, n_de=rl.n_de_bins, e_range=tuple(p.e_range),
                 de_dt_range_per_s=tuple(p.de_dt_range_per_s), normalise_by=p.normalise_by,
                 action_reference=p.action_reference,
@@ -47,8 +48,9 @@ def train(s: Scenario, *, results_dir: Path, max_episodes: int | None = None, pr
                                     extra={"episodes": result.episodes, "converged": int(result.converged)})
     hyper = {"trainer": json.dumps(asdict(settings)), "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
              "converged": int(result.converged), "episodes": result.episodes}
-    store.write_training(out, provenance=prov, hyperparameters=hyper, tables=tables, agents=_agent_meta(s),
-                         curve=result.curve)
+    with store.results_lock(out.parent, "rlspaace train"):
+        store.write_training(out, provenance=prov, hyperparameters=hyper, tables=tables, agents=_agent_meta(s),
+                             curve=result.curve)
     return out
 
 
@@ -166,7 +168,7 @@ def tune_spaace(s: Scenario, *, results_dir: Path, progress=None, n_events: int 
             if progress is not None:
                 progress(results[-1])
     best = min(results, key=lambda r: (round(r["mean_peak_pct"], 6), r["mean_s_e"]))
-    out = store.scenario_dir(results_dir, s.name) / "spaace_tuning.json"
+    out = store.tuning_file(results_dir, s.name)
     out.parent.mkdir(parents=True, exist_ok=True)
     with store.atomic_path(out) as tmp:
         tmp.write_text(json.dumps({"best": best, "grid": results, "n_events": n_events,

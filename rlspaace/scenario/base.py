@@ -34,7 +34,7 @@ def nested_error(issues: list[tuple[str, str]]) -> ValueError:
 
 def unknown(value: object, valid: list[str], what: str) -> str:
     """'x' is not a <what>; expected one of [...]; did you mean ...?"""
-    msg = f"{value!r} is not {what}; expected one of {valid}"
+    msg = f"{value!r} is not {what}; expected one of {valid}, received {value!r}"
     if isinstance(value, str):
         close = difflib.get_close_matches(value, [str(v) for v in valid], n=1, cutoff=0.5)
         if close:

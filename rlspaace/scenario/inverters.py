@@ -218,9 +218,6 @@ class InverterSpec(Model):
                 issues.append(("grid_forming", "grid_forming settings given but mode is 'grid_following'"))
         elif self.grid_following is not None:
             issues.append(("grid_following", "grid_following settings given but mode is 'grid_forming'"))
-        for name in ("bus", "rating_mva"):
-            if getattr(self, name) is None:
-                issues.append((name, f"{name} is required for inverter {self.name!r} (the network has no default for it)"))
         if issues:
             raise nested_error(issues)
         return self

@@ -152,6 +152,13 @@ class Scenario(Model):
                 issues.append((f"inverters[{i}].name", f"inverter {inv.name!r} is listed twice"))
             by_name[inv.name] = inv
             switch_names.add(inv.switch)
+            missing = [k for k in ("bus", "rating_mva") if getattr(inv, k) is None]
+            for k in missing:
+                issues.append((f"inverters[{i}].{k}", (
+                    f"{k} is required for inverter {inv.name!r}: {net.name} has default sites only for "
+                    f"{sorted(net.sites)}")))
+            if missing:
+                continue
             if inv.bus not in mv:
                 issues.append((f"inverters[{i}].bus", unknown(inv.bus, mv, f"an MV bus of {net.name}")))
             if not self.system.is_closed(inv.switch):
@@ -165,10 +172,10 @@ class Scenario(Model):
                                f"comm_interval_s = {comm!r} is not an integer multiple of simulation.dt_s = {sim.dt_s!r}"))
         for sw in self.system.switches:
             if sw not in switch_names:
-                issues.append((f"system.switches.{sw}", unknown(sw, sorted(switch_names), f"a switch of this study")))
+                issues.append((f"system.switches[{sw!r}]", unknown(sw, sorted(switch_names), f"a switch of this study")))
         for b in self.system.load_overrides:
             if b not in buses:
-                issues.append((f"system.load_overrides.{b}", unknown(b, buses, f"a bus of {net.name}")))
+                issues.append((f"system.load_overrides[{b}]", unknown(b, buses, f"a bus of {net.name}")))
         names = sorted(by_name)
         sup = self.supervised_inverters
         if not sup:

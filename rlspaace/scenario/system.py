@@ -6,7 +6,7 @@ Bus numbers and switch names are validated against the chosen network's definiti
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import Field, field_validator
 
@@ -46,7 +46,7 @@ class SystemSpec(Model):
         "unless given",
     )
     load_scale: float = Field(1.0, ge=0, description="factor applied to every network load (P and Q)")
-    load_overrides: dict[int, LoadOverride] = Field(
+    load_overrides: dict[Annotated[int, Field(strict=False)], LoadOverride] = Field(
         default_factory=dict,
         description="bus -> constant-impedance load replacing the (scaled) network load at that bus; "
         "not scaled by load_scale",

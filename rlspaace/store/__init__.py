@@ -22,7 +22,7 @@ from rlspaace.store.records import AgentMeta, AgentRecord, RunRecord, Signal, Sp
 from rlspaace.store.results import (DEFAULT_METRIC_UNITS, append_results, list_runs, read_metrics,
                                     read_metrics_from, read_run, read_runs, save_results, write_metrics,
                                     write_run)
-from rlspaace.store.training import (DecisionMatrix, agent_metas_from_scenario, agent_records, list_agents,
+from rlspaace.store.training import (DecisionMatrix, agent_records, list_agents,
                                      read_agent, read_agent_metas, read_decision_matrices, read_tables,
                                      read_training_curve, write_agent, write_training)
 
@@ -34,7 +34,7 @@ __all__ = [
     "results_path", "scenario_dir", "simulation_file", "training_file", "tuning_file", "write_last_scenario",
     "AgentMeta", "AgentRecord", "RunRecord", "Signal", "SparseTransitions", "DEFAULT_METRIC_UNITS",
     "append_results", "list_runs", "read_metrics", "read_metrics_from", "read_run", "read_runs",
-    "save_results", "write_metrics", "write_run", "DecisionMatrix", "agent_metas_from_scenario",
+    "save_results", "write_metrics", "write_run", "DecisionMatrix",
     "agent_records", "list_agents", "read_agent", "read_agent_metas", "read_decision_matrices", "read_tables",
     "read_training_curve", "write_agent", "write_training",
 ]

@@ -95,22 +95,6 @@ def agent_records(tables: AgentTables, agents: Sequence[AgentMeta]) -> list[Agen
     return out
 
 
-def agent_metas_from_scenario(scenario) -> list[AgentMeta]:
-    """AgentMeta of every supervised inverter (row = its position) and paradigm of a Scenario."""
-    rl = scenario.controllers.rl_spaace
-    out = []
-    for g, inv in enumerate(scenario.supervised_inverters):
-        for name in PARADIGM_NAMES:
-            ps = getattr(rl.paradigms, name)
-            out.append(AgentMeta(
-                inverter=inv.name, paradigm=name, agent_index=g, actions_m=tuple(ps.actions_m),
-                n_e=rl.n_e_bins, n_de=rl.n_de_bins, e_range=tuple(ps.e_range),
-                de_dt_range_per_s=tuple(ps.de_dt_range_per_s), normalise_by=ps.normalise_by,
-                action_reference=ps.action_reference,
-            ))
-    return out
-
-
 # -- writing ---------------------------------------------------------------------------------
 def write_agent(f: h5py.File, agent: AgentRecord) -> h5py.Group:
     """One AgentRecord under /agents/<inverter>/<paradigm>."""

@@ -86,7 +86,7 @@ def test_defaults_match_paper():
     assert rl.paradigms.decrease.actions_m[-1] == 1.75 and len(rl.paradigms.decrease.actions_m) == 5
     assert len(rl.paradigms.disturbance.actions_m) == 7 and rl.paradigms.disturbance.actions_m[0] == -0.8
     assert s.simulation.dt_s == 1e-5 and s.simulation.record_interval_effective_s == s.simulation.comm_interval_s
-    assert s.system.grid_voltage_pu == 1.03
+    assert s.system.grid_voltage_pu is None and s.system.definition.grid.v_pu == 1.03  # the network is the default's one source
     kinds = [d.kind for d in s.training.distributions]
     assert kinds == ["setpoint_increase", "setpoint_decrease"]
     assert s.training.distributions[0].to_max_pu == 1.1
@@ -163,5 +163,5 @@ def test_two_steps_of_one_set_point_at_one_time_rejected(case1_text):
     from rlspaace.errors import ScenarioError
 
     bad = case1_text.replace("t_s: 0.25, inverter: IBR1", "t_s: 0.2, inverter: IBR1")
-    with pytest.raises(ScenarioError, match=r"events\[1\]: second step of IBR1.i_d"):
+    with pytest.raises(ScenarioError, match=r"events\[1\]: second change of IBR1.i_d"):
         parse_scenario(bad, "x.yaml")

@@ -62,7 +62,7 @@ def test_misspelt_controller_block_suggests_name(case1_text):
 
 def test_misspelt_enum_value_suggests(case1_text):
     msg = _err(_sub(case1_text, "S2: open", "S2: opne"))
-    assert "system.switches.S2" in msg and "'closed' or 'open'" in msg
+    assert "system.switches['S2']" in msg and "'closed' or 'open'" in msg
     assert "received 'opne'" in msg and "did you mean 'open'" in msg
 
 

@@ -26,7 +26,7 @@ def test_inverter_bus_must_be_an_mv_bus_of_the_network(case1_text):
 
 def test_unknown_switch_is_named(case1_text):
     msg = _err(case1_text.replace("S3: open", "S7: open"))
-    assert "system.switches.S7" in msg and "S4" in msg
+    assert "system.switches['S7']" in msg and "S4" in msg
 
 
 def test_event_bus_is_checked_against_the_network():
