@@ -331,12 +331,92 @@ class Plant:
         return self._state(v0, i0, h1, e_src, gc, inv_st)
 
     def set_shunt_resistance(self, name: str, resistance_ohm: float) -> None:
-        """Change the on-resistance of a switchable shunt (fault or load) between runs."""
+        """Change the on-resistance of a switchable shunt (fault or legacy ShuntEvent) between runs."""
+        if name in getattr(self.asm, "faults", {}):
+            f = self.asm.faults[name]
+            self.set_fault(name, f.fault_type, f.phases, resistance_ohm)
+            return
         if not resistance_ohm > 0:
             raise UserError(f"{name}: resistance_ohm must be > 0, got {resistance_ohm}")
         e = self.asm.element_of[name]
         mask = np.diag(self.net.g_on[e]) != 0.0
         self.net.g_on[e] = np.diag(np.where(mask, 1.0 / resistance_ohm, 0.0))
+
+    def set_fault(self, name: str, fault_type: str, phases: str, resistance_ohm: float) -> None:
+        """Make the switched fault `name` a `fault_type` fault of `phases` through resistance_ohm.
+
+        Only its closed conductance changes, so a cached steady state (fault open) stays
+        exact; the next switch event re-stamps the matrix with the new value.
+        """
+        if name not in self.asm.faults:
+            raise UserError(f"set_fault: {name!r} is not a switched fault; faults: {sorted(self.asm.faults)}")
+        from rlspaace.network.assemble import FaultShunt, fault_conductance, normalise_phases
+
+        g = fault_conductance(fault_type, phases, resistance_ohm, who=f"fault {name}")
+        e = self.asm.element_of[name]
+        self.net.g_on[e] = g
+        self.el.g_on_s[e] = g
+        old = self.asm.faults[name]
+        self.asm.faults[name] = FaultShunt(name, old.bus, fault_type, normalise_phases(fault_type, phases),
+                                           float(resistance_ohm))
+
+    def set_switched_load(self, name: str, p_mw: float, q_mvar: float) -> None:
+        """Make the switched load `name` draw p_mw, q_mvar at its bus's base voltage.
+
+        Updates the G, L or C element values, their trapezoidal companion coefficients
+        (Y, Hv, Hi, Hb) and the fixed nodal matrix by the change of K^T Y K. The load must
+        be open in any cached state: its internal node is then decoupled from the network
+        (open switch = 0 S) with zero voltage, current and history, which the new values
+        keep exact; the stale diagonal of that decoupled node in a cached factorisation does
+        not change any solution, and the next switch event re-stamps and re-factorises.
+        An inductive load (assembled with Q > 0) must stay inductive, a resistive or
+        capacitive one must keep Q <= 0: the element set is fixed at assembly.
+        """
+        if name not in self.asm.switched_loads:
+            raise UserError(f"set_switched_load: {name!r} is not a switched load; "
+                            f"loads: {sorted(self.asm.switched_loads)}")
+        from rlspaace.network.assemble import load_admittance_parts
+
+        parts = self.asm.switched_loads[name]
+        who = f"switched load {name}"
+        g, l_h, c_f = load_admittance_parts(p_mw, q_mvar, parts.v_base_kv, self.omega0, who)
+        if (parts.l_element >= 0) != (l_h is not None):
+            kind = "inductive (q_mvar > 0)" if parts.l_element >= 0 else "resistive or capacitive (q_mvar <= 0)"
+            raise UserError(f"{who}: was assembled {kind}; q_mvar {q_mvar} changes the kind: rebuild the plant")
+        eye = np.eye(3)
+        dt = self.dt_s
+        e = parts.g_element
+        self.el.g_on_s[e] = g * eye
+        self.net.g_on[e] = g * eye
+        self._replace_fixed_admittance(e, g * eye)
+        if parts.l_element >= 0:
+            e = parts.l_element
+            self.el.l_h[e] = l_h * eye
+            y = eye / (2.0 * l_h / dt)  # R = 0: Y = (2L/dt)^-1, Hv = Y, Hi = Hb = Y 2L/dt = I
+            self.net.hv[e] = y
+            self.net.hi[e] = eye
+            self.net.hb[e] = eye
+            self._replace_fixed_admittance(e, y)
+        else:
+            e = parts.c_element
+            self.el.c_f[e] = c_f * eye
+            y = 2.0 * c_f / dt * eye
+            self.net.hv[e] = -y
+            self._replace_fixed_admittance(e, y)
+
+    def _replace_fixed_admittance(self, e: int, y_new: np.ndarray) -> None:
+        """Set the companion Y of fixed element e and move g_fixed by K^T (Y_new - Y_old) K."""
+        net = self.net
+        k = net.incidence[e]
+        dk = k.T @ (y_new - net.y[e]) @ k
+        n = net.n_nodes
+        if self.el.group[e] < 0:
+            for r in range(6):
+                for c in range(6):
+                    nr, nc = net.nodes[e, r], net.nodes[e, c]
+                    if nr < n and nc < n:
+                        net.g_fixed[nr, nc] += dk[r, c]
+        net.y[e] = y_new
 
     def rest_state(self, group_closed: np.ndarray | None = None):
         """All currents and voltages zero at t = 0, sources at their t = 0 values.

@@ -37,14 +37,111 @@ class InverterSite:
         return (self.v_lv_kv * 1e3) ** 2 / (self.rating_mva * 1e6)
 
 
+#: fault_type -> number of faulted phases
+FAULT_TYPES = {"three_phase": 3, "single_line_to_ground": 1, "line_to_line": 2, "double_line_to_ground": 2}
+
+
+def normalise_phases(fault_type: str, phases: str, who: str = "fault") -> str:
+    """`phases` as sorted lower-case letters ("a", "bc", "abc"), checked against `fault_type`."""
+    if fault_type not in FAULT_TYPES:
+        raise NetworkError(f"{who}: fault_type {fault_type!r}, expected one of {', '.join(FAULT_TYPES)}")
+    text = str(phases).lower()
+    if not text or any(ch not in "abc" for ch in text) or len(set(text)) != len(text):
+        raise NetworkError(f"{who}: phases {phases!r} must name distinct phases from 'a', 'b', 'c' (e.g. 'bc')")
+    need = FAULT_TYPES[fault_type]
+    if len(text) != need:
+        raise NetworkError(f"{who}: a {fault_type} fault needs {need} phase(s), got {phases!r}")
+    return "".join(sorted(text))
+
+
+def fault_conductance(fault_type: str, phases: str, resistance_ohm: float, who: str = "fault") -> np.ndarray:
+    """3x3 conductance (S) of a closed fault seen from the bus to ground, i = G v_bus.
+
+    three_phase / single_line_to_ground / double_line_to_ground: every faulted phase to
+    ground through its own `resistance_ohm` (for DLG: R_f in each phase, no common earth
+    resistance); line_to_line: the two phases joined through one `resistance_ohm`, no ground.
+    """
+    ph = normalise_phases(fault_type, phases, who)
+    if not (resistance_ohm > 0 and math.isfinite(resistance_ohm)):
+        raise NetworkError(f"{who}: resistance_ohm must be > 0 and finite, got {resistance_ohm}")
+    g = np.zeros((3, 3))
+    idx = ["abc".index(p) for p in ph]
+    if fault_type == "line_to_line":
+        x, y = idx
+        g[x, x] = g[y, y] = 1.0 / resistance_ohm
+        g[x, y] = g[y, x] = -1.0 / resistance_ohm
+    else:
+        for k in idx:
+            g[k, k] = 1.0 / resistance_ohm
+    return g
+
+
+@dataclass(frozen=True)
+class FaultShunt:
+    """A switched fault at a bus (starts open); see `fault_conductance` for the kinds."""
+
+    name: str
+    bus: int
+    fault_type: str
+    phases: str
+    resistance_ohm: float
+
+
+@dataclass(frozen=True)
+class SwitchedLoad:
+    """A switched constant-impedance grounded-wye load (starts open).
+
+    Draws p_mw and q_mvar (three-phase) at the bus's base voltage: Q > 0 inductive (G
+    parallel L), Q < 0 capacitive (G parallel C), Q = 0 resistive. Realised as a switch
+    conductance (closed 1/SWITCH_R_ON_OHM, open exactly 0 S) to an internal node `name.n`
+    with G and L or C from that node to ground; the closed switch adds SWITCH_R_ON_OHM in
+    series, as every switch here does.
+    """
+
+    name: str
+    bus: int
+    p_mw: float
+    q_mvar: float
+
+
+@dataclass(frozen=True)
+class SwitchedLoadParts:
+    """Element indices of an assembled SwitchedLoad; l_element / c_element is -1 if absent.
+
+    A load assembled inductive keeps its L (Q must stay > 0); otherwise it has a C element
+    (zero when Q = 0) and Q must stay <= 0: Plant.set_switched_load changes values only.
+    """
+
+    bus: int
+    v_base_kv: float
+    switch_element: int
+    g_element: int
+    l_element: int
+    c_element: int
+
+
 @dataclass(frozen=True)
 class ShuntEvent:
-    """A switchable resistance to ground: a fault (per-phase mask) or a resistive load."""
+    """Legacy switched resistance to ground with a per-phase mask (FaultShunt / SwitchedLoad
+    replace it; kept until rlspaace.build moves to them)."""
 
     name: str
     bus: int
     resistance_ohm: float
     phases: tuple[bool, bool, bool] = (True, True, True)
+
+
+def load_admittance_parts(p_mw: float, q_mvar: float, v_ll_kv: float, omega: float, who: str):
+    """(G S, L H or None, C F) per phase of a grounded-wye load drawing P, Q at v_ll_kv."""
+    if not (p_mw >= 0 and math.isfinite(p_mw) and math.isfinite(q_mvar)):
+        raise NetworkError(f"{who}: p_mw must be >= 0 and q_mvar finite, got {p_mw} MW, {q_mvar} Mvar")
+    if p_mw == 0 and q_mvar == 0:
+        raise NetworkError(f"{who}: p_mw and q_mvar are both 0: no load")
+    v2 = (v_ll_kv * 1e3) ** 2
+    g = p_mw * 1e6 / v2
+    l_h = v2 / (q_mvar * 1e6 * omega) if q_mvar > 0 else None
+    c_f = -q_mvar * 1e6 / (v2 * omega) if q_mvar < 0 else 0.0
+    return g, l_h, c_f
 
 
 @dataclass
@@ -60,6 +157,8 @@ class Assembly:
     grid_angle_rad: float = 0.0
     groups: dict[str, int] = field(default_factory=dict)
     element_of: dict[str, int] = field(default_factory=dict)
+    faults: dict[str, FaultShunt] = field(default_factory=dict)
+    switched_loads: dict[str, SwitchedLoadParts] = field(default_factory=dict)
 
 
 def _seq_to_phase(z1: float, z0: float) -> np.ndarray:
@@ -77,8 +176,10 @@ def _turns_ratio(v_lv_kv: float, v_hv_kv: float, connection: str) -> float:
 
 
 def assemble(net: NetworkData, switches: dict[str, bool], sites: list[InverterSite],
-             shunt_events: list[ShuntEvent] = ()) -> Assembly:
-    """Build the element table. `switches` maps S1..S4 (and site switches) -> closed."""
+             shunt_events: list[FaultShunt | SwitchedLoad | ShuntEvent] = (),
+             grid_switch: str = "S4") -> Assembly:
+    """Build the element table. `switches` maps the grid switch and the site switches -> closed;
+    `shunt_events` are switched shunts (faults, loads), each its own switch group, open at start."""
     w = 2.0 * math.pi * net.f_hz
     t = ElementTable()
     asm = Assembly(table=t)
@@ -110,7 +211,8 @@ def assemble(net: NetworkData, switches: dict[str, bool], sites: list[InverterSi
     asm.grid_element = t.add_source_rl("grid", term, gs.r_over_x * x * np.eye(3), x / w * np.eye(3))
     asm.grid_emf_peak_v = gs.v_pu * gs.v_kv * 1e3 * math.sqrt(2.0 / 3.0)
     asm.grid_angle_rad = math.radians(gs.angle_deg)
-    asm.element_of["S4"] = t.add_conductance("S4", term, bus_nodes(gs.bus, "grid"), g_on, g_off, group("S4"))
+    asm.element_of[grid_switch] = t.add_conductance(grid_switch, term, bus_nodes(gs.bus, "grid"), g_on, g_off,
+                                                    group(grid_switch))
 
     # shunts merged per bus: capacitance, load conductance, load inverse inductance
     c_bus = {b: np.zeros((3, 3)) for b in known}
@@ -182,10 +284,33 @@ def assemble(net: NetworkData, switches: dict[str, bool], sites: list[InverterSi
 
     for ev in shunt_events:
         n3 = bus_nodes(ev.bus, ev.name)
-        if not ev.resistance_ohm > 0:
-            raise NetworkError(f"{ev.name}: resistance_ohm must be > 0, got {ev.resistance_ohm}")
-        g = np.diag([1.0 / ev.resistance_ohm if on else 0.0 for on in ev.phases])
+        if ev.name in asm.groups or ev.name in asm.element_of:
+            raise NetworkError(f"switched shunt {ev.name!r}: the name is already used")
         gid = t.add_group(ev.name, False)
         asm.groups[ev.name] = gid
-        asm.element_of[ev.name] = t.add_conductance(ev.name, n3, None, g, None, gid)
+        if isinstance(ev, FaultShunt):
+            g = fault_conductance(ev.fault_type, ev.phases, ev.resistance_ohm, who=f"fault {ev.name}")
+            asm.faults[ev.name] = FaultShunt(ev.name, ev.bus, ev.fault_type,
+                                             normalise_phases(ev.fault_type, ev.phases), float(ev.resistance_ohm))
+            asm.element_of[ev.name] = t.add_conductance(ev.name, n3, None, g, None, gid)
+        elif isinstance(ev, SwitchedLoad):
+            v_kv = asm.bus_v_base_kv[ev.bus]
+            g, l_h, c_f = load_admittance_parts(ev.p_mw, ev.q_mvar, v_kv, w, f"switched load {ev.name}")
+            inner = t.add_node3(f"{ev.name}.n")
+            sw = t.add_conductance(ev.name, n3, inner, g_on, None, gid)  # open: exactly 0 S
+            ge = t.add_conductance(f"{ev.name}.G", inner, None, g * np.eye(3))
+            le = ce = -1
+            if l_h is not None:
+                le = t.add_shunt_rl(f"{ev.name}.L", inner, np.zeros((3, 3)), l_h * np.eye(3))
+            else:
+                ce = t.add_shunt_c(f"{ev.name}.C", inner, c_f * np.eye(3))
+            asm.element_of[ev.name] = sw
+            asm.switched_loads[ev.name] = SwitchedLoadParts(ev.bus, v_kv, sw, ge, le, ce)
+        elif isinstance(ev, ShuntEvent):
+            if not ev.resistance_ohm > 0:
+                raise NetworkError(f"{ev.name}: resistance_ohm must be > 0, got {ev.resistance_ohm}")
+            g = np.diag([1.0 / ev.resistance_ohm if on else 0.0 for on in ev.phases])
+            asm.element_of[ev.name] = t.add_conductance(ev.name, n3, None, g, None, gid)
+        else:
+            raise TypeError(f"unknown switched shunt {ev!r}")
     return asm

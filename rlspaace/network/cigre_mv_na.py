@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import math
 
-from rlspaace.network.data import Bus, GridSource, Line, LineType, Load, NetworkData, Transformer
+from rlspaace.network.data import Bus, Line, LineType, NetworkData, Transformer
+from rlspaace.network.definition import (GridDefaults, NetworkDefinition, SiteDefault, bus_table, grid_source,
+                                         loads_of)
 
 F_HZ = 60.0
 V_HV_KV = 115.0
@@ -90,15 +92,12 @@ IBR_SITES = {"IBR1": (1, 6.0, "S1"), "IBR2": (5, 1.0, "S2"), "IBR3": (6, 0.5, "S
 #: The switch that connects the feeders to the 115 kV grid (between the Thevenin source and bus 0)
 GRID_SWITCH = "S4"
 
+BUSES = (Bus(0, "Bus 0", V_HV_KV),) + tuple(Bus(i, f"Bus {i}", V_MV_KV) for i in range(1, 15))
+GRID = GridDefaults(bus=0, v_kv=V_HV_KV, v_pu=1.03, sc_mva=5000.0, x_over_r=10.0)
 
-def cigre_mv_na(load_scale: float = 1.0, load_overrides: dict[int, tuple[float, float]] | None = None,
-                grid_voltage_pu: float = 1.03) -> NetworkData:
-    """The derived North American CIGRE MV network.
 
-    `load_scale` multiplies every load; `load_overrides` maps bus -> (p_mw, q_mvar) at 12.47 kV
-    and replaces that bus's load (0, 0 removes it).
-    """
-    buses = (Bus(0, "Bus 0", V_HV_KV),) + tuple(Bus(i, f"Bus {i}", V_MV_KV) for i in range(1, 15))
+def _build(*, load_scale: float, load_overrides: dict[int, tuple[float, float]], grid_voltage_pu: float,
+           grid_sc_mva: float, grid_x_over_r: float) -> NetworkData:
     lines = tuple(
         Line(f"Line {a}-{b}", a, b, km, lt, ok) for (a, b, km, lt, ok) in _LINES
     )
@@ -106,14 +105,34 @@ def cigre_mv_na(load_scale: float = 1.0, load_overrides: dict[int, tuple[float, 
         Transformer(f"Trafo 0-{lv}", 0, lv, 25.0, V_HV_KV, V_MV_KV, 0.12, 0.0016, "Dyn1")
         for lv in (1, 12)
     )
-    mv_loads: dict[int, tuple[float, float]] = {
-        b: (p * _LOAD_SCALE * load_scale, q * _LOAD_SCALE * load_scale) for b, (p, q) in _LOADS_20KV.items()
-    }
-    for b, pq in (load_overrides or {}).items():
-        mv_loads[int(b)] = (float(pq[0]), float(pq[1]))
-    loads = tuple(Load(b, p, q, V_MV_KV) for b, (p, q) in sorted(mv_loads.items()) if p != 0.0 or q != 0.0)
-    grid = GridSource(bus=0, v_kv=V_HV_KV, v_pu=grid_voltage_pu, sc_mva=5000.0, r_over_x=0.1)
+    base = {b: (p * _LOAD_SCALE, q * _LOAD_SCALE) for b, (p, q) in _LOADS_20KV.items()}
+    loads = loads_of(base, load_scale, load_overrides, bus_table(BUSES))
     return NetworkData(
-        name="cigre_mv_na", f_hz=F_HZ, buses=buses, lines=lines, transformers=transformers,
-        loads=loads, grid=grid, notes=(__doc__ or "",),
+        name="cigre_mv_na", f_hz=F_HZ, buses=BUSES, lines=lines, transformers=transformers,
+        loads=loads, grid=grid_source(GRID, grid_voltage_pu, grid_sc_mva, grid_x_over_r), notes=(__doc__ or "",),
     )
+
+
+DEFINITION = NetworkDefinition(
+    name="cigre_mv_na",
+    description="CIGRE MV benchmark, North American variant (115/12.47 kV, 60 Hz; data derived from the European one)",
+    f_hz=F_HZ,
+    buses=BUSES,
+    mv_buses=tuple(range(1, 15)),
+    grid=GRID,
+    grid_switch=GRID_SWITCH,
+    inverter_sites=tuple(SiteDefault(n, b, mva, sw) for n, (b, mva, sw) in IBR_SITES.items()),
+    builder=_build,
+)
+
+
+def cigre_mv_na(load_scale: float = 1.0, load_overrides: dict[int, tuple[float, float]] | None = None,
+                grid_voltage_pu: float | None = None, grid_sc_mva: float | None = None,
+                grid_x_over_r: float | None = None) -> NetworkData:
+    """The derived North American CIGRE MV network (`DEFINITION.build`; None = default).
+
+    `load_scale` multiplies every load; `load_overrides` maps bus -> (p_mw, q_mvar) at 12.47 kV
+    and replaces that bus's load (0, 0 removes it).
+    """
+    return DEFINITION.build(load_scale=load_scale, load_overrides=load_overrides, grid_voltage_pu=grid_voltage_pu,
+                            grid_sc_mva=grid_sc_mva, grid_x_over_r=grid_x_over_r)

@@ -18,7 +18,7 @@ import pytest
 
 from rlspaace.emt.plant import Plant
 from rlspaace.emt.simulate import SwitchEvent
-from rlspaace.network.assemble import SWITCH_R_ON_OHM, ShuntEvent, assemble
+from rlspaace.network.assemble import SWITCH_R_ON_OHM, FaultShunt, assemble
 from rlspaace.network.cigre_mv_na import cigre_mv_na
 from tests.emt._circuits import PassiveSimulation, fundamental_fit, with_breaker_in_source
 from tests.reference.phasor import solve_network
@@ -184,15 +184,15 @@ def test_from_rest_lv_buses_instantaneous_after_1s_err_1p1e3(net, ref_net, plant
 
 # ---------------------------------------------------------------------------- faults
 FAULTS = {
-    # name: (bus, R ohm, phases); measured fundamental errors at 0.25..0.30 s
-    "SLG14_5ohm": (14, 5.0, (True, False, False)),
-    "3PH5_1ohm": (5, 1.0, (True, True, True)),
+    # name: (bus, R ohm, fault_type, phases); measured fundamental errors at 0.25..0.30 s
+    "SLG14_5ohm": (14, 5.0, "single_line_to_ground", "a"),
+    "3PH5_1ohm": (5, 1.0, "three_phase", "abc"),
 }
 
 
 @pytest.mark.parametrize("name", sorted(FAULTS))
 def test_switched_fault_steady_state_matches_phasor(net, ref_net, name):
-    """Fault closed at 20 ms (SwitchEvent on a ShuntEvent group); over 0.25..0.30 s the
+    """Fault closed at 20 ms (SwitchEvent on a FaultShunt group); over 0.25..0.30 s the
     fitted 60 Hz voltage of every bus vs the phasor solution with the fault as
     extra_shunts_ohm.
 
@@ -203,8 +203,9 @@ def test_switched_fault_steady_state_matches_phasor(net, ref_net, name):
     pre-fault cycle must match the unfaulted reference (1e-6) and the faulted phase
     voltage must have collapsed, so the event demonstrably acted.
     """
-    bus, r, phases = FAULTS[name]
-    asm = assemble(net, {"S4": True}, [], [ShuntEvent(name, bus, r, phases)])
+    bus, r, fault_type, letters = FAULTS[name]
+    phases = tuple(p in letters for p in "abc")
+    asm = assemble(net, {"S4": True}, [], [FaultShunt(name, bus, fault_type, letters, r)])
     plant = Plant(asm, [], DT, 60.0)
     sim = PassiveSimulation(plant, [SwitchEvent(0.02, name, True)], record_interval_s=7 * DT)
     tr_pre = sim.run(0.0175)
