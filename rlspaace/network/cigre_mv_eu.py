@@ -28,7 +28,9 @@ Assumed (not in this model's source, or a modelling choice):
   shift), magnetising branch neglected;
 * loads constant impedance, grounded wye, R parallel L at 20 kV;
 * switches: the feeder tie lines 6-7, 11-4 and 14-8 (the brochure's S2, S3, S1) open,
-  radial operation. The brochure's tie switch names are NOT this package's switch names:
+  radial operation, each tie line disconnected at both ends (pandapower's version opens
+  one end only, so its tie cables stay energised and their charging, up to 2.5e-4 pu of
+  voltage at bus 11, differs from this model). The brochure's tie switch names are NOT this package's switch names:
   here, as in the paper, S1-S3 connect inverters and S4 the grid;
 * inverter sites: the paper's (IBR1 bus 1 6 MVA via S1, IBR2 bus 5 1 MVA via S2, IBR3 bus 6
   0.5 MVA via S3), the same buses as in the North American variant; any bus 1-14 can carry
