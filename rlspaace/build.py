@@ -70,7 +70,7 @@ def build_plant(s: Scenario, initial_pu: dict[str, float] | None = None, shunts=
     net = network_of(s)
     initial_pu = initial_pu or {}
     specs = [InverterSpec(_site(inv), _control(inv, initial_pu.get(inv.name))) for inv in s.inverters]
-    asm = assemble(net, switch_states(s), [sp.site for sp in specs], list(shunts))
+    asm = assemble(net, switch_states(s), [sp.site for sp in specs], list(shunts), grid_switch=s.system.grid_switch)
     return Plant(asm, specs, s.simulation.dt_s, net.f_hz)
 
 

@@ -127,8 +127,9 @@ class Scenario(Model):
         data = dict(data)
         invs = []
         for inv in data["inverters"]:
-            if isinstance(inv, dict) and isinstance(inv.get("name"), str) and inv["name"] in net.sites:
-                site = net.sites[inv["name"]]
+            sites = {site.name: site for site in net.inverter_sites}
+            if isinstance(inv, dict) and isinstance(inv.get("name"), str) and inv["name"] in sites:
+                site = sites[inv["name"]]
                 inv = dict(inv)
                 for key, value in (("bus", site.bus), ("rating_mva", site.rating_mva), ("switch", site.switch)):
                     if inv.get(key) is None:
@@ -146,7 +147,7 @@ class Scenario(Model):
         buses = sorted(b.index for b in net.buses)
         mv = sorted(net.mv_buses)
         by_name: dict[str, InverterSpec] = {}
-        switch_names = {net.grid_switch} | {s.switch for s in net.sites.values()}
+        switch_names = set(net.switch_names)
         for i, inv in enumerate(self.inverters):
             if inv.name in by_name:
                 issues.append((f"inverters[{i}].name", f"inverter {inv.name!r} is listed twice"))
@@ -156,7 +157,7 @@ class Scenario(Model):
             for k in missing:
                 issues.append((f"inverters[{i}].{k}", (
                     f"{k} is required for inverter {inv.name!r}: {net.name} has default sites only for "
-                    f"{sorted(net.sites)}")))
+                    f"{sorted(site.name for site in net.inverter_sites)}")))
             if missing:
                 continue
             if inv.bus not in mv:
