@@ -1,0 +1,85 @@
+"""Bit-exactness fingerprint of the engine: sha256 of Case 1's traces and trained tables.
+
+`python -m tests.bitexact write` stores the fingerprint of the present code in
+tests/data/bitexact_case1.json; tests/test_bitexact.py recomputes it and compares. The
+file was written by the code before the layering restructure (issue 9), so a match means
+the restructure changed no bit of any result.
+
+Only the twelve signals that existed then are hashed (signals added later widen the
+record array without changing these), each as its own contiguous float64 column.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = Path(__file__).resolve().parent / "data" / "bitexact_case1.json"
+SCENARIO = ROOT / "scenarios" / "case1.yaml"
+#: the recorded signals of the pre-restructure engine, in their order
+SIGNALS_V1 = ("x_sp", "x_sp_issued", "x", "i_d", "i_q", "v_d", "v_q", "p", "q", "omega", "m", "sat")
+TABLE_FIELDS = ("q", "n_sa", "r_sum", "head", "succ_state", "succ_count", "succ_next", "pool_used")
+N_EPISODES = 30
+
+
+def _sha(a: np.ndarray) -> str:
+    a = np.ascontiguousarray(a)
+    return hashlib.sha256(a.dtype.str.encode() + str(a.shape).encode() + a.tobytes()).hexdigest()
+
+
+def _simulation_cls():
+    try:
+        from rlspaace.engine.simulate import Simulation
+    except ImportError:  # the pre-restructure module path
+        from rlspaace.emt.simulate import Simulation
+    return Simulation
+
+
+def _trace_hashes(trace) -> dict:
+    out = {"t_s": _sha(trace.t_s), "v_node_v": _sha(trace.v_node_v)}
+    for inv in trace.inverter_names:
+        for name in SIGNALS_V1:
+            out[f"{inv}/{name}"] = _sha(trace.signal(inv, name))
+    return out
+
+
+def compute() -> dict:
+    """Fingerprint: traces of baseline, spaace, rl-spaace (30-episode tables) and the tables."""
+    from rlspaace import experiment as X
+    from rlspaace.build import build_plant, controller_rows, evaluation_events, new_tables
+    from rlspaace.episodes import EpisodeRunner
+    from rlspaace.rl.trainer import train
+    from rlspaace.scenario.load import load_scenario
+
+    Simulation = _simulation_cls()
+    s = load_scenario(SCENARIO)
+    runner = EpisodeRunner(s)
+    tables = new_tables(s)
+    settings = X.trainer_settings(s, runner.t_end_s, N_EPISODES)
+    result = train(tables, runner.run_episode, runner.sample, np.random.default_rng(s.seed), settings)
+    out = {"episodes": int(result.episodes),
+           "curve_ret": _sha(np.asarray(result.curve["ret"], dtype=np.float64)),
+           "tables": {f: _sha(getattr(tables, f)) for f in TABLE_FIELDS}}
+    plant = build_plant(s)
+    for c in ("baseline", "spaace", "rl-spaace"):
+        sim = Simulation(plant, evaluation_events(s), record_interval_s=s.simulation.record_interval_effective_s,
+                         record_nodes=True, controllers=controller_rows(s, c),
+                         tables=tables if c == "rl-spaace" else None)
+        tr = sim.run(s.simulation.t_end_s)
+        sim.finish()
+        out[c] = _trace_hashes(tr)
+        out[c]["sup_st"] = _sha(sim.sup_st)
+    return out
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] == ["write"]:
+        DATA.write_text(json.dumps(compute(), indent=1, sort_keys=True) + "\n")
+        print(f"wrote {DATA}")
+    else:
+        print(json.dumps(compute(), indent=1, sort_keys=True))
