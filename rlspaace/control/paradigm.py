@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numba
 
-from rlspaace.control.layout import (
+from rlspaace.slots import (
     DIST_SCALE_FIXED,
     P_COMM_INTERVAL_S,
     P_DIST_SCALE_MODE,

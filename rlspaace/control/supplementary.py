@@ -4,9 +4,9 @@
                          q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used,
                          x_sp, x, t_s, rng, learn, epsilon)
 
-    par     float64[N_PAR]   settings of this inverter (layout.make_par); par[P_KIND] selects
+    par     float64[N_PAR]   settings of this inverter (slots.make_par); par[P_KIND] selects
                              baseline / SPAACE / RL-SPAACE, par[P_AGENT] the agent row
-    st      float64[N_ST]    mutable state of this inverter (layout.new_state), updated in place
+    st      float64[N_ST]    mutable state of this inverter (slots.new_state), updated in place
     q ... pool_used          agent tables (rl.model docstring; AgentTables.arrays() order);
                              read only by RL-SPAACE, pass AgentTables.dummy() arrays otherwise
     x_sp    float            set point from the secondary controller (pu)
@@ -29,7 +29,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from rlspaace.control.layout import (
+from rlspaace.slots import (
     ERR_BAD_KIND,
     ERR_NONE,
     ERR_NONFINITE,

@@ -1,9 +1,9 @@
-"""The EMT time-step loop (numba): stamp, factorise on topology change, solve, update.
+"""The EMT network step (numba): stamp, factorise on topology change, solve, update.
 
-Per step n (t_n = n dt): source EMFs for t_n, right-hand side from the element
-histories, one sparse forward/back substitution, element currents and new histories,
-then primary control of every inverter (its EMF is applied at t_{n+1}), the
-supplementary controllers every communication interval, and recording.
+One step to t_n: source EMFs for t_n, right-hand side from the element histories, one
+sparse forward/back substitution, element currents and new histories. Pure physics: the
+closed loop around it (primary and supplementary control, events, recording) is
+rlspaace.engine.loop.
 
 All arrays come from `rlspaace.emt.plant`; node index `n_nodes` is ground (held at 0 V).
 """
@@ -13,11 +13,8 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
-import numpy as np
 from numba import njit
 
-from rlspaace.control.layout import KIND_RL_SPAACE, P_KIND, ST_ACTIVE, ST_TRANSIENTS
-from rlspaace.control.supplementary import decide
 from rlspaace.emt import inverter_control as ic
 from rlspaace.emt.sparse_lu import factor, solve
 
@@ -38,15 +35,6 @@ State = namedtuple("State", [
     "v", "i_el", "h_el", "e_src", "rhs", "group_closed", "g_work", "lu_work",
     "l_val", "u_val", "d_inv", "inv_st", "step",
 ])
-
-STATUS_OK = 0
-STATUS_DIVERGED = 1
-STATUS_SINGULAR = 2
-STATUS_EARLY_STOP = 3
-
-EV_SETPOINT = 0
-EV_GROUP = 1
-
 
 @njit(cache=True)
 def stamp(net, st):
@@ -302,166 +290,3 @@ def _finite_and_bounded(x, bound):
         if not (abs(x[k]) <= bound[k]):  # also catches NaN
             return k
     return -1
-
-
-# recorded per-inverter signals
-R_X_SP = 0        # secondary set point of the tracked variable (pu)
-R_X_ISSUED = 1    # x'_sp issued by the supplementary controller (pu)
-R_X = 2           # measured tracked variable (pu)
-R_ID = 3
-R_IQ = 4
-R_VD = 5
-R_VQ = 6
-R_P = 7
-R_Q = 8
-R_OMEGA = 9       # frame angular frequency (rad/s)
-R_M = 10          # modulation magnitude
-R_SAT = 11        # limit active (0/1)
-N_REC = 12
-
-
-@njit(cache=True)
-def _meas(inv_st_k, var):
-    if var == 0:
-        return inv_st_k[ic.S_ID]
-    elif var == 1:
-        return inv_st_k[ic.S_IQ]
-    elif var == 2:
-        return inv_st_k[ic.S_VD]
-    return inv_st_k[ic.S_VQ]
-
-
-@njit(cache=True)
-def _set_ref(inv_st_k, var, value):
-    if var == 0:
-        inv_st_k[ic.S_REF_ID] = value
-    elif var == 1:
-        inv_st_k[ic.S_REF_IQ] = value
-    elif var == 2:
-        inv_st_k[ic.S_REF_VD] = value
-    else:
-        inv_st_k[ic.S_REF_VQ] = value
-
-
-@njit(cache=True)
-def run(net, st, inv_par, inv_conv, inv_cap, sup_var, sup_every, xsp, issued,
-        sup_par, sup_st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used,
-        rng, learn, epsilon, stop_step, damp_first,
-        ev_step, ev_kind, ev_i0, ev_i1, ev_val, ev_next,
-        step0, n_steps, dt_s, rec_every, rec_t, rec_inv, rec_v, rec_next,
-        v_bound, i_bound_pu, diag):
-    """Advance `n_steps` steps from step index `step0`; returns a status code.
-
-    Every sup_every[k] steps the supplementary controller of inverter k
-    (rlspaace.control.supplementary.decide, settings sup_par[k], state sup_st[k], agent
-    tables q..pool_used) sees the secondary set point and the measured tracked variable
-    and issues x'_sp, held until its next decision. With stop_step >= 0 the run ends
-    early (STATUS_EARLY_STOP) once past stop_step every RL-SPAACE inverter has seen a
-    transient end: a training episode needs nothing after that.
-
-    Events (sorted by step) are applied at the start of their step; a switch event
-    re-stamps and re-factorises the nodal matrix, and that step is taken as two damped
-    half steps (damped_step), as is the first step when damp_first (a start from rest). Every `rec_every` steps one record
-    row is written and the state is checked for NaN or runaway values; on failure
-    diag = [step, kind (0 node voltage, 1 inverter current), index, value].
-    ev_next and rec_next are one-element arrays updated in place (resumable runs).
-    """
-    n_inv = inv_par.shape[0]
-    n_ev = ev_step.shape[0]
-    e_buf = np.zeros(3)
-    v_buf = np.zeros(3)
-    i_buf = np.zeros(3)
-    for step in range(step0, step0 + n_steps):
-        t_s = step * dt_s
-        refactor = False
-        while ev_next[0] < n_ev and ev_step[ev_next[0]] <= step:
-            j = ev_next[0]
-            if ev_kind[j] == EV_SETPOINT:
-                k = ev_i0[j]
-                var = ev_i1[j]
-                xsp[k, var] = ev_val[j]
-                if var != sup_var[k]:
-                    _set_ref(st.inv_st[k], var, ev_val[j])
-            else:
-                st.group_closed[ev_i0[j]] = ev_val[j] != 0.0
-                refactor = True
-            ev_next[0] += 1
-        if refactor:
-            bad = stamp(net, st)
-            if bad >= 0:
-                diag[0] = step
-                diag[1] = 2
-                diag[2] = bad
-                return STATUS_SINGULAR
-        if refactor or (damp_first and step == step0):
-            damped_step(net, st, t_s, dt_s)
-        else:
-            network_step(net, st, t_s)
-        for k in range(n_inv):
-            cap = inv_cap[k]
-            el = inv_conv[k]
-            for p in range(3):
-                v_buf[p] = st.v[cap + p]
-                i_buf[p] = st.i_el[el, p]
-            ic.control_step(inv_par[k], st.inv_st[k], v_buf, i_buf, dt_s, e_buf)
-            for p in range(3):
-                st.e_src[el, p] = e_buf[p]
-            var = sup_var[k]
-            if step % sup_every[k] == 0:
-                x_now = _meas(st.inv_st[k], var)
-                issued[k] = decide(sup_par[k], sup_st[k], q, n_sa, r_sum, head, succ_state,
-                                   succ_count, succ_next, pool_used, xsp[k, var], x_now, t_s,
-                                   rng, learn, epsilon)
-                _set_ref(st.inv_st[k], var, issued[k])
-        if step % rec_every == 0:
-            r = rec_next[0]
-            if r < rec_t.shape[0]:
-                rec_t[r] = t_s
-                for k in range(n_inv):
-                    s = st.inv_st[k]
-                    var = sup_var[k]
-                    rec_inv[r, k, R_X_SP] = xsp[k, var]
-                    rec_inv[r, k, R_X_ISSUED] = issued[k]
-                    rec_inv[r, k, R_X] = _meas(s, var)
-                    rec_inv[r, k, R_ID] = s[ic.S_ID]
-                    rec_inv[r, k, R_IQ] = s[ic.S_IQ]
-                    rec_inv[r, k, R_VD] = s[ic.S_VD]
-                    rec_inv[r, k, R_VQ] = s[ic.S_VQ]
-                    rec_inv[r, k, R_P] = s[ic.S_P]
-                    rec_inv[r, k, R_Q] = s[ic.S_Q]
-                    rec_inv[r, k, R_OMEGA] = s[ic.S_OMEGA]
-                    rec_inv[r, k, R_M] = s[ic.S_M]
-                    rec_inv[r, k, R_SAT] = s[ic.S_SAT]
-                if rec_v.shape[1] > 0:
-                    rec_v[r, :] = st.v[:rec_v.shape[1]]
-                rec_next[0] = r + 1
-            bad = _finite_and_bounded(st.v[:net.n_nodes], v_bound)
-            if bad >= 0:
-                diag[0] = step
-                diag[1] = 0
-                diag[2] = bad
-                diag[3] = st.v[bad]
-                return STATUS_DIVERGED
-            for k in range(n_inv):
-                s = st.inv_st[k]
-                im = math.sqrt(s[ic.S_ID] ** 2 + s[ic.S_IQ] ** 2)
-                if not (im <= i_bound_pu):
-                    diag[0] = step
-                    diag[1] = 1
-                    diag[2] = k
-                    diag[3] = im
-                    return STATUS_DIVERGED
-        if stop_step >= 0 and step > stop_step and step % sup_every[0] == 0:
-            done = False
-            for k in range(n_inv):
-                if sup_par[k, P_KIND] == KIND_RL_SPAACE:
-                    done = True
-            for k in range(n_inv):
-                if sup_par[k, P_KIND] == KIND_RL_SPAACE and (
-                        sup_st[k, ST_TRANSIENTS] == 0.0 or sup_st[k, ST_ACTIVE] != 0.0):
-                    done = False
-            if done:
-                st.step[0] = step + 1
-                return STATUS_EARLY_STOP
-    st.step[0] = step0 + n_steps
-    return STATUS_OK

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from rlspaace.control.layout import ERR_NONE, ERR_POOL_FULL
+from rlspaace.slots import ERR_NONE, ERR_POOL_FULL
 
 
 @numba.njit(cache=True)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlspaace.control.layout import N_PARADIGMS, PARADIGM_NAMES
+from rlspaace.slots import N_PARADIGMS, PARADIGM_NAMES
 from rlspaace.rl.model import decision_matrix
 
 AGENT_SIZE_LIMIT_BYTES = 20 * 1024 * 1024  # DESIGN target: one agent's tables < 20 MB

@@ -11,6 +11,9 @@ st row, and returns EpisodeStats.from_state(st). The trainer guarantees, before 
 `settings.max_decisions_per_episode` free pool entries per agent.
 
     sample_event(rng) -> event_sample      (the scenario's training distribution)
+
+`TransientsEnded` is the trainer's early-stop rule for an episode: the closed loop runs in
+chunks and asks it between chunks whether the episode has anything left to learn.
 """
 
 from __future__ import annotations
@@ -20,8 +23,11 @@ from typing import Callable
 
 import numpy as np
 
-from rlspaace.control.layout import (
+from rlspaace.slots import (
     ERR_NONE,
+    KIND_RL_SPAACE,
+    P_KIND,
+    ST_ACTIVE,
     ST_DECISIONS,
     ST_ERROR,
     ST_EXPLORATORY,
@@ -32,6 +38,32 @@ from rlspaace.control.layout import (
     ST_VIOLATIONS,
 )
 from rlspaace.rl.tables import AgentTables
+
+def transients_ended(sup_par: np.ndarray, sup_st: np.ndarray) -> bool:
+    """True when there is an RL-SPAACE row and every one has seen a transient that ended."""
+    rl = sup_par[:, P_KIND] == KIND_RL_SPAACE
+    if not rl.any():
+        return False
+    st = sup_st[rl]
+    return bool(np.all(st[:, ST_TRANSIENTS] > 0.0) and np.all(st[:, ST_ACTIVE] == 0.0))
+
+
+class TransientsEnded:
+    """Stop predicate of a training episode: past the last event, every RL-SPAACE agent's
+    transient has ended (a training episode needs nothing after that).
+
+    Called as `rule(sim)` between the chunks of a run, with `sim` exposing `step_done` (the
+    last simulated step), `last_event_step` (None without events), `sup_par` and `sup_st`.
+    `watch_slots` are the `st` slots whose change at a decision makes the loop return to
+    the caller at once, so the run stops at the very decision where the rule turns true.
+    """
+
+    watch_slots = (ST_ACTIVE, ST_TRANSIENTS)
+
+    def __call__(self, sim) -> bool:
+        last = sim.last_event_step
+        return last is not None and sim.step_done > last and transients_ended(sim.sup_par, sim.sup_st)
+
 
 CURVE_FIELDS = ("episode", "epsilon", "ret", "dm_changes", "decisions", "violations", "settled")
 
@@ -147,7 +179,7 @@ def train(
         stats = run_episode(tables, event, rng, epsilon, True)
         if any(e != ERR_NONE for e in stats.errors):
             raise RuntimeError(
-                f"episode {episode}: controller error codes {stats.errors} (see layout.ERR_*); "
+                f"episode {episode}: controller error codes {stats.errors} (see rlspaace.slots ERR_*); "
                 "a pool overflow means max_decisions_per_episode is too small"
             )
 

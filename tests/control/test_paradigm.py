@@ -3,7 +3,8 @@ restart, lock."""
 
 import pytest
 
-from rlspaace.control import layout as L
+from rlspaace import slots as L
+from tests.rows import row
 from rlspaace.control.paradigm import (
     STATUS_ACTIVE as A,
     STATUS_IDLE as I,
@@ -19,7 +20,7 @@ def make(**kw):
     base = dict(comm_interval_s=T, settle_band=0.02, settle_count=3, trigger_band=0.05,
                 limit_band=0.2, scale_floor=0.1)
     base.update(kw)
-    return L.make_par("rl_spaace", **base)
+    return row("rl_spaace", **base)
 
 
 def run(par, sp, xs, learn=True):

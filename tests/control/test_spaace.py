@@ -5,7 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as hs
 
-from rlspaace.control import layout as L
+from rlspaace import slots as L
+from tests.rows import row
 from rlspaace.control.spaace import spaace_predict, spaace_setpoint
 from rlspaace.control.supplementary import decide
 from rlspaace.rl.tables import AgentTables
@@ -66,7 +67,7 @@ def test_setpoint_matches_twin(x_sp, x, x_prev, t_pred, m, relative):
 
 
 def test_decide_spaace_uses_previous_measurement():
-    par = L.make_par("spaace", comm_interval_s=100e-6, spaace_m=0.4, spaace_t_pred_s=400e-6)
+    par = row("spaace", comm_interval_s=100e-6, spaace_m=0.4, spaace_t_pred_s=400e-6)
     st = L.new_state()
     t = AgentTables.dummy()
     rng = np.random.default_rng(0)
@@ -82,7 +83,7 @@ def test_decide_spaace_uses_previous_measurement():
 
 
 def test_baseline_passes_through():
-    par = L.make_par("baseline")
+    par = row("baseline")
     st = L.new_state()
     t = AgentTables.dummy()
     rng = np.random.default_rng(0)

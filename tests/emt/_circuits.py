@@ -6,7 +6,7 @@ import numpy as np
 
 from rlspaace.emt.elements import ElementTable
 from rlspaace.emt.plant import Plant
-from rlspaace.emt.simulate import Simulation
+from rlspaace.engine.simulate import Simulation
 from rlspaace.network.assemble import Assembly
 
 EYE = np.eye(3)

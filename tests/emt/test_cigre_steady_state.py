@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from rlspaace.emt.plant import Plant
-from rlspaace.emt.simulate import SwitchEvent
+from rlspaace.engine.simulate import SwitchEvent
 from rlspaace.network.assemble import SWITCH_R_ON_OHM, ShuntEvent, assemble
 from rlspaace.network.cigre_mv_na import cigre_mv_na
 from tests.emt._circuits import PassiveSimulation, fundamental_fit, with_breaker_in_source

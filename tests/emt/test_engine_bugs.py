@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
-from rlspaace.emt.simulate import Simulation
+from rlspaace.engine.simulate import Simulation
 from rlspaace.network.assemble import assemble
 from rlspaace.network.cigre_mv_na import cigre_mv_na
 from tests.emt._circuits import PassiveSimulation, dc_plant, run_sampled

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
-from rlspaace.emt.simulate import SetpointEvent, Simulation
+from rlspaace.engine.simulate import SetpointEvent, Simulation
 from rlspaace.network.assemble import SWITCH_R_ON_OHM, InverterSite, assemble
 from rlspaace.network.data import Bus, GridSource, NetworkData
 from tests.reference import inverter_ode as ode

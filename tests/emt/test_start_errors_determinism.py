@@ -9,7 +9,7 @@ import pytest
 
 from rlspaace.emt.elements import ElementTable
 from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
-from rlspaace.emt.simulate import SetpointEvent, Simulation
+from rlspaace.engine.simulate import SetpointEvent, Simulation
 from rlspaace.errors import DivergenceError, NetworkError, UserError
 from rlspaace.network.assemble import Assembly, InverterSite, assemble
 from rlspaace.network.cigre_mv_na import IBR_SITES, cigre_mv_na

@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 
 from rlspaace.build import build_plant, evaluation_events
-from rlspaace.emt.simulate import Simulation
+from rlspaace.engine.simulate import Simulation
 from rlspaace.scenario.load import load_scenario
 
 CASE4 = Path(__file__).resolve().parents[2] / "scenarios" / "case4.yaml"

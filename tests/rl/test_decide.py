@@ -4,7 +4,8 @@ rng alone, errors are reported not raised, determinism."""
 import numpy as np
 import pytest
 
-from rlspaace.control import layout as L
+from rlspaace import slots as L
+from tests.rows import row
 from rlspaace.control.supplementary import AgentTables, decide, end_run
 from rlspaace.rl.discretise import state_index
 
@@ -15,7 +16,7 @@ def par_rl(**kw):
     base = dict(comm_interval_s=T, settle_count=3, n_e=5, n_de=4,
                 e_range=((-1, 1),) * 3, de_range_per_s=((-500, 500),) * 3)
     base.update(kw)
-    return L.make_par("rl_spaace", **base)
+    return row("rl_spaace", **base)
 
 
 def trace():

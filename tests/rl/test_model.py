@@ -6,7 +6,7 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
-from rlspaace.control.layout import ERR_NONE, ERR_POOL_FULL
+from rlspaace.slots import ERR_NONE, ERR_POOL_FULL
 from rlspaace.rl.model import backup, decision_matrix, record_transition
 from rlspaace.rl.tables import AgentTables
 

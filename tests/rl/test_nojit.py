@@ -11,13 +11,14 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 SCRIPT = r"""
 import sys, numpy as np
-from rlspaace.control import layout as L
+from rlspaace import slots as L
 from rlspaace.rl.tables import AgentTables
-from rlspaace.rl.toy import ZETA_60_PERCENT, ToyPlant, step_sampler
 from rlspaace.rl.trainer import TrainerSettings, train
+from tests.rl.toy import ZETA_60_PERCENT, ToyPlant, step_sampler
+from tests.rows import row
 
 def run():
-    par = L.make_par("rl_spaace", comm_interval_s=1e-3, settle_count=10,
+    par = row("rl_spaace", comm_interval_s=1e-3, settle_count=10,
                      de_range_per_s=((-400.0, 400.0),) * 3)
     plant = ToyPlant(par=par[None], omega_rad_s=np.array([2 * np.pi * 50]),
                      zeta=np.array([ZETA_60_PERCENT]), n_decisions=120)

@@ -4,9 +4,10 @@ agents, convergence bookkeeping and epsilon schedule."""
 import numpy as np
 import pytest
 
-from rlspaace.control import layout as L
+from rlspaace import slots as L
+from tests.rows import row
 from rlspaace.rl.tables import AgentTables
-from rlspaace.rl.toy import ZETA_60_PERCENT, ToyPlant, step_sampler
+from tests.rl.toy import ZETA_60_PERCENT, ToyPlant, step_sampler
 from rlspaace.rl.trainer import EpisodeStats, TrainerSettings, train
 
 T = 1e-3
@@ -14,7 +15,7 @@ OMEGA = 2 * np.pi * 50  # 20 decisions per oscillation period
 
 
 def toy(kind, n_inv=1, omega=(OMEGA,)):
-    pars = [L.make_par(kind, agent=i, comm_interval_s=T, settle_count=10,
+    pars = [row(kind, agent=i, comm_interval_s=T, settle_count=10,
                        e_range=((-1.0, 1.2), (-1.2, 1.0), (-1.0, 1.0)),
                        de_range_per_s=((-400.0, 400.0),) * 3) for i in range(n_inv)]
     return ToyPlant(par=np.array(pars), omega_rad_s=np.array(omega, dtype=float),
@@ -128,12 +129,11 @@ def test_epsilon_schedules():
 
 def test_change_tolerance_lets_a_noisy_decision_matrix_converge():
     """With epsilon > 0 a few states keep changing; a tolerance declares convergence, 0 does not."""
-    from rlspaace.rl.toy import ToyPlant, ZETA_60_PERCENT, step_sampler
-    from rlspaace.control.layout import make_par
+    from tests.rl.toy import ToyPlant, ZETA_60_PERCENT, step_sampler
     from rlspaace.rl.tables import AgentTables
     from rlspaace.rl.trainer import TrainerSettings, train
 
-    par = make_par("rl_spaace", comm_interval_s=1e-4, n_e=10, n_de=10)[None, :]
+    par = row("rl_spaace", comm_interval_s=1e-4, n_e=10, n_de=10)[None, :]
     plant = ToyPlant(par=par, omega_rad_s=np.array([700.0]), zeta=np.array([ZETA_60_PERCENT]))
     results = {}
     for tol in (0, 10_000):

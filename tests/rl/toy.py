@@ -1,4 +1,4 @@
-"""A toy plant for tests, smoke runs and benchmarks of the controllers and the trainer.
+"""A toy plant for the tests of the controllers and the trainer (not part of the package).
 
 Each inverter is an underdamped second-order loop tracking the issued set point u:
     x'' = omega^2 (u + d - x) - 2 zeta omega x'
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from rlspaace.control.layout import P_COMM_INTERVAL_S, ST_ACTIVE, ST_TRANSIENTS
+from rlspaace.slots import P_COMM_INTERVAL_S, ST_ACTIVE, ST_TRANSIENTS
 from rlspaace.control.supplementary import decide, end_run
 
 ZETA_60_PERCENT = float(-np.log(0.6) / np.sqrt(np.pi**2 + np.log(0.6) ** 2))
@@ -85,7 +85,7 @@ class ToyPlant:
 
     def simulate(self, tables, event, rng, epsilon=0.0, learn=False, stop_when_done=False):
         """(st, x_trace, u_trace) of one run; event: dict of x_sp0, x_sp1, d1 per inverter."""
-        from rlspaace.control.layout import new_state
+        from rlspaace.slots import new_state
 
         n_inv = self.par.shape[0]
         st = new_state(n_inv)

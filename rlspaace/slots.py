@@ -1,10 +1,13 @@
-"""Slot layout of the per-inverter controller vectors `par` (settings) and `st` (state).
+"""Slot layout of the per-inverter supervision vectors `par` (settings) and `st` (state).
 
-Both are float64[:] so that one numba signature serves every controller kind; integer
-quantities are stored as exact float64 values. The EMT kernel keeps `par` as a 2-D array
-(n_inverters, N_PAR) and `st` as (n_inverters, N_ST) and passes row k to `decide`.
+Shared by the closed loop (rlspaace.engine), the controllers (rlspaace.control) and the
+trainer (rlspaace.rl), so it sits at the bottom of the import graph and imports only numpy.
+Both vectors are float64[:] so that one numba signature serves every controller kind;
+integer quantities are stored as exact float64 values. The closed loop keeps `par` as a
+2-D array (n_inverters, N_PAR) and `st` as (n_inverters, N_ST) and passes row k to `decide`.
 
 Everything the kernels need is named here; nothing else in the tree may hard-code a slot.
+Defaults of the settings live in the scenario schema only (rlspaace.scenario.schema).
 """
 
 from __future__ import annotations
@@ -70,7 +73,8 @@ P_N_DE = 19  # number of de_norm/dt bins
 P_LIMIT_OF_STEP = 20  # 1: set point steps measure the limit band on max(|x_sp|, |step|)
 P_PASS_IN_BAND = 21  # 1: inside the settle band x'_sp = x_sp (eq. 1 'otherwise'), as forced action m = 0
 P_VIOLATION_TERMINAL = 22  # 1: a limit violation ends the transient while learning (paper); 0: reward only
-P_PARADIGM_BASE = 23  # first slot of the per-paradigm blocks
+P_DELAY_INTERVALS = 23  # communication intervals between decide() and the primary controller (>= 0)
+P_PARADIGM_BASE = 24  # first slot of the per-paradigm blocks
 
 # --- par: per-paradigm block, at P_PARADIGM_BASE + p * PB_SIZE + PB_* -----------------------
 PB_E_LO = 0  # 1, lower edge of the e_norm range
@@ -120,10 +124,14 @@ ST_N_UPDATES = 29  # model updates (recorded transitions)
 
 N_ST = 30
 
-# Default action sets of DESIGN.md section 2.
-DEFAULT_M_INCREASE = tuple(np.linspace(0.0, 0.95, 5))
-DEFAULT_M_DECREASE = tuple(np.linspace(0.0, 1.75, 5))
-DEFAULT_M_DISTURBANCE = tuple(np.linspace(-0.8, 0.8, 7))
+#: Engine constants that are not scenario settings: a set point change is any move of x_sp
+#: above SP_CHANGE_TOL_PU; the disturbance scale and the limit band use |x_sp| no smaller
+#: than SCALE_FLOOR_PU.
+SP_CHANGE_TOL_PU = 1e-6
+SCALE_FLOOR_PU = 0.1
+
+#: make_par's SPAACE keywords: required, None allowed unless kind is SPAACE
+SPAACE_KEYWORDS = ("spaace_m", "spaace_t_pred_s", "spaace_relative", "spaace_x_min", "spaace_x_max")
 
 
 def paradigm_slot(p: int, field: int) -> int:
@@ -132,39 +140,43 @@ def paradigm_slot(p: int, field: int) -> int:
 
 
 def make_par(
-    kind: int | str = KIND_BASELINE,
+    kind: int | str,
     *,
+    comm_interval_s: float,
+    delay_intervals: int,
+    spaace_m: float | None,
+    spaace_t_pred_s: float | None,
+    spaace_relative: bool | None,
+    spaace_x_min: float | None,
+    spaace_x_max: float | None,
+    trigger_band: float,
+    settle_band: float,
+    settle_count: int,
+    limit_band: float,
+    limit_of_step: bool,
+    pass_in_band: bool,
+    violation_terminal: bool,
+    dist_scale_mode: int,
+    lam: float,
+    gamma: float,
+    violation_reward: float,
+    n_e: int,
+    n_de: int,
+    e_range: tuple,
+    de_range_per_s: tuple,
+    m_values: tuple,
+    action_of_scale: tuple,
     agent: int = 0,
-    comm_interval_s: float = 100e-6,
-    spaace_m: float = 0.4,
-    spaace_t_pred_s: float = 400e-6,
-    spaace_relative: bool = False,
-    spaace_x_min: float = 0.8,
-    spaace_x_max: float = 1.2,
-    sp_change_tol: float = 1e-6,
-    trigger_band: float = 0.05,
-    settle_band: float = 0.02,
-    settle_count: int = 10,
-    limit_band: float = 0.2,
-    limit_of_step: bool = False,
-    pass_in_band: bool = True,
-    violation_terminal: bool = True,
-    scale_floor: float = 0.1,
-    dist_scale_mode: int = DIST_SCALE_SETPOINT,
-    lam: float = 0.1,
-    gamma: float = 0.98,
-    violation_reward: float = -1000.0,
-    n_e: int = 25,
-    n_de: int = 100,
-    e_range: tuple = ((-1.0, 1.2), (-1.2, 1.0), (-1.0, 1.0)),
-    de_range_per_s: tuple = ((-2000.0, 2000.0), (-2000.0, 2000.0), (-2000.0, 2000.0)),
-    m_values: tuple = (DEFAULT_M_INCREASE, DEFAULT_M_DECREASE, DEFAULT_M_DISTURBANCE),
-    action_of_scale: tuple = (False, False, False),
+    sp_change_tol: float = SP_CHANGE_TOL_PU,
+    scale_floor: float = SCALE_FLOOR_PU,
 ) -> np.ndarray:
     """Validated float64 `par` vector of length N_PAR for one inverter.
 
-    `e_range`, `de_range_per_s`, `m_values` and `action_of_scale` are per paradigm (increase,
-    decrease, disturbance). Ranges are of e_norm = e/scale (1) and of d(e_norm)/dt (1/s).
+    Every setting is required (the scenario schema holds the defaults); the SPAACE ones
+    (SPAACE_KEYWORDS) may be None for the other kinds. `delay_intervals` is the transport
+    delay of the command channel in communication intervals. `e_range`, `de_range_per_s`,
+    `m_values` and `action_of_scale` are per paradigm (increase, decrease, disturbance).
+    Ranges are of e_norm = e/scale (1) and of d(e_norm)/dt (1/s).
     """
     if isinstance(kind, str):
         if kind not in KIND_NAMES:
@@ -172,8 +184,15 @@ def make_par(
         kind = KIND_NAMES[kind]
     if kind not in (KIND_BASELINE, KIND_SPAACE, KIND_RL_SPAACE):
         raise ValueError(f"kind must be 0, 1 or 2, got {kind}")
+    spaace = {"spaace_m": spaace_m, "spaace_t_pred_s": spaace_t_pred_s, "spaace_relative": spaace_relative,
+              "spaace_x_min": spaace_x_min, "spaace_x_max": spaace_x_max}
+    missing = [k for k, v in spaace.items() if v is None]
+    if kind == KIND_SPAACE and missing:
+        raise ValueError("a SPAACE controller needs " + ", ".join(missing) + " (received None)")
+    if missing:  # unused by this kind: stored as zeros
+        spaace_m, spaace_t_pred_s, spaace_relative, spaace_x_min, spaace_x_max = 0.0, 0.0, False, 0.0, 0.0
+    _check_channel(comm_interval_s, delay_intervals)
     checks = {
-        "comm_interval_s > 0": comm_interval_s > 0,
         "spaace_t_pred_s >= 0": spaace_t_pred_s >= 0,
         "spaace_x_min <= spaace_x_max": spaace_x_min <= spaace_x_max,
         "sp_change_tol > 0": sp_change_tol > 0,
@@ -197,6 +216,7 @@ def make_par(
     par[P_KIND] = kind
     par[P_AGENT] = agent
     par[P_COMM_INTERVAL_S] = comm_interval_s
+    par[P_DELAY_INTERVALS] = int(delay_intervals)
     par[P_SPAACE_M] = spaace_m
     par[P_SPAACE_T_PRED_S] = spaace_t_pred_s
     par[P_SPAACE_RELATIVE] = 1.0 if spaace_relative else 0.0
@@ -237,6 +257,26 @@ def make_par(
         par[paradigm_slot(p, PB_DEFAULT_ACTION)] = int(np.argmin(np.abs(m)))
         par[paradigm_slot(p, PB_M0) : paradigm_slot(p, PB_M0) + m.size] = m
     return par
+
+
+def make_baseline_par(*, comm_interval_s: float, delay_intervals: int) -> np.ndarray:
+    """`par` of a baseline controller (x'_sp = x_sp): it reads no RL-SPAACE or SPAACE slot."""
+    _check_channel(comm_interval_s, delay_intervals)
+    par = np.zeros(N_PAR)
+    par[P_KIND] = KIND_BASELINE
+    par[P_COMM_INTERVAL_S] = comm_interval_s
+    par[P_DELAY_INTERVALS] = int(delay_intervals)
+    return par
+
+
+def _check_channel(comm_interval_s: float, delay_intervals: int) -> None:
+    bad = []
+    if not comm_interval_s > 0:
+        bad.append(f"comm_interval_s > 0 (received {comm_interval_s!r})")
+    if not (int(delay_intervals) == delay_intervals and delay_intervals >= 0):
+        bad.append(f"delay_intervals a whole number >= 0 (received {delay_intervals!r})")
+    if bad:
+        raise ValueError("invalid controller settings, need: " + "; ".join(bad))
 
 
 def n_states(par: np.ndarray) -> int:

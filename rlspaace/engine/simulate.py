@@ -1,19 +1,30 @@
-"""Run a built plant: events in, recorded waveforms out (Python orchestration only)."""
+"""Run a built plant: events in, recorded waveforms out (Python orchestration only).
+
+The numba loop (rlspaace.engine.loop.run) is called in chunks of at most `chunk_steps`
+steps; between chunks Python gets control back, so a caller's stop predicate can end
+the run and Ctrl-C (KeyboardInterrupt) takes effect. Chunking changes no result.
+"""
 
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
-from rlspaace.control.layout import N_PAR as N_SUP_PAR
-from rlspaace.control.layout import P_COMM_INTERVAL_S, make_par, new_state
 from rlspaace.control.supplementary import end_run
-from rlspaace.emt import kernel as K
-from rlspaace.rl.tables import AgentTables
 from rlspaace.emt.plant import TRACKED, Plant
+from rlspaace.engine import loop as K
 from rlspaace.errors import DivergenceError, NetworkError, UserError
+from rlspaace.rl.tables import AgentTables
+from rlspaace.slots import N_PAR as N_SUP_PAR
+from rlspaace.slots import P_COMM_INTERVAL_S, P_DELAY_INTERVALS, make_baseline_par, new_state
+
+#: Steps per call of the numba loop: ~0.1 s of wall time, a negligible share of Python
+#: overhead per call (measured in the branch report), and Ctrl-C is honoured within it.
+CHUNK_STEPS = 16384
 
 
 @dataclass(frozen=True)
@@ -33,9 +44,23 @@ class SwitchEvent:
     closed: bool
 
 
+SIGNALS = ("x_sp", "x_sp_issued", "x", "i_d", "i_q", "v_d", "v_q", "p", "q", "omega", "m", "sat",
+           "x_ref", "i_abc_max", "v_pcc", "v_pcc_min", "v_pcc_max")
+SIGNAL_UNITS = ("pu", "pu", "pu", "pu", "pu", "pu", "pu", "pu", "pu", "rad/s", "1", "1",
+                "pu", "pu", "pu", "pu", "pu")
+assert len(SIGNALS) == len(SIGNAL_UNITS) == K.N_REC
+
+
 @dataclass
 class Trace:
-    """Recorded waveforms. inv[:, k, K.R_*] per inverter (pu); v_node_v[:, node] (V)."""
+    """Recorded waveforms. inv[:, k, SIGNALS.index(name)] per inverter (pu); v_node_v[:, node] (V).
+
+    x_ref is the tracked variable's reference as the primary controller applies it
+    (x_sp_issued after the channel delay); i_abc_max the largest |phase current| of the
+    converter since the previous record (pu of the peak base current); v_pcc the space-vector
+    magnitude of the inverter's MV bus voltage (pu of the bus's peak phase base) at the
+    record instant, v_pcc_min / v_pcc_max its extremes since the previous record.
+    """
 
     t_s: np.ndarray
     inv: np.ndarray
@@ -45,10 +70,6 @@ class Trace:
 
     def signal(self, inverter: str, name: str) -> np.ndarray:
         return self.inv[:, self.inverter_names.index(inverter), SIGNALS.index(name)]
-
-
-SIGNALS = ("x_sp", "x_sp_issued", "x", "i_d", "i_q", "v_d", "v_q", "p", "q", "omega", "m", "sat")
-SIGNAL_UNITS = ("pu", "pu", "pu", "pu", "pu", "pu", "pu", "pu", "pu", "rad/s", "1", "1")
 
 
 def steps_of(t_s: float, dt_s: float, what: str) -> int:
@@ -62,8 +83,8 @@ def steps_of(t_s: float, dt_s: float, what: str) -> int:
 class Simulation:
     """A plant with its state, events and one supplementary controller per inverter.
 
-    `controllers` holds one settings row per inverter (rlspaace.control.layout.make_par;
-    default: baseline at `comm_interval_s`); `tables` the RL-SPAACE agent tables.
+    `controllers` holds one settings row per inverter (rlspaace.slots.make_par; default:
+    baseline at `comm_interval_s`, no channel delay); `tables` the RL-SPAACE agent tables.
     """
 
     def __init__(self, plant: Plant, events=(), comm_interval_s: float | None = None,
@@ -78,15 +99,21 @@ class Simulation:
         n_inv = len(plant.inverters)
         if controllers is None:
             comm = comm_interval_s if comm_interval_s is not None else dt
-            controllers = np.array([make_par("baseline", comm_interval_s=comm) for _ in range(n_inv)])
+            controllers = np.array([make_baseline_par(comm_interval_s=comm, delay_intervals=0)
+                                    for _ in range(n_inv)])
         self.sup_par = np.ascontiguousarray(np.asarray(controllers, dtype=np.float64).reshape(n_inv, N_SUP_PAR))
         self.sup_every = np.array([steps_of(float(r[P_COMM_INTERVAL_S]), dt, "comm_interval_s")
                                    for r in self.sup_par], dtype=np.int64).reshape(n_inv)
+        self.sup_delay = np.array([int(r[P_DELAY_INTERVALS]) for r in self.sup_par], dtype=np.int64).reshape(n_inv)
         self.tables = tables if tables is not None else AgentTables.dummy()
         self.rec_every = steps_of(record_interval_s if record_interval_s is not None else dt, dt,
                                   "record_interval_s")
         self.sup_var = np.array([TRACKED.index(s.control.tracked) for s in plant.inverters], dtype=np.int64)
         self.record_nodes = record_nodes
+        self.inverters = K.Inverters(
+            par=plant.inv_par, conv=plant.inv_conv, cap=plant.inv_cap, pcc=plant.inv_pcc,
+            pcc_v_base_v=np.array([plant.asm.bus_v_base_kv[s.site.bus] * 1e3 * math.sqrt(2.0 / 3.0)
+                                   for s in plant.inverters]).reshape(n_inv))
         rows = []
         for ev in events:
             step = max(1, int(math.ceil(ev.t_s / dt - 1e-9)))
@@ -109,6 +136,8 @@ class Simulation:
         self.ev_i0 = np.array([r[2] for r in rows], dtype=np.int64)
         self.ev_i1 = np.array([r[3] for r in rows], dtype=np.int64)
         self.ev_val = np.array([r[4] for r in rows], dtype=np.float64)
+        #: step of the last event (None without events)
+        self.last_event_step = int(self.ev_step.max()) if len(self.ev_step) else None
         self.reset()
 
     def reset(self):
@@ -123,10 +152,20 @@ class Simulation:
             c = s.control
             self.xsp[k] = (c.i_d_pu, c.i_q_pu, c.v_d_pu, c.v_q_pu)
         self.issued = np.array([self.xsp[k, self.sup_var[k]] for k in range(n_inv)])
+        # the command channel starts full of the initial set point
+        self.ring = np.repeat(self.issued[:, None], int(self.sup_delay.max(initial=0)) + 1, axis=1)
+        self.n_dec = np.zeros(n_inv, dtype=np.int64)
+        self.acc = np.zeros((n_inv, 3))
+        K.reset_acc(self.acc)
         self.ev_next = np.zeros(1, dtype=np.int64)
         self.sup_st = new_state(n_inv)
         self.step = 1
         self.stopped_early = False
+
+    @property
+    def step_done(self) -> int:
+        """Index of the last simulated step (0 before the first)."""
+        return self.step - 1
 
     def finish(self):
         """Close the supplementary controllers' bookkeeping (a running transient is truncated)."""
@@ -134,37 +173,61 @@ class Simulation:
             end_run(self.sup_st[k])
 
     def run(self, t_end_s: float, rng: np.random.Generator | None = None, learn: bool = False,
-            epsilon: float = 0.0, stop_when_done: bool = False) -> Trace:
+            epsilon: float = 0.0, stop: Callable[["Simulation"], bool] | None = None,
+            chunk_steps: int = CHUNK_STEPS) -> Trace:
         """Simulate from the present step to t_end_s; raises DivergenceError on blow-up.
 
-        learn/epsilon/rng go to RL-SPAACE; stop_when_done ends a training episode once
-        every RL agent's transient after the last event has ended.
+        learn/epsilon/rng go to the supplementary controllers. `stop(sim)` is asked after
+        every chunk of at most `chunk_steps` steps and after every decision that changed
+        one of its `watch_slots` (an optional attribute: rlspaace.slots ST_* indices); when
+        it returns True the run ends there and `stopped_early` is set.
         """
-        import time
-
         if rng is None:
             rng = np.random.default_rng(0)  # drawn from only when learning with epsilon > 0
+        if chunk_steps < 1:
+            raise ValueError(f"chunk_steps must be >= 1, got {chunk_steps}")
         p = self.plant
         n_end = steps_of(t_end_s, p.dt_s, "t_end_s") if t_end_s > 0 else 0
         n_steps = n_end - self.step + 1
         if n_steps <= 0:
             raise UserError(f"t_end_s = {t_end_s} s is not after the present time")
         n_rec = n_steps // self.rec_every + 1
-        rec_t = np.full(n_rec, np.nan)
-        rec_inv = np.zeros((n_rec, len(p.inverters), K.N_REC))
-        rec_v = np.zeros((n_rec, p.net.n_nodes if self.record_nodes else 0))
-        rec_next = np.zeros(1, dtype=np.int64)
+        rec = K.Recorder(every=self.rec_every, t=np.full(n_rec, np.nan),
+                         inv=np.zeros((n_rec, len(p.inverters), K.N_REC)),
+                         v=np.zeros((n_rec, p.net.n_nodes if self.record_nodes else 0)),
+                         next=np.zeros(1, dtype=np.int64), acc=self.acc)
+        watch = np.array(getattr(stop, "watch_slots", ()) if stop is not None else (), dtype=np.int64)
+        sup = K.Supervision(var=self.sup_var, every=self.sup_every, delay=self.sup_delay, xsp=self.xsp,
+                            issued=self.issued, par=self.sup_par, st=self.sup_st, ring=self.ring,
+                            n_dec=self.n_dec, watch=watch)
+        ev = K.Events(step=self.ev_step, kind=self.ev_kind, i0=self.ev_i0, i1=self.ev_i1, val=self.ev_val,
+                      next=self.ev_next)
         diag = np.zeros(4)
+        self.stopped_early = False
         t0 = time.perf_counter()
-        stop_step = int(self.ev_step.max()) if (stop_when_done and len(self.ev_step)) else -1
-        status = K.run(p.net, self.state, p.inv_par, p.inv_conv, p.inv_cap, self.sup_var,
-                       self.sup_every, self.xsp, self.issued, self.sup_par, self.sup_st,
-                       *self.tables.arrays(), rng, bool(learn), float(epsilon), stop_step,
-                       bool(self.from_rest and self.step == 1),
-                       self.ev_step, self.ev_kind, self.ev_i0,
-                       self.ev_i1, self.ev_val, self.ev_next, self.step, n_steps, p.dt_s,
-                       self.rec_every, rec_t, rec_inv, rec_v, rec_next, p.v_bound, 50.0, diag)
-        wall = time.perf_counter() - t0
+        try:
+            while self.step <= n_end:
+                # fetched per chunk: a caller may have reallocated the pool in between
+                tab = K.Tables(*self.tables.arrays())
+                n = min(chunk_steps, n_end - self.step + 1)
+                status = K.run(p.net, self.state, self.inverters, sup, tab, ev, rec, rng, bool(learn),
+                               float(epsilon), self.step, n, p.dt_s, bool(self.from_rest and self.step == 1),
+                               p.v_bound, 50.0, diag)
+                if status in (K.STATUS_OK, K.STATUS_WATCH):
+                    self.step = int(self.state.step[0])
+                self._raise_on(status, diag)
+                if stop is not None and stop(self):
+                    self.stopped_early = self.step <= n_end
+                    break
+        finally:
+            self.wall_s = time.perf_counter() - t0
+            m = int(rec.next[0])
+            self._last_trace = Trace(t_s=rec.t[:m], inv=rec.inv[:m], v_node_v=rec.v[:m],
+                                     inverter_names=self.inv_names, wall_s=self.wall_s)
+        return self._last_trace
+
+    def _raise_on(self, status: int, diag: np.ndarray) -> None:
+        p = self.plant
         if status == K.STATUS_SINGULAR:
             raise NetworkError(f"singular network matrix at t = {diag[0] * p.dt_s:.6f} s, "
                                f"node {p._node_name(int(diag[2]))} has no path to ground")
@@ -175,8 +238,3 @@ class Simulation:
             else:
                 what = f"inverter {self.inv_names[int(diag[2])]} current {diag[3]:.4g} pu"
             raise DivergenceError(f"simulation diverged at t = {t:.6f} s: {what} (NaN or beyond bound)")
-        self.stopped_early = status == K.STATUS_EARLY_STOP
-        self.step = int(self.state.step[0])
-        m = int(rec_next[0])
-        return Trace(t_s=rec_t[:m], inv=rec_inv[:m], v_node_v=rec_v[:m], inverter_names=self.inv_names,
-                     wall_s=wall)

@@ -1,0 +1,30 @@
+"""The restructured engine reproduces the pre-restructure results bit for bit (Case 1:
+baseline, SPAACE, and RL-SPAACE after 30 training episodes; the trained tables)."""
+
+import json
+import os
+import pathlib
+import sys
+
+ROOT = str(pathlib.Path(__file__).resolve().parents[1])
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+os.environ.setdefault("RLSPAACE_NUMBA_CACHE", os.path.join(ROOT, ".numba_cache"))
+
+from tests import bitexact  # noqa: E402
+
+
+def _flat(d, prefix=""):
+    for k, v in d.items():
+        if isinstance(v, dict):
+            yield from _flat(v, f"{prefix}{k}/")
+        else:
+            yield f"{prefix}{k}", v
+
+
+def test_case1_traces_and_tables_are_bit_identical_to_the_recorded_fingerprint():
+    want = dict(_flat(json.loads(bitexact.DATA.read_text())))
+    got = dict(_flat(bitexact.compute()))
+    assert want["episodes"] == 30 and len(want) > 50
+    differ = sorted(k for k in want if got.get(k) != want[k])
+    assert not differ, f"changed against the pre-restructure engine: {differ}"
