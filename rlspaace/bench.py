@@ -13,7 +13,7 @@ import sys
 import numpy as np
 
 from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
-from rlspaace.emt.simulate import SetpointEvent, Simulation, SwitchEvent
+from rlspaace.engine.simulate import SetpointEvent, Simulation, SwitchEvent
 from rlspaace.network.assemble import InverterSite, ShuntEvent, assemble
 from rlspaace.network.cigre_mv_na import CABLE, IBR_SITES, cigre_mv_na
 from rlspaace.network.data import Bus, GridSource, Line, NetworkData
@@ -79,7 +79,7 @@ def time_case(name: str, n_steps: int = 20000, repeats: int = 7) -> dict:
 def cold_start_s(name: str) -> float:
     """Wall time of a fresh interpreter that imports, builds and runs one step."""
     code = ("import time; t=time.perf_counter(); from rlspaace.bench import CASES, DT_S; "
-            "from rlspaace.emt.simulate import Simulation; "
+            "from rlspaace.engine.simulate import Simulation; "
             f"m,e,_=CASES[{name!r}]; s=Simulation(m(), e(), comm_interval_s=1e-4); s.run(DT_S); "
             "print(time.perf_counter()-t)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -89,7 +89,7 @@ def cold_start_s(name: str) -> float:
 def training_rate(n_episodes: int = 200) -> dict:
     """Decisions per second while training Case 1, and the RL bookkeeping overhead."""
     from rlspaace.build import controller_rows, new_tables
-    from rlspaace.control.layout import ST_DECISIONS
+    from rlspaace.slots import ST_DECISIONS
     from rlspaace.episodes import EpisodeRunner
     from rlspaace.scenario.load import load_scenario
     from pathlib import Path

@@ -17,7 +17,7 @@ import numpy as np
 
 from rlspaace import experiment as X
 from rlspaace.build import evaluation_events
-from rlspaace.emt.simulate import SetpointEvent
+from rlspaace.engine.simulate import SetpointEvent
 
 DISTURBANCES = ("fault", "load_energisation")
 LOBE_THRESHOLD = 0.01  # of |x_pre|: a lobe starts once the excursion exceeds this

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from rlspaace.control.layout import DIST_SCALE_FIXED, DIST_SCALE_SETPOINT, make_par
+from rlspaace.slots import DIST_SCALE_FIXED, DIST_SCALE_SETPOINT, SPAACE_KEYWORDS, make_par
 from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
-from rlspaace.emt.simulate import SetpointEvent, SwitchEvent
+from rlspaace.engine.simulate import SetpointEvent, SwitchEvent
 from rlspaace.network.assemble import InverterSite, ShuntEvent, assemble
 from rlspaace.network.cigre_mv_na import cigre_mv_na
 from rlspaace.rl.tables import AgentTables
@@ -122,7 +122,7 @@ def controller_rows(s: Scenario, controller: str, spaace_override: dict | None =
     for inv in s.inverters:
         kind = _KIND[controller] if inv.supplementary else "baseline"
         comm = sim.comm_interval_s
-        kw = {}
+        kw = dict.fromkeys(SPAACE_KEYWORDS)  # unused unless SPAACE
         if kind == "spaace":
             if sp is None:
                 raise ValueError("the scenario has no SPAACE settings (controllers.spaace is null)")
@@ -133,6 +133,7 @@ def controller_rows(s: Scenario, controller: str, spaace_override: dict | None =
         pars = [getattr(rl.paradigms, p) for p in PARADIGMS]
         rows.append(make_par(
             kind, agent=agents.get(inv.name, 0), comm_interval_s=comm,
+            delay_intervals=0,  # ideal command channel: the scenario has no delay setting yet
             settle_band=rl.settle_band, trigger_band=rl.trigger_band, settle_count=rl.settle_hold_decisions,
             limit_band=rl.limit_band,
             limit_of_step=rl.limit_reference == "setpoint_or_step", pass_in_band=rl.pass_through_in_band,

@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 
 from rlspaace.build import TRAINING_SHUNT, build_plant, controller_rows, shunt_resistance_ohm
-from rlspaace.emt.simulate import SetpointEvent, Simulation, SwitchEvent
+from rlspaace.engine.simulate import SetpointEvent, Simulation, SwitchEvent
 from rlspaace.metrics import event_metrics, paradigm_for
-from rlspaace.rl.trainer import EpisodeStats
+from rlspaace.rl.trainer import EpisodeStats, TransientsEnded
 from rlspaace.scenario.schema import Scenario
 
 #: Time from the start of a training episode to its event. The plant starts in exact
@@ -86,7 +86,7 @@ class EpisodeRunner:
 
     def run_episode(self, tables, ev: dict, rng: np.random.Generator, epsilon: float, learn: bool) -> EpisodeStats:
         sim = self.simulation(ev, tables)
-        sim.run(self.t_end_s, rng=rng, learn=learn, epsilon=epsilon, stop_when_done=learn)
+        sim.run(self.t_end_s, rng=rng, learn=learn, epsilon=epsilon, stop=TransientsEnded() if learn else None)
         sim.finish()
         return EpisodeStats.from_state(sim.sup_st)
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from rlspaace import provenance, store
 from rlspaace.build import CONTROLLERS, build_plant, controller_rows, evaluation_events, new_tables
-from rlspaace.emt.simulate import SIGNAL_UNITS, SIGNALS, Simulation
+from rlspaace.engine.simulate import SIGNAL_UNITS, SIGNALS, Simulation
 from rlspaace.episodes import EpisodeRunner
 from rlspaace.errors import UserError
 from rlspaace.metrics import event_metrics, paradigm_for

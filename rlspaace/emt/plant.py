@@ -180,6 +180,7 @@ class Plant:
         self.inv_conv = np.array([asm.converter_element[s.site.name] for s in inverters], dtype=np.int64)
         self.inv_cap = np.array([new_of_old[asm.inverter_cap_nodes[s.site.name][0]] for s in inverters],
                                 dtype=np.int64)
+        self.inv_pcc = np.array([new_of_old[asm.bus_nodes[s.site.bus]] for s in inverters], dtype=np.int64).reshape(-1, 3)
         # node voltage bounds for divergence detection: 10x the peak phase base of each node
         self.v_bound = np.empty(n)
         for old, name in enumerate(el.node_names):

@@ -8,7 +8,7 @@ import pytest
 from rlspaace import experiment
 from rlspaace.bounds import LOBE_THRESHOLD, brake_bounds, first_lobe_peak
 from rlspaace.build import evaluation_events
-from rlspaace.emt.simulate import SetpointEvent
+from rlspaace.engine.simulate import SetpointEvent
 from rlspaace.scenario.load import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"

@@ -39,7 +39,7 @@ def test_unfiltered_feedforward_cancels_the_load_step():
 def test_filtered_feedforward_starts_in_steady_state():
     s = load_scenario(SCENARIOS / "case3.yaml")
     from rlspaace.build import build_plant
-    from rlspaace.emt.simulate import Simulation
+    from rlspaace.engine.simulate import Simulation
 
     plant = build_plant(s)
     sim = Simulation(plant, [], record_interval_s=1e-4, record_nodes=False)
