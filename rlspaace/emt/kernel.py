@@ -285,7 +285,8 @@ def network_step(net, st, t_s):
 
 
 @njit(cache=True)
-def _finite_and_bounded(x, bound):
+def first_out_of_bound(x, bound):
+    """Index of the first |x[k]| beyond bound[k] or NaN, -1 if none (divergence check)."""
     for k in range(x.shape[0]):
         if not (abs(x[k]) <= bound[k]):  # also catches NaN
             return k

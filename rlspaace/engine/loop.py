@@ -19,7 +19,7 @@ from numba import njit
 
 from rlspaace.control.supplementary import decide
 from rlspaace.emt import inverter_control as ic
-from rlspaace.emt.kernel import _finite_and_bounded, damped_step, network_step, stamp
+from rlspaace.emt.kernel import first_out_of_bound, damped_step, network_step, stamp
 
 #: Per-inverter plant data: par/conv/cap as Plant.inv_*, pcc int64[n_inv, 3] kernel nodes of
 #: the MV bus (phases a, b, c), pcc_v_base_v float64[n_inv] that bus's peak phase base (V).
@@ -260,7 +260,7 @@ def run(net, st, inv, sup, tab, ev, rec, rng, learn, epsilon, step0, n_steps, dt
                     rec.v[r, :] = st.v[:rec.v.shape[1]]
                 rec.next[0] = r + 1
             reset_acc(acc)
-            bad = _finite_and_bounded(st.v[:net.n_nodes], v_bound)
+            bad = first_out_of_bound(st.v[:net.n_nodes], v_bound)
             if bad >= 0:
                 diag[0] = step
                 diag[1] = 0
