@@ -13,8 +13,8 @@ import sys
 import numpy as np
 
 from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
-from rlspaace.emt.simulate import SetpointEvent, Simulation, SwitchEvent
-from rlspaace.network.assemble import InverterSite, ShuntEvent, assemble
+from rlspaace.engine.simulate import SetpointEvent, Simulation, SwitchEvent
+from rlspaace.network.assemble import FaultShunt, InverterSite, assemble
 from rlspaace.network.cigre_mv_na import CABLE, IBR_SITES, cigre_mv_na
 from rlspaace.network.data import Bus, GridSource, Line, NetworkData
 
@@ -32,7 +32,9 @@ def single_inverter_plant() -> Plant:
     )
     site = InverterSite("IBR", 1, 1.0, "S1")
     load_r = 12.47e3**2 / 0.5e6
-    asm = assemble(net, {"S1": True, "S4": True}, [site], [ShuntEvent("load", 1, load_r)])
+    # the resistive load switched straight to ground, as DPsim's side switches it (a
+    # three-phase shunt through load_r is exactly that element)
+    asm = assemble(net, {"S1": True, "S4": True}, [site], [FaultShunt("load", 1, "three_phase", "abc", load_r)])
     ctl = InverterControl(current_kp_pu=0.1, current_ki_pu_per_s=100.0, i_d_pu=0.5)
     return Plant(asm, [InverterSpec(site, ctl)], DT_S, 60.0)
 
@@ -79,24 +81,35 @@ def time_case(name: str, n_steps: int = 20000, repeats: int = 7) -> dict:
 def cold_start_s(name: str) -> float:
     """Wall time of a fresh interpreter that imports, builds and runs one step."""
     code = ("import time; t=time.perf_counter(); from rlspaace.bench import CASES, DT_S; "
-            "from rlspaace.emt.simulate import Simulation; "
+            "from rlspaace.engine.simulate import Simulation; "
             f"m,e,_=CASES[{name!r}]; s=Simulation(m(), e(), comm_interval_s=1e-4); s.run(DT_S); "
             "print(time.perf_counter()-t)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return float(out.stdout.strip().splitlines()[-1])
 
 
+def bench_scenario_path(name: str):
+    """A shipped case file (scenarios/ beside the package: a source checkout or editable install)."""
+    from pathlib import Path
+
+    from rlspaace.errors import UserError
+
+    path = Path(__file__).resolve().parent.parent / "scenarios" / name
+    if not path.is_file():
+        raise UserError(f"the training benchmark needs the shipped case file {path}, which is not there "
+                        "(run `rlspaace bench` from a source checkout of rlspaace)")
+    return path
+
+
 def training_rate(n_episodes: int = 200) -> dict:
     """Decisions per second while training Case 1, and the RL bookkeeping overhead."""
     from rlspaace.build import controller_rows, new_tables
-    from rlspaace.control.layout import ST_DECISIONS
-    from rlspaace.episodes import EpisodeRunner
+    from rlspaace.runner import TrainingEpisodes
     from rlspaace.scenario.load import load_scenario
-    from pathlib import Path
+    from rlspaace.slots import ST_DECISIONS
 
-    path = Path(__file__).resolve().parent.parent / "scenarios" / "case1.yaml"
-    s = load_scenario(path)
-    runner = EpisodeRunner(s)
+    s = load_scenario(bench_scenario_path("case1.yaml"))
+    runner = TrainingEpisodes(s)
     tables = new_tables(s)
     rng = np.random.default_rng(0)
     evs = [runner.sample(rng) for _ in range(n_episodes)]
@@ -107,7 +120,7 @@ def training_rate(n_episodes: int = 200) -> dict:
     decisions = 0
     for ev in evs:
         tables.ensure_capacity(2000)
-        sim = runner.simulation(ev, tables)
+        sim = runner.simulation(ev, runner.rows, tables)
         tr = sim.run(runner.t_end_s, rng=rng, learn=True, epsilon=0.2)
         t_rl += tr.wall_s
         sim.finish()
@@ -115,7 +128,7 @@ def training_rate(n_episodes: int = 200) -> dict:
     base_rows = controller_rows(s, "baseline")
     t_base = 0.0
     for ev in evs:
-        sim = runner.simulation(ev, tables, rows=base_rows)
+        sim = runner.simulation(ev, base_rows, tables)
         tr = sim.run(runner.t_end_s)
         t_base += tr.wall_s
     n_comm = n_episodes * int(round(runner.t_end_s / s.simulation.comm_interval_s))

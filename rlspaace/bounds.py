@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from rlspaace import api
-from rlspaace.engine import SetpointEvent
+from rlspaace.engine.simulate import SetpointEvent
 from rlspaace.runner import Runner
 
 LOBE_THRESHOLD = 0.01  # of |x_pre|: a lobe starts once the excursion exceeds this

@@ -12,7 +12,7 @@ from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
 from rlspaace.network.assemble import InverterSite, assemble
 from rlspaace.rl.tables import AgentTables
 from rlspaace.scenario.schema import PARADIGMS, Scenario
-from rlspaace.slots import DIST_SCALE_FIXED, DIST_SCALE_SETPOINT, make_par
+from rlspaace.slots import DIST_SCALE_FIXED, DIST_SCALE_SETPOINT, SPAACE_KEYWORDS, make_par
 
 CONTROLLERS = ("baseline", "spaace", "rl-spaace")
 _KIND = {"baseline": "baseline", "spaace": "spaace", "rl-spaace": "rl_spaace"}
@@ -94,15 +94,14 @@ def controller_rows(s: Scenario, controller: str, spaace_override: dict | None =
             if sp is None:
                 raise ValueError(f"the scenario has no SPAACE settings for {inv.name} (controllers.spaace is null)")
             comm = sp.comm_interval_s or comm
-        settings = {}
-        if sp is not None:
+        kw = dict.fromkeys(SPAACE_KEYWORDS)  # only a SPAACE row carries SPAACE settings
+        if kind == "spaace":
             settings = {"m": sp.m, "t_pred_s": sp.t_pred_s, **(spaace_override or {})}
+            kw = dict(spaace_m=settings["m"], spaace_t_pred_s=settings["t_pred_s"],
+                      spaace_relative=sp.limits_relative, spaace_x_min=sp.x_min_pu, spaace_x_max=sp.x_max_pu)
         pars = [getattr(rl.paradigms, p) for p in PARADIGMS]
         rows.append(make_par(
-            kind, agent=agents.get(inv.name, 0), comm_interval_s=comm, delay_intervals=inv.delay_intervals,
-            spaace_m=settings.get("m", 0.0), spaace_t_pred_s=settings.get("t_pred_s", 0.0),
-            spaace_relative=bool(sp.limits_relative) if sp is not None else False,
-            spaace_x_min=sp.x_min_pu if sp is not None else 0.0, spaace_x_max=sp.x_max_pu if sp is not None else 1.0,
+            kind, agent=agents.get(inv.name, 0), comm_interval_s=comm, delay_intervals=inv.delay_intervals, **kw,
             settle_band=rl.settle_band, trigger_band=rl.trigger_band, settle_count=rl.settle_hold_decisions,
             limit_band=rl.limit_band,
             limit_of_step=rl.limit_reference == "setpoint_or_step", pass_in_band=rl.pass_through_in_band,

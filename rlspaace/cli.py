@@ -36,7 +36,7 @@ import typer
 from rlspaace.errors import DivergenceError, UserError
 
 WORKFLOWS = ("train", "evaluate", "simulate", "plot", "bench", "tune_spaace", "steady_state", "start_warnings",
-             "migrate", "reproduce")
+             "migrate")
 CONTROLLERS = ("baseline", "spaace", "rl-spaace")
 _ALIASES = {"rl_spaace": "rl-spaace", "rlspaace": "rl-spaace", "rl": "rl-spaace", "none": "baseline"}
 DEFAULT_RESULTS = os.environ.get("RLSPAACE_RESULTS", "results")
@@ -339,8 +339,9 @@ def reproduce(
         "(default 2, rlspaace.reproduce.N_EXTRA_SEEDS)"),
 ) -> None:
     """Train, tune, evaluate and report all five case studies (results/report.md)."""
-    fn = _workflow("reproduce")
-    out = fn(scenarios_dir=scenarios_dir, results_dir=results_dir, max_episodes=max_episodes, progress=_progress,
+    from rlspaace.reproduce import reproduce_all
+
+    out = reproduce_all(scenarios_dir=scenarios_dir, results_dir=results_dir, max_episodes=max_episodes, progress=_progress,
              extra_seeds=extra_seeds)
     typer.echo(f"report: {out}")
 

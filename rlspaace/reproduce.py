@@ -16,6 +16,7 @@ from rlspaace import workflows as W
 from rlspaace import plots, store
 from rlspaace.bounds import brake_bounds
 from rlspaace.build import controller_rows
+from rlspaace.errors import UserError
 from rlspaace.runner import TrainingEpisodes
 from rlspaace.rl.tables import AgentTables
 from rlspaace.scenario.load import load_scenario
@@ -62,6 +63,16 @@ def generalisation(s, tables: AgentTables | None, spaace_override: dict | None, 
         out[c] = {"mean": float(a.mean()), "std": float(a.std()), "median": float(np.median(a)),
                   "max": float(a.max()), "n": int(a.size)}
     return out
+
+
+def reproduce_all(*, scenarios_dir: Path, results_dir: Path, max_episodes: int | None = None, progress=None,
+                  extra_seeds: int | None = None) -> Path:
+    """Every case file of the paper in `scenarios_dir` (the CLI's `rlspaace reproduce`)."""
+    missing = [c for c in CASES if not (Path(scenarios_dir) / f"{c}.yaml").exists()]
+    if missing:
+        raise UserError(f"{scenarios_dir}: missing case files {missing}")
+    return reproduce(Path(scenarios_dir), Path(results_dir), progress, max_episodes=max_episodes,
+                     n_extra_seeds=N_EXTRA_SEEDS if extra_seeds is None else extra_seeds)
 
 
 def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES,

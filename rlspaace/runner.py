@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 
 from rlspaace.build import build_plant, controller_rows
-from rlspaace.engine import Simulation
+from rlspaace.engine.simulate import Simulation
 from rlspaace.metrics import event_metrics
-from rlspaace.rl.trainer import EpisodeStats
+from rlspaace.rl.trainer import EpisodeStats, TransientsEnded
 from rlspaace.scenario.events import Fault, LoadEnergisation
 from rlspaace.scenario.runs import EpisodeSampler, Run
 from rlspaace.scenario.schema import Scenario
@@ -59,10 +59,11 @@ class Runner:
                           record_nodes=False, controllers=rows, tables=tables, initial_state=st0)
 
     def run(self, run: Run, rows, tables=None, *, rng=None, learn: bool = False, epsilon: float = 0.0,
-            stop_when_done: bool = False, record_interval_s: float | None = None, extra_actions=()):
-        """Simulate `run` to its end with controller settings `rows`; the Trace."""
+            stop=None, record_interval_s: float | None = None, extra_actions=()):
+        """Simulate `run` to its end (or until `stop(sim)`) with controller settings `rows`;
+        (Trace, Simulation)."""
         sim = self.simulation(run, rows, tables, record_interval_s, extra_actions)
-        trace = sim.run(run.t_end_s, rng=rng, learn=learn, epsilon=epsilon, stop_when_done=stop_when_done)
+        trace = sim.run(run.t_end_s, rng=rng, learn=learn, epsilon=epsilon, stop=stop)
         sim.finish()
         return trace, sim
 
@@ -107,7 +108,9 @@ class TrainingEpisodes(Runner):
         return self.sampler.sample(rng)
 
     def run_episode(self, tables, run: Run, rng: np.random.Generator, epsilon: float, learn: bool) -> EpisodeStats:
-        _, sim = self.run(run, self.rows, tables, rng=rng, learn=learn, epsilon=epsilon, stop_when_done=learn)
+        # the trainer's rule ends a learning episode once every agent's transient has ended
+        _, sim = self.run(run, self.rows, tables, rng=rng, learn=learn, epsilon=epsilon,
+                          stop=TransientsEnded() if learn else None)
         return EpisodeStats.from_state(sim.sup_st)
 
     def event_metrics(self, run: Run, tables, rows, controller: str = "") -> list[dict]:

@@ -1,5 +1,5 @@
 """The workflows the CLI calls: train, evaluate, simulate, tune, bench, plot, reproduce,
-steady-state, migrate. Each takes a validated Scenario, calls the library (rlspaace.api,
+steady-state, migrate (reproduce, which runs these for every case, is rlspaace.reproduce). Each takes a validated Scenario, calls the library (rlspaace.api,
 rlspaace.runner) and writes results through rlspaace.store; the CLI only parses and prints.
 """
 
@@ -14,7 +14,7 @@ import numpy as np
 
 from rlspaace import api, provenance, store
 from rlspaace.build import CONTROLLERS, build_plant, controller_rows
-from rlspaace.engine import SIGNAL_UNITS, SIGNALS
+from rlspaace.engine.simulate import SIGNAL_UNITS, SIGNALS
 from rlspaace.errors import UserError
 from rlspaace.rl.tables import AgentTables
 from rlspaace.runner import Runner, TrainingEpisodes
@@ -181,18 +181,6 @@ def plot(results_file: Path, *, out_dir: Path) -> list[Path]:
     from rlspaace import plots
 
     return plots.plot_file(Path(results_file), Path(out_dir))
-
-
-def reproduce(*, scenarios_dir: Path, results_dir: Path, max_episodes: int | None = None, progress=None,
-              extra_seeds: int | None = None) -> Path:
-    """All case studies of the paper: rlspaace.reproduce."""
-    from rlspaace import reproduce as R
-
-    missing = [c for c in R.CASES if not (Path(scenarios_dir) / f"{c}.yaml").exists()]
-    if missing:
-        raise UserError(f"{scenarios_dir}: missing case files {missing}")
-    return R.reproduce(Path(scenarios_dir), Path(results_dir), progress, max_episodes=max_episodes,
-                       n_extra_seeds=R.N_EXTRA_SEEDS if extra_seeds is None else extra_seeds)
 
 
 def migrate(path: Path, *, in_place: bool) -> tuple[str, list[str]]:

@@ -181,6 +181,7 @@ class Plant:
         self.inv_conv = np.array([asm.converter_element[s.site.name] for s in inverters], dtype=np.int64)
         self.inv_cap = np.array([new_of_old[asm.inverter_cap_nodes[s.site.name][0]] for s in inverters],
                                 dtype=np.int64)
+        self.inv_pcc = np.array([new_of_old[asm.bus_nodes[s.site.bus]] for s in inverters], dtype=np.int64).reshape(-1, 3)
         # node voltage bounds for divergence detection: 10x the peak phase base of each node
         self.v_bound = np.empty(n)
         for old, name in enumerate(el.node_names):
@@ -358,18 +359,6 @@ class Plant:
                 st[ic.S_X_VD] = idq.real + dec * par[ic.P_C_PU] * vdq.imag
                 st[ic.S_X_VQ] = idq.imag - dec * par[ic.P_C_PU] * vdq.real
         return self._state(v0, i0, h1, e_src, sp.group_closed, inv_st)
-
-    def set_shunt_resistance(self, name: str, resistance_ohm: float) -> None:
-        """Change the on-resistance of a switchable shunt (fault or legacy ShuntEvent) between runs."""
-        if name in getattr(self.asm, "faults", {}):
-            f = self.asm.faults[name]
-            self.set_fault(name, f.fault_type, f.phases, resistance_ohm)
-            return
-        if not resistance_ohm > 0:
-            raise UserError(f"{name}: resistance_ohm must be > 0, got {resistance_ohm}")
-        e = self.asm.element_of[name]
-        mask = np.diag(self.net.g_on[e]) != 0.0
-        self.net.g_on[e] = np.diag(np.where(mask, 1.0 / resistance_ohm, 0.0))
 
     def set_fault(self, name: str, fault_type: str, phases: str, resistance_ohm: float) -> None:
         """Make the switched fault `name` a `fault_type` fault of `phases` through resistance_ohm.

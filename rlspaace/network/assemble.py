@@ -120,17 +120,6 @@ class SwitchedLoadParts:
     c_element: int
 
 
-@dataclass(frozen=True)
-class ShuntEvent:
-    """Legacy switched resistance to ground with a per-phase mask (FaultShunt / SwitchedLoad
-    replace it; kept until rlspaace.build moves to them)."""
-
-    name: str
-    bus: int
-    resistance_ohm: float
-    phases: tuple[bool, bool, bool] = (True, True, True)
-
-
 def load_admittance_parts(p_mw: float, q_mvar: float, v_ll_kv: float, omega: float, who: str):
     """(G S, L H or None, C F) per phase of a grounded-wye load drawing P, Q at v_ll_kv."""
     if not (p_mw >= 0 and math.isfinite(p_mw) and math.isfinite(q_mvar)):
@@ -176,7 +165,7 @@ def _turns_ratio(v_lv_kv: float, v_hv_kv: float, connection: str) -> float:
 
 
 def assemble(net: NetworkData, switches: dict[str, bool], sites: list[InverterSite],
-             shunt_events: list[FaultShunt | SwitchedLoad | ShuntEvent] = (),
+             shunt_events: list[FaultShunt | SwitchedLoad] = (),
              grid_switch: str = "S4") -> Assembly:
     """Build the element table. `switches` maps the grid switch and the site switches -> closed;
     `shunt_events` are switched shunts (faults, loads), each its own switch group, open at start."""
@@ -306,11 +295,6 @@ def assemble(net: NetworkData, switches: dict[str, bool], sites: list[InverterSi
                 ce = t.add_shunt_c(f"{ev.name}.C", inner, c_f * np.eye(3))
             asm.element_of[ev.name] = sw
             asm.switched_loads[ev.name] = SwitchedLoadParts(ev.bus, v_kv, sw, ge, le, ce)
-        elif isinstance(ev, ShuntEvent):
-            if not ev.resistance_ohm > 0:
-                raise NetworkError(f"{ev.name}: resistance_ohm must be > 0, got {ev.resistance_ohm}")
-            g = np.diag([1.0 / ev.resistance_ohm if on else 0.0 for on in ev.phases])
-            asm.element_of[ev.name] = t.add_conductance(ev.name, n3, None, g, None, gid)
         else:
             raise TypeError(f"unknown switched shunt {ev!r}")
     return asm

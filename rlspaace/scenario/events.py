@@ -62,13 +62,13 @@ class Context(Protocol):
 
 
 def _setpoint_action(t_s: float, inverter: str, variable: str, value_pu: float):
-    from rlspaace.engine import SetpointEvent
+    from rlspaace.engine.simulate import SetpointEvent
 
     return SetpointEvent(t_s, inverter, variable, value_pu)
 
 
 def _switch_action(t_s: float, group: str, closed: bool):
-    from rlspaace.engine import SwitchEvent
+    from rlspaace.engine.simulate import SwitchEvent
 
     return SwitchEvent(t_s, group, closed)
 

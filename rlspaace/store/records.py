@@ -100,7 +100,7 @@ class AgentMeta:
     """What the store cannot read off AgentTables for one (agent, paradigm).
 
     ``agent_index`` is the agent's row in the tables (one row per supervised inverter);
-    the paradigm's index is its position in rlspaace.control.layout.PARADIGM_NAMES.
+    the paradigm's index is its position in rlspaace.slots.PARADIGM_NAMES.
     ``e_range`` / ``de_dt_range_per_s`` span the (normalised) error bins, 1 and 1/s.
     """
 

@@ -15,7 +15,7 @@ from typing import Mapping, Sequence
 import h5py
 import numpy as np
 
-from rlspaace.control.layout import PARADIGM_NAMES
+from rlspaace.slots import PARADIGM_NAMES
 from rlspaace.rl.tables import AgentTables
 from rlspaace.store.errors import ResultFileError
 from rlspaace.store.h5 import (atomic_h5, attr, attrs_dict, open_result, read_array, require, text,

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from rlspaace.build import build_plant, network_of
-from rlspaace.emt.simulate import Simulation
+from rlspaace.engine.simulate import Simulation
 from rlspaace.errors import UserError
 from rlspaace.network.assemble import SWITCH_R_ON_OHM
 from rlspaace.network.data import Bus, Transformer

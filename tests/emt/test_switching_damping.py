@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rlspaace.engine import Simulation
+from rlspaace.engine.simulate import Simulation
 from rlspaace.runner import Runner
 from rlspaace.scenario.load import load_scenario
 

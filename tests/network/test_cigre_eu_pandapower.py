@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 
 from rlspaace.emt.plant import Plant
-from rlspaace.emt.simulate import Simulation
+from rlspaace.engine.simulate import Simulation
 from rlspaace.network.assemble import SWITCH_R_ON_OHM, assemble
 from rlspaace.network.cigre_mv_eu import cigre_mv_eu
 from tests.network._waves import phasors, positive_sequence

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from rlspaace.emt.plant import Plant
-from rlspaace.emt.simulate import Simulation, SwitchEvent
+from rlspaace.engine.simulate import Simulation, SwitchEvent
 from rlspaace.errors import NetworkError, UserError
 from rlspaace.network.assemble import SWITCH_R_ON_OHM, FaultShunt, SwitchedLoad, assemble, fault_conductance
 from rlspaace.network.data import Bus, GridSource, Line, LineType, NetworkData

@@ -15,7 +15,7 @@ if ROOT not in sys.path:
 os.environ.setdefault("RLSPAACE_NUMBA_CACHE", os.path.join(ROOT, ".numba_cache"))
 
 from rlspaace import provenance, store  # noqa: E402
-from rlspaace.control.layout import ERR_NONE, PARADIGM_NAMES  # noqa: E402
+from rlspaace.slots import ERR_NONE, PARADIGM_NAMES  # noqa: E402
 from rlspaace.rl.model import backup, record_transition  # noqa: E402
 from rlspaace.rl.tables import AgentTables  # noqa: E402
 

@@ -6,7 +6,7 @@ import pytest
 from store_helpers import ACTIONS, INVERTERS, N_DE, N_E, curve, learn, metas, prov
 
 from rlspaace import store
-from rlspaace.control.layout import PARADIGM_NAMES
+from rlspaace.slots import PARADIGM_NAMES
 from rlspaace.rl.tables import AgentTables
 
 

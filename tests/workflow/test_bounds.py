@@ -7,7 +7,7 @@ import pytest
 
 from rlspaace import api, workflows
 from rlspaace.bounds import LOBE_THRESHOLD, brake_bounds, first_lobe_peak
-from rlspaace.engine import SetpointEvent
+from rlspaace.engine.simulate import SetpointEvent
 from rlspaace.scenario.events import SetpointStep
 from rlspaace.scenario.load import load_scenario
 
