@@ -212,8 +212,8 @@ def train(
     from rlspaace.store import write_last_scenario
 
     s = _load(scenario)
-    _warn_start(s)
     fn = _workflow("train")
+    _warn_start(s)
     out = Path(fn(s, results_dir=results_dir, max_episodes=max_episodes, progress=_progress))
     write_last_scenario(
         results_dir, scenario_path=scenario, scenario_name=s.name, scenario_sha256=s.source_sha256, results_file=out
@@ -230,8 +230,8 @@ def evaluate(
 ) -> None:
     """Run the learned RL-SPAACE policy on the scenario's events and report metrics."""
     s = _resolve_scenario(scenario, results_dir)
-    _warn_start(s)
     fn = _workflow("evaluate")
+    _warn_start(s)
     rows = fn(s, results_dir=results_dir, controllers=["rl-spaace"], progress=_progress)
     _print_rows(list(rows), as_json)
 
@@ -253,8 +253,8 @@ def compare(
     s = _resolve_scenario(scenario, results_dir)
     if "spaace" in names and s.controllers.spaace is None:
         raise UserError(f"scenario {s.name!r} has no SPAACE settings (controllers.spaace is null)")
-    _warn_start(s)
     fn = _workflow("evaluate")
+    _warn_start(s)
     rows = fn(s, results_dir=results_dir, controllers=names, progress=_progress)
     _print_rows(list(rows), as_json)
 
@@ -271,8 +271,8 @@ def simulate(
     """Simulate the scenario's events once with one controller, store the waveforms, print the metrics."""
     name = parse_controller(controller)
     s = _load(scenario)
-    _warn_start(s)
     fn = _workflow("simulate")
+    _warn_start(s)
     out, rows = fn(s, controller=name, results_dir=results_dir, output=output)
     _print_rows(list(rows), as_json)
     typer.echo(f"wrote {out}", err=True)

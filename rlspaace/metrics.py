@@ -216,6 +216,7 @@ def event_metrics(
     v_pcc_pu: np.ndarray | None = None,
     v_pcc_min_pu: np.ndarray | None = None,
     v_pcc_max_pu: np.ndarray | None = None,
+    target_pu: float | None = None,
 ) -> EventMetrics:
     """Metrics of one event's response; see the module docstring and docs/metrics.md.
 
@@ -227,7 +228,8 @@ def event_metrics(
     sample interval is accepted) -> saturation_time_frac; ``i_max_pu`` the largest phase
     current magnitude since the previous sample -> max_current_pu; ``v_pcc_pu`` the PCC
     voltage magnitude and/or ``v_pcc_min_pu`` / ``v_pcc_max_pu`` its running min / max since
-    the previous sample -> pcc_voltage_min_pu, pcc_voltage_max_pu.
+    the previous sample -> pcc_voltage_min_pu, pcc_voltage_max_pu. ``target_pu``: the set
+    point the response is judged against when it is not x_sp at the event (a ramp's end value).
     """
     if paradigm not in PARADIGMS:
         raise ValueError(f"paradigm must be one of {PARADIGMS}, received {paradigm!r}")
@@ -251,7 +253,7 @@ def event_metrics(
     k0 = int(idx[0])
     pre = k0 - 1 if k0 > 0 else k0
     tw, xw, spw = t[idx], x[idx], x_sp[idx]
-    target = float(spw[0])
+    target = float(spw[0]) if target_pu is None else float(target_pu)
     x_sp_before = float(x_sp[pre])
     x_pre = float(x[pre])
     step = target - x_sp_before

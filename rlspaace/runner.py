@@ -81,7 +81,7 @@ class Runner:
                     continue
                 m = event_metrics(trace.t_s, x, x_sp, t_event_s=ev.t_s, window_s=window, paradigm=paradigm,
                                   comm_interval_s=self.s.comm_interval_of(inv.name), settle_band=METRIC_SETTLE_BAND,
-                                  limit_band=limit_band, **signals)
+                                  limit_band=limit_band, target_pu=ev.metric_target_pu, **signals)
                 rows.append({"controller": controller, "inverter": inv.name, "event": ev.display_name,
                              "t_event_s": ev.t_s, **m.as_dict()})
         return rows

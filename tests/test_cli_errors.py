@@ -49,6 +49,7 @@ def fake_workflows(monkeypatch, tmp_path):
         return [dict(r, controller=c) for c in controllers for r in ROWS[:1]]
 
     mod.train, mod.evaluate = train, evaluate
+    mod.start_warnings = lambda scenario: []  # the start-feasibility check the commands print
     monkeypatch.setitem(sys.modules, "rlspaace.workflows", mod)
     return mod, calls
 

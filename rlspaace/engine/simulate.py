@@ -16,7 +16,7 @@ import numpy as np
 
 from rlspaace.control.supplementary import end_run
 from rlspaace.emt.plant import TRACKED, Plant
-from rlspaace.engine.simulate import loop as K
+from rlspaace.engine import loop as K
 from rlspaace.errors import DivergenceError, NetworkError, UserError
 from rlspaace.rl.tables import AgentTables
 from rlspaace.slots import N_PAR as N_SUP_PAR

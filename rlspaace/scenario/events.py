@@ -100,6 +100,11 @@ class _Event(Model):
         """The plant structure this event needs (None: none); events with equal keys share a plant."""
         return None
 
+    @property
+    def metric_target_pu(self) -> float | None:
+        """The set point the metrics judge the response against, if not x_sp at the event."""
+        return None
+
 
 class _SetpointEvent(_Event):
     inverter: str = Field(description="inverter receiving the new set point")
@@ -140,6 +145,10 @@ class SetpointRamp(_SetpointEvent):
     @property
     def end_s(self) -> float:
         return self.t_s + self.duration_s
+
+    @property
+    def metric_target_pu(self) -> float:
+        return self.value_pu  # x_sp at the ramp's start is still the old value
 
     def translate(self, ctx: Context, name: str) -> Terms:
         # the secondary controller's set point moves once per communication interval of the

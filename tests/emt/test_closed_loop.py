@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from rlspaace import slots as L
-from rlspaace.build import build_plant, controller_rows, evaluation_events, new_tables
+from rlspaace.build import controller_rows, new_tables
 from rlspaace.emt import inverter_control as ic
 from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
-from rlspaace.engine.simulate import loop as K
+from rlspaace.engine import loop as K
 from rlspaace.engine.simulate import SIGNAL_UNITS, SIGNALS, SetpointEvent, Simulation, SwitchEvent
 from rlspaace.runner import TrainingEpisodes
 from rlspaace.network.assemble import InverterSite, SwitchedLoad, assemble

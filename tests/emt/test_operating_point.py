@@ -39,7 +39,16 @@ W = 2.0 * math.pi * 60.0
 WARP = math.tan(W * 1e-5 / 2) / (W * 1e-5 / 2) - 1.0
 #: IBR1 delivering active and reactive current (absorbing Q: i_q > 0), so that P, Q and
 #: |i| are all far from zero and the frame angle matters
-LOADED = {"IBR1": {"i_d": 0.8, "i_q": 0.3}}
+LOADED = {"i_d": 0.8, "i_q": 0.3}
+
+
+def _start(s, setpoints: dict | None):
+    """Scenario `s` with its (first) inverter's initial set points replaced."""
+    if not setpoints:
+        return s
+    inv = s.inverters[0]
+    gf = inv.grid_following.model_copy(update={f"{k}_pu": v for k, v in setpoints.items()})
+    return s.model_copy(update={"inverters": [inv.model_copy(update={"grid_following": gf})]})
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +79,7 @@ def _reference(s, plant, dt_s: float | None):
     buses, trafos, sites = list(net.buses), list(net.transformers), {}
     for k, spec in enumerate(plant.inverters):
         site, c = spec.site, spec.control
-        if not s.system.switches.is_closed(site.switch):
+        if not s.system.is_closed(site.switch):
             continue
         v_hv = net.v_base_kv(site.bus)
         r_pu = site.xfmr_r_pu + SWITCH_R_ON_OHM * site.rating_mva / v_hv**2
@@ -126,7 +135,7 @@ def test_bus_voltages_vs_phasor_reference(case1, initial):
     there, bound WARP; the 60 Hz error must exceed 1e-9 so that the comparison resolves
     the warping (it is not comparing the EMT's network with itself).
     """
-    plant = build_plant(case1, initial)
+    plant = build_plant(_start(case1, initial))
     op = operating_point(plant)
     assert [b.bus for b in op.buses] == list(range(15))
     ev, ea = _bus_errors(op, _reference(case1, plant, plant.dt_s)[0])
@@ -139,7 +148,7 @@ def test_pcc_power_vs_phasor_reference(case1):
     """P and Q into bus 1 from IBR1's transformer in the warped reference (from its own
     element currents): measured 1.1e-11 pu of 6 MVA, bound 1e-9 (roundoff; the 60 Hz
     reference differs by the warping, ~1e-7)."""
-    plant = build_plant(case1, LOADED)
+    plant = build_plant(_start(case1, LOADED))
     ip = operating_point(plant).inverters[0]
     sol, _ = _reference(case1, plant, plant.dt_s)
     s_ref = -0.5 * np.sum(sol.v[1] * np.conj(sol.trafo_i_hv["IBR1.T"])) / 6e6
@@ -154,7 +163,7 @@ def test_pcc_power_vs_phasor_reference(case1):
 @pytest.fixture(scope="module")
 def loaded_run(case1):
     """3 cycles (5000 steps of 10 us) of the baseline from the initial state, every step."""
-    plant = build_plant(case1, LOADED)
+    plant = build_plant(_start(case1, LOADED))
     sim = Simulation(plant, record_interval_s=plant.dt_s)
     tr = sim.run(0.05)
     return plant, operating_point(plant), tr
@@ -257,13 +266,13 @@ def test_low_dc_voltage_is_infeasible_and_refused_with_the_same_words(case1):
 def test_current_above_limit_infeasible_and_near_limit_warned(case1):
     """|i| = 1.25 > 1.2 pu is infeasible (the reference limiter would act); |i| = 1.15 pu
     is 4.2 % below the limit, inside the 5 % margin: a warning."""
-    over = build_plant(case1, {"IBR1": {"i_d": 1.2, "i_q": 0.35}})
+    over = build_plant(_start(case1, {"i_d": 1.2, "i_q": 0.35}))
     fo = check_start(over)
     assert [(f.level, f.quantity) for f in fo] == [("infeasible", "current")]
     assert fo[0].value == pytest.approx(1.25, abs=1e-12)
     with pytest.raises(UserError, match="current_limit_pu 1.2"):
         over.initial_state()
-    near = build_plant(case1, {"IBR1": {"i_d": 1.15}})
+    near = build_plant(_start(case1, {"i_d": 1.15}))
     fn = check_start(near)
     assert [(f.level, f.quantity) for f in fn] == [("warning", "current")]
     assert "4.2 % below its limit 1.200" in fn[0].message

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from rlspaace import api, workflows
+from rlspaace import api, store, workflows
 from rlspaace.cli import app
 from rlspaace.scenario.load import load_scenario
 
@@ -50,16 +50,16 @@ def test_training_file_holds_agents_curve_and_provenance(trained):
         assert dm.shape == (25, 100) and (dm >= 0).any()
         assert len(f["training_curve/episode"][()]) == 40
         assert f.attrs["seed"] == 1 and len(f.attrs["scenario_sha256"]) == 64
-        assert "agent_tables" in f
+        assert "agent_tables" not in f  # one format: the tables live in the agent records only
 
 
 def test_same_seed_same_bits_on_the_emt_plant(tmp_path):
     s = load_scenario(CASE1)
     a = workflows.train(s, results_dir=tmp_path / "a", max_episodes=15)
     b = workflows.train(s, results_dir=tmp_path / "b", max_episodes=15)
-    with h5py.File(a, "r") as fa, h5py.File(b, "r") as fb:
-        for k in ("q", "n_sa", "succ_state", "succ_count"):
-            assert np.array_equal(fa["agent_tables"][k][()], fb["agent_tables"][k][()]), k
+    ta, tb = store.read_tables(a), store.read_tables(b)
+    for k in ("q", "n_sa", "r_sum", "succ_state", "succ_count"):
+        assert np.array_equal(getattr(ta, k), getattr(tb, k)), k
 
 
 def test_evaluate_without_training_is_a_user_error(tmp_path):
