@@ -1,7 +1,8 @@
 """Command line: parse, call, print. No logic lives here.
 
 Exit codes: 0 success; 2 user error (bad file or value, missing trained agent; printed as
-``error: <message>`` on stderr, no traceback); 1 anything else (a bug: traceback shown).
+``error: <message>`` on stderr, no traceback); 130 interrupted (Ctrl-C or SIGTERM; the message
+says what finished work was kept); 1 anything else (a bug: traceback shown).
 
 The work is done by :mod:`rlspaace.workflows`, imported lazily per command. Functions
 this module expects there (see ``WORKFLOWS``):
@@ -33,13 +34,15 @@ from typing import Any, Callable, Optional
 
 import typer
 
-from rlspaace.errors import DivergenceError, UserError
+from rlspaace.errors import DivergenceError, Interrupted, UserError
 
 WORKFLOWS = ("train", "evaluate", "simulate", "plot", "bench", "tune_spaace", "steady_state", "start_warnings",
              "migrate")
 CONTROLLERS = ("baseline", "spaace", "rl-spaace")
 _ALIASES = {"rl_spaace": "rl-spaace", "rlspaace": "rl-spaace", "rl": "rl-spaace", "none": "baseline"}
 DEFAULT_RESULTS = os.environ.get("RLSPAACE_RESULTS", "results")
+#: exit code of a command stopped by Ctrl-C or SIGTERM (128 + SIGINT, the shell convention)
+EXIT_INTERRUPTED = 130
 
 
 class FeatureUnavailable(UserError):
@@ -74,6 +77,12 @@ def _handles_user_errors(fn: Callable) -> Callable:
             # the scenario's plant (gains, limits, time step) blew up: the user's to fix
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(2) from None
+        except Interrupted as exc:
+            typer.echo(f"interrupted: {exc}", err=True)
+            raise typer.Exit(EXIT_INTERRUPTED) from None
+        except KeyboardInterrupt:
+            typer.echo("interrupted: nothing finished was left to keep", err=True)
+            raise typer.Exit(EXIT_INTERRUPTED) from None
 
     return wrapper
 

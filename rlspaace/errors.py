@@ -15,3 +15,9 @@ class NetworkError(UserError):
 
 class DivergenceError(RuntimeError):
     """The simulation produced NaN or runaway values; the message names time and quantity."""
+
+
+class Interrupted(Exception):
+    """A run stopped by Ctrl-C or SIGTERM after keeping its finished work: exit code 130.
+
+    The message says what was kept (e.g. the checkpoint written) and how to go on."""

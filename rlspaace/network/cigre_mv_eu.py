@@ -11,7 +11,7 @@ From the brochure:
 * 15 buses: bus 0 at 110 kV, buses 1-14 at 20 kV; feeder 1 (buses 1-11, cables) and
   feeder 2 (buses 12-14, overhead lines), each from its own 25 MVA 110/20 kV transformer;
 * lines (positive sequence, 50 Hz): cable R 0.501, X 0.716 ohm/km, C 151.1749 nF/km;
-  overhead R 0.510, X 0.366 ohm/km, C 10.09679 nF/km; topology and km in `_LINES`;
+  overhead R 0.510, X 0.366 ohm/km, C 10.09679 nF/km; topology and km in `TOPOLOGY`;
 * transformers: 25 MVA, 110/20 kV, X 12 %, R 0.16 % on their rating (|z| 12.00107 %),
   30 degree shift (LV lags HV);
 * loads: residential and commercial/industrial apparent power and power factor per bus
@@ -66,25 +66,32 @@ OVERHEAD = LineType(
     c0_nf_per_km=0.6 * 10.09679,
 )
 
-# (from, to, km, type, in_service)
-_LINES = (
-    (1, 2, 2.82, CABLE, True),
-    (2, 3, 4.42, CABLE, True),
-    (3, 4, 0.61, CABLE, True),
-    (4, 5, 0.56, CABLE, True),
-    (5, 6, 1.54, CABLE, True),
-    (7, 8, 1.67, CABLE, True),
-    (8, 9, 0.32, CABLE, True),
-    (9, 10, 0.77, CABLE, True),
-    (10, 11, 0.33, CABLE, True),
-    (3, 8, 1.30, CABLE, True),
-    (12, 13, 4.89, OVERHEAD, True),
-    (13, 14, 2.99, OVERHEAD, True),
-    # feeder tie lines: open, radial operation
-    (6, 7, 0.24, CABLE, False),
-    (11, 4, 0.49, CABLE, False),
-    (14, 8, 2.00, OVERHEAD, False),
+#: CIGRE MV topology, shared by the derived North American variant: (from, to, km, kind,
+#: in_service), kind "cable" or "overhead"; the feeder tie lines are open (radial operation)
+TOPOLOGY = (
+    (1, 2, 2.82, "cable", True),
+    (2, 3, 4.42, "cable", True),
+    (3, 4, 0.61, "cable", True),
+    (4, 5, 0.56, "cable", True),
+    (5, 6, 1.54, "cable", True),
+    (7, 8, 1.67, "cable", True),
+    (8, 9, 0.32, "cable", True),
+    (9, 10, 0.77, "cable", True),
+    (10, 11, 0.33, "cable", True),
+    (3, 8, 1.30, "cable", True),
+    (12, 13, 4.89, "overhead", True),
+    (13, 14, 2.99, "overhead", True),
+    (6, 7, 0.24, "cable", False),
+    (11, 4, 0.49, "cable", False),
+    (14, 8, 2.00, "overhead", False),
 )
+
+
+def lines_of(cable: LineType, overhead: LineType) -> tuple[Line, ...]:
+    """The CIGRE MV lines with the given line types."""
+    types = {"cable": cable, "overhead": overhead}
+    return tuple(Line(f"Line {a}-{b}", a, b, km, types[kind], ok) for (a, b, km, kind, ok) in TOPOLOGY)
+
 
 # bus: ((residential MVA, pf), (commercial/industrial MVA, pf)); 0 MVA = none; all lagging
 _LOADS = {
@@ -122,7 +129,7 @@ _Z_TRAFO_PU = math.hypot(0.12, 0.0016)
 
 def _build(*, load_scale: float, load_overrides: dict[int, tuple[float, float]], grid_voltage_pu: float,
            grid_sc_mva: float, grid_x_over_r: float) -> NetworkData:
-    lines = tuple(Line(f"Line {a}-{b}", a, b, km, lt, ok) for (a, b, km, lt, ok) in _LINES)
+    lines = lines_of(CABLE, OVERHEAD)
     transformers = tuple(
         Transformer(f"Trafo 0-{lv}", 0, lv, 25.0, V_HV_KV, V_MV_KV, _Z_TRAFO_PU, 0.0016, "Dyn1")
         for lv in (1, 12)

@@ -21,7 +21,8 @@ from __future__ import annotations
 
 import math
 
-from rlspaace.network.data import Bus, Line, LineType, NetworkData, Transformer
+from rlspaace.network.cigre_mv_eu import lines_of
+from rlspaace.network.data import Bus, LineType, NetworkData, Transformer
 from rlspaace.network.definition import (GridDefaults, NetworkDefinition, SiteDefault, bus_table, grid_source,
                                          loads_of)
 
@@ -48,26 +49,6 @@ OVERHEAD = LineType(
     r0_ohm_per_km=0.510 + 3.0 * math.pi**2 * F_HZ * 1e-4,
     l0_mh_per_km=3.0 * 1.165,
     c0_nf_per_km=0.6 * 10.09679,
-)
-
-# (from, to, km, type, in_service)
-_LINES = (
-    (1, 2, 2.82, CABLE, True),
-    (2, 3, 4.42, CABLE, True),
-    (3, 4, 0.61, CABLE, True),
-    (4, 5, 0.56, CABLE, True),
-    (5, 6, 1.54, CABLE, True),
-    (7, 8, 1.67, CABLE, True),
-    (8, 9, 0.32, CABLE, True),
-    (9, 10, 0.77, CABLE, True),
-    (10, 11, 0.33, CABLE, True),
-    (3, 8, 1.30, CABLE, True),
-    (12, 13, 4.89, OVERHEAD, True),
-    (13, 14, 2.99, OVERHEAD, True),
-    # CIGRE feeder tie lines: open, radial operation
-    (6, 7, 0.24, CABLE, False),
-    (11, 4, 0.49, CABLE, False),
-    (14, 8, 2.00, OVERHEAD, False),
 )
 
 # European values, MW / Mvar at 20 kV (residential + commercial per bus)
@@ -98,9 +79,7 @@ GRID = GridDefaults(bus=0, v_kv=V_HV_KV, v_pu=1.03, sc_mva=5000.0, x_over_r=10.0
 
 def _build(*, load_scale: float, load_overrides: dict[int, tuple[float, float]], grid_voltage_pu: float,
            grid_sc_mva: float, grid_x_over_r: float) -> NetworkData:
-    lines = tuple(
-        Line(f"Line {a}-{b}", a, b, km, lt, ok) for (a, b, km, lt, ok) in _LINES
-    )
+    lines = lines_of(CABLE, OVERHEAD)  # the European topology and lengths
     transformers = tuple(
         Transformer(f"Trafo 0-{lv}", 0, lv, 25.0, V_HV_KV, V_MV_KV, 0.12, 0.0016, "Dyn1")
         for lv in (1, 12)
