@@ -11,7 +11,7 @@ def _numba_cache_dir() -> str:
     """Cache directory keyed by a hash of the package sources.
 
     numba invalidates a cached function when its own file changes, but not when a module
-    it takes constants from changes (e.g. a slot index in control/layout.py): a stale
+    it takes constants from changes (e.g. a slot index in rlspaace/slots.py): a stale
     kernel then reads the wrong slots. Keying the directory on all sources rules that out.
     """
     h = hashlib.sha1()
