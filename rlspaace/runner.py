@@ -10,6 +10,8 @@ event shunt is open in it.
 
 from __future__ import annotations
 
+from collections import OrderedDict
+
 import numpy as np
 
 from rlspaace.build import build_plant, controller_rows
@@ -20,6 +22,10 @@ from rlspaace.scenario.events import Fault, LoadEnergisation
 from rlspaace.scenario.runs import EpisodeSampler, Run
 from rlspaace.scenario.schema import Scenario
 
+#: built plants kept per runner: every structure of a fixed distribution fits (buses x fault
+#: kinds x load signs); a drawn starting set point (staircases) is a new plant each episode,
+#: and the bound keeps those from filling the memory
+PLANT_CACHE_SIZE = 64
 #: the settle band of the reported settling time (DESIGN.md section 3: 2 %)
 METRIC_SETTLE_BAND = 0.02
 #: event_metrics keyword -> recorded signal (rlspaace.engine.SIGNALS)
@@ -32,15 +38,19 @@ class Runner:
 
     def __init__(self, s: Scenario):
         self.s = s
-        self._plants: dict[tuple, tuple] = {}
+        self._plants: OrderedDict[tuple, tuple] = OrderedDict()
 
     def plant(self, run: Run):
         """(plant, steady state) for `run`, with this run's shunt values set."""
         key = run.structure()
-        if key not in self._plants:
+        if key in self._plants:
+            self._plants.move_to_end(key)
+        else:
             shunts = [ev.shunt(run.shunt_name(i)) for i, ev in enumerate(run.events) if ev.shunt_key() is not None]
             plant = build_plant(self.s, dict(run.initial_pu), shunts)
             self._plants[key] = (plant, plant.initial_state())
+            if len(self._plants) > PLANT_CACHE_SIZE:
+                self._plants.popitem(last=False)
         plant, st0 = self._plants[key]
         for i, ev in enumerate(run.events):
             name = run.shunt_name(i)
