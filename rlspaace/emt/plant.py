@@ -387,8 +387,7 @@ class Plant:
         (open switch = 0 S) with zero voltage, current and history, which the new values
         keep exact; the stale diagonal of that decoupled node in a cached factorisation does
         not change any solution, and the next switch event re-stamps and re-factorises.
-        An inductive load (assembled with Q > 0) must stay inductive, a resistive or
-        capacitive one must keep Q <= 0: the element set is fixed at assembly.
+        The kind (resistive Q = 0, inductive Q > 0, capacitive Q < 0) is fixed at assembly.
         """
         if name not in self.asm.switched_loads:
             raise UserError(f"set_switched_load: {name!r} is not a switched load; "
@@ -398,10 +397,15 @@ class Plant:
         parts = self.asm.switched_loads[name]
         who = f"switched load {name}"
         g, l_h, c_f = load_admittance_parts(p_mw, q_mvar, parts.v_base_kv, self.omega0, who)
-        if (parts.l_element >= 0) != (l_h is not None):
-            kind = "inductive (q_mvar > 0)" if parts.l_element >= 0 else "resistive or capacitive (q_mvar <= 0)"
-            raise UserError(f"{who}: was assembled {kind}; q_mvar {q_mvar} changes the kind: rebuild the plant")
+        kind = "resistive" if parts.resistive else "inductive" if parts.l_element >= 0 else "capacitive"
+        new = "resistive" if q_mvar == 0.0 else "inductive" if q_mvar > 0 else "capacitive"
+        if kind != new:
+            raise UserError(f"{who}: was assembled {kind}; q_mvar {q_mvar} makes it {new}: rebuild the plant")
         eye = np.eye(3)
+        if parts.resistive:  # the switched conductance itself: only its closed value changes
+            self.net.g_on[parts.switch_element] = g * eye
+            self.el.g_on_s[parts.switch_element] = g * eye
+            return
         dt = self.dt_s
         e = parts.g_element
         self.el.g_on_s[e] = g * eye

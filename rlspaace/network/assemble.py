@@ -92,10 +92,11 @@ class SwitchedLoad:
     """A switched constant-impedance grounded-wye load (starts open).
 
     Draws p_mw and q_mvar (three-phase) at the bus's base voltage: Q > 0 inductive (G
-    parallel L), Q < 0 capacitive (G parallel C), Q = 0 resistive. Realised as a switch
+    parallel L), Q < 0 capacitive (G parallel C), Q = 0 resistive. A resistive load is the
+    switched conductance itself (to ground, open exactly 0 S). With Q it is a switch
     conductance (closed 1/SWITCH_R_ON_OHM, open exactly 0 S) to an internal node `name.n`
-    with G and L or C from that node to ground; the closed switch adds SWITCH_R_ON_OHM in
-    series, as every switch here does.
+    with G and L or C from that node to ground (an inductor cannot be switched directly);
+    that closed switch adds SWITCH_R_ON_OHM in series, as every switch here does.
     """
 
     name: str
@@ -108,9 +109,14 @@ class SwitchedLoad:
 class SwitchedLoadParts:
     """Element indices of an assembled SwitchedLoad; l_element / c_element is -1 if absent.
 
-    A load assembled inductive keeps its L (Q must stay > 0); otherwise it has a C element
-    (zero when Q = 0) and Q must stay <= 0: Plant.set_switched_load changes values only.
+    Three kinds, fixed at assembly (Plant.set_switched_load changes values only): resistive
+    (Q = 0: the switched conductance is the load, g_element == switch_element), inductive
+    (Q > 0: switch, internal node, G and L) and capacitive (Q < 0: switch, node, G and C).
     """
+
+    @property
+    def resistive(self) -> bool:
+        return self.g_element == self.switch_element
 
     bus: int
     v_base_kv: float
@@ -285,6 +291,13 @@ def assemble(net: NetworkData, switches: dict[str, bool], sites: list[InverterSi
         elif isinstance(ev, SwitchedLoad):
             v_kv = asm.bus_v_base_kv[ev.bus]
             g, l_h, c_f = load_admittance_parts(ev.p_mw, ev.q_mvar, v_kv, w, f"switched load {ev.name}")
+            if ev.q_mvar == 0.0:
+                # resistive: the conductance itself is the switched element (no internal node,
+                # no series switch resistance), exactly as a three-phase shunt to ground
+                sw = t.add_conductance(ev.name, n3, None, g * np.eye(3), None, gid)
+                asm.element_of[ev.name] = sw
+                asm.switched_loads[ev.name] = SwitchedLoadParts(ev.bus, v_kv, sw, sw, -1, -1)
+                continue
             inner = t.add_node3(f"{ev.name}.n")
             sw = t.add_conductance(ev.name, n3, inner, g_on, None, gid)  # open: exactly 0 S
             ge = t.add_conductance(f"{ev.name}.G", inner, None, g * np.eye(3))

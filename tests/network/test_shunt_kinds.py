@@ -151,10 +151,15 @@ def _closed(plant):
 
 
 def _measured_pq_at_rated(plant, tr):
-    """(P MW, Q Mvar) of the load at V_KV from 3 whole cycles of its internal node."""
+    """(P MW, Q Mvar) of the load at V_KV from 3 whole cycles of its terminal voltage."""
     v_bus = tr.v_node_v[:, plant.bus_node_indices(0)]
-    v = tr.v_node_v[:, [plant.node_index(f"LD.n.{p}") for p in "abc"]]
-    i = (v_bus - v) / SWITCH_R_ON_OHM  # the closed switch: the load's own current
+    parts = plant.asm.switched_loads["LD"]
+    if parts.resistive:  # the switched conductance to ground itself: i = G v
+        v = v_bus
+        i = v * plant.net.g_on[parts.switch_element][0, 0]
+    else:
+        v = tr.v_node_v[:, [plant.node_index(f"LD.n.{p}") for p in "abc"]]
+        i = (v_bus - v) / SWITCH_R_ON_OHM  # the closed switch: the load's own current
     p = np.mean(np.sum(v * i, axis=1))
     vll = v - np.roll(v, -1, axis=1)  # v_ab, v_bc, v_ca
     q = np.mean(vll[:, 1] * i[:, 0] + vll[:, 2] * i[:, 1] + vll[:, 0] * i[:, 2]) / math.sqrt(3.0)
@@ -191,8 +196,8 @@ def test_open_switched_load_carries_exactly_nothing():
     assert np.abs(tr.v_node_v[:, plant.bus_node_indices(0)]).max() > 1e4
 
 
-@pytest.mark.parametrize("first, second", [((3.0, 1.5), (6.0, 0.5)), ((2.0, -1.0), (4.0, 0.0)),
-                                           ((5.0, 0.0), (1.0, -2.0))])
+@pytest.mark.parametrize("first, second", [((3.0, 1.5), (6.0, 0.5)), ((2.0, -1.0), (4.0, -0.25)),
+                                           ((5.0, 0.0), (1.0, 0.0))])
 def test_set_switched_load_equals_a_fresh_build(first, second):
     """set_switched_load on a plant whose steady state was cached with the load open, then
     the load switched in at 20 ms, against a plant built with the second values: the
@@ -219,6 +224,8 @@ def test_set_switched_load_and_set_fault_validation():
     plant = _load_plant(3.0, 1.5)
     with pytest.raises(UserError, match="assembled inductive"):
         plant.set_switched_load("LD", 3.0, -1.0)
+    with pytest.raises(UserError, match="assembled resistive"):
+        _load_plant(5.0, 0.0).set_switched_load("LD", 1.0, -2.0)
     with pytest.raises(UserError, match="both 0"):
         plant.set_switched_load("LD", 0.0, 0.0)
     with pytest.raises(UserError, match="not a switched load"):
