@@ -473,16 +473,6 @@ DISTRIBUTION_MODELS: dict[str, type] = {
     "load_energisation": LoadDistribution,
     "fault": FaultDistribution,
 }
-#: the Q-table each distribution trains
-DISTRIBUTION_PARADIGM = {
-    "setpoint_increase": "increase",
-    "setpoint_decrease": "decrease",
-    "setpoint_ramp": "increase",
-    "load_energisation": "disturbance",
-    "fault": "disturbance",
-}
-
-
 def event_buses(ev: Any) -> list[int]:
     """Buses an event or distribution names (for validation against the network)."""
     if isinstance(ev, _DisturbanceDistribution):

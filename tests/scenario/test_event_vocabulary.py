@@ -26,7 +26,6 @@ def test_event_registry_is_exactly_the_schema_union():
 
 def test_distribution_registry_is_exactly_the_schema_union():
     assert _members(E.TrainingDistribution) == E.DISTRIBUTION_MODELS
-    assert set(E.DISTRIBUTION_PARADIGM) == set(E.DISTRIBUTION_MODELS)
 
 
 @pytest.mark.parametrize("kind", sorted(E.EVENT_MODELS))
