@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rlspaace import store
+from rlspaace import store, table_fit
 from rlspaace.build import controller_rows, new_tables
 from rlspaace.errors import UserError
 from rlspaace.rl.tables import AgentTables
@@ -64,10 +64,15 @@ def train_tables(s: Scenario, *, max_episodes: int | None = None, progress=None)
     return tables, result, settings
 
 
-def load_tables(s: Scenario, results_dir: Path) -> AgentTables:
-    """The trained tables of scenario `s` from its training file."""
+def load_tables(s: Scenario, results_dir: Path, *, allow_stale: bool = False, warn=None) -> AgentTables:
+    """The trained tables of scenario `s` from its training file, refused (exit 2) if they do
+    not fit `s` (rlspaace.table_fit) or, unless `allow_stale`, were trained on another text
+    of it (then `warn(message)` reports it)."""
     path = store.training_file(results_dir, s.name)
     if not path.exists():
         raise UserError(f"no trained agent for scenario {s.name!r}: {path} does not exist "
                         f"(run `rlspaace train` on the scenario first)")
-    return store.read_tables(path)
+    tables = store.read_tables(path)
+    table_fit.check_fit(s, path)
+    table_fit.check_stale(s, path, allow_stale=allow_stale, warn=warn)
+    return tables

@@ -129,8 +129,9 @@ def _load(path: Path):
     return load_scenario(path)
 
 
-def _resolve_scenario(path: Optional[Path], results_dir: Path):
-    """The named scenario, else the one recorded by the last `train`."""
+def _resolve_scenario(path: Optional[Path], results_dir: Path, allow_stale: bool = False):
+    """The named scenario, else the one recorded by the last `train` (refused if its file has
+    changed since, unless `allow_stale`: the stale-results rule)."""
     if path is not None:
         return _load(path)
     from rlspaace.store import read_last_scenario
@@ -138,11 +139,11 @@ def _resolve_scenario(path: Optional[Path], results_dir: Path):
     last = read_last_scenario(results_dir)
     scenario = _load(Path(last.scenario_path))
     if scenario.source_sha256 != last.scenario_sha256:
-        typer.echo(
-            f"warning: {last.scenario_path} has changed since it was trained "
-            f"(sha256 {last.scenario_sha256[:12]} -> {scenario.source_sha256[:12]})",
-            err=True,
-        )
+        msg = (f"{last.scenario_path} has changed since it was trained "
+               f"(sha256 {last.scenario_sha256[:12]} -> {scenario.source_sha256[:12]})")
+        if not allow_stale:
+            raise UserError(msg + "; retrain, or pass --allow-stale to use the old training file anyway")
+        typer.echo(f"warning: {msg} (used anyway: --allow-stale)", err=True)
     typer.echo(f"scenario: {last.scenario_path} (trained last)", err=True)
     return scenario
 
@@ -164,6 +165,12 @@ def _print_rows(rows: list[dict], as_json: bool) -> None:
 
 
 ResultsDir = typer.Option(Path(DEFAULT_RESULTS), "--results-dir", help="directory of result files")
+AllowStale = typer.Option(False, "--allow-stale", help="use a training file trained on another text of the "
+                          "scenario (another case or seed under the same name): a warning instead of exit 2")
+
+
+def _warn(message: str) -> None:
+    typer.echo(f"warning: {message}", err=True)
 
 
 # --------------------------------------------------------------------------------------
@@ -236,12 +243,14 @@ def evaluate(
     scenario: Optional[Path] = typer.Argument(None, help="scenario YAML file (default: the one trained last)"),
     results_dir: Path = ResultsDir,
     as_json: bool = typer.Option(False, "--json", help="print a JSON list instead of a table"),
+    allow_stale: bool = AllowStale,
 ) -> None:
     """Run the learned RL-SPAACE policy on the scenario's events and report metrics."""
-    s = _resolve_scenario(scenario, results_dir)
+    s = _resolve_scenario(scenario, results_dir, allow_stale)
     fn = _workflow("evaluate")
     _warn_start(s)
-    rows = fn(s, results_dir=results_dir, controllers=["rl-spaace"], progress=_progress)
+    rows = fn(s, results_dir=results_dir, controllers=["rl-spaace"], progress=_progress,
+              **_stale_kwargs(allow_stale))
     _print_rows(list(rows), as_json)
 
 
@@ -253,18 +262,19 @@ def compare(
     only: bool = typer.Option(False, "--only", help="compare only the named controllers (no rl-spaace)"),
     results_dir: Path = ResultsDir,
     as_json: bool = typer.Option(False, "--json", help="print a JSON list instead of a table"),
+    allow_stale: bool = AllowStale,
 ) -> None:
     """Compare RL-SPAACE with other controllers on the scenario's events."""
     names = [parse_controller(c) for c in controllers]
     if not only and "rl-spaace" not in names:
         names = ["rl-spaace"] + names
     names = list(dict.fromkeys(names))
-    s = _resolve_scenario(scenario, results_dir)
+    s = _resolve_scenario(scenario, results_dir, allow_stale)
     if "spaace" in names and s.controllers.spaace is None:
         raise UserError(f"scenario {s.name!r} has no SPAACE settings (controllers.spaace is null)")
     fn = _workflow("evaluate")
     _warn_start(s)
-    rows = fn(s, results_dir=results_dir, controllers=names, progress=_progress)
+    rows = fn(s, results_dir=results_dir, controllers=names, progress=_progress, **_stale_kwargs(allow_stale))
     _print_rows(list(rows), as_json)
 
 
@@ -276,13 +286,14 @@ def simulate(
     output: Optional[Path] = typer.Option(None, "--output", "-o", help="result file (default under results/)"),
     results_dir: Path = ResultsDir,
     as_json: bool = typer.Option(False, "--json", help="print a JSON list instead of a table"),
+    allow_stale: bool = AllowStale,
 ) -> None:
     """Simulate the scenario's events once with one controller, store the waveforms, print the metrics."""
     name = parse_controller(controller)
     s = _load(scenario)
     fn = _workflow("simulate")
     _warn_start(s)
-    out, rows = fn(s, controller=name, results_dir=results_dir, output=output)
+    out, rows = fn(s, controller=name, results_dir=results_dir, output=output, **_stale_kwargs(allow_stale))
     _print_rows(list(rows), as_json)
     typer.echo(f"wrote {out}", err=True)
 
@@ -383,8 +394,23 @@ def migrate(
         typer.echo(f"{scenario}: already format 2, nothing to do", err=True)
 
 
+def _stale_kwargs(allow_stale: bool) -> dict:
+    """The stale-results keywords of evaluate/simulate, only when given (stand-in workflows
+    of the CLI tests take none)."""
+    return {"allow_stale": True, "warn": _warn} if allow_stale else {}
+
+
+def _sigterm_as_interrupt(signum, frame) -> None:
+    # SIGTERM (kill, a batch system's time limit) takes the Ctrl-C path: the same message,
+    # the same kept work, exit 130
+    raise KeyboardInterrupt
+
+
 def main() -> None:
     """Console entry point (pyproject: rlspaace = rlspaace.cli:main)."""
+    import signal
+
+    signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     app(prog_name="rlspaace")
 
 

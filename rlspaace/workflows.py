@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rlspaace import api, provenance, store
+from rlspaace import api, preflight, provenance, store
 from rlspaace.build import CONTROLLERS, build_plant, controller_rows
 from rlspaace.engine.simulate import SIGNAL_UNITS, SIGNALS
 from rlspaace.errors import UserError
@@ -40,6 +40,7 @@ def _agent_meta(s: Scenario) -> list:
 
 def train(s: Scenario, *, results_dir: Path, max_episodes: int | None = None, progress=None) -> Path:
     """Algorithm 1 on the scenario's training distribution; writes the training file."""
+    preflight.check_training(s, results_dir=results_dir, max_episodes=max_episodes)
     t0 = time.time()
     tables, result, settings = api.train_tables(s, max_episodes=max_episodes, progress=progress)
     tables.check_size()
@@ -64,11 +65,15 @@ def _run_record(name: str, trace) -> store.RunRecord:
     return store.RunRecord(name=name, time_s=trace.t_s, signals=sig, attrs={"wall_s": trace.wall_s})
 
 
-def evaluate(s: Scenario, *, results_dir: Path, controllers: list[str], progress=None) -> list[dict]:
-    """Run the scenario's events with each controller; write the evaluation file; metric rows."""
+@preflight.holding_results_lock("rlspaace evaluate")
+def evaluate(s: Scenario, *, results_dir: Path, controllers: list[str], progress=None, allow_stale: bool = False,
+             warn=None) -> list[dict]:
+    """Run the scenario's events with each controller; write the evaluation file; metric rows.
+    `allow_stale`/`warn`: the stale-results rule of api.load_tables."""
     t0 = time.time()
     rows, runs = [], []
-    tables = api.load_tables(s, results_dir) if "rl-spaace" in controllers else None
+    tables = (api.load_tables(s, results_dir, allow_stale=allow_stale, warn=warn)
+              if "rl-spaace" in controllers else None)
     runner = Runner(s)
     for c in [c for c in CONTROLLERS if c in controllers]:
         if c == "spaace" and s.controllers.spaace is None:
@@ -84,10 +89,13 @@ def evaluate(s: Scenario, *, results_dir: Path, controllers: list[str], progress
     return rows
 
 
-def simulate(s: Scenario, *, controller: str, results_dir: Path, output: Path | None = None) -> tuple[Path, list[dict]]:
+@preflight.holding_results_lock("rlspaace simulate")
+def simulate(s: Scenario, *, controller: str, results_dir: Path, output: Path | None = None,
+             allow_stale: bool = False, warn=None) -> tuple[Path, list[dict]]:
     """One run of the scenario's events with `controller`; (result file, metric rows)."""
     t0 = time.time()
-    tables = api.load_tables(s, results_dir) if controller == "rl-spaace" else None
+    tables = (api.load_tables(s, results_dir, allow_stale=allow_stale, warn=warn)
+              if controller == "rl-spaace" else None)
     trace = api.run_scenario(s, controller, tables)
     rows = api.trace_metrics(s, trace, controller)
     out = Path(output) if output is not None else store.simulation_file(results_dir, s.name, controller)
@@ -143,6 +151,7 @@ SPAACE_GRID_T_PRED_S = (100e-6, 200e-6, 400e-6, 800e-6, 1600e-6, 3200e-6, 6400e-
 TUNE_SEED_OFFSET = 7919
 
 
+@preflight.holding_results_lock("rlspaace tune spaace")
 def tune_spaace(s: Scenario, *, results_dir: Path, progress=None, n_events: int = 8) -> dict:
     """Grid search of SPAACE's m and t_pred on the TRAINING distribution (never the
     evaluation events): the lowest mean peak excursion, S_e breaking ties."""

@@ -8,6 +8,7 @@ the run and Ctrl-C (KeyboardInterrupt) takes effect. Chunking changes no result.
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -19,6 +20,7 @@ from rlspaace.emt.plant import TRACKED, Plant
 from rlspaace.engine import loop as K
 from rlspaace.errors import DivergenceError, NetworkError, UserError
 from rlspaace.rl.tables import AgentTables
+from rlspaace.slots import ERR_BAD_KIND, ERR_NONE, ERR_NONFINITE, ERR_POOL_FULL, ERR_TABLE_SHAPE, ST_ERROR
 from rlspaace.slots import N_PAR as N_SUP_PAR
 from rlspaace.slots import P_COMM_INTERVAL_S, P_DELAY_INTERVALS, make_baseline_par, new_state
 
@@ -70,6 +72,54 @@ class Trace:
 
     def signal(self, inverter: str, name: str) -> np.ndarray:
         return self.inv[:, self.inverter_names.index(inverter), SIGNALS.index(name)]
+
+
+#: environment variable raising (or lowering) the recorder's memory limit, GiB
+MEMORY_LIMIT_ENV = "RLSPAACE_MEMORY_LIMIT_GB"
+#: default limit of one run's recorded waveforms: a quarter of a small 16 GiB machine
+DEFAULT_MEMORY_LIMIT_GB = 4.0
+
+
+class MemoryLimitError(UserError):
+    """A run's recorded waveforms would exceed the memory limit (exit 2, before allocation)."""
+
+
+class ControllerError(UserError):
+    """A supplementary controller flagged an error the run cannot be trusted with (exit 2)."""
+
+
+def memory_limit_bytes() -> int:
+    """The recorder's limit: $RLSPAACE_MEMORY_LIMIT_GB GiB, else DEFAULT_MEMORY_LIMIT_GB."""
+    raw = os.environ.get(MEMORY_LIMIT_ENV, "")
+    if not raw.strip():
+        return int(DEFAULT_MEMORY_LIMIT_GB * 2**30)
+    try:
+        gb = float(raw)
+    except ValueError:
+        gb = float("nan")
+    if not (gb > 0 and math.isfinite(gb)):
+        raise UserError(f"{MEMORY_LIMIT_ENV} = {raw!r}: expected a positive number of GiB")
+    return int(gb * 2**30)
+
+
+def record_bytes(n_rec: int, n_inv: int, n_nodes: int) -> int:
+    """Bytes the recorder allocates: per sample the time, N_REC signals per inverter and one
+    voltage per recorded node, 8 bytes each."""
+    return 8 * int(n_rec) * (1 + int(n_inv) * K.N_REC + int(n_nodes))
+
+
+def check_record_memory(n_rec: int, n_inv: int, n_nodes: int, record_interval_s: float, t_run_s: float) -> int:
+    """record_bytes(...), or MemoryLimitError above memory_limit_bytes(): recording is never
+    decimated silently; the message says how to make the run fit."""
+    need = record_bytes(n_rec, n_inv, n_nodes)
+    limit = memory_limit_bytes()
+    if need > limit:
+        raise MemoryLimitError(
+            f"a run of {t_run_s:g} s recorded every {record_interval_s:g} s keeps {n_rec} samples of "
+            f"{n_inv} inverter(s) x {K.N_REC} signals" + (f" and {n_nodes} node voltages" if n_nodes else "")
+            + f": {need / 2**30:.2f} GiB, above the limit of {limit / 2**30:.2f} GiB; raise "
+            f"simulation.record_interval_s, shorten the run, or set {MEMORY_LIMIT_ENV} higher")
+    return need
 
 
 def steps_of(t_s: float, dt_s: float, what: str) -> int:
@@ -192,6 +242,8 @@ class Simulation:
         if n_steps <= 0:
             raise UserError(f"t_end_s = {t_end_s} s is not after the present time")
         n_rec = n_steps // self.rec_every + 1
+        n_nodes = p.net.n_nodes if self.record_nodes else 0
+        check_record_memory(n_rec, len(p.inverters), n_nodes, self.rec_every * p.dt_s, n_steps * p.dt_s)
         rec = K.Recorder(every=self.rec_every, t=np.full(n_rec, np.nan),
                          inv=np.zeros((n_rec, len(p.inverters), K.N_REC)),
                          v=np.zeros((n_rec, p.net.n_nodes if self.record_nodes else 0)),
@@ -224,13 +276,52 @@ class Simulation:
             m = int(rec.next[0])
             self._last_trace = Trace(t_s=rec.t[:m], inv=rec.inv[:m], v_node_v=rec.v[:m],
                                      inverter_names=self.inv_names, wall_s=self.wall_s)
+        self.check_controller_errors(learn)
         return self._last_trace
+
+    def check_controller_errors(self, learn: bool) -> list[str]:
+        """The supplementary controllers' error flags (st[ST_ERROR]) after a run, per code:
+
+        * ERR_TABLE_SHAPE: the tables do not fit the settings, so the controller passed set
+          points through unchanged and its numbers would be the baseline's: ControllerError.
+        * ERR_BAD_KIND: a settings row of no known controller kind (a build bug): RuntimeError.
+        * ERR_NONFINITE: x or x_sp was NaN/inf at a decision: DivergenceError.
+        * ERR_POOL_FULL: one observed transition was not recorded (learning only; greedy runs
+          never write the pool). Benign for the run itself; returned as a report line, and
+          the trainer, which sizes the pool, decides what to do with it.
+        """
+        reports = []
+        for k, name in enumerate(self.inv_names):
+            code = int(self.sup_st[k, ST_ERROR])
+            if code == ERR_NONE:
+                continue
+            if code == ERR_TABLE_SHAPE:
+                t = self.tables
+                raise ControllerError(
+                    f"inverter {name}: the agent tables ({t.n_agents} agent(s), {t.n_states} states, {t.n_actions} "
+                    f"actions) do not fit its RL-SPAACE settings; its set points were passed through unchanged, "
+                    f"so the run is refused (retrain on this scenario)")
+            if code == ERR_NONFINITE:
+                raise DivergenceError(f"inverter {name}: its tracked variable or set point became NaN or infinite "
+                                      f"before t = {self.step_done * self.plant.dt_s:.6f} s")
+            if code == ERR_POOL_FULL:
+                reports.append(f"inverter {name}: the successor pool was full; a transition was not recorded")
+                continue
+            if code == ERR_BAD_KIND:
+                raise RuntimeError(f"inverter {name}: its controller settings row has no known controller kind")
+            raise RuntimeError(f"inverter {name}: unknown controller error code {code}")
+        self.controller_reports = reports
+        return reports
 
     def _raise_on(self, status: int, diag: np.ndarray) -> None:
         p = self.plant
         if status == K.STATUS_SINGULAR:
-            raise NetworkError(f"singular network matrix at t = {diag[0] * p.dt_s:.6f} s, "
-                               f"node {p._node_name(int(diag[2]))} has no path to ground")
+            # the LU's test is relative to the largest conductance: a floating node, or one
+            # conductance (e.g. a near-zero fault resistance) that dwarfs the rest
+            raise NetworkError(f"singular network matrix at t = {diag[0] * p.dt_s:.6f} s at node "
+                               f"{p._node_name(int(diag[2]))}: it has no path to ground, or the network's "
+                               f"conductances span more than the solver's range (1e14; a fault resistance "
+                               f"must be at least 1e-6 ohm)")
         if status == K.STATUS_DIVERGED:
             t = diag[0] * p.dt_s
             if diag[1] == 0:

@@ -192,6 +192,15 @@ class LoadEnergisation(_Event):
         return Terms(shunts=[self.shunt(name)], actions=acts)
 
 
+#: Smallest fault resistance the EMT solver supports, ohm. Its LU declares a 3 x 3 pivot block
+#: singular when det <= (1e-14 * max|G|)^3 (rlspaace.emt.kernel, sparse_lu.factor): a fault
+#: conductance 1/R sets max|G|, so below some R every ordinary block looks singular, which the
+#: solver reports as "no path to ground". Measured on cigre_mv_eu at dt 10 us: 1e-12 ohm fails,
+#: 1e-9 ohm runs; 1e-6 ohm keeps a factor 1000 of margin and is far below any real bolted
+#: fault (milliohms).
+FAULT_MIN_RESISTANCE_OHM = 1e-6
+
+
 class Fault(_Event):
     kind: Literal["fault"] = Field(description="a shunt fault through a resistance")
     bus: int = Field(description="faulted bus")
@@ -200,7 +209,8 @@ class Fault(_Event):
         None, description="faulted phases: a/b/c (single_line_to_ground), ab/bc/ca (line_to_line, "
         "double_line_to_ground); default a, ab; three_phase: abc",
     )
-    resistance_ohm: float = Field(gt=0, description="fault resistance per faulted phase, ohm")
+    resistance_ohm: float = Field(ge=FAULT_MIN_RESISTANCE_OHM, description="fault resistance per faulted phase, ohm "
+                                  "(at least 1e-6: the solver's conductance range)")
     clear_after_s: float | None = Field(None, gt=0, description="time after t_s the fault is cleared, s (default never)")
 
     @model_validator(mode="after")
@@ -425,7 +435,8 @@ class FaultDistribution(_DisturbanceDistribution):
         None, description="faulted phases; default: drawn uniformly from the type's (a/b/c, ab/bc/ca); "
         "a single-line-to-ground default before format 2 was phase a",
     )
-    resistance_min_ohm: float = Field(0.01, gt=0, description="lower end of the uniform fault resistance, ohm")
+    resistance_min_ohm: float = Field(0.01, ge=FAULT_MIN_RESISTANCE_OHM,
+                                      description="lower end of the uniform fault resistance, ohm (at least 1e-6)")
     resistance_max_ohm: float = Field(10.0, gt=0, description="upper end of the uniform fault resistance, ohm")
     clear_after_min_s: float | None = Field(None, gt=0, description="lower end of a uniform clearing time after the fault, s (default never cleared)")
     clear_after_max_s: float | None = Field(None, gt=0, description="upper end of the uniform clearing time, s")

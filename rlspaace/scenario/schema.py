@@ -249,11 +249,45 @@ class Scenario(Model):
             for b in event_buses(d):
                 if b not in mv:
                     issues.append((f"training.distributions[{i}].bus", unknown(b, mv, f"an MV bus of {net.name}")))
+        issues.extend(self._sampling_issues())
         if self.name in RESERVED_NAMES:
             issues.append(("name", f"{self.name!r} is reserved by the results folder (reserved: {list(RESERVED_NAMES)})"))
         if issues:
             raise ScenarioConsistencyError(issues)
         return self
+
+    def _sampling_issues(self) -> list[tuple[str, str]]:
+        """Relations between the intervals that the engine and the metrics rely on."""
+        issues: list[tuple[str, str]] = []
+        sim = self.simulation
+        record = sim.record_interval_effective_s
+        windows = self.evaluation_run().windows()
+        tr = self.training
+        for i, inv in enumerate(self.inverters):
+            if inv.comm_interval_s is not None and inv.comm_interval_s > sim.t_end_s:
+                issues.append((f"inverters[{i}].comm_interval_s", (
+                    f"comm_interval_s = {inv.comm_interval_s!r} is longer than the run t_end_s = {sim.t_end_s!r}")))
+        for i, inv in enumerate(self.supervised_inverters):
+            comm = self.comm_interval_of(inv.name)
+            # S_e and the actuator metrics read the samples at t = j * comm: the recorded grid
+            # must contain them (one interval a whole multiple of the other)
+            if multiple_of(record, comm) is None and multiple_of(comm, record) is None:
+                issues.append(("simulation.record_interval_s", (
+                    f"record_interval_s = {record!r} and {inv.name}'s comm_interval_s = {comm!r}: one must be an "
+                    f"integer multiple of the other, or no recorded sample falls on the decision instants")))
+            for ev, window in windows:
+                if window < 2 * comm and window >= 2 * record:
+                    issues.append(("simulation.metric_window_s" if sim.metric_window_s else "events", (
+                        f"{ev.display_name}: its metric window is {window:g} s, shorter than two of {inv.name}'s "
+                        f"communication intervals ({2 * comm:g} s); the controller cannot act in it")))
+            # training episodes (and the tuner's runs) are recorded at simulation.comm_interval_s
+            # and scored over post_event_s
+            need = 2 * max(comm, sim.comm_interval_s)
+            if tr.post_event_s < need:
+                issues.append(("training.post_event_s", (
+                    f"post_event_s = {tr.post_event_s!r} is shorter than two communication intervals ({need:g} s): "
+                    "an episode would end before its controller decides twice")))
+        return issues
 
     # -- conveniences for the engine and the CLI --------------------------------------
     @property

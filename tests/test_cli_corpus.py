@@ -1,0 +1,347 @@
+"""A corpus of bad inputs and faults driven through the CLI (issue 13, Done when).
+
+Every case asserts: exit 0 or 2 (never 1, never a traceback), the words of its message,
+and that the results trained before the case are intact (the training file verifies and
+holds the same tables, bit for bit).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from rlspaace import cli, store
+
+ROOT = Path(__file__).resolve().parents[1]
+CASE1_TEXT = (ROOT / "scenarios" / "case1.yaml").read_text()
+runner = CliRunner()
+
+
+def invoke(*args, env=None):
+    return runner.invoke(cli.app, [str(a) for a in args], env=env)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A results folder with case1 trained for one episode, and a snapshot of its tables."""
+    base = tmp_path_factory.mktemp("corpus")
+    scen = base / "case1.yaml"
+    scen.write_text(CASE1_TEXT)
+    results = base / "results"
+    r = invoke("train", scen, "--results-dir", results, "--max-episodes", 1)
+    assert r.exit_code == 0, r.output
+    path = store.training_file(results, "case1")
+    return {"base": base, "scenario": scen, "results": results, "file": path,
+            "tables": store.read_tables(path, extra_capacity=0).to_dict()}
+
+
+def variant(dest: Path, *pairs) -> Path:
+    """case1.yaml with each (old, new) text replacement applied once (each must match)."""
+    text = CASE1_TEXT
+    for old, new in pairs:
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    dest.write_text(text)
+    return dest
+
+
+def check(r, code: int, *words: str):
+    assert r.exit_code == code, f"exit {r.exit_code}, expected {code}:\n{r.output}"
+    assert "Traceback" not in r.output
+    if r.exception is not None and not isinstance(r.exception, SystemExit):
+        raise AssertionError(f"exception escaped: {r.exception!r}")
+    for w in words:
+        assert w in r.output, f"{w!r} not in:\n{r.output}"
+
+
+def intact(t):
+    assert store.verify(t["file"], "training") > 0
+    now = store.read_tables(t["file"], extra_capacity=0).to_dict()
+    assert now.keys() == t["tables"].keys()
+    for k in now:
+        assert np.array_equal(now[k], t["tables"][k]), k
+
+
+# -- scenario files that must not validate (each command refuses before any work) -------------
+BAD_SCENARIOS = {
+    "name-dotdot": ([("name: case1", "name: '..'")], "name"),
+    "name-last_scenario": ([("name: case1", "name: last_scenario")], "reserved"),
+    "name-figures": ([("name: case1", "name: figures")], "reserved"),
+    "name-300-chars": ([("name: case1", "name: " + "n" * 300)], "name"),
+    "name-slash": ([("name: case1", "name: a/b")], "name"),
+    "name-hidden": ([("name: case1", "name: .hidden")], "name"),
+    "seed-bool": ([("seed: 1", "seed: true")], "seed"),
+    "seed-2**64": ([("seed: 1", f"seed: {2**64}")], "seed"),
+    "seed-negative": ([("seed: 1", "seed: -1")], "seed"),
+    "seed-float": ([("seed: 1", "seed: 1.5")], "seed"),
+    "seed-string": ([("seed: 1", "seed: '1'")], "seed"),
+    "t_end-1e6": ([("t_end_s: 0.3", "t_end_s: 1.0e6")], "t_end_s"),
+    "post_event-1e4": ([("post_event_s: 0.06", "post_event_s: 1.0e4")], "post_event_s"),
+    "post_event-below-two-decisions": ([("post_event_s: 0.06", "post_event_s: 1.0e-4")], "post_event_s"),
+    "metric_window-1e-9": ([("  comm_interval_s: 1.0e-4", "  comm_interval_s: 1.0e-4\n  metric_window_s: 1.0e-9")],
+                           "metric window"),
+    "record_interval-10s": ([("  comm_interval_s: 1.0e-4", "  comm_interval_s: 1.0e-4\n  record_interval_s: 10.0")],
+                            "record_interval_s"),
+    "record-not-on-decision-grid": ([("  comm_interval_s: 1.0e-4",
+                                      "  comm_interval_s: 1.0e-4\n  record_interval_s: 3.0e-5")], "integer multiple"),
+    "comm_interval-1s": ([("  comm_interval_s: 1.0e-4        # RL-SPAACE and SPAACE, 100 us", "  comm_interval_s: 1.0")],
+                         "comm_interval_s"),
+    "comm-not-multiple-of-dt": ([("  comm_interval_s: 1.0e-4", "  comm_interval_s: 1.5e-5")], "integer multiple"),
+    "event-after-end": ([("t_s: 0.25, inverter", "t_s: 0.4, inverter")], "t_end_s"),
+    "unknown-event-kind": ([("{kind: setpoint_step, label: decrease", "{kind: setpoint_jump, label: decrease")],
+                           "setpoint_jump"),
+    "unknown-inverter-in-event": ([("t_s: 0.25, inverter: IBR1", "t_s: 0.25, inverter: IBR9")], "IBR9"),
+    "unknown-bus": ([("  - name: IBR1                   # bus 1, 6 MVA", "  - name: IBR1\n    bus: 99")], "99"),
+    "unknown-network": ([("network: cigre_mv_na", "network: cigre_hv_xx")], "cigre_hv_xx"),
+    "unknown-switch": ([("S4: closed}", "S4: closed, S9: open}")], "S9"),
+    "fault-resistance-1e-12": ([("events:\n", "events:\n  - {kind: fault, t_s: 0.28, bus: 5, resistance_ohm: 1.0e-12}\n")],
+                               "resistance_ohm"),
+    "negative-dt": ([("dt_s: 1.0e-5", "dt_s: -1.0e-5")], "dt_s"),
+    "unknown-key": ([("  load_scale: 1.0", "  load_scal: 1.0")], "load_scale"),
+    "yaml-syntax": ([("events:\n", "events: [\n")], ""),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_SCENARIOS))
+def test_bad_scenario_refused_by_train(trained, tmp_path, case):
+    pairs, word = BAD_SCENARIOS[case]
+    f = variant(tmp_path / "bad.yaml", *pairs)
+    r = invoke("train", f, "--results-dir", trained["results"], "--max-episodes", 1)
+    check(r, 2, "error:", word)
+    assert str(f) in r.output or "bad.yaml" in r.output
+    intact(trained)
+
+
+@pytest.mark.parametrize("content", [b"", b"\x00\xff\xfe garbage \x89HDF", b"- just\n- a list\n", b"name: [unclosed\n"],
+                         ids=["empty", "binary", "top-level-list", "unclosed-flow"])
+def test_unreadable_scenario_file(trained, tmp_path, content):
+    f = tmp_path / "odd.yaml"
+    f.write_bytes(content)
+    check(invoke("evaluate", f, "--results-dir", trained["results"]), 2, "error:")
+    intact(trained)
+
+
+def test_missing_scenario_file(trained, tmp_path):
+    check(invoke("simulate", tmp_path / "nope.yaml", "--results-dir", trained["results"]), 2, "nope.yaml")
+    intact(trained)
+
+
+def test_scenario_path_is_a_directory(trained, tmp_path):
+    check(invoke("validate", tmp_path), 2, "error:")
+    intact(trained)
+
+
+# -- training files that do not fit, or were trained on another text -----------------------------
+MISFITS = {
+    "bins": ([("  rl_spaace:\n", "  rl_spaace:\n    n_e_bins: 7\n")], "e bins 25 in the file, 7 in the scenario"),
+    "de-bins": ([("  rl_spaace:\n", "  rl_spaace:\n    n_de_bins: 50\n")], "de/dt bins 100 in the file, 50"),
+    "actions": ([("actions_m: [0.0, 0.2375, 0.475, 0.7125, 0.95]", "actions_m: [0.0, 0.5, 0.95]")], "actions"),
+    "e-range": ([("e_range: [-0.7, 1.05]", "e_range: [-0.5, 1.05]")], "e range"),
+    "other-inverter": ([("- name: IBR1                   # bus 1, 6 MVA", "- name: IBR2"),
+                        ("S2: open", "S2: closed"), ("inverter: IBR1, variable: i_d, value_pu: 1.0",
+                                                     "inverter: IBR2, variable: i_d, value_pu: 1.0"),
+                        ("inverter: IBR1, variable: i_d, value_pu: 0.2", "inverter: IBR2, variable: i_d, value_pu: 0.2")],
+                       "no agent for IBR2"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(MISFITS))
+def test_training_file_that_does_not_fit_is_refused(trained, tmp_path, case):
+    pairs, word = MISFITS[case]
+    f = variant(tmp_path / "other.yaml", *pairs)
+    r = invoke("compare", "baseline", "-s", f, "--results-dir", trained["results"])
+    check(r, 2, "does not fit", str(trained["file"]), "other.yaml", word)
+    intact(trained)
+
+
+@pytest.mark.parametrize("pairs", [[("seed: 1", "seed: 2")],
+                                   [("description: IBR1", "description: another case under the same name, IBR1")]],
+                         ids=["other-seed", "other-case-same-name"])
+def test_stale_training_file_refused_without_allow_stale(trained, tmp_path, pairs):
+    f = variant(tmp_path / "stale.yaml", *pairs)
+    check(invoke("evaluate", f, "--results-dir", trained["results"]), 2, "another scenario text", "--allow-stale")
+    intact(trained)
+
+
+def test_stale_training_file_with_allow_stale_warns(trained, tmp_path):
+    f = variant(tmp_path / "stale.yaml", ("seed: 1", "seed: 3"))
+    r = invoke("simulate", f, "-c", "rl-spaace", "--allow-stale", "--results-dir", trained["results"],
+               "-o", tmp_path / "sim.h5")
+    check(r, 0, "warning:", "another scenario text")
+    assert store.verify(tmp_path / "sim.h5", "simulation") > 0
+    intact(trained)
+
+
+def test_last_scenario_changed_since_training(trained, tmp_path):
+    results = tmp_path / "results"
+    shutil.copytree(trained["results"], results)
+    changed = variant(tmp_path / "case1.yaml", ("seed: 1", "seed: 5"))
+    last = store.read_last_scenario(trained["results"])
+    store.write_last_scenario(results, scenario_path=changed, scenario_name="case1",
+                              scenario_sha256=last.scenario_sha256, results_file=store.training_file(results, "case1"))
+    check(invoke("evaluate", "--results-dir", results), 2, "has changed since it was trained", "--allow-stale")
+    intact(trained)
+
+
+# -- broken result files ---------------------------------------------------------------------------
+def _broken_copy(trained, tmp_path, how: str) -> Path:
+    results = tmp_path / "results"
+    shutil.copytree(trained["results"], results)
+    f = store.training_file(results, "case1")
+    data = f.read_bytes()
+    if how == "truncated":
+        f.write_bytes(data[: len(data) // 2])
+    elif how == "empty":
+        f.write_bytes(b"")
+    elif how == "garbage":
+        f.write_bytes(np.random.default_rng(0).bytes(len(data)))
+    elif how == "directory":
+        f.unlink()
+        f.mkdir()
+    elif how == "bitflip-q":
+        with h5py.File(f, "r") as h:
+            info = h["agents/IBR1/increase/q"].id.get_chunk_info(0)
+        raw = bytearray(data)
+        raw[info.byte_offset + info.size // 2] ^= 0x40
+        f.write_bytes(bytes(raw))
+    elif how == "nan-in-q":
+        with h5py.File(f, "r+") as h:
+            q = h["agents/IBR1/increase/q"]
+            a = q[()]
+            a.flat[0] = np.nan
+            q[...] = a
+    return results
+
+
+@pytest.mark.parametrize("how", ["truncated", "empty", "garbage", "directory", "bitflip-q", "nan-in-q"])
+def test_broken_training_file_for_evaluate(trained, tmp_path, how):
+    results = _broken_copy(trained, tmp_path, how)
+    r = invoke("evaluate", trained["scenario"], "--results-dir", results)
+    check(r, 2, "error:", "training.h5")
+    intact(trained)
+
+
+@pytest.mark.parametrize("how", ["truncated", "empty", "garbage", "directory"])
+def test_broken_training_file_for_plot(trained, tmp_path, how):
+    results = _broken_copy(trained, tmp_path, how)
+    r = invoke("plot", store.training_file(results, "case1"), "--out", tmp_path / "figs")
+    check(r, 2, "error:")
+    intact(trained)
+
+
+def test_plot_of_a_missing_file(trained, tmp_path):
+    check(invoke("plot", tmp_path / "none.h5"), 2, "no such result file")
+    intact(trained)
+
+
+def test_plot_of_an_empty_hdf5_file(trained, tmp_path):
+    f = tmp_path / "empty.h5"
+    h5py.File(f, "w").close()
+    check(invoke("plot", f, "--out", tmp_path / "figs"), 2, "error:", "empty.h5")
+    intact(trained)
+
+
+@pytest.mark.parametrize("pointer", ["directory", "garbage"])
+def test_broken_last_scenario(trained, tmp_path, pointer):
+    results = tmp_path / "results"
+    shutil.copytree(trained["results"], results)
+    p = results / store.LAST_SCENARIO_FILE
+    p.unlink()
+    if pointer == "directory":
+        p.mkdir()
+    else:
+        p.write_text("{not json")
+    check(invoke("evaluate", "--results-dir", results), 2, "last_scenario")
+    intact(trained)
+
+
+def test_evaluate_before_any_training(trained, tmp_path):
+    check(invoke("evaluate", trained["scenario"], "--results-dir", tmp_path / "fresh"), 2, "no trained agent")
+    intact(trained)
+
+
+# -- resources and odd results folders -------------------------------------------------------------
+def test_simulate_beyond_the_memory_limit(trained, tmp_path):
+    f = variant(tmp_path / "long.yaml", ("t_end_s: 0.3", "t_end_s: 3600.0"))
+    r = invoke("simulate", f, "--results-dir", trained["results"])
+    check(r, 2, "GiB", "RLSPAACE_MEMORY_LIMIT_GB")
+    assert not (trained["results"] / "case1" / "simulate-baseline.h5").exists()
+    intact(trained)
+
+
+def test_memory_limit_variable_that_is_not_a_number(trained, tmp_path):
+    r = invoke("simulate", trained["scenario"], "--results-dir", tmp_path, env={"RLSPAACE_MEMORY_LIMIT_GB": "lots"})
+    check(r, 2, "RLSPAACE_MEMORY_LIMIT_GB")
+    intact(trained)
+
+
+def test_train_tables_too_large_refused_before_the_first_episode(trained, tmp_path):
+    f = variant(tmp_path / "huge.yaml", ("  rl_spaace:\n", "  rl_spaace:\n    n_e_bins: 1000\n    n_de_bins: 1000\n"))
+    r = invoke("train", f, "--results-dir", tmp_path / "res")
+    check(r, 2, "MiB", "n_e_bins")
+    assert "episode 1" not in r.output
+    intact(trained)
+
+
+def test_results_folder_under_a_file(trained, tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    r = invoke("train", trained["scenario"], "--results-dir", blocker / "results", "--max-episodes", 1)
+    check(r, 2, "cannot be written")
+    assert "episode 1" not in r.output
+    intact(trained)
+
+
+def test_simulate_output_is_a_directory(trained, tmp_path):
+    r = invoke("simulate", trained["scenario"], "-o", tmp_path, "--results-dir", trained["results"])
+    check(r, 2, "is a directory")
+    intact(trained)
+
+
+def test_unknown_controller(trained):
+    check(invoke("simulate", trained["scenario"], "-c", "rl_spaaace", "--results-dir", trained["results"]), 2,
+          "did you mean")
+    intact(trained)
+
+
+def test_zero_episodes_option(trained):
+    check(invoke("train", trained["scenario"], "--results-dir", trained["results"], "--max-episodes", 0), 2)
+    intact(trained)
+
+
+def test_second_concurrent_run_of_the_same_name_is_refused(trained, tmp_path):
+    folder = store.scenario_dir(trained["results"], "case1")
+    ready = tmp_path / "ready"
+    holder = subprocess.Popen([sys.executable, "-c", (
+        "import sys, time, pathlib\nfrom rlspaace import store\n"
+        f"with store.results_lock({str(folder)!r}, 'rlspaace train (test holder)'):\n"
+        f"    pathlib.Path({str(ready)!r}).write_text('1')\n    time.sleep(60)\n")])
+    try:
+        for _ in range(200):
+            if ready.exists():
+                break
+            time.sleep(0.05)
+        assert ready.exists()
+        r = invoke("evaluate", trained["scenario"], "--results-dir", trained["results"])
+        check(r, 2, "another rlspaace process", "test holder")
+        r = invoke("train", trained["scenario"], "--results-dir", trained["results"], "--max-episodes", 1)
+        check(r, 2, "another rlspaace process")
+        assert "episode 1" not in r.output
+    finally:
+        holder.kill()
+        holder.wait()
+    intact(trained)
+
+
+def test_corpus_size():
+    n = (len(BAD_SCENARIOS) + 4 + 2 + len(MISFITS) + 2 + 2 + 6 + 4 + 2 + 2 + 1 + 2 + 1 + 1 + 1 + 1 + 1 + 1 + 1)
+    assert n >= 40
