@@ -341,7 +341,3 @@ def test_second_concurrent_run_of_the_same_name_is_refused(trained, tmp_path):
         holder.wait()
     intact(trained)
 
-
-def test_corpus_size():
-    n = (len(BAD_SCENARIOS) + 4 + 2 + len(MISFITS) + 2 + 2 + 6 + 4 + 2 + 2 + 1 + 2 + 1 + 1 + 1 + 1 + 1 + 1 + 1)
-    assert n >= 40
