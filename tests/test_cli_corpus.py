@@ -104,7 +104,11 @@ BAD_SCENARIOS = {
     "unknown-network": ([("network: cigre_mv_na", "network: cigre_hv_xx")], "cigre_hv_xx"),
     "unknown-switch": ([("S4: closed}", "S4: closed, S9: open}")], "S9"),
     "fault-resistance-1e-12": ([("events:\n", "events:\n  - {kind: fault, t_s: 0.28, bus: 5, resistance_ohm: 1.0e-12}\n")],
-                               "resistance_ohm"),
+                               "smallest fault resistance the EMT solver supports, 1e-06 ohm"),
+    "fault-distribution-resistance-1e-9": ([("    - {kind: setpoint_decrease, from_pu: 1.0, to_min_pu: 0.1, to_max_pu: 1.0}",
+                                             "    - {kind: setpoint_decrease, from_pu: 1.0, to_min_pu: 0.1, to_max_pu: 1.0}\n"
+                                             "    - {kind: fault, bus: 5, resistance_min_ohm: 1.0e-9}")],
+                                           "resistance_min_ohm"),
     "negative-dt": ([("dt_s: 1.0e-5", "dt_s: -1.0e-5")], "dt_s"),
     "unknown-key": ([("  load_scale: 1.0", "  load_scal: 1.0")], "load_scale"),
     "yaml-syntax": ([("events:\n", "events: [\n")], ""),

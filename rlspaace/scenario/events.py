@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from typing import Annotated, Any, Literal, Protocol, Union
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from rlspaace.scenario.base import Model, nested_error
 from rlspaace.scenario.inverters import Variable
@@ -201,6 +201,16 @@ class LoadEnergisation(_Event):
 FAULT_MIN_RESISTANCE_OHM = 1e-6
 
 
+def _fault_resistance(value: float) -> float:
+    if value < FAULT_MIN_RESISTANCE_OHM:
+        raise ValueError(
+            f"{value!r} ohm is below the smallest fault resistance the EMT solver supports, "
+            f"{FAULT_MIN_RESISTANCE_OHM:g} ohm: its conductance would exceed the solver's range (its pivot test "
+            f"would report the network singular, 'no path to ground'); use {FAULT_MIN_RESISTANCE_OHM:g} ohm or more "
+            "for a bolted fault")
+    return value
+
+
 class Fault(_Event):
     kind: Literal["fault"] = Field(description="a shunt fault through a resistance")
     bus: int = Field(description="faulted bus")
@@ -209,8 +219,9 @@ class Fault(_Event):
         None, description="faulted phases: a/b/c (single_line_to_ground), ab/bc/ca (line_to_line, "
         "double_line_to_ground); default a, ab; three_phase: abc",
     )
-    resistance_ohm: float = Field(ge=FAULT_MIN_RESISTANCE_OHM, description="fault resistance per faulted phase, ohm "
+    resistance_ohm: float = Field(gt=0, description="fault resistance per faulted phase, ohm "
                                   "(at least 1e-6: the solver's conductance range)")
+    _min_resistance = field_validator("resistance_ohm")(_fault_resistance)
     clear_after_s: float | None = Field(None, gt=0, description="time after t_s the fault is cleared, s (default never)")
 
     @model_validator(mode="after")
@@ -435,8 +446,9 @@ class FaultDistribution(_DisturbanceDistribution):
         None, description="faulted phases; default: drawn uniformly from the type's (a/b/c, ab/bc/ca); "
         "a single-line-to-ground default before format 2 was phase a",
     )
-    resistance_min_ohm: float = Field(0.01, ge=FAULT_MIN_RESISTANCE_OHM,
+    resistance_min_ohm: float = Field(0.01, gt=0,
                                       description="lower end of the uniform fault resistance, ohm (at least 1e-6)")
+    _min_resistance = field_validator("resistance_min_ohm")(_fault_resistance)
     resistance_max_ohm: float = Field(10.0, gt=0, description="upper end of the uniform fault resistance, ohm")
     clear_after_min_s: float | None = Field(None, gt=0, description="lower end of a uniform clearing time after the fault, s (default never cleared)")
     clear_after_max_s: float | None = Field(None, gt=0, description="upper end of the uniform clearing time, s")
