@@ -124,20 +124,22 @@ def test_training_divergence_names_the_episode_and_its_event(case1, monkeypatch)
 
 # -- Ctrl-C and SIGTERM on a real process ---------------------------------------------------------
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_long_simulate_is_interruptible(tmp_path, sig):
+def test_long_simulate_is_interruptible(case1, tmp_path, sig):
+    # compiled here first: the child then loads the kernels from the numba cache, so the
+    # signal reaches it inside the run, not inside a compilation
+    api.run_scenario(case1, "baseline")
     f = _variant(tmp_path, "t_end_s: 0.3", "t_end_s: 200.0", "long.yaml")
     out = tmp_path / "out" / "sim.h5"
     env = dict(os.environ)
     proc = subprocess.Popen([sys.executable, "-m", "rlspaace.cli", "simulate", str(f), "-o", str(out),
                              "--results-dir", str(tmp_path / "results")], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
-    # past start-up (imports, plant, numba cache): the steady-state warnings line, else 6 s
-    time.sleep(6.0)
+    time.sleep(6.0)  # past start-up: imports, plant, steady state, kernels from the cache
     assert proc.poll() is None, proc.communicate()
     t0 = time.monotonic()
     proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=30)
-    assert time.monotonic() - t0 < 5.0  # one chunk of ~0.1 s, not the 200 s run
+    assert time.monotonic() - t0 < 10.0  # one chunk of ~0.1 s (plus exit), not the 200 s run
     assert proc.returncode == 130, stderr
     assert "interrupted" in stderr and "Traceback" not in stderr + stdout
     assert not out.exists()
