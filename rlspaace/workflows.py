@@ -12,32 +12,16 @@ from pathlib import Path
 
 import numpy as np
 
-from rlspaace import api, preflight, provenance, store
+from rlspaace import api, preflight, provenance, store, table_fit
 from rlspaace.build import CONTROLLERS, build_plant, controller_rows
 from rlspaace.engine.simulate import SIGNAL_UNITS, SIGNALS
 from rlspaace.errors import UserError
 from rlspaace.rl.tables import AgentTables
 from rlspaace.runner import Runner, TrainingEpisodes
-from rlspaace.scenario.schema import PARADIGMS, Scenario
+from rlspaace.scenario.schema import Scenario
 
 
 # -- training --------------------------------------------------------------------------------
-def _agent_meta(s: Scenario) -> list:
-    """What the store records of each agent (one per supervised inverter) and paradigm."""
-    out = []
-    for g, inv in enumerate(s.supervised_inverters):
-        rl = s.rl_spaace_of(inv.name)
-        for name in PARADIGMS:
-            p = getattr(rl.paradigms, name)
-            out.append(store.AgentMeta(
-                inverter=inv.name, paradigm=name, agent_index=g, actions_m=tuple(p.actions_m),
-                n_e=rl.n_e_bins, n_de=rl.n_de_bins, e_range=tuple(p.e_range),
-                de_dt_range_per_s=tuple(p.de_dt_range_per_s), normalise_by=p.normalise_by,
-                action_reference=p.action_reference,
-            ))
-    return out
-
-
 def train(s: Scenario, *, results_dir: Path, max_episodes: int | None = None, progress=None) -> Path:
     """Algorithm 1 on the scenario's training distribution; writes the training file."""
     preflight.check_training(s, results_dir=results_dir, max_episodes=max_episodes)
@@ -50,7 +34,7 @@ def train(s: Scenario, *, results_dir: Path, max_episodes: int | None = None, pr
     hyper = {"trainer": json.dumps(asdict(settings)), "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
              "converged": int(result.converged), "episodes": result.episodes}
     with store.results_lock(out.parent, "rlspaace train"):
-        store.write_training(out, provenance=prov, hyperparameters=hyper, tables=tables, agents=_agent_meta(s),
+        store.write_training(out, provenance=prov, hyperparameters=hyper, tables=tables, agents=table_fit.scenario_agent_metas(s),
                              curve=result.curve)
     return out
 

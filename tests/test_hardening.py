@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlspaace import api, preflight, table_fit, workflows
+from rlspaace import api, preflight, store, table_fit, workflows
 from rlspaace.build import new_tables
 from rlspaace.engine.simulate import MemoryLimitError, ControllerError, K, record_bytes
 from rlspaace.errors import DivergenceError
@@ -52,8 +52,9 @@ def test_fitting_tables_run_without_a_flag(case1):
     assert trace.t_s.size > 2
 
 
-def test_table_fit_expects_what_train_writes(case1):
-    assert table_fit.scenario_agent_metas(case1) == workflows._agent_meta(case1)
+def test_table_fit_expects_what_train_writes(case1, tmp_path):
+    path = workflows.train(case1, results_dir=tmp_path, max_episodes=2)
+    assert store.read_agent_metas(path) == table_fit.scenario_agent_metas(case1)
 
 
 # -- pre-flight -----------------------------------------------------------------------------------
