@@ -14,8 +14,8 @@ from rlspaace.rl.tables import AgentTables
 from rlspaace.scenario.schema import PARADIGMS, Scenario
 from rlspaace.slots import DIST_SCALE_FIXED, DIST_SCALE_SETPOINT, SPAACE_KEYWORDS, make_par
 
-CONTROLLERS = ("baseline", "spaace", "rl-spaace")
-_KIND = {"baseline": "baseline", "spaace": "spaace", "rl-spaace": "rl_spaace"}
+CONTROLLERS = ("baseline", "spaace", "rl-spaace", "spaace-tuned")
+_KIND = {"baseline": "baseline", "spaace": "spaace", "rl-spaace": "rl_spaace", "spaace-tuned": "spaace"}
 
 
 def network_of(s: Scenario):
@@ -80,9 +80,12 @@ def agent_index(s: Scenario) -> dict[str, int]:
 
 
 def controller_rows(s: Scenario, controller: str, spaace_override: dict | None = None) -> np.ndarray:
-    """One decide() settings row per inverter for `controller` (baseline / spaace / rl-spaace)."""
+    """One decide() settings row per inverter for `controller` (baseline / spaace / rl-spaace /
+    spaace-tuned: SPAACE with the tuned (m, t_pred_s) given as `spaace_override`)."""
     if controller not in CONTROLLERS:
         raise ValueError(controller)
+    if controller == "spaace-tuned" and not spaace_override:
+        raise ValueError("spaace-tuned needs its tuned setting as spaace_override (rlspaace.spaace_tuning)")
     agents = agent_index(s)
     rows = []
     for inv in s.inverters:

@@ -38,8 +38,9 @@ from rlspaace.errors import DivergenceError, Interrupted, UserError
 
 WORKFLOWS = ("train", "evaluate", "simulate", "plot", "bench", "tune_spaace", "steady_state", "start_warnings",
              "migrate")
-CONTROLLERS = ("baseline", "spaace", "rl-spaace")
-_ALIASES = {"rl_spaace": "rl-spaace", "rlspaace": "rl-spaace", "rl": "rl-spaace", "none": "baseline"}
+CONTROLLERS = ("baseline", "spaace", "rl-spaace", "spaace-tuned")
+_ALIASES = {"rl_spaace": "rl-spaace", "rlspaace": "rl-spaace", "rl": "rl-spaace", "none": "baseline",
+            "spaace_tuned": "spaace-tuned", "tuned": "spaace-tuned"}
 DEFAULT_RESULTS = os.environ.get("RLSPAACE_RESULTS", "results")
 #: exit code of a command stopped by Ctrl-C or SIGTERM (128 + SIGINT, the shell convention)
 EXIT_INTERRUPTED = 130
@@ -164,6 +165,31 @@ def _print_rows(rows: list[dict], as_json: bool) -> None:
 
 
 ResultsDir = typer.Option(Path(DEFAULT_RESULTS), "--results-dir", help="directory of result files")
+#: where every column of the metric tables is defined (shown in the commands' --help)
+COLUMNS_HELP = ("Columns (docs/metrics.md): peak % is the paper's peak overshoot/undershoot; over/under % the "
+                "worst excursion past the target after the first crossing; rebound % after first settling; "
+                "S_e the paper's error sum; violations the separate excursions beyond the limit band past the "
+                "target; t_peak_s (JSON) is counted from the event.")
+
+
+def _with_bar(label: str, verbose: bool, call: Callable):
+    """`call(bar)` with a progress bar on stderr (every report as a line with -v)."""
+    from rlspaace.progress_bar import ProgressBar
+
+    with ProgressBar(label, verbose=verbose, echo=lambda text: typer.echo(text, err=True)) as bar:
+        return call(bar)
+
+
+def _after_training(s, out: Path, results_dir: Path, max_episodes, seeds, verbose: bool) -> None:
+    """The training summary, and with --seeds K the other seeds and their spread."""
+    from rlspaace import robustness as R
+
+    typer.echo(R.format_training_summary(R.training_summary(s, out)), err=True)
+    if seeds is not None and seeds > 1:
+        study = _with_bar(f"seeds {s.seed + 1}..{s.seed + seeds - 1}", verbose, lambda bar: R.seed_study(
+            s, seeds, results_dir=results_dir, trained_file=out, max_episodes=max_episodes,
+            progress=lambda seed, info: bar.episode({"seed": seed, **info})))
+        typer.echo(R.format_seed_spread(study["spread"]))
 
 
 # --------------------------------------------------------------------------------------
@@ -216,39 +242,63 @@ def train(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     results_dir: Path = ResultsDir,
     max_episodes: Optional[int] = typer.Option(None, "--max-episodes", min=1, help="override the episode budget"),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="override the scenario's seed (recorded in the "
+                                       "training file's provenance)"),
+    seeds: Optional[int] = typer.Option(None, "--seeds", min=1, help="train K seeds (seed, seed+1, ...) side by side "
+                                        "under results/<name>/seeds/<seed>/ and report their spread and outliers"),
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per episode instead of a progress bar"),
 ) -> None:
-    """Learn RL-SPAACE policies for the scenario's supervised inverters."""
+    """Learn RL-SPAACE policies for the scenario's supervised inverters; ends with a summary."""
     from rlspaace.store import write_last_scenario
 
     s = _load(scenario)
+    if seed is not None:
+        from rlspaace.robustness import with_seed
+
+        s = with_seed(s, seed)
     fn = _workflow("train")
     _warn_start(s)
-    out = Path(fn(s, results_dir=results_dir, max_episodes=max_episodes, progress=_progress))
+    out = Path(_with_bar("training", verbose, lambda bar: fn(s, results_dir=results_dir, max_episodes=max_episodes,
+                                                             progress=bar.episode)))
     write_last_scenario(
         results_dir, scenario_path=scenario, scenario_name=s.name, scenario_sha256=s.source_sha256, results_file=out
     )
     typer.echo(f"trained: {out}")
+    _after_training(s, out, results_dir, max_episodes, seeds, verbose)
 
 
-@app.command()
+@app.command(epilog=COLUMNS_HELP)
 @_handles_user_errors
 def evaluate(
     scenario: Optional[Path] = typer.Argument(None, help="scenario YAML file (default: the one trained last)"),
     results_dir: Path = ResultsDir,
     as_json: bool = typer.Option(False, "--json", help="print a JSON list instead of a table"),
+    random: Optional[int] = typer.Option(None, "--random", min=1, help="instead: every controller on N events drawn "
+                                         "from the training distribution (mean, std, max, worst event)"),
+    random_seed: Optional[int] = typer.Option(None, "--seed", min=0, help="generator of the --random events "
+                                              "(default: the scenario's seed + 1000003; never the training seed)"),
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per run instead of a progress bar"),
 ) -> None:
     """Run the learned RL-SPAACE policy on the scenario's events and report metrics."""
     s = _resolve_scenario(scenario, results_dir)
     fn = _workflow("evaluate")
     _warn_start(s)
+    if random is not None:
+        from rlspaace import robustness as R
+
+        res = _with_bar("random events", verbose, lambda bar: R.evaluate_random(
+            s, results_dir=results_dir, n=random, seed=random_seed, progress=bar.step))
+        typer.echo(json.dumps(res, indent=2, default=str) if as_json else R.format_random_evaluation(res))
+        return
     rows = fn(s, results_dir=results_dir, controllers=["rl-spaace"], progress=_progress)
     _print_rows(list(rows), as_json)
 
 
-@app.command()
+@app.command(epilog=COLUMNS_HELP)
 @_handles_user_errors
 def compare(
-    controllers: list[str] = typer.Argument(..., help="controllers besides rl-spaace: baseline, spaace"),
+    controllers: list[str] = typer.Argument(..., help="controllers besides rl-spaace: baseline, spaace, spaace-tuned "
+                                            "(after `rlspaace tune spaace`)"),
     scenario: Optional[Path] = typer.Option(None, "--scenario", "-s", help="scenario (default: trained last)"),
     only: bool = typer.Option(False, "--only", help="compare only the named controllers (no rl-spaace)"),
     results_dir: Path = ResultsDir,
@@ -262,13 +312,19 @@ def compare(
     s = _resolve_scenario(scenario, results_dir)
     if "spaace" in names and s.controllers.spaace is None:
         raise UserError(f"scenario {s.name!r} has no SPAACE settings (controllers.spaace is null)")
+    if "spaace-tuned" in names:  # before any run: NotTuned says how to tune
+        from rlspaace.store import read_tuning
+
+        if s.controllers.spaace is None:
+            raise UserError(f"scenario {s.name!r} has no SPAACE settings (controllers.spaace is null)")
+        read_tuning(results_dir, s.name)
     fn = _workflow("evaluate")
     _warn_start(s)
     rows = fn(s, results_dir=results_dir, controllers=names, progress=_progress)
     _print_rows(list(rows), as_json)
 
 
-@app.command()
+@app.command(epilog=COLUMNS_HELP)
 @_handles_user_errors
 def simulate(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
@@ -329,12 +385,18 @@ def bench(
 def tune_spaace(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     results_dir: Path = ResultsDir,
+    as_json: bool = typer.Option(False, "--json", help="print the result as JSON instead of a table"),
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per grid point instead of a progress bar"),
 ) -> None:
-    """Grid-search SPAACE's m and t_pred on the training distribution, never the evaluation events."""
+    """Grid-search SPAACE's m and t_pred per paradigm on the training distribution, never the
+    evaluation events; stores the best for `compare spaace-tuned`."""
+    from rlspaace.spaace_tuning import format_summary
+
     s = _load(scenario)
     fn = _workflow("tune_spaace")
-    best = fn(s, results_dir=results_dir, progress=_progress)
-    typer.echo(json.dumps(best, indent=2, default=str))
+    best = _with_bar("tuning SPAACE", verbose, lambda bar: fn(s, results_dir=results_dir, progress=bar.step))
+    typer.echo(json.dumps(best, indent=2, default=str) if as_json else format_summary(best["summary"]))
+    typer.echo(f"wrote {best['file']}", err=True)
 
 
 @app.command()

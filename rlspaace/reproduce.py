@@ -14,12 +14,14 @@ import numpy as np
 from rlspaace import api
 from rlspaace import workflows as W
 from rlspaace import plots, store
+from rlspaace import robustness as R
 from rlspaace.bounds import brake_bounds
 from rlspaace.build import controller_rows
 from rlspaace.errors import UserError
 from rlspaace.runner import TrainingEpisodes
 from rlspaace.rl.tables import AgentTables
 from rlspaace.scenario.load import load_scenario
+from rlspaace.spaace_tuning import tuned_rows
 
 #: The paper's tables (peak overshoot/undershoot %, S_e): case -> event label -> controller.
 PAPER = {
@@ -45,24 +47,11 @@ def _paper(case: str, inverter: str, event: str, controller: str):
 
 
 def generalisation(s, tables: AgentTables | None, spaace_override: dict | None, n: int, seed: int) -> dict:
-    """Mean and spread of the peak excursion over `n` random training-distribution events."""
-    runner = TrainingEpisodes(s)
-    rng = np.random.default_rng(seed)
-    events = [runner.sample(rng) for _ in range(n)]
-    out = {}
-    dummy = AgentTables.dummy()
-    for c in ("baseline", "spaace", "rl-spaace"):
-        if c == "spaace" and s.controllers.spaace is None:
-            continue
-        if c == "rl-spaace" and tables is None:
-            continue
-        rows = controller_rows(s, c, spaace_override if c == "spaace" else None)
-        peaks = [r["peak"] for ev in events
-                 for r in runner.event_metrics(ev, tables if c == "rl-spaace" else dummy, rows)]
-        a = np.array(peaks)
-        out[c] = {"mean": float(a.mean()), "std": float(a.std()), "median": float(np.median(a)),
-                  "max": float(a.max()), "n": int(a.size)}
-    return out
+    """Mean and spread of the peak excursion over `n` random training-distribution events
+    (rlspaace.robustness.random_evaluation, as `evaluate --random`)."""
+    res = R.random_evaluation(s, n=n, seed=seed, tables=tables, controllers=("baseline", "spaace", "rl-spaace"),
+                              spaace_override=spaace_override)
+    return res["controllers"]
 
 
 def reproduce_all(*, scenarios_dir: Path, results_dir: Path, max_episodes: int | None = None, progress=None,
@@ -106,11 +95,8 @@ def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES
         say("evaluate")
         controllers = ["baseline", "spaace"] + (["rl-spaace"] if rl else [])
         rows = W.evaluate(s, results_dir=results_dir, controllers=controllers)
-        if tuned is not None:
-            trace = api.run_scenario(s, "spaace", spaace_override={"m": tuned["m"], "t_pred_s": tuned["t_pred_s"]})
-            for r in api.trace_metrics(s, trace, "spaace"):
-                r["controller"] = "spaace-tuned"
-                rows.append(r)
+        if tuned is not None:  # each event with its paradigm's tuned setting
+            rows += tuned_rows(s, results_dir)[0]
         say("generalisation")
         gen = generalisation(s, tables, {"m": tuned["m"], "t_pred_s": tuned["t_pred_s"]} if tuned else None,
                              N_GENERALISATION, s.seed + 1_000_003)
@@ -134,16 +120,10 @@ def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES
 
 def seed_spread(s, results_dir: Path, n_extra: int, max_episodes: int | None) -> list[dict]:
     """RL-SPAACE metric rows on the evaluation events, retrained with seeds s.seed + 1 ..
-    s.seed + n_extra (training files under results_dir/seeds, apart from the case's own)."""
-    rows = []
-    for k in range(1, n_extra + 1):
-        sk = s.model_copy(update={"seed": s.seed + k, "name": f"{s.name}-seed{s.seed + k}"})
-        sk._source_text = None  # provenance then records the copy itself, with its seed
-        W.train(sk, results_dir=results_dir / "seeds", max_episodes=max_episodes)
-        tables = api.load_tables(sk, results_dir / "seeds")
-        for r in api.trace_metrics(sk, api.run_scenario(sk, "rl-spaace", tables), "rl-spaace"):
-            rows.append({"seed": sk.seed, **r})
-    return rows
+    s.seed + n_extra (rlspaace.robustness.train_seeds, as `train --seeds`: training files
+    under results/<name>/seeds/<seed>/, apart from the case's own)."""
+    return R.train_seeds(s, [s.seed + k for k in range(1, n_extra + 1)], results_dir=results_dir,
+                         max_episodes=max_episodes)
 
 
 def _decision_matrix_drift(training_file: Path, tables: AgentTables) -> str:
@@ -221,4 +201,8 @@ def _spread_table(s, rows, spread) -> list[str]:
         peaks = np.array([g["peak_excursion_pct"] for g in got])
         cells = " | ".join(f"{g['peak_excursion_pct']:.1f} / {g['s_e']:.2f}" for g in got)
         lines.append(f"| {inv} | {ev} | {cells} | {peaks.mean():.1f} | {peaks.std():.1f} |")
+    flagged = R.seed_spread(s, [{"seed": s.seed, **r} for r in rows if r["controller"] == "rl-spaace"] + spread)
+    for e in flagged["events"]:
+        for f in e["outliers"]:
+            lines.append(f"\nOutlier seed {f['seed']} ({e['inverter']}, {e['event']}): " + "; ".join(f["reasons"]) + ".")
     return lines + [""]

@@ -73,6 +73,13 @@ def evaluate(s: Scenario, *, results_dir: Path, controllers: list[str], progress
     for c in [c for c in CONTROLLERS if c in controllers]:
         if c == "spaace" and s.controllers.spaace is None:
             continue
+        if c == "spaace-tuned":  # one run per tuned setting its events need (rlspaace.spaace_tuning)
+            from rlspaace.spaace_tuning import tuned_rows
+
+            tuned, traces = tuned_rows(s, results_dir, runner=runner)
+            rows.extend(tuned)
+            runs.extend(_run_record(name, trace) for name, trace in traces)
+            continue
         trace = api.run_scenario(s, c, tables if c == "rl-spaace" else None, runner=runner)
         runs.append(_run_record(c, trace))
         rows.extend(runner.metrics(s.evaluation_run(), trace, c))
@@ -135,46 +142,23 @@ def bench(*, scenario: Scenario | None = None, n_steps: int = 20000) -> list[dic
              "n_steps": n, "n_nodes": plant.net.n_nodes, "n_elements": len(plant.el.names)}]
 
 
-# m stops at 0.8, the reach of RL-SPAACE's disturbance actions (x'_sp down to 0.2 x_sp)
-SPAACE_GRID_M = (0.1, 0.2, 0.4, 0.6, 0.8)
-SPAACE_GRID_T_PRED_S = (100e-6, 200e-6, 400e-6, 800e-6, 1600e-6, 3200e-6, 6400e-6, 12800e-6, 25600e-6,
-                        51200e-6, 102400e-6)
-#: the tuner's events come from a generator apart from training's (seed + this)
-TUNE_SEED_OFFSET = 7919
+# the grid lives with the tuner (rlspaace.spaace_tuning); these names are kept for callers
+from rlspaace.spaace_tuning import GRID_M as SPAACE_GRID_M  # noqa: E402
+from rlspaace.spaace_tuning import GRID_T_PRED_S as SPAACE_GRID_T_PRED_S  # noqa: E402
+from rlspaace.spaace_tuning import SEED_OFFSET as TUNE_SEED_OFFSET  # noqa: E402,F401
 
 
 def tune_spaace(s: Scenario, *, results_dir: Path, progress=None, n_events: int = 8) -> dict:
     """Grid search of SPAACE's m and t_pred on the TRAINING distribution (never the
-    evaluation events): the lowest mean peak excursion, S_e breaking ties."""
-    if s.controllers.spaace is None:
-        raise UserError(f"scenario {s.name!r} has no SPAACE settings (controllers.spaace is null)")
-    episodes = TrainingEpisodes(s)
-    rng = np.random.default_rng(s.seed + TUNE_SEED_OFFSET)
-    runs = [episodes.sample(rng) for _ in range(n_events)]
-    dummy = AgentTables.dummy()
+    evaluation events), per paradigm present; stores the record for `compare spaace-tuned`.
+    `progress(done, total)` after each grid point."""
+    from rlspaace.spaace_tuning import grid_search, summary_rows
 
-    def score(rows) -> tuple[float, float]:
-        got = [r for run in runs for r in episodes.event_metrics(run, dummy, rows)]
-        return float(np.mean([r["peak"] for r in got])), float(np.mean([r["s_e"] for r in got]))
-
-    # recorded for context: a long horizon brakes on the sign of dx/dt alone, and its S_e
-    # tells whether a low peak came with a slow approach
-    _, s_e_baseline = score(controller_rows(s, "baseline"))
-    results = []
-    for m in SPAACE_GRID_M:
-        for tp in SPAACE_GRID_T_PRED_S:
-            peak, s_e = score(controller_rows(s, "spaace", {"m": m, "t_pred_s": tp}))
-            results.append({"m": m, "t_pred_s": tp, "mean_peak_pct": peak, "mean_s_e": s_e})
-            if progress is not None:
-                progress(results[-1])
-    best = min(results, key=lambda r: (round(r["mean_peak_pct"], 6), r["mean_s_e"]))
-    out = store.tuning_file(results_dir, s.name)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with store.atomic_path(out) as tmp:
-        tmp.write_text(json.dumps({"best": best, "grid": results, "n_events": n_events,
-                                   "baseline_mean_s_e": s_e_baseline}, indent=2))
-    return {"best": best, "file": str(out), "scenario_setting": {"m": s.controllers.spaace.m,
-                                                                  "t_pred_s": s.controllers.spaace.t_pred_s}}
+    record = grid_search(s, n_events=n_events, progress=progress)
+    out = store.write_tuning(results_dir, s.name, record)
+    return {"best": record["best"], "best_by_paradigm": record["best_by_paradigm"], "file": str(out),
+            "summary": summary_rows(record, s),
+            "scenario_setting": {"m": s.controllers.spaace.m, "t_pred_s": s.controllers.spaace.t_pred_s}}
 
 
 def plot(results_file: Path, *, out_dir: Path) -> list[Path]:

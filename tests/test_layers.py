@@ -37,6 +37,9 @@ LEVELS = {
     "rlspaace.workflows": 9,
     "rlspaace.reproduce": 10,
     "rlspaace.cli": 11,
+    "rlspaace.progress_bar": 0,  # rich only
+    "rlspaace.spaace_tuning": 8,
+    "rlspaace.robustness": 10,
 }
 
 #: Cycles tolerated for now; the test fails when a listed cycle disappears, so remove it

@@ -25,6 +25,9 @@ from rlspaace.store.results import (DEFAULT_METRIC_UNITS, append_results, list_r
 from rlspaace.store.training import (DecisionMatrix, agent_records, list_agents,
                                      read_agent, read_agent_metas, read_decision_matrices, read_tables,
                                      read_training_curve, write_agent, write_training)
+from rlspaace.store.paths import seed_dir, seed_evaluation_file, seed_training_file
+from rlspaace.store.tuning import NotTuned, read_tuning, write_tuning
+from rlspaace.store.seeds import copy_result
 
 __all__ = [
     "STALE_TMP_AGE_S", "atomic_path", "remove_stale_tmp", "ResultFileError", "ResultsLocked", "DIGEST_ATTR",
@@ -37,4 +40,6 @@ __all__ = [
     "save_results", "write_metrics", "write_run", "DecisionMatrix",
     "agent_records", "list_agents", "read_agent", "read_agent_metas", "read_decision_matrices", "read_tables",
     "read_training_curve", "write_agent", "write_training",
+    "seed_dir", "seed_evaluation_file", "seed_training_file", "NotTuned", "read_tuning", "write_tuning",
+    "copy_result",
 ]

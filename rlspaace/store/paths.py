@@ -16,6 +16,7 @@ import contextlib
 import errno
 import fcntl
 import json
+import numbers
 import os
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -74,6 +75,23 @@ def simulation_file(results_dir: str | Path, scenario_name: str, controller: str
 def tuning_file(results_dir: str | Path, scenario_name: str) -> Path:
     """``results/<scenario>/spaace_tuning.json`` (``rlspaace tune spaace``)."""
     return scenario_dir(results_dir, scenario_name) / "spaace_tuning.json"
+
+
+def seed_dir(results_dir: str | Path, scenario_name: str, seed: int) -> Path:
+    """``results/<scenario>/seeds/<seed>/``: one training seed of ``train --seeds K``."""
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise UserError(f"seed {seed!r} cannot name a results folder; expected an integer >= 0")
+    return scenario_dir(results_dir, scenario_name) / "seeds" / str(int(seed))
+
+
+def seed_training_file(results_dir: str | Path, scenario_name: str, seed: int) -> Path:
+    """``results/<scenario>/seeds/<seed>/training.h5``."""
+    return seed_dir(results_dir, scenario_name, seed) / "training.h5"
+
+
+def seed_evaluation_file(results_dir: str | Path, scenario_name: str, seed: int) -> Path:
+    """``results/<scenario>/seeds/<seed>/evaluation.h5`` (that seed's RL-SPAACE on the events)."""
+    return seed_dir(results_dir, scenario_name, seed) / "evaluation.h5"
 
 
 def figures_dir(results_dir: str | Path, scenario_name: str) -> Path:

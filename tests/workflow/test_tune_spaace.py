@@ -15,7 +15,14 @@ def test_tuning_picks_the_grid_minimum_and_beats_the_case_file_setting(tmp_path)
     saved = json.loads(Path(out["file"]).read_text())
     grid = saved["grid"]
     assert len(grid) == len(workflows.SPAACE_GRID_M) * len(workflows.SPAACE_GRID_T_PRED_S)
-    assert out["best"] == saved["best"] == min(grid, key=lambda r: (round(r["mean_peak_pct"], 6), r["mean_s_e"]))
+    best = min(grid, key=lambda r: (round(r["mean_peak_pct"], 6), r["mean_s_e"]))
+    assert out["best"] == saved["best"] == {k: v for k, v in best.items() if k != "by_paradigm"}
+    # per paradigm present in the training distribution (case 3: load steps only)
+    assert set(saved["best_by_paradigm"]) == {"disturbance"}
+    for p, chosen in saved["best_by_paradigm"].items():
+        mine = min(grid, key=lambda r: (round(r["by_paradigm"][p]["mean_peak_pct"], 6), r["by_paradigm"][p]["mean_s_e"]))
+        assert (chosen["m"], chosen["t_pred_s"]) == (mine["m"], mine["t_pred_s"])
+        assert chosen["mean_peak_pct"] == mine["by_paradigm"][p]["mean_peak_pct"]
     case_file = [r for r in grid if (r["m"], r["t_pred_s"]) == (0.6, 1.0e-4)]
     assert len(case_file) == 1 and out["best"]["mean_peak_pct"] < case_file[0]["mean_peak_pct"]
     assert saved["baseline_mean_s_e"] > 0

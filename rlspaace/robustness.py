@@ -1,0 +1,279 @@
+"""Robustness as flags, on any scenario: a seed override, several training seeds side by
+side, random-event evaluation and the end-of-training summary.
+
+``train --seed N`` / ``--seeds K``, ``evaluate --random N [--seed S]`` and `reproduce` all
+call these functions. Random events come from the scenario's training distribution
+(rlspaace.scenario.runs.EpisodeSampler) with a generator apart from training's.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from rlspaace import api, provenance, store
+from rlspaace.build import controller_rows
+from rlspaace.errors import UserError
+from rlspaace.runner import TrainingEpisodes, comparable_peak
+from rlspaace.scenario.schema import Scenario
+
+#: generator of `evaluate --random` by default: training seed + this (training uses the seed itself)
+RANDOM_SEED_OFFSET = 1_000_003
+#: generator of the end-of-training summary's events: training seed + this
+SUMMARY_SEED_OFFSET = 2_000_003
+#: events of the training summary's mean peak
+SUMMARY_EVENTS = 10
+#: an outlier seed's peak exceeds this multiple of the median seed's peak on the same event
+OUTLIER_PEAK_FACTOR = 2.0
+
+
+# -- seeds ------------------------------------------------------------------------------------
+def with_seed(s: Scenario, seed: int) -> Scenario:
+    """The scenario with its seed replaced (provenance then records `seed`; the file's text
+    and sha256 stay, so a stale check still compares against the file)."""
+    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
+        raise UserError(f"--seed {seed!r}: expected an integer >= 0")
+    return s.model_copy(update={"seed": int(seed)})
+
+
+def train_to(s: Scenario, out: Path, *, max_episodes: int | None = None, progress=None) -> Path:
+    """Train the scenario (its own seed) and write the training file `out` (a store path)."""
+    from rlspaace.workflows import _agent_meta
+
+    t0 = time.time()
+    tables, result, settings = api.train_tables(s, max_episodes=max_episodes, progress=progress)
+    tables.check_size()
+    prov = provenance.from_scenario(s, command=f"train --seed {s.seed}", wall_time_start_s=t0,
+                                    extra={"episodes": result.episodes, "converged": int(result.converged)})
+    hyper = {"trainer": json.dumps(asdict(settings)), "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
+             "converged": int(result.converged), "episodes": result.episodes}
+    with store.results_lock(out.parent, f"rlspaace train --seed {s.seed}"):
+        store.write_training(out, provenance=prov, hyperparameters=hyper, tables=tables, agents=_agent_meta(s),
+                             curve=result.curve)
+    return out
+
+
+def seed_rows(s: Scenario, training_file: Path, out: Path | None = None) -> list[dict]:
+    """RL-SPAACE of one training file on the scenario's evaluation events: metric rows with
+    their ``seed``; with `out`, also the evaluation file of that seed."""
+    from rlspaace.workflows import _run_record
+
+    t0 = time.time()
+    tables = store.read_tables(training_file)
+    trace = api.run_scenario(s, "rl-spaace", tables)
+    rows = [{"seed": s.seed, **r} for r in api.trace_metrics(s, trace, "rl-spaace")]
+    if out is not None:
+        store.save_results(out, provenance=provenance.from_scenario(s, command=f"evaluate --seed {s.seed}",
+                                                                    wall_time_start_s=t0),
+                           kind="evaluation", runs=[_run_record("rl-spaace", trace)], metrics=rows)
+    return rows
+
+
+def train_seeds(s: Scenario, seeds: list[int], *, results_dir: Path, max_episodes: int | None = None,
+                progress: Callable | None = None) -> list[dict]:
+    """Train each seed into results/<name>/seeds/<seed>/training.h5 and evaluate it there;
+    the metric rows of every seed (key ``seed``). `progress(seed, info)` per report."""
+    rows = []
+    for seed in seeds:
+        sk = with_seed(s, seed)
+        report = (lambda info, _k=seed: progress(_k, info)) if progress is not None else None
+        tf = train_to(sk, store.seed_training_file(results_dir, s.name, seed), max_episodes=max_episodes,
+                      progress=report)
+        rows += seed_rows(sk, tf, store.seed_evaluation_file(results_dir, s.name, seed))
+    return rows
+
+
+def seed_spread(s: Scenario, rows: list[dict]) -> dict:
+    """Per evaluation event (inverter, event): each seed's peak, rebound and S_e, their mean,
+    std and median, and the outlier seeds with the reason (a peak above
+    OUTLIER_PEAK_FACTOR x the median seed's; a rebound beyond the limit band after having
+    settled; never settled)."""
+    events = list(dict.fromkeys((r["inverter"], r["event"], r["t_event_s"]) for r in rows))
+    out = []
+    for inv, ev, t in events:
+        mine = sorted((r for r in rows if (r["inverter"], r["event"], r["t_event_s"]) == (inv, ev, t)),
+                      key=lambda r: r["seed"])
+        peaks = np.array([r["peak_excursion_pct"] for r in mine], dtype=float)
+        median = float(np.median(peaks))
+        limit_pct = 100.0 * s.rl_spaace_of(inv).limit_band
+        flags = []
+        for r in mine:
+            reasons = []
+            if median > 0 and r["peak_excursion_pct"] > OUTLIER_PEAK_FACTOR * median:
+                reasons.append(f"peak {r['peak_excursion_pct']:.1f} % > {OUTLIER_PEAK_FACTOR:g} x median {median:.1f} %")
+            rb = r.get("rebound_pct")
+            if rb is not None and np.isfinite(rb) and rb > limit_pct:
+                reasons.append(f"rebound {rb:.1f} % after settling (limit band {limit_pct:g} %)")
+            elif rb is not None and not np.isfinite(rb):
+                reasons.append("never entered the settle band")
+            if reasons:
+                flags.append({"seed": r["seed"], "reasons": reasons})
+        out.append({"inverter": inv, "event": ev, "t_event_s": t, "seeds": [r["seed"] for r in mine],
+                    "peak_pct": peaks.tolist(), "s_e": [r["s_e"] for r in mine],
+                    "rebound_pct": [r.get("rebound_pct") for r in mine],
+                    "mean_peak_pct": float(peaks.mean()), "std_peak_pct": float(peaks.std()),
+                    "median_peak_pct": median, "outliers": flags})
+    return {"events": out, "outlier_seeds": sorted({f["seed"] for e in out for f in e["outliers"]})}
+
+
+def format_seed_spread(spread: dict) -> str:
+    lines = []
+    for e in spread["events"]:
+        lines.append(f"{e['inverter']} {e['event']} (event at {e['t_event_s']:.4g} s): RL-SPAACE peak % per seed")
+        for seed, p, se, rb in zip(e["seeds"], e["peak_pct"], e["s_e"], e["rebound_pct"]):
+            rbs = "n/a" if rb is None or not np.isfinite(rb) else f"{rb:.1f}"
+            lines.append(f"  seed {seed:<6} peak {p:8.1f} %  rebound {rbs:>6} %  S_e {se:.3g}")
+        lines.append(f"  mean {e['mean_peak_pct']:.1f} %  std {e['std_peak_pct']:.1f} %  median {e['median_peak_pct']:.1f} %")
+        for f in e["outliers"]:
+            lines.append(f"  OUTLIER seed {f['seed']}: " + "; ".join(f["reasons"]))
+    bad = spread["outlier_seeds"]
+    lines.append("outlier seeds: " + (", ".join(str(k) for k in bad) if bad else "none"))
+    return "\n".join(lines)
+
+
+# -- random events ------------------------------------------------------------------------------
+def _describe(run) -> dict:
+    """The parameters of a sampled run: its distribution, initial set points and events."""
+    return {"distribution": run.label, "initial_pu": dict(run.initial_pu),
+            "events": [ev.model_dump(mode="json") for ev in run.events]}
+
+
+def random_evaluation(s: Scenario, *, n: int, seed: int | None = None, tables=None, tuning: dict | None = None,
+                      controllers=("baseline", "spaace", "spaace-tuned", "rl-spaace"),
+                      progress: Callable[[int, int], None] | None = None, spaace_override: dict | None = None) -> dict:
+    """Every controller on `n` events drawn from the training distribution with generator
+    `seed` (default the training seed + RANDOM_SEED_OFFSET; the training seed itself is
+    refused). Per controller: mean, std, median and max of the comparable peak (% of the
+    step for set point changes, of the pre-event value for disturbances) and the worst
+    event's parameters. rl-spaace needs `tables`, spaace-tuned the `tuning` record;
+    `spaace_override` replaces the case file's (m, t_pred_s) of ``spaace``."""
+    from rlspaace.spaace_tuning import tuned_setting
+
+    if n < 1:
+        raise UserError(f"--random {n}: expected at least 1 event")
+    seed = s.seed + RANDOM_SEED_OFFSET if seed is None else int(seed)
+    if seed == s.seed:
+        raise UserError(f"--seed {seed} is the scenario's training seed; random evaluation events need a "
+                        "generator apart from training's (choose another seed or leave --seed out)")
+    ep = TrainingEpisodes(s)
+    rng = np.random.default_rng(seed)
+    runs = [ep.sample(rng) for _ in range(n)]
+    names = [c for c in controllers if not ((c == "spaace" or c == "spaace-tuned") and s.controllers.spaace is None)
+             and not (c == "rl-spaace" and tables is None) and not (c == "spaace-tuned" and tuning is None)]
+    out = {"n_events": n, "seed": seed, "controllers": {}}
+    done, total = 0, len(names) * n
+    for c in names:
+        got = []
+        for k, run in enumerate(runs):
+            if c == "spaace-tuned":
+                rows = _tuned_run_rows(s, ep, run, tuning, tuned_setting)
+            else:
+                rows = ep.event_metrics(run, tables if c == "rl-spaace" else None,
+                                        controller_rows(s, c, spaace_override if c == "spaace" else None), c)
+            got += [(k, r) for r in rows]
+            done += 1
+            if progress is not None:
+                progress(done, total)
+        peaks = np.array([comparable_peak(r) for _, r in got], dtype=float)
+        worst_k, worst = got[int(np.argmax(peaks))]
+        out["controllers"][c] = {
+            "mean": float(peaks.mean()), "std": float(peaks.std()), "median": float(np.median(peaks)),
+            "max": float(peaks.max()), "n": int(peaks.size),
+            "worst": {"event_index": worst_k, "inverter": worst["inverter"], "event": worst["event"],
+                      "paradigm": worst["paradigm"], "peak_pct": comparable_peak(worst), **_describe(runs[worst_k])}}
+    return out
+
+
+def _tuned_run_rows(s, ep, run, tuning, tuned_setting) -> list[dict]:
+    """spaace-tuned on one sampled run: each event's row from the run with its paradigm's setting."""
+    paradigms = {(inv.name, ev.t_s): ev.paradigm(run, inv.name, inv.tracked_variable)
+                 for inv in s.supervised_inverters for ev in run.events}
+    rows = []
+    for st in {tuple(tuned_setting(tuning, p).values()): tuned_setting(tuning, p)
+               for p in paradigms.values() if p is not None}.values():
+        for r in ep.event_metrics(run, None, controller_rows(s, "spaace-tuned", st), "spaace-tuned"):
+            if tuned_setting(tuning, paradigms.get((r["inverter"], r["t_event_s"]))) == st:
+                rows.append(r)
+    return rows
+
+
+def format_random_evaluation(res: dict) -> str:
+    head = f"{'controller':<13} {'mean %':>8} {'std %':>8} {'median %':>9} {'max %':>8} {'rows':>5}  worst event"
+    lines = [f"{res['n_events']} random events from the training distribution (generator seed {res['seed']}); "
+             "peak in % of the step (set point changes) or of the pre-event value (disturbances)", head,
+             "-" * len(head)]
+    for c, g in res["controllers"].items():
+        w = g["worst"]
+        evs = "; ".join(", ".join(f"{k}={v}" for k, v in ev.items() if v is not None) for ev in w["events"])
+        init = ", ".join(f"{k}={v:g}" for k, v in w["initial_pu"].items())
+        lines.append(f"{c:<13} {g['mean']:>8.1f} {g['std']:>8.1f} {g['median']:>9.1f} {g['max']:>8.1f} {g['n']:>5}  "
+                     f"#{w['event_index']} {w['inverter']} {w['paradigm']} ({w['distribution']}"
+                     + (f"; initial {init}" if init else "") + f"): {evs}")
+    return "\n".join(lines)
+
+
+# -- the end of training ----------------------------------------------------------------------------
+def training_summary(s: Scenario, training_file: Path, *, n_events: int = SUMMARY_EVENTS) -> dict:
+    """Wall time, episodes, converged, the decision-matrix drift over the last 10 % of the
+    episodes (curve ``dm_changes``) and the greedy policy's mean peak over `n_events`
+    training-distribution events (generator: training seed + SUMMARY_SEED_OFFSET)."""
+    prov = store.read_provenance(training_file)
+    changes = np.asarray(store.read_training_curve(training_file)["dm_changes"])
+    tail = changes[-max(1, changes.size // 10):]
+    tables = store.read_tables(training_file)
+    visited = int(np.count_nonzero(tables.n_sa.sum(axis=-1)))
+    out = {"file": str(training_file), "seed": int(prov["seed"]), "wall_time_s": float(prov["wall_time_s"]),
+           "episodes": int(changes.size), "converged": bool(int(prov.get("converged", 0))),
+           "drift_episodes": int(tail.size), "drift_mean_states": float(tail.mean()),
+           "drift_max_states": int(tail.max()), "visited_states": visited}
+    if n_events > 0:
+        ep = TrainingEpisodes(s)
+        rng = np.random.default_rng(s.seed + SUMMARY_SEED_OFFSET)
+        rows = controller_rows(s, "rl-spaace")
+        peaks = [r["peak"] for _ in range(n_events) for r in ep.event_metrics(ep.sample(rng), tables, rows)]
+        out["train_dist_mean_peak_pct"] = float(np.mean(peaks))
+        out["train_dist_events"] = n_events
+    return out
+
+
+def format_training_summary(d: dict) -> str:
+    lines = [f"training summary (seed {d['seed']}): {d['episodes']} episodes in {d['wall_time_s']:.1f} s, "
+             + ("converged" if d["converged"] else "NOT converged (episode budget reached)"),
+             f"  decision-matrix drift over the last {d['drift_episodes']} episodes: {d['drift_mean_states']:.1f} "
+             f"states per episode (max {d['drift_max_states']}) of {d['visited_states']} visited"]
+    if "train_dist_mean_peak_pct" in d:
+        lines.append(f"  greedy policy on {d['train_dist_events']} training-distribution events: mean peak "
+                     f"{d['train_dist_mean_peak_pct']:.1f} % (of the step; of the pre-event value for disturbances)")
+    return "\n".join(lines)
+
+
+# -- what the CLI calls ---------------------------------------------------------------------------
+def seed_study(s: Scenario, k: int, *, results_dir: Path, trained_file: Path, max_episodes: int | None = None,
+               progress: Callable | None = None) -> dict:
+    """``train --seeds K``: the seed just trained (`trained_file`, copied to seeds/<seed>/)
+    and seeds + 1 .. + K - 1 trained beside it; every seed evaluated on the scenario's
+    events. {"rows", "spread"}."""
+    if k < 1:
+        raise UserError(f"--seeds {k}: expected at least 1")
+    base = store.copy_result(trained_file, store.seed_training_file(results_dir, s.name, s.seed), "training")
+    rows = seed_rows(s, base, store.seed_evaluation_file(results_dir, s.name, s.seed))
+    rows += train_seeds(s, [s.seed + j for j in range(1, k)], results_dir=results_dir, max_episodes=max_episodes,
+                        progress=progress)
+    return {"rows": rows, "spread": seed_spread(s, rows)}
+
+
+def evaluate_random(s: Scenario, *, results_dir: Path, n: int, seed: int | None = None,
+                    progress: Callable[[int, int], None] | None = None) -> dict:
+    """``evaluate --random N``: every controller the scenario has (rl-spaace from its
+    training file, spaace-tuned if it was tuned) on N random training-distribution events."""
+    tables = api.load_tables(s, results_dir)
+    try:
+        tuning = store.read_tuning(results_dir, s.name) if s.controllers.spaace is not None else None
+    except store.NotTuned:
+        tuning = None
+    return random_evaluation(s, n=n, seed=seed, tables=tables, tuning=tuning, progress=progress)
