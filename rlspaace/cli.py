@@ -349,8 +349,11 @@ def plot(
     results_file: Optional[Path] = typer.Argument(None, help="HDF5 result file (default: last trained)"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="directory for the figures"),
     results_dir: Path = ResultsDir,
+    fmt: str = typer.Option("png", "--format", help="png (300 dpi) or pdf (vector)"),
+    span_ms: Optional[float] = typer.Option(None, "--span-ms", help="time shown after each event (default: until "
+                                            "the last controller settles, plus a margin)"),
 ) -> None:
-    """Plot waveforms and decision matrices from a result file."""
+    """Plot event responses (every controller overlaid), decision matrices and training curves."""
     if results_file is None:
         from rlspaace.store import read_last_scenario
 
@@ -358,7 +361,8 @@ def plot(
     if not results_file.exists():
         raise UserError(f"{results_file}: no such result file")
     fn = _workflow("plot")
-    for p in fn(results_file, out_dir=out_dir or results_file.parent / "figures"):
+    for p in fn(results_file, out_dir=out_dir or results_file.parent / "figures", fmt=fmt.lower(),
+                span_s=None if span_ms is None else span_ms * 1e-3):
         typer.echo(str(p))
 
 

@@ -104,7 +104,7 @@ def tuned_setting(record: dict, paradigm: str | None) -> dict:
 
 
 def tuned_rows(s: Scenario, results_dir, runner=None) -> tuple[list[dict], list]:
-    """``spaace-tuned`` on the evaluation events: (metric rows, [(run name, Trace)]).
+    """``spaace-tuned`` on the evaluation events: (metric rows, [(run name, Trace, setting)]).
 
     SPAACE has one (m, t_pred) per run, so the scenario runs once per distinct tuned
     setting its events need, and each event's row comes from the run with its paradigm's
@@ -123,7 +123,7 @@ def tuned_rows(s: Scenario, results_dir, runner=None) -> tuple[list[dict], list]
     rows, traces = [], []
     for k, st in enumerate(settings.values()):
         trace = api.run_scenario(s, "spaace", spaace_override=st, runner=runner)
-        traces.append((TUNED if len(settings) == 1 else f"{TUNED}-{k + 1}", trace))
+        traces.append((TUNED if len(settings) == 1 else f"{TUNED}-{k + 1}", trace, st))
         for r in api.trace_metrics(s, trace, TUNED):
             p = paradigms.get((r["inverter"], r["event"], r["t_event_s"]))
             if tuned_setting(record, p) == st:

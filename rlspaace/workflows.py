@@ -78,7 +78,9 @@ def evaluate(s: Scenario, *, results_dir: Path, controllers: list[str], progress
 
             tuned, traces = tuned_rows(s, results_dir, runner=runner)
             rows.extend(tuned)
-            runs.extend(_run_record(name, trace) for name, trace in traces)
+            for name, trace, setting in traces:  # the setting tells plots which events a run is for
+                runs.append(_run_record(name, trace))
+                runs[-1].attrs.update({"spaace_m": setting["m"], "spaace_t_pred_s": setting["t_pred_s"]})
             continue
         trace = api.run_scenario(s, c, tables if c == "rl-spaace" else None, runner=runner)
         runs.append(_run_record(c, trace))
@@ -161,10 +163,11 @@ def tune_spaace(s: Scenario, *, results_dir: Path, progress=None, n_events: int 
             "scenario_setting": {"m": s.controllers.spaace.m, "t_pred_s": s.controllers.spaace.t_pred_s}}
 
 
-def plot(results_file: Path, *, out_dir: Path) -> list[Path]:
+def plot(results_file: Path, *, out_dir: Path, fmt: str = "png", span_s: float | None = None) -> list[Path]:
+    """Every figure of a result file (rlspaace.plots), as PNG at 300 dpi or PDF."""
     from rlspaace import plots
 
-    return plots.plot_file(Path(results_file), Path(out_dir))
+    return plots.plot_file(Path(results_file), Path(out_dir), fmt=fmt, span_s=span_s)
 
 
 def migrate(path: Path, *, in_place: bool) -> tuple[str, list[str]]:

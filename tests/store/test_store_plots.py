@@ -31,13 +31,14 @@ def test_plot_of_a_foreign_or_empty_hdf5_file_is_the_store_error(tmp_path):
 
 def test_plot_of_a_training_and_an_evaluation_file(tmp_path, training_h5):
     made = plots.plot_file(training_h5, tmp_path / "fig")
+    trained = [(d.inverter, d.paradigm) for d in store.read_decision_matrices(training_h5) if (d.matrix >= 0).any()]
+    assert trained  # only trained paradigms get a figure
     assert sorted(p.name for p in made) == sorted(
-        [f"decision_{i}_{p}.png" for i in ("IBR2", "IBR3") for p in ("increase", "decrease", "disturbance")]
-        + ["training_curve.png"])
+        [f"{training_h5.stem}_decision_{i}_{p}.png" for i, p in trained] + [f"{training_h5.stem}_training_curve.png"])
     t = np.arange(300) * 1e-4
     run = store.RunRecord("baseline", t, {f"IBR1/{k}": store.Signal(np.sin(t * 1e3), "pu")
                                           for k in ("x", "x_sp", "x_sp_issued")})
     ev = store.save_results(tmp_path / "evaluation.h5", provenance=prov(), kind="evaluation", runs=[run])
     made = plots.plot_file(ev, tmp_path / "fig2")
-    assert [p.name for p in made] == ["response_IBR1.png"]
+    assert [p.name for p in made] == ["evaluation_response_IBR1_baseline.png"]
     assert all(p.stat().st_size > 5000 for p in made)

@@ -79,6 +79,7 @@ def test_plot_writes_decision_matrices_and_training_curve(trained, tmp_path):
     r = CliRunner().invoke(app, ["plot", str(trained / "case1" / "training.h5"), "--out", str(tmp_path)])
     assert r.exit_code == 0, r.output
     names = sorted(p.name for p in tmp_path.glob("*.png"))
-    assert names == ["decision_IBR1_decrease.png", "decision_IBR1_disturbance.png",
-                     "decision_IBR1_increase.png", "training_curve.png"]
+    # Case 1 trains set point steps only: no disturbance matrix
+    assert names == ["training_decision_IBR1_decrease.png", "training_decision_IBR1_increase.png",
+                     "training_training_curve.png"]
     assert all(p.stat().st_size > 5000 for p in tmp_path.glob("*.png"))

@@ -15,7 +15,7 @@ def test_reproduce_writes_report_with_paper_figures_bound_and_figures(tmp_path):
     assert "Training: 30 episodes" in text and "states per episode" in text
     assert text.count("| rl-spaace |") == 2  # evaluation row and generalisation row
     assert "| inverter | event | seed 3 | seed 4 | mean peak % | std |" in text
-    assert (tmp_path / "seeds" / "case3-seed4" / "training.h5").exists()
+    assert (tmp_path / "case3" / "seeds" / "4" / "training.h5").exists()  # as `train --seeds`
     figures = sorted(p.name for p in (tmp_path / "figures" / "case3").glob("*.png"))
-    assert "response_IBR2.png" in figures and "training_curve.png" in figures
-    assert any(f.startswith("decision_IBR2_") for f in figures)
+    assert any(f.startswith("evaluation_response_IBR2_") for f in figures) and "training_training_curve.png" in figures
+    assert any(f.startswith("training_decision_IBR2_") for f in figures)
