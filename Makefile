@@ -2,8 +2,8 @@
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-# numba cache under .numba_cache/<hash of the sources> (see rlspaace/__init__.py)
-export RLSPAACE_NUMBA_CACHE := $(CURDIR)/.numba_cache
+# numba cache: ~/.cache/rlspaace/numba/<hash of the sources>, the plain CLI's default too
+# (rlspaace/__init__.py); set RLSPAACE_NUMBA_CACHE to move it
 STAMP := $(VENV)/.installed
 
 .PHONY: setup run test bench reproduce clean
@@ -30,7 +30,7 @@ bench: $(STAMP)
 	$(BIN)/rlspaace bench --json
 
 clean:
-	rm -rf $(VENV) .numba_cache results/*/
+	rm -rf $(VENV) .numba_cache results/*/   # the kernel cache stays in ~/.cache/rlspaace/numba
 
 reproduce: $(STAMP)
 	$(BIN)/rlspaace reproduce

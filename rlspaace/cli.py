@@ -103,7 +103,23 @@ def _workflow(name: str) -> Callable:
     fn = getattr(workflows, name, None)
     if fn is None:
         raise FeatureUnavailable(f"this command needs rlspaace.workflows.{name}(), which is not implemented yet")
+    _note_compiling(name)
     return fn
+
+
+#: workflows that run the numba kernels
+_COMPILES = {"train", "evaluate", "simulate", "bench", "tune_spaace", "steady_state", "start_warnings"}
+_NOTED: list[bool] = []
+
+
+def _note_compiling(name: str) -> None:
+    """Say once per process that the kernels compile now (a cold cache: ~30-60 s, once)."""
+    import rlspaace
+
+    if name in _COMPILES and not _NOTED and rlspaace.numba_cache_cold():
+        _NOTED.append(True)
+        typer.echo(f"compiling (once): the EMT kernels are not cached yet for this version of the sources; "
+                   f"cache {os.environ.get('NUMBA_CACHE_DIR')}", err=True)
 
 
 def _warn_start(s) -> None:

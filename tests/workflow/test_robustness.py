@@ -1,0 +1,129 @@
+"""Robustness as flags: --seed, --seeds K (side by side, spread, outliers by name),
+evaluate --random N [--seed S], the training summary, and tuned SPAACE as a controller.
+Tiny budgets: these check the plumbing and the arithmetic, not the learning."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from rlspaace import robustness as R
+from rlspaace import store, workflows
+from rlspaace.cli import app
+from rlspaace.scenario.load import load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+CASE1 = ROOT / "scenarios" / "case1.yaml"
+EXAMPLE = ROOT / "scenarios" / "examples" / "setpoint_ramp.yaml"  # not a shipped case
+
+
+def _row(seed, peak, rebound, inv="IBR1", event="increase"):
+    return {"seed": seed, "controller": "rl-spaace", "inverter": inv, "event": event, "t_event_s": 0.2,
+            "peak_excursion_pct": peak, "rebound_pct": rebound, "s_e": 1.0}
+
+
+def test_outlier_seeds_by_hand():
+    s = load_scenario(CASE1)  # limit band 0.2: a rebound beyond 20 % of the target is flagged
+    rows = [_row(1, 10.0, 5.0), _row(2, 12.0, 25.0), _row(3, 30.0, 5.0), _row(4, 11.0, float("nan"))]
+    spread = R.seed_spread(s, rows)
+    (e,) = spread["events"]
+    assert e["seeds"] == [1, 2, 3, 4] and e["median_peak_pct"] == 11.5
+    assert e["mean_peak_pct"] == pytest.approx(15.75) and e["std_peak_pct"] == pytest.approx(np.std([10, 12, 30, 11]))
+    flags = {f["seed"]: f["reasons"] for f in e["outliers"]}
+    assert set(flags) == {2, 3, 4}  # 30 > 2 x 11.5; rebound 25 % > 20 %; never settled
+    assert "2 x median 11.5" in flags[3][0] and "rebound 25.0 %" in flags[2][0] and "never" in flags[4][0]
+    assert spread["outlier_seeds"] == [2, 3, 4]
+    assert "OUTLIER seed 3" in R.format_seed_spread(spread)
+
+
+@pytest.mark.parametrize("path", [CASE1, EXAMPLE], ids=["case1", "example"])
+def test_seeds_3_and_random_20_through_the_cli(path, tmp_path):
+    s = load_scenario(path)
+    runner = CliRunner()
+    r = runner.invoke(app, ["train", str(path), "--results-dir", str(tmp_path), "--max-episodes", "2", "--seeds", "3",
+                            "--seed", "40"])
+    assert r.exit_code == 0, r.output
+    for seed in (40, 41, 42):  # side by side, each with its own seed in its provenance
+        tf = store.seed_training_file(tmp_path, s.name, seed)
+        assert store.read_provenance(tf)["seed"] == seed
+        rows = store.read_metrics(store.seed_evaluation_file(tmp_path, s.name, seed))
+        assert rows and {x["seed"] for x in rows} == {seed}
+        assert f"seed {seed} " in r.output
+    assert store.read_provenance(store.training_file(tmp_path, s.name))["seed"] == 40
+    assert "outlier seeds:" in r.output and "training summary (seed 40): 2 episodes" in r.output
+    r = runner.invoke(app, ["evaluate", str(path), "--results-dir", str(tmp_path), "--random", "20", "--json"])
+    assert r.exit_code == 0, r.output
+    res = json.loads(r.stdout[r.stdout.index("{"):])
+    assert res["n_events"] == 20 and res["seed"] == s.seed + R.RANDOM_SEED_OFFSET
+    want = {"baseline", "rl-spaace"} | ({"spaace"} if s.controllers.spaace is not None else set())
+    assert set(res["controllers"]) == want
+    for g in res["controllers"].values():
+        assert g["n"] >= 20 and g["max"] >= g["mean"] >= 0 and g["std"] >= 0
+        assert g["worst"]["peak_pct"] == g["max"] and g["worst"]["events"]  # the worst event's parameters
+
+
+def test_random_evaluation_is_reproducible_and_apart_from_training(tmp_path):
+    s = load_scenario(EXAMPLE)
+    a = R.random_evaluation(s, n=3, seed=5, controllers=("baseline",))
+    b = R.random_evaluation(s, n=3, seed=5, controllers=("baseline",))
+    c = R.random_evaluation(s, n=3, seed=6, controllers=("baseline",))
+    assert a == b and a != c
+    r = CliRunner().invoke(app, ["train", str(EXAMPLE), "--results-dir", str(tmp_path), "--max-episodes", "1"])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(app, ["evaluate", str(EXAMPLE), "--results-dir", str(tmp_path), "--random", "2",
+                                 "--seed", str(s.seed)])
+    assert r.exit_code == 2 and "training seed" in r.output and "Traceback" not in r.output
+
+
+def test_training_summary_from_the_file_and_verbose_lines(tmp_path):
+    r = CliRunner().invoke(app, ["train", str(EXAMPLE), "--results-dir", str(tmp_path), "--max-episodes", "3", "-v"])
+    assert r.exit_code == 0, r.output
+    assert "episode 1  of 3" in r.output and "episode 3  of 3" in r.output  # -v keeps the lines
+    s = load_scenario(EXAMPLE)
+    tf = store.training_file(tmp_path, s.name)
+    d = R.training_summary(s, tf, n_events=2)
+    dm = store.read_training_curve(tf)["dm_changes"]
+    assert d["episodes"] == 3 and d["drift_episodes"] == 1 and d["drift_mean_states"] == dm[-1]
+    assert d["converged"] is False and d["wall_time_s"] > 0 and np.isfinite(d["train_dist_mean_peak_pct"])
+    r = CliRunner().invoke(app, ["train", str(EXAMPLE), "--results-dir", str(tmp_path / "b"), "--max-episodes", "2"])
+    assert r.exit_code == 0 and "episode 1  of" not in r.output  # a bar (not drawn without a terminal)
+
+
+def test_spaace_tuned_per_paradigm_and_not_tuned_says_how(tmp_path):
+    runner = CliRunner()
+    s = load_scenario(CASE1)
+    r = runner.invoke(app, ["compare", "spaace-tuned", "--only", "-s", str(CASE1), "--results-dir", str(tmp_path)])
+    assert r.exit_code == 2 and "rlspaace tune spaace SCENARIO" in r.output and "Traceback" not in r.output
+    rec = workflows.tune_spaace(s, results_dir=tmp_path, n_events=2)
+    assert set(rec["best_by_paradigm"]) == {"increase", "decrease"}  # case 1 trains steps both ways
+    r = runner.invoke(app, ["compare", "tuned", "--only", "-s", str(CASE1), "--results-dir", str(tmp_path), "--json"])
+    assert r.exit_code == 0, r.output
+    rows = json.loads(r.stdout[r.stdout.index("["):])
+    assert {x["event"] for x in rows} == {"increase", "decrease"}
+    for x in rows:  # each event ran with its own paradigm's tuned setting
+        best = rec["best_by_paradigm"][x["paradigm"]]
+        assert x["controller"] == "spaace-tuned"
+        assert (x["spaace_m"], x["spaace_t_pred_s"]) == (best["m"], best["t_pred_s"])
+    bad = store.tuning_file(tmp_path, s.name)
+    bad.write_text(json.dumps({"best": {"m": 0.4, "t_pred_s": 1e-4}}))  # an older record, no per-paradigm best
+    r = runner.invoke(app, ["compare", "spaace-tuned", "--only", "-s", str(CASE1), "--results-dir", str(tmp_path)])
+    assert r.exit_code == 2 and "per paradigm" in r.output
+
+
+def test_compiling_once_is_said_on_a_cold_cache(tmp_path, monkeypatch):
+    import rlspaace
+    from rlspaace import cli
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cold"))
+    assert rlspaace.numba_cache_cold()
+    (tmp_path / "cold" / "x").mkdir(parents=True)
+    (tmp_path / "cold" / "x" / "k.nbi").write_bytes(b"")
+    assert not rlspaace.numba_cache_cold()
+    (tmp_path / "cold" / "x" / "k.nbi").unlink()
+    monkeypatch.setattr(cli, "_NOTED", [])
+    r = CliRunner().invoke(app, ["steady-state", str(EXAMPLE)])
+    assert r.exit_code == 0 and r.output.count("compiling (once)") == 1
+    r = CliRunner().invoke(app, ["steady-state", str(EXAMPLE)])
+    assert "compiling (once)" not in r.output  # once per process
