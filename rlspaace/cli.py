@@ -200,7 +200,9 @@ def _after_training(s, out: Path, results_dir: Path, max_episodes, seeds, verbos
     """The training summary, and with --seeds K the other seeds and their spread."""
     from rlspaace import robustness as R
 
-    typer.echo(R.format_training_summary(R.training_summary(s, out)), err=True)
+    summary = R.training_summary(s, out)
+    if summary is not None:
+        typer.echo(R.format_training_summary(summary), err=True)
     if seeds is not None and seeds > 1:
         study = _with_bar(f"seeds {s.seed + 1}..{s.seed + seeds - 1}", verbose, lambda bar: R.seed_study(
             s, seeds, results_dir=results_dir, trained_file=out, max_episodes=max_episodes,

@@ -218,12 +218,15 @@ def format_random_evaluation(res: dict) -> str:
 
 
 # -- the end of training ----------------------------------------------------------------------------
-def training_summary(s: Scenario, training_file: Path, *, n_events: int = SUMMARY_EVENTS) -> dict:
+def training_summary(s: Scenario, training_file: Path, *, n_events: int = SUMMARY_EVENTS) -> dict | None:
     """Wall time, episodes, converged, the decision-matrix drift over the last 10 % of the
     episodes (curve ``dm_changes``) and the greedy policy's mean peak over `n_events`
-    training-distribution events (generator: training seed + SUMMARY_SEED_OFFSET)."""
+    training-distribution events (generator: training seed + SUMMARY_SEED_OFFSET).
+    None for a training file without episodes (nothing to summarise)."""
     prov = store.read_provenance(training_file)
-    changes = np.asarray(store.read_training_curve(training_file)["dm_changes"])
+    changes = np.asarray(store.read_training_curve(training_file, missing_ok=True).get("dm_changes", []))
+    if changes.size == 0:
+        return None
     tail = changes[-max(1, changes.size // 10):]
     tables = store.read_tables(training_file)
     visited = int(np.count_nonzero(tables.n_sa.sum(axis=-1)))

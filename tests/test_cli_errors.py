@@ -119,9 +119,9 @@ def test_missing_workflows_function_fails_cleanly(fake_workflows, tmp_path):
 
 def test_workflow_train_then_evaluate_and_compare_without_arguments(fake_workflows, tmp_path):
     _, calls = fake_workflows
-    r = _invoke("train", CASE1, "--results-dir", tmp_path, "--max-episodes", 3)
+    r = _invoke("train", CASE1, "--results-dir", tmp_path, "--max-episodes", 3, "-v")
     assert r.exit_code == 0, r.output
-    assert "episode 1" in r.stderr and "epsilon 0.3" in r.stderr  # progress lines
+    assert "episode 1" in r.stderr and "epsilon 0.3" in r.stderr  # progress lines (-v; else a bar)
     assert (tmp_path / "last_scenario").exists()
     r = _invoke("evaluate", "--results-dir", tmp_path, "--json")
     assert r.exit_code == 0, r.output
