@@ -183,7 +183,8 @@ def _print_rows(rows: list[dict], as_json: bool) -> None:
 ResultsDir = typer.Option(Path(DEFAULT_RESULTS), "--results-dir", help="directory of result files")
 #: where every column of the metric tables is defined (shown in the commands' --help)
 COLUMNS_HELP = ("Columns (docs/metrics.md): peak % is the paper's peak overshoot/undershoot; over/under % the "
-                "worst excursion past the target after the first crossing; rebound % after first settling; "
+                "worst excursion past the target after the first crossing; rebound % the worst excursion after "
+                "first entering the settle band; "
                 "S_e the paper's error sum; violations the separate excursions beyond the limit band past the "
                 "target; t_peak_s (JSON) is counted from the event.")
 
@@ -298,6 +299,8 @@ def evaluate(
     verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per run instead of a progress bar"),
 ) -> None:
     """Run the learned RL-SPAACE policy on the scenario's events and report metrics."""
+    if random_seed is not None and random is None:
+        raise UserError("--seed chooses the generator of --random events; give --random N too")
     s = _resolve_scenario(scenario, results_dir)
     fn = _workflow("evaluate")
     _warn_start(s)

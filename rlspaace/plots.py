@@ -149,7 +149,8 @@ def response_figures(path: Path, runs: list[store.RunRecord], metrics: list[dict
             ax.set_xlabel("time after the event (ms)")
             ax.set_ylabel(f"{inv} {var} ({unit})")
             ax.grid(True, alpha=0.3)
-        axes[0, 0].legend(loc="best", fontsize=7)  # one legend: the axes share controllers and styles
+        # one legend, outside the data: the axes share controllers and styles
+        axes[0, -1].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, borderaxespad=0.0)
         controllers = sorted({_controller(r) for r in shown}, key=_rank)
         out.append((f"{path.stem}_response_{inv}_{'+'.join(controllers)}", fig))
     return out

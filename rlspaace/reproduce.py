@@ -127,12 +127,12 @@ def seed_spread(s, results_dir: Path, n_extra: int, max_episodes: int | None) ->
 
 
 def _decision_matrix_drift(training_file: Path, tables: AgentTables) -> str:
-    """How far from converged: decision-matrix changes per episode over the last 10 %."""
-    changes = np.asarray(store.read_training_curve(training_file)["dm_changes"])
-    tail = changes[-max(1, changes.size // 10):]
-    visited = int(np.count_nonzero(tables.n_sa.sum(axis=-1)))
-    return (f"over the last {tail.size} episodes the decision matrices changed in {tail.mean():.1f} states per "
-            f"episode (max {tail.max()}) of {visited} visited states")
+    """How far from converged: decision-matrix changes per episode over the last 10 %
+    (rlspaace.robustness.training_summary, as `train` prints it)."""
+    d = R.training_summary(None, training_file, n_events=0)
+    return (f"over the last {d['drift_episodes']} episodes the decision matrices changed in "
+            f"{d['drift_mean_states']:.1f} states per episode (max {d['drift_max_states']}) of "
+            f"{d['visited_states']} visited states")
 
 
 def _section(case, s, rows, tuned, gen, bounds, spread, figs, results_dir, train_info, wall) -> str:
@@ -202,7 +202,6 @@ def _spread_table(s, rows, spread) -> list[str]:
         cells = " | ".join(f"{g['peak_excursion_pct']:.1f} / {g['s_e']:.2f}" for g in got)
         lines.append(f"| {inv} | {ev} | {cells} | {peaks.mean():.1f} | {peaks.std():.1f} |")
     flagged = R.seed_spread(s, [{"seed": s.seed, **r} for r in rows if r["controller"] == "rl-spaace"] + spread)
-    for e in flagged["events"]:
-        for f in e["outliers"]:
-            lines.append(f"\nOutlier seed {f['seed']} ({e['inverter']}, {e['event']}): " + "; ".join(f["reasons"]) + ".")
-    return lines + [""]
+    notes = [f"* outlier seed {f['seed']} ({e['inverter']}, {e['event']}): " + "; ".join(f["reasons"])
+             for e in flagged["events"] for f in e["outliers"]]
+    return lines + ([""] + notes if notes else []) + [""]

@@ -92,7 +92,7 @@ def seed_spread(s: Scenario, rows: list[dict]) -> dict:
     """Per evaluation event (inverter, event): each seed's peak, rebound and S_e, their mean,
     std and median, and the outlier seeds with the reason (a peak above
     OUTLIER_PEAK_FACTOR x the median seed's; a rebound beyond the limit band after having
-    settled; never settled)."""
+    entered the settle band; never entered it)."""
     events = list(dict.fromkeys((r["inverter"], r["event"], r["t_event_s"]) for r in rows))
     out = []
     for inv, ev, t in events:
@@ -108,7 +108,8 @@ def seed_spread(s: Scenario, rows: list[dict]) -> dict:
                 reasons.append(f"peak {r['peak_excursion_pct']:.1f} % > {OUTLIER_PEAK_FACTOR:g} x median {median:.1f} %")
             rb = r.get("rebound_pct")
             if rb is not None and np.isfinite(rb) and rb > limit_pct:
-                reasons.append(f"rebound {rb:.1f} % after settling (limit band {limit_pct:g} %)")
+                reasons.append(f"rebound {rb:.1f} % after first entering the settle band (beyond the limit band, "
+                               f"{limit_pct:g} %)")
             elif rb is not None and not np.isfinite(rb):
                 reasons.append("never entered the settle band")
             if reasons:
@@ -209,7 +210,8 @@ def format_random_evaluation(res: dict) -> str:
              "-" * len(head)]
     for c, g in res["controllers"].items():
         w = g["worst"]
-        evs = "; ".join(", ".join(f"{k}={v}" for k, v in ev.items() if v is not None) for ev in w["events"])
+        evs = "; ".join(", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                                  for k, v in ev.items() if v is not None) for ev in w["events"])
         init = ", ".join(f"{k}={v:g}" for k, v in w["initial_pu"].items())
         lines.append(f"{c:<13} {g['mean']:>8.1f} {g['std']:>8.1f} {g['median']:>9.1f} {g['max']:>8.1f} {g['n']:>5}  "
                      f"#{w['event_index']} {w['inverter']} {w['paradigm']} ({w['distribution']}"
@@ -222,7 +224,8 @@ def training_summary(s: Scenario, training_file: Path, *, n_events: int = SUMMAR
     """Wall time, episodes, converged, the decision-matrix drift over the last 10 % of the
     episodes (curve ``dm_changes``) and the greedy policy's mean peak over `n_events`
     training-distribution events (generator: training seed + SUMMARY_SEED_OFFSET).
-    None for a training file without episodes (nothing to summarise)."""
+    None for a training file without episodes (nothing to summarise); `s` is only read
+    when n_events > 0."""
     prov = store.read_provenance(training_file)
     changes = np.asarray(store.read_training_curve(training_file, missing_ok=True).get("dm_changes", []))
     if changes.size == 0:
