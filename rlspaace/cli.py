@@ -295,7 +295,7 @@ def evaluate(
     random: Optional[int] = typer.Option(None, "--random", min=1, help="instead: every controller on N events drawn "
                                          "from the training distribution (mean, std, max, worst event)"),
     random_seed: Optional[int] = typer.Option(None, "--seed", min=0, help="generator of the --random events "
-                                              "(default: the scenario's seed + 1000003; never the training seed)"),
+                                              "(default: the training seed + 1000003; never the training seed)"),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per run instead of a progress bar"),
 ) -> None:
     """Run the learned RL-SPAACE policy on the scenario's events and report metrics."""

@@ -146,21 +146,24 @@ def _describe(run) -> dict:
 
 def random_evaluation(s: Scenario, *, n: int, seed: int | None = None, tables=None, tuning: dict | None = None,
                       controllers=("baseline", "spaace", "spaace-tuned", "rl-spaace"),
-                      progress: Callable[[int, int], None] | None = None, spaace_override: dict | None = None) -> dict:
+                      progress: Callable[[int, int], None] | None = None, spaace_override: dict | None = None,
+                      training_seed: int | None = None) -> dict:
     """Every controller on `n` events drawn from the training distribution with generator
     `seed` (default the training seed + RANDOM_SEED_OFFSET; the training seed itself is
     refused). Per controller: mean, std, median and max of the comparable peak (% of the
     step for set point changes, of the pre-event value for disturbances) and the worst
     event's parameters. rl-spaace needs `tables`, spaace-tuned the `tuning` record;
-    `spaace_override` replaces the case file's (m, t_pred_s) of ``spaace``."""
+    `spaace_override` replaces the case file's (m, t_pred_s) of ``spaace``; `training_seed`
+    is the seed the tables were trained with (default the scenario's)."""
     from rlspaace.spaace_tuning import tuned_setting
 
     if n < 1:
         raise UserError(f"--random {n}: expected at least 1 event")
-    seed = s.seed + RANDOM_SEED_OFFSET if seed is None else int(seed)
-    if seed == s.seed:
-        raise UserError(f"--seed {seed} is the scenario's training seed; random evaluation events need a "
-                        "generator apart from training's (choose another seed or leave --seed out)")
+    trained = s.seed if training_seed is None else int(training_seed)
+    seed = trained + RANDOM_SEED_OFFSET if seed is None else int(seed)
+    if seed == trained:
+        raise UserError(f"--seed {seed} is the training seed; random evaluation events need a generator apart "
+                        "from training's (choose another seed or leave --seed out)")
     ep = TrainingEpisodes(s)
     rng = np.random.default_rng(seed)
     runs = [ep.sample(rng) for _ in range(n)]
@@ -278,8 +281,10 @@ def evaluate_random(s: Scenario, *, results_dir: Path, n: int, seed: int | None 
     """``evaluate --random N``: every controller the scenario has (rl-spaace from its
     training file, spaace-tuned if it was tuned) on N random training-distribution events."""
     tables = api.load_tables(s, results_dir)
+    training_seed = int(store.read_provenance(store.training_file(results_dir, s.name))["seed"])
     try:
         tuning = store.read_tuning(results_dir, s.name) if s.controllers.spaace is not None else None
     except store.NotTuned:
         tuning = None
-    return random_evaluation(s, n=n, seed=seed, tables=tables, tuning=tuning, progress=progress)
+    return random_evaluation(s, n=n, seed=seed, tables=tables, tuning=tuning, progress=progress,
+                             training_seed=training_seed)

@@ -56,7 +56,7 @@ def test_seeds_3_and_random_20_through_the_cli(path, tmp_path):
     r = runner.invoke(app, ["evaluate", str(path), "--results-dir", str(tmp_path), "--random", "20", "--json"])
     assert r.exit_code == 0, r.output
     res = json.loads(r.stdout[r.stdout.index("{"):])
-    assert res["n_events"] == 20 and res["seed"] == s.seed + R.RANDOM_SEED_OFFSET
+    assert res["n_events"] == 20 and res["seed"] == 40 + R.RANDOM_SEED_OFFSET  # apart from the seed trained
     want = {"baseline", "rl-spaace"} | ({"spaace"} if s.controllers.spaace is not None else set())
     assert set(res["controllers"]) == want
     for g in res["controllers"].values():
