@@ -188,7 +188,7 @@ def decision_figures(path: Path, matrices: list[store.DecisionMatrix],
         im = ax.imshow(np.ma.masked_less(d.matrix, 0), aspect="auto", origin="lower", cmap=cmap, vmin=-0.5,
                        vmax=len(m) - 0.5, extent=extent, interpolation="nearest")
         cb = fig.colorbar(im, ax=ax, ticks=range(len(m)))
-        cb.ax.set_yticklabels([f"{v:g}" for v in m])
+        cb.ax.set_yticklabels([f"{v:.3g}" for v in m])
         meta = metas.get((d.inverter, d.paradigm))
         nb = getattr(meta, "normalise_by", "")
         cb.set_label(_action_label(d.paradigm, getattr(meta, "action_reference", "setpoint")))
