@@ -41,10 +41,17 @@ def with_seed(s: Scenario, seed: int) -> Scenario:
     return s.model_copy(update={"seed": int(seed)})
 
 
+def _agent_metas(s: Scenario) -> list:
+    """The store's record of each agent and paradigm, from the one writer `train` uses."""
+    try:  # after the hardening branch (issue 13): rlspaace.table_fit writes them
+        from rlspaace.table_fit import scenario_agent_metas
+    except ImportError:
+        from rlspaace.workflows import _agent_meta as scenario_agent_metas
+    return scenario_agent_metas(s)
+
+
 def train_to(s: Scenario, out: Path, *, max_episodes: int | None = None, progress=None) -> Path:
     """Train the scenario (its own seed) and write the training file `out` (a store path)."""
-    from rlspaace.workflows import _agent_meta
-
     t0 = time.time()
     tables, result, settings = api.train_tables(s, max_episodes=max_episodes, progress=progress)
     tables.check_size()
@@ -53,7 +60,7 @@ def train_to(s: Scenario, out: Path, *, max_episodes: int | None = None, progres
     hyper = {"trainer": json.dumps(asdict(settings)), "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
              "converged": int(result.converged), "episodes": result.episodes}
     with store.results_lock(out.parent, f"rlspaace train --seed {s.seed}"):
-        store.write_training(out, provenance=prov, hyperparameters=hyper, tables=tables, agents=_agent_meta(s),
+        store.write_training(out, provenance=prov, hyperparameters=hyper, tables=tables, agents=_agent_metas(s),
                              curve=result.curve)
     return out
 
