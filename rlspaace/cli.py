@@ -38,8 +38,9 @@ from rlspaace.errors import DivergenceError, Interrupted, UserError
 
 WORKFLOWS = ("train", "evaluate", "simulate", "plot", "bench", "tune_spaace", "steady_state", "start_warnings",
              "migrate")
-CONTROLLERS = ("baseline", "spaace", "rl-spaace")
-_ALIASES = {"rl_spaace": "rl-spaace", "rlspaace": "rl-spaace", "rl": "rl-spaace", "none": "baseline"}
+CONTROLLERS = ("baseline", "spaace", "rl-spaace", "spaace-tuned")
+_ALIASES = {"rl_spaace": "rl-spaace", "rlspaace": "rl-spaace", "rl": "rl-spaace", "none": "baseline",
+            "spaace_tuned": "spaace-tuned", "tuned": "spaace-tuned"}
 DEFAULT_RESULTS = os.environ.get("RLSPAACE_RESULTS", "results")
 #: exit code of a command stopped by Ctrl-C or SIGTERM (128 + SIGINT, the shell convention)
 EXIT_INTERRUPTED = 130
@@ -102,7 +103,23 @@ def _workflow(name: str) -> Callable:
     fn = getattr(workflows, name, None)
     if fn is None:
         raise FeatureUnavailable(f"this command needs rlspaace.workflows.{name}(), which is not implemented yet")
+    _note_compiling(name)
     return fn
+
+
+#: workflows that run the numba kernels
+_COMPILES = {"train", "evaluate", "simulate", "bench", "tune_spaace", "steady_state", "start_warnings"}
+_NOTED: list[bool] = []
+
+
+def _note_compiling(name: str) -> None:
+    """Say once per process that the kernels compile now (a cold cache: ~30-60 s, once)."""
+    import rlspaace
+
+    if name in _COMPILES and not _NOTED and rlspaace.numba_cache_cold():
+        _NOTED.append(True)
+        typer.echo(f"compiling (once): the EMT kernels are not cached yet for this version of the sources; "
+                   f"cache {os.environ.get('NUMBA_CACHE_DIR')}", err=True)
 
 
 def _warn_start(s) -> None:
@@ -173,6 +190,36 @@ def _warn(message: str) -> None:
     typer.echo(f"warning: {message}", err=True)
 
 
+#: where every column of the metric tables is defined (shown in the commands' --help)
+COLUMNS_HELP = ("Columns (docs/metrics.md): peak % is the paper's peak overshoot/undershoot; over/under % the "
+                "worst excursion past the target after the first crossing; rebound % the worst excursion after "
+                "first entering the settle band; "
+                "S_e the paper's error sum; violations the separate excursions beyond the limit band past the "
+                "target; t_peak_s (JSON) is counted from the event.")
+
+
+def _with_bar(label: str, verbose: bool, call: Callable):
+    """`call(bar)` with a progress bar on stderr (every report as a line with -v)."""
+    from rlspaace.progress_bar import ProgressBar
+
+    with ProgressBar(label, verbose=verbose, echo=lambda text: typer.echo(text, err=True)) as bar:
+        return call(bar)
+
+
+def _after_training(s, out: Path, results_dir: Path, max_episodes, seeds, verbose: bool) -> None:
+    """The training summary, and with --seeds K the other seeds and their spread."""
+    from rlspaace import robustness as R
+
+    summary = R.training_summary(s, out)
+    if summary is not None:
+        typer.echo(R.format_training_summary(summary), err=True)
+    if seeds is not None and seeds > 1:
+        study = _with_bar(f"seeds {s.seed + 1}..{s.seed + seeds - 1}", verbose, lambda bar: R.seed_study(
+            s, seeds, results_dir=results_dir, trained_file=out, max_episodes=max_episodes,
+            progress=lambda seed, info: bar.episode({"seed": seed, **info})))
+        typer.echo(R.format_seed_spread(study["spread"]))
+
+
 # --------------------------------------------------------------------------------------
 # commands
 # --------------------------------------------------------------------------------------
@@ -223,41 +270,68 @@ def train(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     results_dir: Path = ResultsDir,
     max_episodes: Optional[int] = typer.Option(None, "--max-episodes", min=1, help="override the episode budget"),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="override the scenario's seed (recorded in the "
+                                       "training file's provenance)"),
+    seeds: Optional[int] = typer.Option(None, "--seeds", min=1, help="train K seeds (seed, seed+1, ...) side by side "
+                                        "under results/<name>/seeds/<seed>/ and report their spread and outliers"),
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per episode instead of a progress bar"),
 ) -> None:
-    """Learn RL-SPAACE policies for the scenario's supervised inverters."""
+    """Learn RL-SPAACE policies for the scenario's supervised inverters; ends with a summary."""
     from rlspaace.store import write_last_scenario
 
     s = _load(scenario)
+    if seed is not None:
+        from rlspaace.robustness import with_seed
+
+        s = with_seed(s, seed)
     fn = _workflow("train")
     _warn_start(s)
-    out = Path(fn(s, results_dir=results_dir, max_episodes=max_episodes, progress=_progress))
+    out = Path(_with_bar("training", verbose, lambda bar: fn(s, results_dir=results_dir, max_episodes=max_episodes,
+                                                             progress=bar.episode)))
     write_last_scenario(
         results_dir, scenario_path=scenario, scenario_name=s.name, scenario_sha256=s.source_sha256, results_file=out
     )
     typer.echo(f"trained: {out}")
+    _after_training(s, out, results_dir, max_episodes, seeds, verbose)
 
 
-@app.command()
+@app.command(epilog=COLUMNS_HELP)
 @_handles_user_errors
 def evaluate(
     scenario: Optional[Path] = typer.Argument(None, help="scenario YAML file (default: the one trained last)"),
     results_dir: Path = ResultsDir,
     as_json: bool = typer.Option(False, "--json", help="print a JSON list instead of a table"),
     allow_stale: bool = AllowStale,
+    random: Optional[int] = typer.Option(None, "--random", min=1, help="instead: every controller on N events drawn "
+                                         "from the training distribution (mean, std, max, worst event)"),
+    random_seed: Optional[int] = typer.Option(None, "--seed", min=0, help="generator of the --random events "
+                                              "(default: the training seed + 1000003; never the training seed)"),
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per run instead of a progress bar"),
 ) -> None:
     """Run the learned RL-SPAACE policy on the scenario's events and report metrics."""
+    if random_seed is not None and random is None:
+        raise UserError("--seed chooses the generator of --random events; give --random N too")
     s = _resolve_scenario(scenario, results_dir, allow_stale)
     fn = _workflow("evaluate")
     _warn_start(s)
+    if random is not None:
+        from rlspaace import robustness as R
+
+        res = _with_bar("random events", verbose, lambda bar: R.evaluate_random(
+            s, results_dir=results_dir, n=random, seed=random_seed, progress=bar.step,
+            **_stale_kwargs(allow_stale)))
+        typer.echo(json.dumps(res, indent=2, default=str) if as_json else R.format_random_evaluation(res))
+        return
     rows = fn(s, results_dir=results_dir, controllers=["rl-spaace"], progress=_progress,
               **_stale_kwargs(allow_stale))
     _print_rows(list(rows), as_json)
 
 
-@app.command()
+@app.command(epilog=COLUMNS_HELP)
 @_handles_user_errors
 def compare(
-    controllers: list[str] = typer.Argument(..., help="controllers besides rl-spaace: baseline, spaace"),
+    controllers: list[str] = typer.Argument(..., help="controllers besides rl-spaace: baseline, spaace, spaace-tuned "
+                                            "(after `rlspaace tune spaace`)"),
     scenario: Optional[Path] = typer.Option(None, "--scenario", "-s", help="scenario (default: trained last)"),
     only: bool = typer.Option(False, "--only", help="compare only the named controllers (no rl-spaace)"),
     results_dir: Path = ResultsDir,
@@ -272,13 +346,19 @@ def compare(
     s = _resolve_scenario(scenario, results_dir, allow_stale)
     if "spaace" in names and s.controllers.spaace is None:
         raise UserError(f"scenario {s.name!r} has no SPAACE settings (controllers.spaace is null)")
+    if "spaace-tuned" in names:  # before any run: NotTuned says how to tune
+        from rlspaace.store import read_tuning
+
+        if s.controllers.spaace is None:
+            raise UserError(f"scenario {s.name!r} has no SPAACE settings (controllers.spaace is null)")
+        read_tuning(results_dir, s.name)
     fn = _workflow("evaluate")
     _warn_start(s)
     rows = fn(s, results_dir=results_dir, controllers=names, progress=_progress, **_stale_kwargs(allow_stale))
     _print_rows(list(rows), as_json)
 
 
-@app.command()
+@app.command(epilog=COLUMNS_HELP)
 @_handles_user_errors
 def simulate(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
@@ -304,8 +384,11 @@ def plot(
     results_file: Optional[Path] = typer.Argument(None, help="HDF5 result file (default: last trained)"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="directory for the figures"),
     results_dir: Path = ResultsDir,
+    fmt: str = typer.Option("png", "--format", help="png (300 dpi) or pdf (vector)"),
+    span_ms: Optional[float] = typer.Option(None, "--span-ms", help="time shown after each event (default: until "
+                                            "the last controller settles, plus a margin)"),
 ) -> None:
-    """Plot waveforms and decision matrices from a result file."""
+    """Plot event responses (every controller overlaid), decision matrices and training curves."""
     if results_file is None:
         from rlspaace.store import read_last_scenario
 
@@ -313,7 +396,8 @@ def plot(
     if not results_file.exists():
         raise UserError(f"{results_file}: no such result file")
     fn = _workflow("plot")
-    for p in fn(results_file, out_dir=out_dir or results_file.parent / "figures"):
+    for p in fn(results_file, out_dir=out_dir or results_file.parent / "figures", fmt=fmt.lower(),
+                span_s=None if span_ms is None else span_ms * 1e-3):
         typer.echo(str(p))
 
 
@@ -340,12 +424,18 @@ def bench(
 def tune_spaace(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     results_dir: Path = ResultsDir,
+    as_json: bool = typer.Option(False, "--json", help="print the result as JSON instead of a table"),
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per grid point instead of a progress bar"),
 ) -> None:
-    """Grid-search SPAACE's m and t_pred on the training distribution, never the evaluation events."""
+    """Grid-search SPAACE's m and t_pred per paradigm on the training distribution, never the
+    evaluation events; stores the best for `compare spaace-tuned`."""
+    from rlspaace.spaace_tuning import format_summary
+
     s = _load(scenario)
     fn = _workflow("tune_spaace")
-    best = fn(s, results_dir=results_dir, progress=_progress)
-    typer.echo(json.dumps(best, indent=2, default=str))
+    best = _with_bar("tuning SPAACE", verbose, lambda bar: fn(s, results_dir=results_dir, progress=bar.step))
+    typer.echo(json.dumps(best, indent=2, default=str) if as_json else format_summary(best["summary"]))
+    typer.echo(f"wrote {best['file']}", err=True)
 
 
 @app.command()
