@@ -137,6 +137,30 @@ def training_rate(n_episodes: int = 200) -> dict:
             "episode_wall_ms": 1e3 * t_rl / n_episodes}
 
 
+def env_rate(n_envs: int = 8, n_steps: int = 500, seed: int = 0) -> dict:
+    """Environment steps per second of gymnasium.vector.SyncVectorEnv over `n_envs` copies
+    of rlspaace/Setpoint-v0 on Case 1 with random actions (resets included)."""
+    import time
+
+    import gymnasium
+
+    import rlspaace.env  # noqa: F401  (registers the environment)
+
+    path = str(bench_scenario_path("case1.yaml"))
+    venv = gymnasium.vector.SyncVectorEnv(
+        [lambda: gymnasium.make("rlspaace/Setpoint-v0", scenario=path, inverter="IBR1") for _ in range(n_envs)])
+    venv.action_space.seed(seed)
+    venv.reset(seed=seed)
+    venv.step(venv.action_space.sample())  # compile / load from cache
+    t0 = time.perf_counter()
+    for _ in range(n_steps):
+        venv.step(venv.action_space.sample())
+    wall = time.perf_counter() - t0
+    venv.close()
+    return {"name": "env-sync-vector-case1", "env_steps_per_s": n_envs * n_steps / wall, "n_envs": n_envs,
+            "steps_per_env": n_steps, "us_per_env_step": wall / (n_envs * n_steps) * 1e6}
+
+
 def dpsim_reference() -> dict:
     """DPsim 1.4 on the single-inverter circuit (bench/dpsim_single_inverter.py), if installed."""
     from pathlib import Path
@@ -173,6 +197,7 @@ def run_all(n_steps: int = 20000, rounds: int = 3) -> list[dict]:
         rows[0]["speedup_vs_dpsim"] = float(np.median(theirs) / np.median(ours))
     rows.append(dps)
     rows.append(training_rate())
+    rows.append(env_rate())
     return rows
 
 

@@ -18,8 +18,10 @@ import numpy as np
 KIND_BASELINE = 0  # x'_sp = x_sp
 KIND_SPAACE = 1  # eq. 4, linear predictor
 KIND_RL_SPAACE = 2  # eq. 1, tabular model-based RTDP
+KIND_EXTERNAL = 3  # eq. 1 with m chosen outside the kernel (control.supplementary.external_act)
 
-KIND_NAMES = {"baseline": KIND_BASELINE, "spaace": KIND_SPAACE, "rl_spaace": KIND_RL_SPAACE}
+KIND_NAMES = {"baseline": KIND_BASELINE, "spaace": KIND_SPAACE, "rl_spaace": KIND_RL_SPAACE,
+              "external": KIND_EXTERNAL}
 
 # --- paradigms (index of the Q-table inside an agent) --------------------------------------
 PARADIGM_NONE = -1  # controller inactive
@@ -182,8 +184,8 @@ def make_par(
         if kind not in KIND_NAMES:
             raise ValueError(f"unknown controller kind {kind!r}; valid: {sorted(KIND_NAMES)}")
         kind = KIND_NAMES[kind]
-    if kind not in (KIND_BASELINE, KIND_SPAACE, KIND_RL_SPAACE):
-        raise ValueError(f"kind must be 0, 1 or 2, got {kind}")
+    if kind not in (KIND_BASELINE, KIND_SPAACE, KIND_RL_SPAACE, KIND_EXTERNAL):
+        raise ValueError(f"kind must be 0, 1, 2 or 3, got {kind}")
     spaace = {"spaace_m": spaace_m, "spaace_t_pred_s": spaace_t_pred_s, "spaace_relative": spaace_relative,
               "spaace_x_min": spaace_x_min, "spaace_x_max": spaace_x_max}
     missing = [k for k, v in spaace.items() if v is None]

@@ -35,6 +35,7 @@ from rlspaace.slots import (
     ERR_NONFINITE,
     ERR_TABLE_SHAPE,
     KIND_BASELINE,
+    KIND_EXTERNAL,
     KIND_RL_SPAACE,
     KIND_SPAACE,
     P_AGENT,
@@ -94,7 +95,7 @@ from rlspaace.rl.discretise import state_index
 from rlspaace.rl.model import backup, choose_action, decision_matrix, record_transition
 from rlspaace.rl.tables import AgentTables
 
-__all__ = ["decide", "end_run", "decision_matrix", "AgentTables"]
+__all__ = ["decide", "end_run", "external_act", "decision_matrix", "AgentTables"]
 
 
 @numba.njit(cache=True)
@@ -176,6 +177,59 @@ def _rl_spaace(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next,
 
 
 @numba.njit(cache=True)
+def _external_observe(par, st, x_sp, x, t_s, learn):
+    """KIND_EXTERNAL, first half of eq. 1: classify and reward the pending pair (eq. 2) as
+    RL-SPAACE does; the action comes later from external_act. ST_STATE >= 0 means an
+    action is awaited for this decision; until it arrives x_sp is issued (baseline)."""
+    status = classify(par, st, x_sp, x, t_s, learn)
+    if status == STATUS_IDLE:
+        st[ST_STATE] = -1.0
+        return x_sp
+    p = int(st[ST_PARADIGM])
+    base = P_PARADIGM_BASE + p * PB_SIZE
+    s = state_index(st[ST_E_NORM], st[ST_DE_NORM_PER_S], par[base + PB_E_LO],
+                    par[base + PB_E_HI], par[base + PB_DE_LO], par[base + PB_DE_HI],
+                    int(par[P_N_E]), int(par[P_N_DE]))
+    if st[ST_HAS_PENDING] != 0.0:
+        if st[ST_VIOLATED] != 0.0:
+            r = par[P_VIOLATION_REWARD]
+        else:
+            r = -abs(st[ST_E_NORM]) - par[P_LAMBDA] * st[ST_PEND_DM]
+        st[ST_RETURN] += r
+        st[ST_HAS_PENDING] = 0.0
+    st[ST_STATE] = -1.0 if status != STATUS_ACTIVE else s
+    return x_sp
+
+
+@numba.njit(cache=True)
+def external_act(par, st, m):
+    """KIND_EXTERNAL, second half: x'_sp of eq. 1 for the m chosen outside the kernel on
+    the decision decide() just classified (ST_STATE >= 0); the caller puts it on the
+    command channel before the next step runs. Inside the settle band with pass-in-band
+    the default (smallest |m|) action is forced, as for RL-SPAACE. Without an awaited
+    decision it returns the last issued x'_sp and changes nothing."""
+    if st[ST_STATE] < 0.0:
+        return st[ST_X_SP_ISSUED]
+    x_sp = st[ST_X_SP_PREV]  # decide() stored this decision's x_sp there
+    base = P_PARADIGM_BASE + int(st[ST_PARADIGM]) * PB_SIZE
+    if par[P_PASS_IN_BAND] != 0.0 and abs(st[ST_E_NORM]) <= par[P_SETTLE_BAND]:
+        m = par[base + PB_M0 + int(par[base + PB_DEFAULT_ACTION])]
+    st[ST_PEND_STATE] = st[ST_STATE]
+    st[ST_PEND_ACTION] = -1.0
+    st[ST_PEND_DM] = abs(m - st[ST_M_PREV])
+    st[ST_M_PREV] = m
+    st[ST_HAS_PENDING] = 1.0
+    st[ST_DECISIONS] += 1.0
+    st[ST_STATE] = -1.0  # this decision is answered
+    if par[base + PB_ACTION_OF_SCALE] != 0.0:
+        out = x_sp + par[base + PB_SIGN] * m * st[ST_SCALE]
+    else:
+        out = (1.0 + par[base + PB_SIGN] * m) * x_sp
+    st[ST_X_SP_ISSUED] = out
+    return out
+
+
+@numba.njit(cache=True)
 def decide(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used,
            x_sp, x, t_s, rng, learn, epsilon):
     """x'_sp for this communication interval (see the module docstring for the contract)."""
@@ -204,6 +258,8 @@ def decide(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, poo
     elif kind == KIND_RL_SPAACE:
         out = _rl_spaace(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next,
                          pool_used, x_sp, x, t_s, rng, learn, epsilon)
+    elif kind == KIND_EXTERNAL:
+        out = _external_observe(par, st, x_sp, x, t_s, learn)
     else:
         _set_error(st, ERR_BAD_KIND)
         out = x_sp

@@ -148,6 +148,20 @@ def transmit(ring, n_dec, k, delay, x_issued):
 
 
 @njit(cache=True)
+def put_on_channel(inv_st, issued, ring, n_dec, k, var, delay, x_issued):
+    """Replace what inverter k's last decide() put on its command channel by x_issued.
+
+    Called between steps, right after a decision step: the primary controller reads the
+    reference only from the next step on, so this equals decide() having returned x_issued.
+    """
+    issued[k] = x_issued
+    if delay == 0:
+        _set_ref(inv_st[k], var, x_issued)
+    else:
+        ring[k, (n_dec[k] - 1) % (delay + 1)] = x_issued
+
+
+@njit(cache=True)
 def run(net, st, inv, sup, tab, ev, rec, rng, learn, epsilon, step0, n_steps, dt_s, damp_first,
         v_bound, i_bound_pu, diag):
     """Advance at most `n_steps` steps from step index `step0`; returns a status code.

@@ -14,13 +14,13 @@ from typing import Callable
 
 import numpy as np
 
-from rlspaace.control.supplementary import end_run
+from rlspaace.control.supplementary import end_run, external_act
 from rlspaace.emt.plant import TRACKED, Plant
 from rlspaace.engine import loop as K
 from rlspaace.errors import DivergenceError, NetworkError, UserError
 from rlspaace.rl.tables import AgentTables
 from rlspaace.slots import N_PAR as N_SUP_PAR
-from rlspaace.slots import P_COMM_INTERVAL_S, P_DELAY_INTERVALS, make_baseline_par, new_state
+from rlspaace.slots import P_COMM_INTERVAL_S, P_DELAY_INTERVALS, ST_STATE, make_baseline_par, new_state
 
 #: Steps per call of the numba loop: ~0.1 s of wall time, a negligible share of Python
 #: overhead per call (measured in the branch report), and Ctrl-C is honoured within it.
@@ -161,6 +161,7 @@ class Simulation:
         self.sup_st = new_state(n_inv)
         self.step = 1
         self.stopped_early = False
+        self._lean = None  # advance()'s engine arguments, built on first use
 
     @property
     def step_done(self) -> int:
@@ -225,6 +226,45 @@ class Simulation:
             self._last_trace = Trace(t_s=rec.t[:m], inv=rec.inv[:m], v_node_v=rec.v[:m],
                                      inverter_names=self.inv_names, wall_s=self.wall_s)
         return self._last_trace
+
+    # -- lean stepping (rlspaace.env): no recording, arguments built once per reset --------
+    def advance(self, n_steps: int, rng: np.random.Generator, learn: bool = False, epsilon: float = 0.0) -> None:
+        """Simulate the next `n_steps` steps without recording; the divergence checks run
+        at every record interval as in run(). Raises DivergenceError or NetworkError."""
+        p = self.plant
+        if self._lean is None:
+            n_inv = len(p.inverters)
+            rec = K.Recorder(every=self.rec_every, t=np.zeros(0), inv=np.zeros((0, n_inv, K.N_REC)),
+                             v=np.zeros((0, 0)), next=np.zeros(1, dtype=np.int64), acc=self.acc)
+            sup = K.Supervision(var=self.sup_var, every=self.sup_every, delay=self.sup_delay, xsp=self.xsp,
+                                issued=self.issued, par=self.sup_par, st=self.sup_st, ring=self.ring,
+                                n_dec=self.n_dec, watch=np.zeros(0, dtype=np.int64))
+            ev = K.Events(step=self.ev_step, kind=self.ev_kind, i0=self.ev_i0, i1=self.ev_i1, val=self.ev_val,
+                          next=self.ev_next)
+            self._lean = (rec, sup, ev, K.Tables(*self.tables.arrays()), np.zeros(4))
+        rec, sup, ev, tab, diag = self._lean
+        status = K.run(p.net, self.state, self.inverters, sup, tab, ev, rec, rng, bool(learn), float(epsilon),
+                       self.step, int(n_steps), p.dt_s, bool(self.from_rest and self.step == 1), p.v_bound, 50.0,
+                       diag)
+        if status in (K.STATUS_OK, K.STATUS_WATCH):
+            self.step = int(self.state.step[0])
+        self._raise_on(status, diag)
+
+    def awaits_action(self, k: int) -> bool:
+        """True if inverter k's external controller (slots.KIND_EXTERNAL) classified a
+        decision at the last decision step and waits for act_external."""
+        return bool(self.sup_st[k, ST_STATE] >= 0.0)
+
+    def act_external(self, k: int, m: float) -> float:
+        """Answer inverter k's awaited decision with `m` (eq. 1): x'_sp goes on the command
+        channel as if decide() had returned it; returns x'_sp. Call it between steps,
+        right after the decision step (awaits_action(k) true)."""
+        if not self.awaits_action(k):
+            raise ValueError(f"inverter {self.inv_names[k]} awaits no decision at step {self.step_done}")
+        x = float(external_act(self.sup_par[k], self.sup_st[k], float(m)))
+        K.put_on_channel(self.state.inv_st, self.issued, self.ring, self.n_dec, k, int(self.sup_var[k]),
+                         int(self.sup_delay[k]), x)
+        return x
 
     def _raise_on(self, status: int, diag: np.ndarray) -> None:
         p = self.plant

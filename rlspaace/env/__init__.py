@@ -1,0 +1,20 @@
+"""Gymnasium environments of rlspaace; importing this package registers them.
+
+    import gymnasium, rlspaace.env
+    env = gymnasium.make("rlspaace/Setpoint-v0", scenario="scenarios/case1.yaml", inverter="IBR1")
+
+See rlspaace.env.setpoint for the observation, action, reward and termination.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+from rlspaace.env.setpoint import OBS_HIGH, OBS_LOW, OBS_NAMES, SetpointEnv, external_rows
+
+ENV_ID = "rlspaace/Setpoint-v0"
+
+if ENV_ID not in gymnasium.registry:
+    gymnasium.register(id=ENV_ID, entry_point="rlspaace.env.setpoint:SetpointEnv")
+
+__all__ = ["ENV_ID", "OBS_HIGH", "OBS_LOW", "OBS_NAMES", "SetpointEnv", "external_rows"]

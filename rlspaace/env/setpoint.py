@@ -1,0 +1,154 @@
+"""Gymnasium environment of one supervised inverter's supplementary controller.
+
+Each step is one communication interval of the scenario's compiled plant (the same
+plant, classifier and reward as RL-SPAACE's training, rlspaace.runner): the agent's m
+reaches the plant through the external controller kind (slots.KIND_EXTERNAL), which
+classifies the decision and rewards it (eq. 2) in the kernel exactly as RL-SPAACE does.
+
+Observation (float32, clipped to the Box; bounds in OBS_LOW / OBS_HIGH):
+    0 e_norm        (x_sp - x) / scale of the running transient (1); 0 when idle
+    1 de_norm/dt    d(e_norm)/dt over the last interval (1/s); 0 when idle
+    2 x             measured tracked variable (pu)
+    3 x_sp          secondary set point (pu)
+    4 paradigm      0 increase, 1 decrease, 2 disturbance, -1 none
+Action: Discrete(n) index into the active paradigm's actions_m (an index beyond a
+paradigm's set takes its last m), or with action="continuous" a Box m, clipped to the
+active paradigm's [min m, max m]. x'_sp = (1 - m) x_sp on an increase, (1 + m) x_sp on a
+decrease or disturbance (x_sp -/+ m scale with action_reference: scale).
+Reward: eq. 2, -|e_norm| - lambda |m - m_prev|, or the violation reward beyond the limit.
+terminated: the transient settled or crossed the limit band (a violation ends a training
+transient, as in RL-SPAACE's training); truncated: the run's end time was reached.
+reset(seed=) draws a run from the scenario's training distribution (EpisodeSampler) with
+the env's np_random and advances to the first decision of its transient.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from rlspaace.build import controller_rows
+from rlspaace.runner import Runner
+from rlspaace.scenario.runs import EpisodeSampler, Run
+from rlspaace.scenario.schema import PARADIGMS, Scenario
+from rlspaace.slots import (KIND_BASELINE, KIND_EXTERNAL, P_KIND, REASON_SETTLED, REASON_VIOLATION, ST_ACTIVE,
+                            ST_DE_NORM_PER_S, ST_E_NORM, ST_PARADIGM, ST_RETURN, ST_TERMINAL_REASON,
+                            ST_X_PREV, ST_X_SP_PREV)
+
+#: observation bounds (the Box): e_norm, de_norm/dt (1/s), x (pu), x_sp (pu), paradigm
+OBS_LOW = np.array([-10.0, -1.0e5, -5.0, -5.0, -1.0], dtype=np.float32)
+OBS_HIGH = np.array([10.0, 1.0e5, 5.0, 5.0, 2.0], dtype=np.float32)
+OBS_NAMES = ("e_norm", "de_norm_per_s", "x_pu", "x_sp_pu", "paradigm")
+
+
+def _scenario(scenario) -> Scenario:
+    if isinstance(scenario, Scenario):
+        return scenario
+    from rlspaace.scenario.load import load_scenario
+
+    return load_scenario(Path(scenario))
+
+
+def external_rows(s: Scenario, inverter: str) -> np.ndarray:
+    """Controller rows: `inverter` external (RL-SPAACE's settings), every other baseline."""
+    rows = controller_rows(s, "rl-spaace").copy()
+    names = [inv.name for inv in s.inverters]
+    k = names.index(inverter)
+    rows[:, P_KIND] = KIND_BASELINE
+    rows[k, P_KIND] = KIND_EXTERNAL
+    return rows
+
+
+class SetpointEnv(gym.Env):
+    """rlspaace/Setpoint-v0: shape one inverter's transients by choosing m per interval."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, scenario, inverter: str | None = None, action: str = "discrete", learn: bool = True):
+        from rlspaace.errors import UserError
+
+        self.s = _scenario(scenario)
+        supervised = [inv.name for inv in self.s.supervised_inverters]
+        if not supervised:
+            raise UserError(f"scenario {self.s.name!r} has no supervised inverter (supplementary: true)")
+        inverter = inverter or supervised[0]
+        if inverter not in supervised:
+            raise UserError(f"inverter {inverter!r} is not a supervised inverter of scenario {self.s.name!r} "
+                            f"(supervised: {supervised})")
+        if action not in ("discrete", "continuous"):
+            raise UserError(f"action must be 'discrete' or 'continuous', received {action!r}")
+        self.inverter, self.action_kind, self.learn = inverter, action, bool(learn)
+        self.k = [inv.name for inv in self.s.inverters].index(inverter)
+        rl = self.s.rl_spaace_of(inverter)
+        self.m_values = [np.asarray(getattr(rl.paradigms, p).actions_m, dtype=np.float64) for p in PARADIGMS]
+        if action == "discrete":
+            self.action_space = gym.spaces.Discrete(max(len(m) for m in self.m_values))
+        else:
+            lo = min(float(m.min()) for m in self.m_values)
+            hi = max(float(m.max()) for m in self.m_values)
+            self.action_space = gym.spaces.Box(np.float32(lo), np.float32(hi), shape=(1,), dtype=np.float32)
+        self.observation_space = gym.spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        self.rows = external_rows(self.s, inverter)
+        self.runner = Runner(self.s)
+        self.sampler = EpisodeSampler(self.s)
+        comm = self.s.comm_interval_of(inverter)
+        self.steps_per_interval = int(round(comm / self.s.simulation.dt_s))
+        self.sim = None
+        self.run_spec: Run | None = None
+
+    # -- helpers -------------------------------------------------------------------------------
+    def _obs(self) -> np.ndarray:
+        st = self.sim.sup_st[self.k]
+        active = st[ST_ACTIVE] != 0.0 or self.sim.awaits_action(self.k)
+        o = np.array([st[ST_E_NORM] if active else 0.0, st[ST_DE_NORM_PER_S] if active else 0.0,
+                      st[ST_X_PREV], st[ST_X_SP_PREV], st[ST_PARADIGM] if active else -1.0], dtype=np.float64)
+        return np.clip(o, OBS_LOW, OBS_HIGH).astype(np.float32)
+
+    def _m_of(self, action) -> float:
+        p = int(self.sim.sup_st[self.k, ST_PARADIGM])
+        m = self.m_values[p]
+        if self.action_kind == "discrete":
+            return float(m[min(int(action), len(m) - 1)])
+        return float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], m.min(), m.max()))
+
+    def _interval(self) -> None:
+        self.sim.advance(self.steps_per_interval, self._rng, learn=self.learn)
+
+    def _time_up(self) -> bool:
+        return self.sim.step_done >= self.n_end
+
+    # -- gymnasium API ---------------------------------------------------------------------------
+    def start(self, run: Run) -> tuple[np.ndarray, dict]:
+        """Begin `run` (any Run of the scenario) and advance to its first awaited decision."""
+        self.run_spec = run
+        self.sim = self.runner.simulation(run, self.rows)
+        self.n_end = int(round(run.t_end_s / self.s.simulation.dt_s))
+        self._rng = np.random.default_rng(0)  # decide() draws only for RL-SPAACE rows
+        while not self.sim.awaits_action(self.k) and not self._time_up():
+            self._interval()
+        return self._obs(), {"t_s": self.sim.step_done * self.s.simulation.dt_s, "run": run.label}
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        return self.start(self.sampler.sample(self.np_random))
+
+    def step(self, action):
+        if self.sim is None:
+            raise RuntimeError("call reset() before step()")
+        st = self.sim.sup_st[self.k]
+        ret0 = st[ST_RETURN]
+        info = {}
+        if self.sim.awaits_action(self.k):
+            m = self._m_of(action)
+            info["x_sp_issued_pu"] = self.sim.act_external(self.k, m)
+            info["m"] = m
+        self._interval()
+        reward = float(st[ST_RETURN] - ret0)
+        ended = st[ST_ACTIVE] == 0.0 and not self.sim.awaits_action(self.k)
+        terminated = bool(ended and st[ST_TERMINAL_REASON] in (REASON_SETTLED, REASON_VIOLATION))
+        truncated = bool(not terminated and self._time_up())
+        info["t_s"] = self.sim.step_done * self.s.simulation.dt_s
+        info["reason"] = int(st[ST_TERMINAL_REASON])
+        return self._obs(), reward, terminated, truncated, info
