@@ -383,6 +383,23 @@ def migrate(
         typer.echo(f"{scenario}: already format 2, nothing to do", err=True)
 
 
+@app.command("export")
+@_handles_user_errors
+def export_cmd(
+    results_file: Path = typer.Argument(..., help="result file: evaluation/simulation (comtrade) or training (c, json)"),
+    fmt: str = typer.Option(..., "--format", "-f", help="comtrade, c or json"),
+    run: Optional[str] = typer.Option(None, "--run", help="comtrade: the run (controller) to export (default: the first)"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="output directory (default: <file dir>/export)"),
+    revision: str = typer.Option("1999", "--revision", help="comtrade: C37.111 revision, 1999 or 2013"),
+    ascii_dat: bool = typer.Option(False, "--ascii", help="comtrade: ASCII .dat instead of binary"),
+) -> None:
+    """Export waveforms as COMTRADE, or a trained policy as a C99 header or JSON."""
+    from rlspaace.export import export
+
+    for p in export(results_file, fmt.lower(), out_dir=out_dir, run=run, revision=revision, binary=not ascii_dat):
+        typer.echo(str(p))
+
+
 def main() -> None:
     """Console entry point (pyproject: rlspaace = rlspaace.cli:main)."""
     app(prog_name="rlspaace")

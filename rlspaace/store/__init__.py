@@ -23,7 +23,7 @@ from rlspaace.store.results import (DEFAULT_METRIC_UNITS, append_results, list_r
                                     read_metrics_from, read_run, read_runs, save_results, write_metrics,
                                     write_run)
 from rlspaace.store.training import (DecisionMatrix, agent_records, list_agents,
-                                     read_agent, read_agent_metas, read_decision_matrices, read_tables,
+                                     read_agent, read_agent_metas, read_decision_matrices, read_hyperparameters, read_tables,
                                      read_training_curve, write_agent, write_training)
 
 __all__ = [
@@ -36,5 +36,6 @@ __all__ = [
     "append_results", "list_runs", "read_metrics", "read_metrics_from", "read_run", "read_runs",
     "save_results", "write_metrics", "write_run", "DecisionMatrix",
     "agent_records", "list_agents", "read_agent", "read_agent_metas", "read_decision_matrices", "read_tables",
+    "read_hyperparameters",
     "read_training_curve", "write_agent", "write_training",
 ]

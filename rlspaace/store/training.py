@@ -364,3 +364,9 @@ def read_decision_matrices(path: str | Path, kind=None) -> list[DecisionMatrix]:
                 out.append(DecisionMatrix(inv, name, read_array(p, g, "decision_matrix"),
                                           read_array(p, g, "actions_m"), *ranges))
     return out
+
+
+def read_hyperparameters(path: str | Path, kind=None) -> dict:
+    """The /hyperparameters attributes of a result file ({} if it has none)."""
+    with open_result(path, kind) as f:
+        return attrs_dict(f["hyperparameters"]) if "hyperparameters" in f else {}
