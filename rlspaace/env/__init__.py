@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import gymnasium
 
-from rlspaace.env.setpoint import OBS_HIGH, OBS_LOW, OBS_NAMES, SetpointEnv, external_rows
+from rlspaace.env.setpoint import OBS_HIGH, OBS_LOW, OBS_NAMES, SetpointEnv, external_rows, run_policy
 
 ENV_ID = "rlspaace/Setpoint-v0"
 
 if ENV_ID not in gymnasium.registry:
     gymnasium.register(id=ENV_ID, entry_point="rlspaace.env.setpoint:SetpointEnv")
 
-__all__ = ["ENV_ID", "OBS_HIGH", "OBS_LOW", "OBS_NAMES", "SetpointEnv", "external_rows"]
+__all__ = ["ENV_ID", "OBS_HIGH", "OBS_LOW", "OBS_NAMES", "SetpointEnv", "external_rows", "run_policy"]

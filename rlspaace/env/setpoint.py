@@ -100,11 +100,15 @@ class SetpointEnv(gym.Env):
 
     # -- helpers -------------------------------------------------------------------------------
     def _obs(self) -> np.ndarray:
+        return self._obs64().astype(np.float32)
+
+    def _obs64(self) -> np.ndarray:
+        """The observation in float64 (clipped to the Box)."""
         st = self.sim.sup_st[self.k]
         active = st[ST_ACTIVE] != 0.0 or self.sim.awaits_action(self.k)
         o = np.array([st[ST_E_NORM] if active else 0.0, st[ST_DE_NORM_PER_S] if active else 0.0,
                       st[ST_X_PREV], st[ST_X_SP_PREV], st[ST_PARADIGM] if active else -1.0], dtype=np.float64)
-        return np.clip(o, OBS_LOW, OBS_HIGH).astype(np.float32)
+        return np.clip(o, OBS_LOW.astype(np.float64), OBS_HIGH.astype(np.float64))
 
     def _m_of(self, action) -> float:
         p = int(self.sim.sup_st[self.k, ST_PARADIGM])
@@ -152,3 +156,36 @@ class SetpointEnv(gym.Env):
         info["t_s"] = self.sim.step_done * self.s.simulation.dt_s
         info["reason"] = int(st[ST_TERMINAL_REASON])
         return self._obs(), reward, terminated, truncated, info
+
+
+def run_policy(s: Scenario, run: Run, policy, inverter: str | None = None, action: str = "discrete",
+               record_interval_s: float | None = None, runner: Runner | None = None):
+    """`run` with `inverter`'s m chosen by `policy(obs) -> action` (obs in float64) at every awaited
+    decision (evaluation: a violation does not end the transient, as for RL-SPAACE's
+    evaluation); the recorded Trace, one row per record interval like Runner.run."""
+    from rlspaace.engine.simulate import SIGNALS, Trace
+
+    env = SetpointEnv(s, inverter, action=action, learn=False)
+    if runner is not None:
+        env.runner = runner
+    sim = env.runner.simulation(run, env.rows, record_interval_s=record_interval_s)
+    env.sim = sim
+    comm = s.comm_interval_of(env.inverter)
+    n_intervals = int(round(run.t_end_s / comm))
+    parts = []
+    i_issued, i_ref = SIGNALS.index("x_sp_issued"), SIGNALS.index("x_ref")
+    delay = int(sim.sup_delay[env.k])
+    for j in range(1, n_intervals + 1):
+        tr = sim.run(j * comm)
+        if sim.awaits_action(env.k):
+            x = sim.act_external(env.k, env._m_of(policy(env._obs64())))
+            # the row recorded at this decision step saw the held value: it is x'_sp now
+            if tr.t_s.size and abs(tr.t_s[-1] - sim.step_done * s.simulation.dt_s) < 0.5 * s.simulation.dt_s:
+                tr.inv[-1, env.k, i_issued] = x
+                if delay == 0:
+                    tr.inv[-1, env.k, i_ref] = x
+        parts.append(tr)
+    sim.finish()
+    return Trace(t_s=np.concatenate([p.t_s for p in parts]), inv=np.concatenate([p.inv for p in parts]),
+                 v_node_v=np.concatenate([p.v_node_v for p in parts]), inverter_names=sim.inv_names,
+                 wall_s=float(sum(p.wall_s for p in parts)))

@@ -105,3 +105,41 @@ def test_bad_arguments_are_user_errors():
         gym.make("rlspaace/Setpoint-v0", scenario=CASE1, inverter="IBR9")
     with pytest.raises(UserError, match="'discrete' or 'continuous'"):
         gym.make("rlspaace/Setpoint-v0", scenario=CASE1, action="both")
+
+
+def test_run_policy_with_m_zero_records_the_baseline_trace_bit_for_bit():
+    from rlspaace.env import run_policy
+    from rlspaace.scenario.load import load_scenario
+
+    s = load_scenario(CASE1)
+    run = s.evaluation_run()
+    base, _ = Runner(s).run(run, controller_rows(s, "baseline"), record_interval_s=s.simulation.record_interval_effective_s)
+    rl = s.rl_spaace_of("IBR1").paradigms
+    zero = [list(getattr(rl, p).actions_m).index(0.0) for p in ("increase", "decrease", "disturbance")]
+    got = run_policy(s, run, lambda obs: zero[int(obs[4])], record_interval_s=s.simulation.record_interval_effective_s)
+    assert np.count_nonzero(got.signal("IBR1", "x_sp") != s.inverter("IBR1").control.i_d_pu) > 100
+    np.testing.assert_array_equal(got.t_s, base.t_s)
+    np.testing.assert_array_equal(got.inv, base.inv)
+
+
+def test_run_policy_driven_by_the_exported_greedy_tables_reproduces_rl_spaace(tmp_path):
+    """The external kind is RL-SPAACE with the decision made outside: the trained tables'
+    greedy policy (rlspaace.export.policy) through run_policy gives RL-SPAACE's trace."""
+    from typer.testing import CliRunner
+
+    from rlspaace import api
+    from rlspaace.cli import app
+    from rlspaace.env import run_policy
+    from rlspaace.export.policy import read_policies
+    from rlspaace.scenario.load import load_scenario
+
+    out = CliRunner().invoke(app, ["train", CASE1, "--max-episodes", "12", "--results-dir", str(tmp_path)])
+    assert out.exit_code == 0, out.output
+    s = load_scenario(CASE1)
+    pol = read_policies(tmp_path / "case1" / "training.h5")[0]
+    want = api.run_scenario(s, "rl-spaace", api.load_tables(s, tmp_path))
+    got = run_policy(s, s.evaluation_run(), lambda o: pol.action_index(int(o[4]), o[0], o[1]),
+                     record_interval_s=s.simulation.record_interval_effective_s)
+    x_sp, issued = want.signal("IBR1", "x_sp"), want.signal("IBR1", "x_sp_issued")
+    assert np.count_nonzero(issued != x_sp) > 20  # the policy acts
+    np.testing.assert_array_equal(got.inv, want.inv)
