@@ -16,6 +16,7 @@ this module expects there (see ``WORKFLOWS``):
     steady_state(scenario) -> dict (text, dict, findings)
     start_warnings(scenario) -> list[str]
     migrate(path, *, in_place: bool) -> (text, notes)
+    train_deep(scenario, *, agent: str, results_dir: Path, timesteps: int | None, progress) -> Path
 
 ``scenario`` is a loaded :class:`rlspaace.scenario.Scenario` (its ``source_text`` and
 ``source_sha256`` carry the provenance); ``progress`` is a callable taking one dict.
@@ -37,7 +38,7 @@ import typer
 from rlspaace.errors import DivergenceError, Interrupted, UserError
 
 WORKFLOWS = ("train", "evaluate", "simulate", "plot", "bench", "tune_spaace", "steady_state", "start_warnings",
-             "migrate")
+             "migrate", "train_deep")
 CONTROLLERS = ("baseline", "spaace", "rl-spaace")
 _ALIASES = {"rl_spaace": "rl-spaace", "rlspaace": "rl-spaace", "rl": "rl-spaace", "none": "baseline"}
 DEFAULT_RESULTS = os.environ.get("RLSPAACE_RESULTS", "results")
@@ -216,11 +217,22 @@ def train(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     results_dir: Path = ResultsDir,
     max_episodes: Optional[int] = typer.Option(None, "--max-episodes", min=1, help="override the episode budget"),
+    agent: str = typer.Option("rl-spaace", "--agent", help="rl-spaace (tabular RTDP), or dqn / ppo (the [deep] extra)"),
+    timesteps: Optional[int] = typer.Option(None, "--timesteps", min=1, help="dqn/ppo: environment steps to train"),
 ) -> None:
     """Learn RL-SPAACE policies for the scenario's supervised inverters."""
     from rlspaace.store import write_last_scenario
 
     s = _load(scenario)
+    agent = agent.strip().lower()
+    if agent in ("dqn", "ppo"):  # deep-RL baselines on rlspaace/Setpoint-v0
+        _warn_start(s)
+        out = Path(_workflow("train_deep")(s, agent=agent, results_dir=results_dir, timesteps=timesteps,
+                                           progress=_progress))
+        typer.echo(f"trained: {out}")
+        return
+    if agent not in ("rl-spaace", "rl_spaace", "rlspaace"):
+        raise UserError(f"unknown agent {agent!r} (agents: rl-spaace, dqn, ppo)")
     fn = _workflow("train")
     _warn_start(s)
     out = Path(fn(s, results_dir=results_dir, max_episodes=max_episodes, progress=_progress))

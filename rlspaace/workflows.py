@@ -78,10 +78,42 @@ def evaluate(s: Scenario, *, results_dir: Path, controllers: list[str], progress
         rows.extend(runner.metrics(s.evaluation_run(), trace, c))
         if progress is not None:
             progress({"controller": c, "wall_s": round(trace.wall_s, 3)})
+    if "rl-spaace" in controllers:  # trained deep-RL agents sit beside RL-SPAACE (issue 12)
+        for c, trace in _deep_traces(s, results_dir, runner, progress):
+            runs.append(_run_record(c, trace))
+            rows.extend(runner.metrics(s.evaluation_run(), trace, c))
     out = store.evaluation_file(results_dir, s.name)
     store.save_results(out, provenance=provenance.from_scenario(s, command="evaluate", wall_time_start_s=t0),
                        kind="evaluation", runs=runs, metrics=rows)
     return rows
+
+
+def _deep_traces(s: Scenario, results_dir: Path, runner, progress):
+    """(agent, Trace) of every saved deep-RL policy of the scenario (rlspaace.deep); a saved
+    policy without the [deep] extra installed is reported and skipped."""
+    paths = {a: store.deep_policy_file(results_dir, s.name, a) for a in store.DEEP_AGENTS}
+    present = [a for a, p in paths.items() if p.exists()]
+    if not present:
+        return
+    try:
+        from rlspaace import deep
+        deep._sb3()
+    except UserError as exc:
+        if progress is not None:
+            progress({"skipped": ",".join(present), "reason": str(exc)})
+        return
+    for a in present:
+        trace = deep.evaluation_trace(s, a, results_dir, runner=runner)
+        if progress is not None:
+            progress({"controller": a, "wall_s": round(trace.wall_s, 3)})
+        yield a, trace
+
+
+def train_deep(s: Scenario, *, agent: str, results_dir: Path, timesteps: int | None = None, progress=None) -> Path:
+    """`rlspaace train --agent dqn|ppo`: an SB3 agent on rlspaace/Setpoint-v0 (rlspaace.deep)."""
+    from rlspaace import deep
+
+    return deep.train_agent(s, agent, results_dir=results_dir, timesteps=timesteps, progress=progress)
 
 
 def simulate(s: Scenario, *, controller: str, results_dir: Path, output: Path | None = None) -> tuple[Path, list[dict]]:

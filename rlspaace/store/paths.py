@@ -71,6 +71,22 @@ def simulation_file(results_dir: str | Path, scenario_name: str, controller: str
     return scenario_dir(results_dir, scenario_name) / f"simulate-{controller}.h5"
 
 
+#: the deep-RL agents `rlspaace train --agent` knows (rlspaace.deep)
+DEEP_AGENTS = ("dqn", "ppo")
+
+
+def deep_policy_file(results_dir: str | Path, scenario_name: str, agent: str) -> Path:
+    """``results/<scenario>/policy-<agent>.zip`` (a stable-baselines3 model, beside training.h5)."""
+    if agent not in DEEP_AGENTS:
+        raise ValueError(f"unknown deep agent {agent!r} (agents: {DEEP_AGENTS})")
+    return scenario_dir(results_dir, scenario_name) / f"policy-{agent}.zip"
+
+
+def deep_provenance_file(results_dir: str | Path, scenario_name: str, agent: str) -> Path:
+    """``results/<scenario>/policy-<agent>.json``: provenance and training figures of that policy."""
+    return deep_policy_file(results_dir, scenario_name, agent).with_suffix(".json")
+
+
 def tuning_file(results_dir: str | Path, scenario_name: str) -> Path:
     """``results/<scenario>/spaace_tuning.json`` (``rlspaace tune spaace``)."""
     return scenario_dir(results_dir, scenario_name) / "spaace_tuning.json"
