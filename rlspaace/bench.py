@@ -137,7 +137,7 @@ def training_rate(n_episodes: int = 200) -> dict:
             "episode_wall_ms": 1e3 * t_rl / n_episodes}
 
 
-def env_rate(n_envs: int = 8, n_steps: int = 500, seed: int = 0) -> dict:
+def env_rate(n_envs: int = 8, n_steps: int = 500, seed: int = 0, rounds: int = 5) -> dict:
     """Environment steps per second of gymnasium.vector.SyncVectorEnv over `n_envs` copies
     of rlspaace/Setpoint-v0 on Case 1 with random actions (resets included)."""
     import time
@@ -152,13 +152,18 @@ def env_rate(n_envs: int = 8, n_steps: int = 500, seed: int = 0) -> dict:
     venv.action_space.seed(seed)
     venv.reset(seed=seed)
     venv.step(venv.action_space.sample())  # compile / load from cache
-    t0 = time.perf_counter()
-    for _ in range(n_steps):
-        venv.step(venv.action_space.sample())
-    wall = time.perf_counter() - t0
+    walls = []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for _ in range(n_steps):
+            venv.step(venv.action_space.sample())
+        walls.append(time.perf_counter() - t0)
     venv.close()
-    return {"name": "env-sync-vector-case1", "env_steps_per_s": n_envs * n_steps / wall, "n_envs": n_envs,
-            "steps_per_env": n_steps, "us_per_env_step": wall / (n_envs * n_steps) * 1e6}
+    n = n_envs * n_steps
+    # best: the engine's own cost; median: what a shared machine gives (as time_case)
+    return {"name": "env-sync-vector-case1", "env_steps_per_s": n / min(walls),
+            "env_steps_per_s_median": n / float(np.median(walls)), "n_envs": n_envs, "steps_per_env": n_steps,
+            "rounds": rounds, "us_per_env_step": min(walls) / n * 1e6}
 
 
 def dpsim_reference() -> dict:

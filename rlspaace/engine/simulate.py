@@ -241,11 +241,20 @@ class Simulation:
                                 n_dec=self.n_dec, watch=np.zeros(0, dtype=np.int64))
             ev = K.Events(step=self.ev_step, kind=self.ev_kind, i0=self.ev_i0, i1=self.ev_i1, val=self.ev_val,
                           next=self.ev_next)
-            self._lean = (rec, sup, ev, K.Tables(*self.tables.arrays()), np.zeros(4))
-        rec, sup, ev, tab, diag = self._lean
-        status = K.run(p.net, self.state, self.inverters, sup, tab, ev, rec, rng, bool(learn), float(epsilon),
-                       self.step, int(n_steps), p.dt_s, bool(self.from_rest and self.step == 1), p.v_bound, 50.0,
-                       diag)
+            self._lean = (rec, sup, ev, K.Tables(*self.tables.arrays()), np.zeros(4), None)
+        rec, sup, ev, tab, diag, entry = self._lean
+        args = (p.net, self.state, self.inverters, sup, tab, ev, rec, rng, bool(learn), float(epsilon),
+                int(self.step), int(n_steps), float(p.dt_s), bool(self.from_rest and self.step == 1), p.v_bound,
+                50.0, diag)
+        if entry is None:
+            status = K.run(*args)
+            # the compiled loop for exactly these argument types: calling it directly skips
+            # the dispatcher's type resolution, half of a one-interval call's cost
+            sig = tuple(K.run.typeof_pyval(a) for a in args)
+            cres = K.run.overloads.get(sig)
+            self._lean = (rec, sup, ev, tab, diag, cres.entry_point if cres is not None else K.run)
+        else:
+            status = entry(*args)
         if status in (K.STATUS_OK, K.STATUS_WATCH):
             self.step = int(self.state.step[0])
         self._raise_on(status, diag)
