@@ -69,7 +69,7 @@ def train_agent(s: Scenario, agent: str, *, results_dir: Path, timesteps: int | 
         prov = provenance.from_scenario(s, command=f"train --agent {agent}", wall_time_start_s=t0,
                                         extra={"agent": agent, "inverter": env.inverter, "timesteps": n,
                                                "train_wall_s": wall,
-                                               "episodes": int(getattr(model, "_episode_num", 0)),
+                                               "episodes": env.episodes_started - 1,  # the first reset is ours
                                                "stable_baselines3": _sb3()[0].__version__,
                                                "torch": torch.__version__, "policy_file": out.name})
         with store.atomic_path(store.deep_provenance_file(results_dir, s.name, agent)) as tmp:

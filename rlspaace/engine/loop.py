@@ -17,7 +17,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from rlspaace.control.supplementary import decide
+from rlspaace.control.supplementary import decide, external_act
 from rlspaace.emt import inverter_control as ic
 from rlspaace.emt.kernel import first_out_of_bound, damped_step, network_step, stamp
 
@@ -159,6 +159,14 @@ def put_on_channel(inv_st, issued, ring, n_dec, k, var, delay, x_issued):
         _set_ref(inv_st[k], var, x_issued)
     else:
         ring[k, (n_dec[k] - 1) % (delay + 1)] = x_issued
+
+
+@njit(cache=True)
+def act_external(par, st, m, inv_st, issued, ring, n_dec, k, var, delay):
+    """external_act on inverter k's rows, its x'_sp put on the channel (one call from Python)."""
+    x = external_act(par[k], st[k], m)
+    put_on_channel(inv_st, issued, ring, n_dec, k, var, delay, x)
+    return x
 
 
 @njit(cache=True)

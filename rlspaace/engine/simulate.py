@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from rlspaace.control.supplementary import end_run, external_act
+from rlspaace.control.supplementary import end_run
 from rlspaace.emt.plant import TRACKED, Plant
 from rlspaace.engine import loop as K
 from rlspaace.errors import DivergenceError, NetworkError, UserError
@@ -270,10 +270,8 @@ class Simulation:
         right after the decision step (awaits_action(k) true)."""
         if not self.awaits_action(k):
             raise ValueError(f"inverter {self.inv_names[k]} awaits no decision at step {self.step_done}")
-        x = float(external_act(self.sup_par[k], self.sup_st[k], float(m)))
-        K.put_on_channel(self.state.inv_st, self.issued, self.ring, self.n_dec, k, int(self.sup_var[k]),
-                         int(self.sup_delay[k]), x)
-        return x
+        return float(K.act_external(self.sup_par, self.sup_st, float(m), self.state.inv_st, self.issued, self.ring,
+                                    self.n_dec, int(k), int(self.sup_var[k]), int(self.sup_delay[k])))
 
     def _raise_on(self, status: int, diag: np.ndarray) -> None:
         p = self.plant

@@ -34,13 +34,14 @@ from rlspaace.runner import Runner
 from rlspaace.scenario.runs import EpisodeSampler, Run
 from rlspaace.scenario.schema import PARADIGMS, Scenario
 from rlspaace.slots import (KIND_BASELINE, KIND_EXTERNAL, P_KIND, REASON_SETTLED, REASON_VIOLATION, ST_ACTIVE,
-                            ST_DE_NORM_PER_S, ST_E_NORM, ST_PARADIGM, ST_RETURN, ST_TERMINAL_REASON,
+                            ST_DE_NORM_PER_S, ST_E_NORM, ST_PARADIGM, ST_RETURN, ST_STATE, ST_TERMINAL_REASON,
                             ST_X_PREV, ST_X_SP_PREV)
 
 #: observation bounds (the Box): e_norm, de_norm/dt (1/s), x (pu), x_sp (pu), paradigm
 OBS_LOW = np.array([-10.0, -1.0e5, -5.0, -5.0, -1.0], dtype=np.float32)
 OBS_HIGH = np.array([10.0, 1.0e5, 5.0, 5.0, 2.0], dtype=np.float32)
 OBS_NAMES = ("e_norm", "de_norm_per_s", "x_pu", "x_sp_pu", "paradigm")
+_LOW, _HIGH = tuple(float(v) for v in OBS_LOW), tuple(float(v) for v in OBS_HIGH)
 
 
 def _scenario(scenario) -> Scenario:
@@ -97,6 +98,7 @@ class SetpointEnv(gym.Env):
         self.steps_per_interval = int(round(comm / self.s.simulation.dt_s))
         self.sim = None
         self.run_spec: Run | None = None
+        self.episodes_started = 0  # resets so far (training reports count episodes with it)
 
     # -- helpers -------------------------------------------------------------------------------
     def _obs(self) -> np.ndarray:
@@ -105,10 +107,11 @@ class SetpointEnv(gym.Env):
     def _obs64(self) -> np.ndarray:
         """The observation in float64 (clipped to the Box)."""
         st = self.sim.sup_st[self.k]
-        active = st[ST_ACTIVE] != 0.0 or self.sim.awaits_action(self.k)
-        o = np.array([st[ST_E_NORM] if active else 0.0, st[ST_DE_NORM_PER_S] if active else 0.0,
-                      st[ST_X_PREV], st[ST_X_SP_PREV], st[ST_PARADIGM] if active else -1.0], dtype=np.float64)
-        return np.clip(o, OBS_LOW.astype(np.float64), OBS_HIGH.astype(np.float64))
+        active = st[ST_ACTIVE] != 0.0 or st[ST_STATE] >= 0.0
+        o = (float(st[ST_E_NORM]) if active else 0.0, float(st[ST_DE_NORM_PER_S]) if active else 0.0,
+             float(st[ST_X_PREV]), float(st[ST_X_SP_PREV]), float(st[ST_PARADIGM]) if active else -1.0)
+        # scalar clipping: np.clip on five values costs more than the rest of this method
+        return np.array([min(max(v, lo), hi) for v, lo, hi in zip(o, _LOW, _HIGH)])
 
     def _m_of(self, action) -> float:
         p = int(self.sim.sup_st[self.k, ST_PARADIGM])
@@ -136,6 +139,7 @@ class SetpointEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        self.episodes_started += 1
         return self.start(self.sampler.sample(self.np_random))
 
     def step(self, action):
