@@ -252,7 +252,8 @@ class Simulation:
             # the dispatcher's type resolution, half of a one-interval call's cost
             sig = tuple(K.run.typeof_pyval(a) for a in args)
             cres = K.run.overloads.get(sig)
-            self._lean = (rec, sup, ev, tab, diag, cres.entry_point if cres is not None else K.run)
+            # (numba's CompileResult.entry_point; the dispatcher itself if a numba lacks it)
+            self._lean = (rec, sup, ev, tab, diag, getattr(cres, "entry_point", None) or K.run)
         else:
             status = entry(*args)
         if status in (K.STATUS_OK, K.STATUS_WATCH):
