@@ -16,6 +16,7 @@ this module expects there (see ``WORKFLOWS``):
     steady_state(scenario) -> dict (text, dict, findings)
     start_warnings(scenario) -> list[str]
     migrate(path, *, in_place: bool) -> (text, notes)
+    train_deep(scenario, *, agent: str, results_dir: Path, timesteps: int | None, progress) -> Path
 
 ``scenario`` is a loaded :class:`rlspaace.scenario.Scenario` (its ``source_text`` and
 ``source_sha256`` carry the provenance); ``progress`` is a callable taking one dict.
@@ -37,7 +38,7 @@ import typer
 from rlspaace.errors import DivergenceError, Interrupted, UserError
 
 WORKFLOWS = ("train", "evaluate", "simulate", "plot", "bench", "tune_spaace", "steady_state", "start_warnings",
-             "migrate")
+             "migrate", "train_deep")
 CONTROLLERS = ("baseline", "spaace", "rl-spaace", "spaace-tuned")
 _ALIASES = {"rl_spaace": "rl-spaace", "rlspaace": "rl-spaace", "rl": "rl-spaace", "none": "baseline",
             "spaace_tuned": "spaace-tuned", "tuned": "spaace-tuned"}
@@ -275,6 +276,8 @@ def train(
     seeds: Optional[int] = typer.Option(None, "--seeds", min=1, help="train K seeds (seed, seed+1, ...) side by side "
                                         "under results/<name>/seeds/<seed>/ and report their spread and outliers"),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per episode instead of a progress bar"),
+    agent: str = typer.Option("rl-spaace", "--agent", help="rl-spaace (tabular RTDP), or dqn / ppo (the [deep] extra)"),
+    timesteps: Optional[int] = typer.Option(None, "--timesteps", min=1, help="dqn/ppo: environment steps to train"),
 ) -> None:
     """Learn RL-SPAACE policies for the scenario's supervised inverters; ends with a summary."""
     from rlspaace.store import write_last_scenario
@@ -284,6 +287,15 @@ def train(
         from rlspaace.robustness import with_seed
 
         s = with_seed(s, seed)
+    agent = agent.strip().lower()
+    if agent in ("dqn", "ppo"):  # deep-RL baselines on rlspaace/Setpoint-v0
+        _warn_start(s)
+        out = Path(_workflow("train_deep")(s, agent=agent, results_dir=results_dir, timesteps=timesteps,
+                                           progress=_progress))
+        typer.echo(f"trained: {out}")
+        return
+    if agent not in ("rl-spaace", "rl_spaace", "rlspaace"):
+        raise UserError(f"unknown agent {agent!r} (agents: rl-spaace, dqn, ppo)")
     fn = _workflow("train")
     _warn_start(s)
     out = Path(_with_bar("training", verbose, lambda bar: fn(s, results_dir=results_dir, max_episodes=max_episodes,
@@ -494,6 +506,23 @@ def _sigterm_as_interrupt(signum, frame) -> None:
     # SIGTERM (kill, a batch system's time limit) takes the Ctrl-C path: the same message,
     # the same kept work, exit 130
     raise KeyboardInterrupt
+
+
+@app.command("export")
+@_handles_user_errors
+def export_cmd(
+    results_file: Path = typer.Argument(..., help="result file: evaluation/simulation (comtrade) or training (c, json)"),
+    fmt: str = typer.Option(..., "--format", "-f", help="comtrade, c or json"),
+    run: Optional[str] = typer.Option(None, "--run", help="comtrade: the run (controller) to export (default: the first)"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="output directory (default: <file dir>/export)"),
+    revision: str = typer.Option("1999", "--revision", help="comtrade: C37.111 revision, 1999 or 2013"),
+    ascii_dat: bool = typer.Option(False, "--ascii", help="comtrade: ASCII .dat instead of binary"),
+) -> None:
+    """Export waveforms as COMTRADE, or a trained policy as a C99 header or JSON."""
+    from rlspaace.export import export
+
+    for p in export(results_file, fmt.lower(), out_dir=out_dir, run=run, revision=revision, binary=not ascii_dat):
+        typer.echo(str(p))
 
 
 def main() -> None:

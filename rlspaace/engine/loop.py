@@ -17,7 +17,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from rlspaace.control.supplementary import decide
+from rlspaace.control.supplementary import decide, external_act
 from rlspaace.emt import inverter_control as ic
 from rlspaace.emt.kernel import first_out_of_bound, damped_step, network_step, stamp
 
@@ -145,6 +145,28 @@ def transmit(ring, n_dec, k, delay, x_issued):
     size = delay + 1
     ring[k, n % size] = x_issued
     return ring[k, (n + 1) % size]  # written at decision n - d (or the initial fill)
+
+
+@njit(cache=True)
+def put_on_channel(inv_st, issued, ring, n_dec, k, var, delay, x_issued):
+    """Replace what inverter k's last decide() put on its command channel by x_issued.
+
+    Called between steps, right after a decision step: the primary controller reads the
+    reference only from the next step on, so this equals decide() having returned x_issued.
+    """
+    issued[k] = x_issued
+    if delay == 0:
+        _set_ref(inv_st[k], var, x_issued)
+    else:
+        ring[k, (n_dec[k] - 1) % (delay + 1)] = x_issued
+
+
+@njit(cache=True)
+def act_external(par, st, m, inv_st, issued, ring, n_dec, k, var, delay):
+    """external_act on inverter k's rows, its x'_sp put on the channel (one call from Python)."""
+    x = external_act(par[k], st[k], m)
+    put_on_channel(inv_st, issued, ring, n_dec, k, var, delay, x)
+    return x
 
 
 @njit(cache=True)
