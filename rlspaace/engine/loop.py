@@ -73,7 +73,9 @@ R_I_ABC_MAX = 13  # largest |phase current| of the converter over the record int
 R_V_PCC = 14      # space-vector magnitude of the MV bus voltage at the record instant (pu peak)
 R_V_PCC_MIN = 15  # its minimum over the record interval
 R_V_PCC_MAX = 16  # its maximum over the record interval
-N_REC = 17
+R_V_PCC_A = 17    # MV bus phase-to-ground voltages a, b, c at the record instant (pu of its peak phase base)
+R_I_A = 20        # converter phase currents a, b, c at the record instant (pu of the peak current base)
+N_REC = 23
 
 ACC_I_MAX = 0
 ACC_V_MIN = 1
@@ -278,6 +280,9 @@ def run(net, st, inv, sup, tab, ev, rec, rng, learn, epsilon, step0, n_steps, dt
                                                           st.v[inv.pcc[k, 2]]) / inv.pcc_v_base_v[k]
                     rec.inv[r, k, R_V_PCC_MIN] = acc[k, ACC_V_MIN]
                     rec.inv[r, k, R_V_PCC_MAX] = acc[k, ACC_V_MAX]
+                    for p in range(3):  # instantaneous phase waveforms (COMTRADE, oscillography)
+                        rec.inv[r, k, R_V_PCC_A + p] = st.v[inv.pcc[k, p]] / inv.pcc_v_base_v[k]
+                        rec.inv[r, k, R_I_A + p] = st.i_el[inv.conv[k], p] / inv.par[k, ic.P_I_BASE_PEAK_A]
                 if rec.v.shape[1] > 0:
                     rec.v[r, :] = st.v[:rec.v.shape[1]]
                 rec.next[0] = r + 1

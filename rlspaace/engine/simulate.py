@@ -47,9 +47,11 @@ class SwitchEvent:
 
 
 SIGNALS = ("x_sp", "x_sp_issued", "x", "i_d", "i_q", "v_d", "v_q", "p", "q", "omega", "m", "sat",
-           "x_ref", "i_abc_max", "v_pcc", "v_pcc_min", "v_pcc_max")
+           "x_ref", "i_abc_max", "v_pcc", "v_pcc_min", "v_pcc_max",
+           "v_pcc_a", "v_pcc_b", "v_pcc_c", "i_a", "i_b", "i_c")
 SIGNAL_UNITS = ("pu", "pu", "pu", "pu", "pu", "pu", "pu", "pu", "pu", "rad/s", "1", "1",
-                "pu", "pu", "pu", "pu", "pu")
+                "pu", "pu", "pu", "pu", "pu",
+                "pu", "pu", "pu", "pu", "pu", "pu")
 assert len(SIGNALS) == len(SIGNAL_UNITS) == K.N_REC
 
 

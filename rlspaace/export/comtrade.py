@@ -62,11 +62,11 @@ def bases(scenario_text: str, where: str):
 
 def _factor(signal: str, b: dict) -> tuple[float, str]:
     tracked_current = b["tracked"] in ("i_d", "i_q")
-    if signal in ("i_d", "i_q", "i_abc_max"):
+    if signal in ("i_d", "i_q", "i_abc_max", "i_a", "i_b", "i_c"):
         return b["i_base_peak_a"], "A"
     if signal in ("v_d", "v_q"):
         return b["v_base_peak_v"], "V"
-    if signal in ("v_pcc", "v_pcc_min", "v_pcc_max"):
+    if signal in ("v_pcc", "v_pcc_min", "v_pcc_max", "v_pcc_a", "v_pcc_b", "v_pcc_c"):
         return b["v_mv_base_peak_v"], "V"
     if signal == "p":
         return b["s_base_va"], "W"

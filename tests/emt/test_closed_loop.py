@@ -262,3 +262,23 @@ def test_i_abc_max_against_the_converter_current():
     coarse = Simulation(plant, ev, comm_interval_s=T, record_interval_s=n * DT, record_nodes=False).run(0.008)
     win = fine[: len(coarse.t_s) * n].reshape(-1, n)
     np.testing.assert_array_equal(coarse.signal("IBR", "i_abc_max"), win.max(axis=1))
+
+
+def test_phase_channels_are_the_node_voltages_and_the_converter_currents():
+    """v_pcc_a..c: the MV bus node voltages over its peak phase base, exactly; i_a..c: per
+    record, their largest magnitude is i_abc_max (per-step records) and their space vector has
+    the magnitude of the controller's measured (i_d, i_q), the Park transform's invariant."""
+    plant = small_plant()
+    ev = [SwitchEvent(0.004, "load", True), SetpointEvent(0.006, "IBR", "i_d", 1.0)]
+    tr = Simulation(plant, ev, comm_interval_s=T, record_interval_s=DT, record_nodes=True).run(0.01)
+    site = plant.inverters[0].site
+    base = plant.asm.bus_v_base_kv[site.bus] * 1e3 * math.sqrt(2 / 3)
+    for p, node in zip("abc", plant.inv_pcc[0]):
+        np.testing.assert_array_equal(tr.signal("IBR", f"v_pcc_{p}"), tr.v_node_v[:, node] / base)
+    i = np.stack([tr.signal("IBR", f"i_{p}") for p in "abc"], axis=1)
+    np.testing.assert_allclose(np.abs(i).max(axis=1), tr.signal("IBR", "i_abc_max"), rtol=1e-13)
+    alpha = (2 * i[:, 0] - i[:, 1] - i[:, 2]) / 3
+    beta = (i[:, 1] - i[:, 2]) / math.sqrt(3)
+    np.testing.assert_allclose(np.hypot(alpha, beta), np.hypot(tr.signal("IBR", "i_d"), tr.signal("IBR", "i_q")),
+                               rtol=1e-9, atol=1e-12)
+    assert np.abs(i).max() > 0.5  # the converter carries current (i_d 0.5 -> 1.0 pu)

@@ -34,9 +34,12 @@ def test_every_channel_reads_back_within_the_quantisation(results, tmp_path, rev
     v_base = math.sqrt(2.0 / 3.0) * inv.v_lv_kv * 1e3  # peak phase V
     factor = {"i_d": i_base, "i_q": i_base, "i_abc_max": i_base, "x": i_base, "x_sp": i_base,
               "x_sp_issued": i_base, "x_ref": i_base, "error": i_base, "v_d": v_base, "v_q": v_base,
-              "p": inv.rating_mva * 1e6, "q": inv.rating_mva * 1e6, "omega": 1.0, "m": 1.0, "sat": 1.0}
+              "p": inv.rating_mva * 1e6, "q": inv.rating_mva * 1e6, "omega": 1.0, "m": 1.0, "sat": 1.0,
+              "i_a": i_base, "i_b": i_base, "i_c": i_base}
     ids = list(rec.analog_channel_ids)
-    assert len(ids) == len(run.signals) == 18
+    assert len(ids) == len(run.signals) == 24
+    # the phase waveforms: MV bus voltages (V) and converter currents (A), instantaneous
+    assert {"IBR1_v_pcc_a", "IBR1_v_pcc_b", "IBR1_v_pcc_c", "IBR1_i_a", "IBR1_i_b", "IBR1_i_c"} <= set(ids)
     cfg_lines = cfg.read_text().splitlines()
     np.testing.assert_allclose(np.asarray(rec.time) + run.time_s[0], run.time_s, atol=1e-9)
     for key, sig in run.signals.items():
@@ -45,7 +48,7 @@ def test_every_channel_reads_back_within_the_quantisation(results, tmp_path, rev
         a = float(cfg_lines[2 + j].split(",")[5])
         got = np.asarray(rec.analog[j])
         f = factor.get(key.split("/")[1])
-        if f is None:  # v_pcc*: the MV bus base of bus 1 (12.47 kV)
+        if f is None:  # v_pcc*, v_pcc_a..c: the MV bus base of bus 1 (12.47 kV)
             f = math.sqrt(2.0 / 3.0) * 12.47e3
         want = np.asarray(sig.data) * f
         # half a quantisation step, plus the reader's float32 arithmetic (a * sample + b in float32)
