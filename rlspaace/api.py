@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 
 from rlspaace import store
 from rlspaace.build import controller_rows, new_tables
@@ -46,21 +45,27 @@ def trainer_settings(s: Scenario, max_episodes: int | None = None) -> TrainerSet
         n_episodes=max_episodes or tr.max_episodes, max_decisions_per_episode=n_dec + 16,
         epsilon_start=rl.epsilon_start, epsilon_end=rl.epsilon_end, decay_episodes=rl.epsilon_decay_episodes,
         patience=tr.patience_episodes, change_tolerance=tr.convergence_tolerance_states,
+        round_episodes=tr.round_episodes,
     )
 
 
-def train_tables(s: Scenario, *, max_episodes: int | None = None, progress=None):
-    """Algorithm 1 on the scenario's training distribution: (tables, TrainingResult, settings)."""
+def train_tables(s: Scenario, *, max_episodes: int | None = None, progress=None, map_round=None,
+                 tables: AgentTables | None = None, state=None, after_round=None):
+    """Algorithm 1 on the scenario's training distribution: (tables, TrainingResult, settings).
+
+    `map_round` spreads each round's episodes (rlspaace.parallel; default: this process);
+    `tables` and `state` resume a checkpoint; `after_round(state, tables)` runs after each
+    round (rlspaace.rl.trainer.train)."""
     episodes = TrainingEpisodes(s)
-    tables = new_tables(s)
-    rng = np.random.default_rng(s.seed)
+    tables = new_tables(s) if tables is None else tables
     settings = trainer_settings(s, max_episodes)
 
     def report(episode, n_episodes, row):
         if progress is not None:
             progress({"episode": episode + 1, "of": n_episodes, **{k: row[k] for k in row if k != "episode"}})
 
-    result = rtdp_train(tables, episodes.run_episode, episodes.sample, rng, settings, report)
+    result = rtdp_train(tables, episodes.run_episode, episodes.sample, s.seed, settings, report, par=episodes.rows,
+                        map_round=map_round, state=state, after_round=after_round)
     return tables, result, settings
 
 

@@ -166,6 +166,20 @@ def _print_rows(rows: list[dict], as_json: bool) -> None:
 ResultsDir = typer.Option(Path(DEFAULT_RESULTS), "--results-dir", help="directory of result files")
 
 
+def _scale_options(workers: Optional[int], scheduler: Optional[str], resume: bool = False) -> dict:
+    """The keyword arguments of --workers / --scheduler / --resume that were given."""
+    if workers is not None and scheduler is not None:
+        raise UserError("--workers and --scheduler exclude each other: a scheduler's cluster has its own workers")
+    out: dict[str, Any] = {}
+    if workers is not None:
+        out["workers"] = workers
+    if scheduler is not None:
+        out["scheduler"] = scheduler
+    if resume:
+        out["resume"] = True
+    return out
+
+
 # --------------------------------------------------------------------------------------
 # commands
 # --------------------------------------------------------------------------------------
@@ -216,6 +230,11 @@ def train(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     results_dir: Path = ResultsDir,
     max_episodes: Optional[int] = typer.Option(None, "--max-episodes", min=1, help="override the episode budget"),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="play each round's episodes on a local "
+                                          "Dask cluster of this many processes (same tables for any number)"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a running Dask scheduler "
+                                            "(tcp://host:8786) to use instead of a local cluster"),
+    resume: bool = typer.Option(False, "--resume", help="continue from the run's last checkpoint"),
 ) -> None:
     """Learn RL-SPAACE policies for the scenario's supervised inverters."""
     from rlspaace.store import write_last_scenario
@@ -223,7 +242,8 @@ def train(
     s = _load(scenario)
     fn = _workflow("train")
     _warn_start(s)
-    out = Path(fn(s, results_dir=results_dir, max_episodes=max_episodes, progress=_progress))
+    scale = _scale_options(workers, scheduler, resume)
+    out = Path(fn(s, results_dir=results_dir, max_episodes=max_episodes, progress=_progress, **scale))
     write_last_scenario(
         results_dir, scenario_path=scenario, scenario_name=s.name, scenario_sha256=s.source_sha256, results_file=out
     )

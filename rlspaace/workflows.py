@@ -24,34 +24,21 @@ from rlspaace.scenario.schema import PARADIGMS, Scenario
 # -- training --------------------------------------------------------------------------------
 def _agent_meta(s: Scenario) -> list:
     """What the store records of each agent (one per supervised inverter) and paradigm."""
-    out = []
-    for g, inv in enumerate(s.supervised_inverters):
-        rl = s.rl_spaace_of(inv.name)
-        for name in PARADIGMS:
-            p = getattr(rl.paradigms, name)
-            out.append(store.AgentMeta(
-                inverter=inv.name, paradigm=name, agent_index=g, actions_m=tuple(p.actions_m),
-                n_e=rl.n_e_bins, n_de=rl.n_de_bins, e_range=tuple(p.e_range),
-                de_dt_range_per_s=tuple(p.de_dt_range_per_s), normalise_by=p.normalise_by,
-                action_reference=p.action_reference,
-            ))
-    return out
+    from rlspaace.training_run import agent_meta
+
+    return agent_meta(s)
 
 
-def train(s: Scenario, *, results_dir: Path, max_episodes: int | None = None, progress=None) -> Path:
-    """Algorithm 1 on the scenario's training distribution; writes the training file."""
-    t0 = time.time()
-    tables, result, settings = api.train_tables(s, max_episodes=max_episodes, progress=progress)
-    tables.check_size()
-    out = store.training_file(results_dir, s.name)
-    prov = provenance.from_scenario(s, command="train", wall_time_start_s=t0,
-                                    extra={"episodes": result.episodes, "converged": int(result.converged)})
-    hyper = {"trainer": json.dumps(asdict(settings)), "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
-             "converged": int(result.converged), "episodes": result.episodes}
-    with store.results_lock(out.parent, "rlspaace train"):
-        store.write_training(out, provenance=prov, hyperparameters=hyper, tables=tables, agents=_agent_meta(s),
-                             curve=result.curve)
-    return out
+def train(s: Scenario, *, results_dir: Path, max_episodes: int | None = None, progress=None,
+          workers: int | None = None, scheduler: str | None = None, resume: bool = False) -> Path:
+    """Algorithm 1 on the scenario's training distribution; writes the training file.
+
+    Checkpoints, --resume, Ctrl-C / SIGTERM, the results lock and the last_scenario
+    pointer: rlspaace.training_run. `workers` > 1 or `scheduler`: rounds on Dask."""
+    from rlspaace import training_run
+
+    return training_run.train(s, results_dir=results_dir, max_episodes=max_episodes, progress=progress,
+                              workers=workers, scheduler=scheduler, resume=resume)
 
 
 # -- evaluation ------------------------------------------------------------------------------

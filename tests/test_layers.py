@@ -34,8 +34,11 @@ LEVELS = {
     "rlspaace.bounds": 8,
     "rlspaace.plots": 8,
     "rlspaace.bench": 8,
+    "rlspaace.parallel": 8,
+    "rlspaace.training_run": 8,
     "rlspaace.workflows": 9,
     "rlspaace.reproduce": 10,
+    "rlspaace.sweep": 10,
     "rlspaace.cli": 11,
 }
 

@@ -12,6 +12,9 @@ st row, and returns EpisodeStats.from_state(st). The trainer guarantees, before 
 
     sample_event(rng) -> event_sample      (the scenario's training distribution)
 
+Parallel training (rlspaace.parallel) supplies `map_round`: the round structure below makes
+the tables independent of how many processes played the episodes.
+
 `TransientsEnded` is the trainer's early-stop rule for an episode: the closed loop runs in
 chunks and asks it between chunks whether the episode has anything left to learn.
 """
@@ -26,7 +29,11 @@ import numpy as np
 from rlspaace.slots import (
     ERR_NONE,
     KIND_RL_SPAACE,
+    N_PARADIGMS,
+    P_AGENT,
+    P_GAMMA,
     P_KIND,
+    PB_N_ACTIONS,
     ST_ACTIVE,
     ST_DECISIONS,
     ST_ERROR,
@@ -36,7 +43,9 @@ from rlspaace.slots import (
     ST_TERMINAL_REASON,
     ST_TRANSIENTS,
     ST_VIOLATIONS,
+    paradigm_slot,
 )
+from rlspaace.rl.merge import EpisodeDelta, backup_pairs, copy_tables, merge_delta
 from rlspaace.rl.tables import AgentTables
 
 def transients_ended(sup_par: np.ndarray, sup_st: np.ndarray) -> bool:
@@ -107,9 +116,10 @@ class TrainerSettings:
     epsilon_end: float = 0.1
     epsilon_schedule: str = "linear"  # "linear" or "exponential", start -> end
     decay_episodes: int | None = None  # episodes to reach epsilon_end; None: n_episodes
-    patience: int = 50  # converged when the decision matrices are unchanged this many episodes
+    patience: int = 50  # converged when the decision matrices are unchanged this many episodes (whole rounds)
     min_episodes: int = 0  # never declare convergence before this many episodes
-    change_tolerance: int = 0  # an episode is "unchanged" if at most this many states changed
+    change_tolerance: int = 0  # a round is "unchanged" if at most this many states changed
+    round_episodes: int = 16  # episodes per round, all played on the round's start tables
 
     def validate(self) -> None:
         bad = []
@@ -125,6 +135,8 @@ class TrainerSettings:
             bad.append("exponential schedule needs epsilon_start, epsilon_end > 0")
         if self.patience < 1:
             bad.append("patience >= 1")
+        if self.round_episodes < 1:
+            bad.append("round_episodes >= 1")
         if self.change_tolerance < 0:
             bad.append("change_tolerance >= 0")
         if self.decay_episodes is not None and self.decay_episodes < 1:
@@ -152,64 +164,133 @@ class TrainingResult:
     decision_matrices: np.ndarray = field(repr=False)  # int64[G, 3, S] at the end
 
 
+@dataclass
+class TrainingState:
+    """Where a training run stands between two rounds: all a checkpoint needs beside the
+    tables to continue exactly as an uninterrupted run would."""
+
+    next_episode: int  # first episode of the next round
+    curve: dict  # CURVE_FIELDS -> list, one entry per finished episode
+    dm_prev: np.ndarray  # int64[G, 3, S], decision matrices after the last round
+    unchanged: int  # episodes since the decision matrices last changed (beyond the tolerance)
+    converged: bool = False
+
+    @classmethod
+    def fresh(cls, tables: AgentTables) -> "TrainingState":
+        return cls(0, {k: [] for k in CURVE_FIELDS}, tables.decision_matrices(), 0, False)
+
+
+def episode_rng(seed: int, episode: int) -> np.random.Generator:
+    """The generator of episode `episode`: its event and its exploration draws. Keyed by the
+    episode index, never by a worker, so any split of the episodes gives the same streams."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(episode)]))
+
+
+def play_episode(start: AgentTables, run_episode: Callable, sample_event: Callable, seed: int, episode: int,
+                 epsilon: float, max_decisions: int) -> tuple[EpisodeStats, EpisodeDelta]:
+    """One learning episode on a private copy of `start`; (stats, what it added to the model).
+
+    Within the episode RTDP records and backs up on its copy (Algorithm 1 steps 1-8); the
+    copy's Q is dropped, its statistics are returned for the driver to merge."""
+    local = copy_tables(start)
+    local.ensure_capacity(max_decisions)
+    rng = episode_rng(seed, episode)
+    event = sample_event(rng)
+    stats = run_episode(local, event, rng, epsilon, True)
+    return stats, EpisodeDelta.between(start, local)
+
+
+def backup_spec(par: np.ndarray, n_agents: int) -> tuple[np.ndarray, np.ndarray]:
+    """(n_actions int64[G, 3], gamma float64[G]) of the RL-SPAACE rows of controller rows `par`."""
+    par = np.atleast_2d(par)
+    n_actions = np.zeros((n_agents, N_PARADIGMS), dtype=np.int64)
+    gamma = np.zeros(n_agents)
+    for row in par[par[:, P_KIND] == KIND_RL_SPAACE]:
+        g = int(row[P_AGENT])
+        gamma[g] = row[P_GAMMA]
+        for p in range(N_PARADIGMS):
+            n_actions[g, p] = int(row[paradigm_slot(p, PB_N_ACTIONS)])
+    return n_actions, gamma
+
+
+def local_rounds(run_episode: Callable, sample_event: Callable, seed: int, max_decisions: int) -> Callable:
+    """map_round for one process: the round's episodes one after the other."""
+
+    def map_round(tables: AgentTables, jobs: list) -> list:
+        return [play_episode(tables, run_episode, sample_event, seed, ep, eps, max_decisions) for ep, eps in jobs]
+
+    return map_round
+
+
 def train(
     tables: AgentTables,
     run_episode: Callable,
     sample_event: Callable,
-    rng: np.random.Generator,
+    seed: int,
     settings: TrainerSettings = TrainerSettings(),
     progress: Callable | None = None,
+    *,
+    par: np.ndarray,
+    map_round: Callable | None = None,
+    state: TrainingState | None = None,
+    after_round: Callable | None = None,
 ) -> TrainingResult:
-    """Algorithm 1: run episodes until the decision matrices stop changing or the budget ends.
+    """Algorithm 1 in rounds, until the decision matrices stop changing or the budget ends.
 
-    `progress(episode, n_episodes, row)` is called after each episode with the curve row.
+    Each round of `settings.round_episodes` episodes plays every episode on the tables of
+    the round's start (`map_round(tables, [(episode, epsilon), ...])` returns
+    [(EpisodeStats, EpisodeDelta)] in that order, however it spreads them), merges their
+    statistics in episode order, backs up every pair the round visited once (eq. 3, pairs
+    in ascending (agent, paradigm, s, a) order) and judges convergence. The result depends
+    on `seed` and the settings only, not on how the episodes were spread.
+
+    `par` are the controller rows (gamma and action counts of each agent); `state` resumes
+    from a checkpoint (`tables` then being its tables); `after_round(state, tables)` is
+    called after every round (checkpoints; it may raise to stop the run);
+    `progress(episode, n_episodes, row)` after each episode with its curve row.
     """
     settings.validate()
-    curve = {k: [] for k in CURVE_FIELDS}
-    dm_prev = tables.decision_matrices()
-    unchanged = 0
-    converged = False
+    map_round = map_round or local_rounds(run_episode, sample_event, seed, settings.max_decisions_per_episode)
+    n_actions, gamma = backup_spec(par, tables.n_agents)
+    st = state or TrainingState.fresh(tables)
 
-    for episode in range(settings.n_episodes):
-        epsilon = settings.epsilon(episode)
+    while not st.converged and st.next_episode < settings.n_episodes:
+        first = st.next_episode
+        jobs = [(ep, settings.epsilon(ep)) for ep in range(first, min(first + settings.round_episodes,
+                                                                        settings.n_episodes))]
         tables.ensure_capacity(settings.max_decisions_per_episode)
-        event = sample_event(rng)
-
-        # steps 1-8 of Algorithm 1 happen per decision inside supplementary.decide
-        stats = run_episode(tables, event, rng, epsilon, True)
-        if any(e != ERR_NONE for e in stats.errors):
-            raise RuntimeError(
-                f"episode {episode}: controller error codes {stats.errors} (see rlspaace.slots ERR_*); "
-                "a pool overflow means max_decisions_per_episode is too small"
-            )
+        outcomes = map_round(tables, jobs)
+        for (ep, _), (stats, _) in zip(jobs, outcomes):
+            if any(e != ERR_NONE for e in stats.errors):
+                raise RuntimeError(
+                    f"episode {ep}: controller error codes {stats.errors} (see rlspaace.slots ERR_*); "
+                    "a pool overflow means max_decisions_per_episode is too small"
+                )
+        for _, delta in outcomes:
+            merge_delta(tables, delta)
+        visited = np.concatenate([d.pair for _, d in outcomes]) if outcomes else np.zeros((0, 4), np.int64)
+        backup_pairs(tables, np.unique(visited, axis=0), n_actions, gamma)
 
         dm = tables.decision_matrices()
-        changes = int(np.count_nonzero(dm != dm_prev))
-        dm_prev = dm
-        unchanged = unchanged + 1 if changes <= settings.change_tolerance else 0
-
-        row = {
-            "episode": episode,
-            "epsilon": epsilon,
-            "ret": stats.ret,
-            "dm_changes": changes,
-            "decisions": stats.decisions,
-            "violations": stats.violations,
-            "settled": stats.settled,
-        }
-        for k in CURVE_FIELDS:
-            curve[k].append(row[k])
-        if progress is not None:
-            progress(episode, settings.n_episodes, row)
-
-        if unchanged >= settings.patience and episode + 1 >= settings.min_episodes:
-            converged = True
-            break
+        changes = int(np.count_nonzero(dm != st.dm_prev))
+        st.dm_prev = dm
+        st.unchanged = st.unchanged + len(jobs) if changes <= settings.change_tolerance else 0
+        for (ep, eps), (stats, _) in zip(jobs, outcomes):
+            row = {"episode": ep, "epsilon": eps, "ret": stats.ret, "dm_changes": changes,
+                   "decisions": stats.decisions, "violations": stats.violations, "settled": stats.settled}
+            for k in CURVE_FIELDS:
+                st.curve[k].append(row[k])
+            if progress is not None:
+                progress(ep, settings.n_episodes, row)
+        st.next_episode = jobs[-1][0] + 1
+        st.converged = st.unchanged >= settings.patience and st.next_episode >= settings.min_episodes
+        if after_round is not None:
+            after_round(st, tables)
 
     return TrainingResult(
-        curve={k: np.asarray(v) for k, v in curve.items()},
-        converged=converged,
-        episodes=len(curve["episode"]),
+        curve={k: np.asarray(v) for k, v in st.curve.items()},
+        converged=st.converged,
+        episodes=len(st.curve["episode"]),
         settings=asdict(settings),
-        decision_matrices=dm_prev,
+        decision_matrices=st.dm_prev,
     )

@@ -29,6 +29,17 @@ class TrainingSpec(Model):
         description="an episode counts as unchanged when at most this many states changed their greedy action "
                     "(0: the strict reading; with epsilon > 0 exploration keeps adding states)",
     )
+    round_episodes: StrictInt = Field(
+        16, ge=1, le=100_000,
+        description="episodes per training round: a round's episodes all start from the tables of the round's "
+                    "start, their statistics are merged and Q is backed up before the next round (the unit of "
+                    "parallel training; the result does not depend on the number of workers)",
+    )
+    checkpoint_every_episodes: StrictInt = Field(
+        200, ge=1,
+        description="write a training checkpoint (results/<scenario>/training.checkpoint.h5) at the first round "
+                    "boundary after every this many episodes; `rlspaace train --resume` continues from it",
+    )
     pre_event_s: float = Field(
         1e-3, gt=0, le=10.0,
         description="time from the start of an episode to its event, s (the plant starts in exact steady "

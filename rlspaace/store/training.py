@@ -141,9 +141,11 @@ def write_training(
     tables: AgentTables,
     agents: Sequence[AgentMeta],
     curve: Mapping[str, Sequence],
+    checkpoint: Mapping | None = None,
 ) -> Path:
     """The training file, atomically: provenance, /hyperparameters, /agents (the tables, once)
-    and /training_curve (one entry per episode)."""
+    and /training_curve (one entry per episode); `checkpoint` attributes go to /checkpoint
+    (a training checkpoint, rlspaace.store.checkpoint)."""
     records = agent_records(tables, agents)
     path = Path(path)
     with atomic_h5(path) as f:
@@ -160,6 +162,8 @@ def write_training(
             inv.attrs["agent_index"] = rec.attrs["agent_index"]
             inv.attrs["pool_used"] = int(tables.pool_used[rec.attrs["agent_index"]])
         write_columns(f.create_group("training_curve"), {k: np.asarray(v) for k, v in curve.items()})
+        if checkpoint is not None:
+            write_attrs(f.create_group("checkpoint"), checkpoint)
     return path
 
 

@@ -31,8 +31,7 @@ def trained(seed, n_episodes, n_inv=1, omega=(OMEGA,)):
     tables = AgentTables.allocate(n_inv, L.n_states(plant.par[0]), 7, pool_capacity=1024)
     settings = TrainerSettings(n_episodes=n_episodes, max_decisions_per_episode=250,
                                patience=n_episodes)
-    res = train(tables, plant.run_episode, step_sampler(0.0, 0.1, 1.1, n_inv),
-                np.random.default_rng(seed), settings)
+    res = train(tables, plant.run_episode, step_sampler(0.0, 0.1, 1.1, n_inv), seed, settings, par=plant.par)
     return plant, tables, res
 
 
@@ -85,9 +84,9 @@ def test_convergence_after_patience_unchanged_episodes():
         return EpisodeStats.from_state(L.new_state())
 
     rows = []
-    res = train(tables, run_episode, lambda rng: rng.random(), np.random.default_rng(0),
-                TrainerSettings(n_episodes=100, patience=5, max_decisions_per_episode=10),
-                progress=lambda ep, n, row: rows.append(row))
+    res = train(tables, run_episode, lambda rng: rng.random(), 0,
+                TrainerSettings(n_episodes=100, patience=5, max_decisions_per_episode=10, round_episodes=1),
+                progress=lambda ep, n, row: rows.append(row), par=np.zeros((1, L.N_PAR)))
     assert res.converged and res.episodes == 8  # 3 changing + 5 unchanged
     assert list(res.curve["dm_changes"]) == [1, 1, 1, 0, 0, 0, 0, 0]
     assert len(rows) == 8 and all(learn for _, _, learn in calls)
@@ -97,13 +96,19 @@ def test_convergence_after_patience_unchanged_episodes():
 def test_no_convergence_within_budget_and_errors_raise():
     tables = AgentTables.allocate(1, 4, 2)
 
+    flips = []
+
     def changing(tab, event, rng, epsilon, learn):
-        tab.q[0, 0, 0, :] = [0.0, 1.0] if tab.q[0, 0, 0, 0] else [1.0, 0.0]
-        tab.n_sa[0, 0, 0, :] = 1
+        # each episode's reward outweighs all before it, alternating between the two actions,
+        # so the merged model's greedy action flips every round
+        flips.append(1)
+        tab.n_sa[0, 0, 0, :] += 1
+        tab.r_sum[0, 0, 0, len(flips) % 2] += 10.0 ** len(flips)
         return EpisodeStats.from_state(L.new_state())
 
-    res = train(tables, changing, lambda rng: None, np.random.default_rng(0),
-                TrainerSettings(n_episodes=12, patience=3, max_decisions_per_episode=1))
+    res = train(tables, changing, lambda rng: None, 0,
+                TrainerSettings(n_episodes=12, patience=3, max_decisions_per_episode=1, round_episodes=1),
+                par=np.zeros((1, L.N_PAR)))
     assert not res.converged and res.episodes == 12
 
     def broken(tab, event, rng, epsilon, learn):
@@ -112,8 +117,8 @@ def test_no_convergence_within_budget_and_errors_raise():
         return EpisodeStats.from_state(st)
 
     with pytest.raises(RuntimeError, match="max_decisions_per_episode"):
-        train(tables, broken, lambda rng: None, np.random.default_rng(0),
-              TrainerSettings(n_episodes=3, max_decisions_per_episode=1))
+        train(tables, broken, lambda rng: None, 0,
+              TrainerSettings(n_episodes=3, max_decisions_per_episode=1), par=np.zeros((1, L.N_PAR)))
 
 
 def test_epsilon_schedules():
@@ -138,7 +143,8 @@ def test_change_tolerance_lets_a_noisy_decision_matrix_converge():
     results = {}
     for tol in (0, 10_000):
         tables = AgentTables.allocate(1, 100, 7)
-        st = TrainerSettings(n_episodes=120, patience=5, change_tolerance=tol, max_decisions_per_episode=400)
-        results[tol] = train(tables, plant.run_episode, step_sampler(0.0, 0.1, 1.1), np.random.default_rng(0), st)
+        st = TrainerSettings(n_episodes=120, patience=5, change_tolerance=tol, max_decisions_per_episode=400,
+                             round_episodes=1)
+        results[tol] = train(tables, plant.run_episode, step_sampler(0.0, 0.1, 1.1), 0, st, par=plant.par)
     assert results[10_000].converged and results[10_000].episodes == 5
     assert results[0].episodes > 5

@@ -1,0 +1,155 @@
+"""A training run that survives interruption: the body of `rlspaace train`.
+
+* the scenario's results folder is locked for the whole run (store.results_lock);
+* a checkpoint (store.checkpoint) is written atomically at the first round boundary after
+  every `training.checkpoint_every_episodes` episodes, and after the last round, before
+  the training file; the checkpoint is removed once the training file is in place;
+* `resume=True` continues from the checkpoint; rounds start at fixed episode indices and
+  every episode's random stream is keyed by its index, so the resumed run ends with the
+  tables of an uninterrupted one;
+* Ctrl-C or SIGTERM: the running round finishes, a checkpoint is written and
+  errors.Interrupted is raised (exit 130); a second Ctrl-C stops at once;
+* the last_scenario pointer is written here, after the training file, for runs of a
+  scenario loaded from a file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import signal
+import threading
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+from rlspaace import api, parallel, provenance, store
+from rlspaace.errors import Interrupted, UserError
+from rlspaace.rl.trainer import TrainingState
+from rlspaace.scenario.schema import PARADIGMS
+
+
+class StopRequest:
+    """SIGINT / SIGTERM handlers for the run: the first sets `requested`, a second Ctrl-C
+    raises KeyboardInterrupt at once. Only installed in the main thread."""
+
+    def __init__(self):
+        self.requested: str | None = None
+
+    def _handle(self, signum, frame):
+        if self.requested is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.requested = signal.Signals(signum).name
+
+    @contextlib.contextmanager
+    def installed(self):
+        if threading.current_thread() is not threading.main_thread():
+            yield self
+            return
+        old = {sig: signal.signal(sig, self._handle) for sig in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield self
+        finally:
+            for sig, h in old.items():
+                signal.signal(sig, h)
+
+
+def agent_meta(s) -> list:
+    """What the store records of each agent (one per supervised inverter) and paradigm."""
+    out = []
+    for g, inv in enumerate(s.supervised_inverters):
+        rl = s.rl_spaace_of(inv.name)
+        for name in PARADIGMS:
+            p = getattr(rl.paradigms, name)
+            out.append(store.AgentMeta(
+                inverter=inv.name, paradigm=name, agent_index=g, actions_m=tuple(p.actions_m),
+                n_e=rl.n_e_bins, n_de=rl.n_de_bins, e_range=tuple(p.e_range),
+                de_dt_range_per_s=tuple(p.de_dt_range_per_s), normalise_by=p.normalise_by,
+                action_reference=p.action_reference,
+            ))
+    return out
+
+
+def resume_key(s, settings) -> dict:
+    """What a resumed run must share with its checkpoint."""
+    return {"scenario": parallel.scenario_key(s), "seed": int(s.seed), "trainer": asdict(settings)}
+
+
+def _hyper(s, settings, state: TrainingState) -> dict:
+    return {"trainer": json.dumps(asdict(settings)), "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
+            "converged": int(state.converged), "episodes": len(state.curve["episode"])}
+
+
+def _write(path: Path, s, settings, tables, state: TrainingState, t0: float, command: str, checkpoint=None):
+    prov = provenance.from_scenario(s, command=command, wall_time_start_s=t0,
+                                    extra={"episodes": len(state.curve["episode"]), "converged": int(state.converged)})
+    tables.check_size()
+    store.write_training(path, provenance=prov, hyperparameters=_hyper(s, settings, state), tables=tables,
+                         agents=agent_meta(s), curve=state.curve, checkpoint=checkpoint)
+
+
+def train(s, *, results_dir: Path, max_episodes: int | None = None, progress=None, workers: int | None = None,
+          scheduler: str | None = None, resume: bool = False, client=None, command: str = "train") -> Path:
+    """Train RL-SPAACE on `s` into results_dir/<name>/training.h5 (module docstring)."""
+    t0 = time.time()
+    out = store.training_file(results_dir, s.name)
+    ckpt = store.checkpoint_file(results_dir, s.name)
+    settings = api.trainer_settings(s, max_episodes)
+    key = resume_key(s, settings)
+    every = s.training.checkpoint_every_episodes
+    with store.results_lock(out.parent, f"rlspaace {command}"):
+        tables = state = None
+        if resume:
+            if not ckpt.exists():
+                raise UserError(f"{ckpt}: no checkpoint to resume from (run `rlspaace train` without --resume)")
+            cp = store.read_checkpoint(ckpt)
+            if cp.resume_key != json.loads(json.dumps(key)):
+                raise UserError(f"{ckpt}: the checkpoint was written for another scenario, seed or trainer settings "
+                                f"({cp.resume_key} vs now {key}); train again without --resume")
+            tables = cp.tables
+            state = TrainingState(cp.next_episode, cp.curve, tables.decision_matrices(), cp.unchanged_episodes,
+                                  cp.converged)
+        stop = StopRequest()
+        written = {"episode": state.next_episode if state else 0}
+
+        def checkpoint(st: TrainingState, tab) -> None:
+            _write(ckpt, s, settings, tab, st, t0, f"{command} (checkpoint)",
+                   checkpoint={"next_episode": st.next_episode, "unchanged_episodes": st.unchanged,
+                               "converged": int(st.converged), "resume_key": json.dumps(key)})
+            written["episode"] = st.next_episode
+
+        def after_round(st: TrainingState, tab) -> None:
+            if stop.requested is not None:
+                checkpoint(st, tab)
+                raise Interrupted(f"{stop.requested}: training stopped after episode {st.next_episode}; checkpoint "
+                                  f"{ckpt} written; run `rlspaace train {s.source_path or s.name} --resume` to "
+                                  "continue (same seed, same result)")
+            if st.next_episode // every > written["episode"] // every:
+                checkpoint(st, tab)
+
+        with stop.installed(), _map_round(s, settings, workers, scheduler, client) as map_round:
+            tables, result, _ = api.train_tables(s, max_episodes=max_episodes, progress=progress,
+                                                 map_round=map_round, tables=tables, state=state,
+                                                 after_round=after_round)
+        final = TrainingState(result.episodes, {k: list(v) for k, v in result.curve.items()},
+                              result.decision_matrices, 0, result.converged)
+        if written["episode"] != final.next_episode:
+            checkpoint(final, tables)  # the tables survive a failing final write
+        _write(out, s, settings, tables, final, t0, command)
+        ckpt.unlink(missing_ok=True)
+        if s.source_path:
+            store.write_last_scenario(results_dir, scenario_path=s.source_path, scenario_name=s.name,
+                                      scenario_sha256=s.source_sha256, results_file=out)
+    return out
+
+
+@contextlib.contextmanager
+def _map_round(s, settings, workers, scheduler, client):
+    """None (this process) or a DaskRounds on the given client / a new cluster."""
+    if client is not None:
+        yield parallel.DaskRounds(client, s, s.seed, settings.max_decisions_per_episode)
+    elif parallel.wants_cluster(workers, scheduler):
+        with parallel.cluster(workers=workers, scheduler=scheduler) as c:
+            yield parallel.DaskRounds(c, s, s.seed, settings.max_decisions_per_episode)
+    else:
+        yield None

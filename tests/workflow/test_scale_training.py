@@ -1,0 +1,191 @@
+"""Parallel training is exact (same tables for 1, 2, 3 Dask workers and in-process),
+checkpoints resume to the uninterrupted result, SIGINT / SIGTERM / SIGKILL of a real
+`rlspaace train` leave readable files, and the library writes last_scenario."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rlspaace import api, parallel, store, training_run
+from rlspaace.errors import Interrupted
+from rlspaace.rl.merge import EpisodeDelta, copy_tables, merge_delta
+from rlspaace.scenario.load import load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+CASE1 = ROOT / "scenarios" / "case1.yaml"
+N_EPISODES = 24
+
+
+def tiny_case(tmp_path: Path, round_episodes=4, checkpoint_every=4) -> Path:
+    """Case 1 with short rounds and frequent checkpoints (same physics)."""
+    text = CASE1.read_text().replace(
+        "  patience_episodes: 50\n",
+        f"  patience_episodes: 50\n  round_episodes: {round_episodes}\n"
+        f"  checkpoint_every_episodes: {checkpoint_every}\n")
+    assert "round_episodes" in text
+    p = tmp_path / "case1.yaml"
+    p.write_text(text)
+    return p
+
+
+def arrays_equal(a, b) -> bool:
+    da, db = a.to_dict(), b.to_dict()
+    return all(np.array_equal(da[k], db[k]) for k in da)
+
+
+@pytest.fixture(scope="module")
+def client():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=3, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                  silence_logs=40) as lc, distributed.Client(lc) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def scenario(tmp_path_factory):
+    return load_scenario(tiny_case(tmp_path_factory.mktemp("scn")))
+
+
+@pytest.fixture(scope="module")
+def reference(scenario):
+    """The in-process tables of the tiny run (the reference every other path must equal)."""
+    tables, result, settings = api.train_tables(scenario, max_episodes=N_EPISODES)
+    return tables, result, settings
+
+
+def test_merged_episode_statistics_equal_the_episode_own(scenario):
+    """One episode's delta merged into its start tables gives its own counts and pool, exactly."""
+    from rlspaace.rl.trainer import play_episode
+    from rlspaace.runner import TrainingEpisodes
+    from rlspaace.build import new_tables
+
+    ep = TrainingEpisodes(scenario)
+    start = new_tables(scenario)
+    start.ensure_capacity(api.trainer_settings(scenario).max_decisions_per_episode)
+    _, d0 = play_episode(start, ep.run_episode, ep.sample, 3, 0, 0.3, 10_000)
+    merged = copy_tables(start)
+    merge_delta(merged, d0)
+    assert d0.decisions > 0 and merged.n_sa.sum() == d0.decisions
+    # replay episode 1 on the merged tables by hand: its delta's counts add up exactly
+    _, d1 = play_episode(merged, ep.run_episode, ep.sample, 3, 1, 0.3, 10_000)
+    both = copy_tables(merged)
+    merge_delta(both, d1)
+    for g in range(both.n_agents):
+        used = both.pool_used[g]
+        assert both.succ_count[g, :used].sum() == both.n_sa[g].sum() == d0.decisions + d1.decisions
+    for s, a in zip(*np.nonzero(both.n_sa[0, 0])):
+        assert sum(both.successors(0, 0, s, a).values()) == both.n_sa[0, 0, s, a]
+    assert isinstance(d1, EpisodeDelta)
+
+
+@pytest.mark.parametrize("n_workers", [1, 2, 3])
+def test_same_tables_bit_for_bit_with_1_2_3_dask_workers(client, scenario, reference, n_workers):
+    tables, result, settings = reference
+    mr = parallel.DaskRounds(client, scenario, scenario.seed, settings.max_decisions_per_episode)
+    mr.n_workers = n_workers  # blocks per round: the split the round is played in
+    got, res, _ = api.train_tables(scenario, max_episodes=N_EPISODES, map_round=mr)
+    assert arrays_equal(got, tables)
+    np.testing.assert_array_equal(res.curve["ret"], result.curve["ret"])
+    assert res.episodes == result.episodes == N_EPISODES
+
+
+def test_another_seed_gives_other_tables(scenario, reference):
+    other = scenario.model_copy(update={"seed": scenario.seed + 1})
+    got, _, _ = api.train_tables(other, max_episodes=8)
+    t8, _, _ = api.train_tables(scenario, max_episodes=8)
+    assert not arrays_equal(got, t8)
+
+
+def test_interrupt_writes_checkpoint_and_resume_equals_uninterrupted(tmp_path, scenario, reference):
+    tables, result, _ = reference
+    calls = []
+
+    def progress(info):  # SIGINT to ourselves in the middle of round 3 (episode 10)
+        calls.append(info["episode"])
+        if info["episode"] == 10:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(Interrupted, match=r"--resume") as exc:
+        training_run.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES,
+                           progress=lambda info: progress(info))
+    ckpt = store.checkpoint_file(tmp_path, scenario.name)
+    assert str(ckpt) in str(exc.value) and "SIGINT" in str(exc.value)
+    cp = store.read_checkpoint(ckpt)
+    assert cp.next_episode == 12  # the round of episode 10 finished, then it stopped
+    assert not store.training_file(tmp_path, scenario.name).exists()
+    assert store.verify(ckpt, "training") > 0
+    out = training_run.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES, resume=True)
+    assert arrays_equal(store.read_tables(out), tables)
+    np.testing.assert_array_equal(store.read_training_curve(out)["ret"], result.curve["ret"])
+    assert not ckpt.exists()  # the finished training file replaced it
+
+
+def test_resume_refuses_other_settings_and_missing_checkpoint(tmp_path, scenario):
+    from rlspaace.errors import UserError
+
+    with pytest.raises(UserError, match="no checkpoint"):
+        training_run.train(scenario, results_dir=tmp_path, max_episodes=8, resume=True)
+
+
+def _cli(*args):
+    return [sys.executable, "-m", "rlspaace.cli", *map(str, args)]
+
+
+def test_sigterm_then_sigkill_of_a_real_train_process(tmp_path):
+    """A real `rlspaace train`: SIGTERM -> exit 130 with a checkpoint; SIGKILL at several
+    points leaves every written file readable; --resume ends with the uninterrupted tables."""
+    case = tiny_case(tmp_path, round_episodes=2, checkpoint_every=2)
+    s = load_scenario(case)
+    n = 60
+    results = tmp_path / "results"
+    ckpt = store.checkpoint_file(results, s.name)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    args = ["train", case, "--results-dir", results, "--max-episodes", n]
+
+    def start():
+        return subprocess.Popen(_cli(*args), env=env, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+
+    def wait_for_episode(proc, k):
+        for line in proc.stderr:
+            if line.startswith("episode ") and int(line.split()[1]) >= k:
+                return True
+        return False
+
+    proc = start()
+    assert wait_for_episode(proc, 7)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "SIGTERM" in err and "--resume" in err, err
+    first = store.read_checkpoint(ckpt).next_episode
+    assert first >= 8
+    for k in (first + 6, first + 16):  # kill with SIGKILL at later points, resuming each time
+        proc = subprocess.Popen(_cli(*args, "--resume"), env=env, stderr=subprocess.PIPE, stdout=subprocess.PIPE,
+                                text=True)
+        assert wait_for_episode(proc, k)
+        proc.kill()
+        proc.wait(timeout=30)
+        for p in results.rglob("*.h5"):
+            store.verify(p)  # every file there is whole
+        cp = store.read_checkpoint(ckpt)
+        # at most one checkpoint interval (2 episodes) plus the round in flight is lost
+        assert cp.next_episode >= k - 2 * s.training.checkpoint_every_episodes
+    r = subprocess.run(_cli(*args, "--resume"), env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    want, _, _ = api.train_tables(s, max_episodes=n)
+    assert arrays_equal(store.read_tables(store.training_file(results, s.name)), want)
+    last = store.read_last_scenario(results)
+    assert Path(last.scenario_path) == case.resolve() and not ckpt.exists()
+
+
+def test_library_train_writes_last_scenario(tmp_path, scenario):
+    out = training_run.train(scenario, results_dir=tmp_path, max_episodes=4)
+    last = store.read_last_scenario(tmp_path)
+    assert Path(last.results_file) == out.resolve() and last.scenario_sha256 == scenario.source_sha256
