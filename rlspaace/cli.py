@@ -375,6 +375,35 @@ def reproduce(
     typer.echo(f"report: {out}")
 
 
+@app.command()
+@_handles_user_errors
+def sweep(
+    scenario: Path = typer.Argument(..., help="scenario YAML file (the base of every point)"),
+    param: list[str] = typer.Option(..., "--param", help="PATH=V1,V2,...: a dotted path into the scenario "
+                                    "(simulation.comm_interval_s, inverters.0.grid_following.current_kp_pu)"),
+    seeds: int = typer.Option(1, "--seeds", min=1, help="seeds per point: the scenario's seed, seed + 1, ..."),
+    controllers: list[str] = typer.Option(["baseline", "spaace", "rl-spaace"], "--controllers", "-c",
+                                          help="controllers to evaluate at every point"),
+    out: Optional[Path] = typer.Option(None, "--out", help="sweep folder (default results/sweep-<name>)"),
+    max_episodes: Optional[int] = typer.Option(None, "--max-episodes", min=1, help="override the episode budget"),
+    metric: str = typer.Option("peak_excursion_pct", "--metric", help="metric column to plot"),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="local Dask cluster of this many processes"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a running Dask scheduler"),
+    resume: bool = typer.Option(False, "--resume", help="skip the points the sweep file lists as finished"),
+    results_dir: Path = ResultsDir,
+) -> None:
+    """Train and evaluate a grid of scenario variants x seeds; one HDF5 table and a plot."""
+    from rlspaace import sweep as S
+
+    s = _load(scenario)
+    params = [S.parse_param(p) for p in param]
+    names = list(dict.fromkeys(parse_controller(c) for c in controllers))
+    res = S.sweep(s, params=params, out_dir=out or results_dir / f"sweep-{s.name}", controllers=names, seeds=seeds,
+                  max_episodes=max_episodes, metric=metric, progress=_progress, resume=resume,
+                  **_scale_options(workers, scheduler))
+    typer.echo(json.dumps(res, indent=2))
+
+
 @app.command("steady-state")
 @_handles_user_errors
 def steady_state(

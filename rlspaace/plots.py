@@ -90,3 +90,31 @@ def plot_file(path: Path, out_dir: Path) -> list[Path]:
     made = _responses(runs, out_dir)
     made += [_decision_matrix(d, out_dir) for d in matrices]
     return made + _training_curve(curve, out_dir)
+
+
+def plot_sweep(path: Path, out: Path, *, param: str, metric: str = "peak_excursion_pct") -> Path:
+    """`metric` of a sweep file against swept `param`: one panel per (inverter, event), one
+    line per controller (mean over seeds) with the seeds' min-max as a band."""
+    data = store.read_sweep(path)
+    rows = data["rows"]
+    col = f"param:{param}"
+    if not rows or col not in rows[0] or metric not in rows[0]:
+        raise ValueError(f"{path}: no column {col!r} or {metric!r} in the sweep table")
+    panels = sorted({(r["inverter"], r["event"]) for r in rows})
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.6), squeeze=False)
+    for ax, (inv, ev) in zip(axes[0], panels):
+        for c in sorted({r["controller"] for r in rows}):
+            sel = [r for r in rows if r["inverter"] == inv and r["event"] == ev and r["controller"] == c]
+            xs = sorted({r[col] for r in sel})
+            vals = [np.array([r[metric] for r in sel if r[col] == x], dtype=float) for x in xs]
+            mean = np.array([v.mean() for v in vals])
+            line, = ax.plot(xs, mean, "o-", label=c)
+            ax.fill_between(xs, [v.min() for v in vals], [v.max() for v in vals], color=line.get_color(), alpha=0.2)
+        ax.set_xscale("log" if min(r[col] for r in rows) > 0 else "linear")
+        ax.set_xlabel(param)
+        ax.set_ylabel(metric)
+        ax.set_title(f"{inv} {ev}")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    return _save(fig, Path(out))

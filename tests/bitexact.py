@@ -3,7 +3,10 @@
 `python -m tests.bitexact write` stores the fingerprint of the present code in
 tests/data/bitexact_case1.json; tests/test_bitexact.py recomputes it and compares. The
 file was written by the code before the layering restructure (issue 9), so a match means
-the restructure changed no bit of any result.
+the restructure changed no bit of any result. The training entries (tables, curve_ret and
+the rl-spaace trace) were rewritten when training moved to exact rounds (issue 11: episode
+streams keyed by episode index, statistics merged per round); baseline and spaace entries
+are still the pre-restructure ones.
 
 Only the twelve signals that existed then are hashed (signals added later widen the
 record array without changing these), each as its own contiguous float64 column.
@@ -53,7 +56,7 @@ def compute() -> dict:
     episodes = TrainingEpisodes(s)
     tables = new_tables(s)
     settings = trainer_settings(s, N_EPISODES)
-    result = train(tables, episodes.run_episode, episodes.sample, np.random.default_rng(s.seed), settings)
+    result = train(tables, episodes.run_episode, episodes.sample, s.seed, settings, par=episodes.rows)
     out = {"episodes": int(result.episodes),
            "curve_ret": _sha(np.asarray(result.curve["ret"], dtype=np.float64)),
            "tables": {f: _sha(getattr(tables, f)) for f in TABLE_FIELDS}}

@@ -13,6 +13,7 @@ the problem; :class:`ResultsLocked` refuses a second writer of one scenario fold
 from rlspaace.store.atomic import STALE_TMP_AGE_S, atomic_path, remove_stale_tmp
 from rlspaace.store.checkpoint import CHECKPOINT_FILE, Checkpoint, checkpoint_file, read_checkpoint
 from rlspaace.store.errors import ResultFileError, ResultsLocked
+from rlspaace.store.sweep import read_sweep, write_sweep
 from rlspaace.store.h5 import (DIGEST_ATTR, FILTERS, FORMAT_VERSION, KINDS, atomic_h5, attributes_digest,
                                open_result, read_provenance, verify, write_attrs, write_dataset,
                                write_provenance)
@@ -28,7 +29,7 @@ from rlspaace.store.training import (DecisionMatrix, agent_records, list_agents,
                                      read_training_curve, write_agent, write_training)
 
 __all__ = [
-    "CHECKPOINT_FILE", "Checkpoint", "checkpoint_file", "read_checkpoint",
+    "read_sweep", "write_sweep", "CHECKPOINT_FILE", "Checkpoint", "checkpoint_file", "read_checkpoint",
     "STALE_TMP_AGE_S", "atomic_path", "remove_stale_tmp", "ResultFileError", "ResultsLocked", "DIGEST_ATTR",
     "FILTERS", "FORMAT_VERSION", "KINDS", "atomic_h5", "attributes_digest", "open_result", "read_provenance",
     "verify", "write_attrs", "write_dataset", "write_provenance", "LAST_SCENARIO_FILE", "LOCK_FILE",

@@ -26,7 +26,7 @@ from rlspaace.store.errors import ResultFileError
 
 FORMAT_VERSION = 2  # 2: one agent-table format, checksummed datasets, attributes_sha256
 READABLE_VERSIONS = (1, 2)
-KINDS = ("training", "evaluation", "simulation")
+KINDS = ("training", "evaluation", "simulation", "sweep")
 DIGEST_ATTR = "attributes_sha256"
 FILTERS = {"compression": "gzip", "compression_opts": 4, "shuffle": True, "fletcher32": True}
 

@@ -23,8 +23,8 @@ def run():
     plant = ToyPlant(par=par[None], omega_rad_s=np.array([2 * np.pi * 50]),
                      zeta=np.array([ZETA_60_PERCENT]), n_decisions=120)
     t = AgentTables.allocate(1, L.n_states(par), 7, pool_capacity=256)
-    train(t, plant.run_episode, step_sampler(0.0, 0.1, 1.1), np.random.default_rng(3),
-          TrainerSettings(n_episodes=8, max_decisions_per_episode=150, patience=100))
+    train(t, plant.run_episode, step_sampler(0.0, 0.1, 1.1), 3,
+          TrainerSettings(n_episodes=8, max_decisions_per_episode=150, patience=100, round_episodes=4), par=plant.par)
     st, x, u = plant.simulate(t, {"x_sp0": 0.0, "x_sp1": 1.0}, np.random.default_rng(0))
     return t.q, t.n_sa, x, u
 
