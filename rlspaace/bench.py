@@ -173,7 +173,62 @@ def run_all(n_steps: int = 20000, rounds: int = 3) -> list[dict]:
         rows[0]["speedup_vs_dpsim"] = float(np.median(theirs) / np.median(ours))
     rows.append(dps)
     rows.append(training_rate())
+    rows.append(parallel_training())
     return rows
+
+
+def parallel_training(case: str = "case1", n_episodes: int = 192, workers: tuple = (1, 2)) -> dict:
+    """Training episodes/s of `case` in this process and on local Dask clusters of each
+    `workers` count (same tables, checked), the driver's merge + backup time per round and
+    the speed-up over one process. The cluster start and a warm-up round are not timed."""
+    import time as _time
+    from pathlib import Path as _Path
+
+    from rlspaace import api, parallel
+    from rlspaace.rl.trainer import local_rounds
+    from rlspaace.runner import TrainingEpisodes
+    from rlspaace.scenario.load import load_scenario
+
+    s = load_scenario(_Path(__file__).resolve().parents[1] / "scenarios" / f"{case}.yaml")
+    settings = api.trainer_settings(s, n_episodes)
+    out = {"name": f"parallel-training-{case}", "episodes": n_episodes, "round_episodes": settings.round_episodes}
+
+    def timed(map_round):
+        spent = {"rounds": 0, "play_s": 0.0}
+        if map_round is None:
+            ep = TrainingEpisodes(s)
+            map_round = local_rounds(ep.run_episode, ep.sample, s.seed, settings.max_decisions_per_episode)
+
+        def wrapped(tables, jobs):
+            t = _time.perf_counter()
+            res = map_round(tables, jobs)
+            spent["play_s"] += _time.perf_counter() - t
+            spent["rounds"] += 1
+            return res
+
+        api.train_tables(s, max_episodes=settings.round_episodes, map_round=map_round)  # warm-up
+        t = _time.perf_counter()
+        tables, result, _ = api.train_tables(s, max_episodes=n_episodes, map_round=wrapped)
+        wall = _time.perf_counter() - t
+        return tables, result, wall, (wall - spent["play_s"]) / max(spent["rounds"], 1)
+
+    ref = None
+    for n in workers:
+        if n == 1:
+            tables, result, wall, merge = timed(None)
+        else:
+            with parallel.cluster(workers=n) as client:
+                tables, result, wall, merge = timed(parallel.DaskRounds(client, s, s.seed,
+                                                                        settings.max_decisions_per_episode))
+        d = tables.to_dict()
+        if ref is None:
+            ref = d
+        out[f"eps_per_s_{n}w"] = result.episodes / wall
+        out[f"merge_ms_per_round_{n}w"] = 1e3 * merge
+        out[f"same_tables_{n}w"] = all(np.array_equal(ref[k], d[k]) for k in ref)
+    for n in workers[1:]:
+        out[f"speedup_{n}w"] = out[f"eps_per_s_{n}w"] / out[f"eps_per_s_{workers[0]}w"]
+    return out
 
 
 if __name__ == "__main__":

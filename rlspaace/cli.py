@@ -366,12 +366,15 @@ def reproduce(
     extra_seeds: Optional[int] = typer.Option(
         None, "--extra-seeds", min=0, help="retrain RL-SPAACE with this many other seeds and report the spread "
         "(default 2, rlspaace.reproduce.N_EXTRA_SEEDS)"),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="run the cases side by side on a local "
+                                          "Dask cluster of this many processes"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a running Dask scheduler"),
 ) -> None:
     """Train, tune, evaluate and report all five case studies (results/report.md)."""
     from rlspaace.reproduce import reproduce_all
 
     out = reproduce_all(scenarios_dir=scenarios_dir, results_dir=results_dir, max_episodes=max_episodes, progress=_progress,
-             extra_seeds=extra_seeds)
+             extra_seeds=extra_seeds, **_scale_options(workers, scheduler))
     typer.echo(f"report: {out}")
 
 

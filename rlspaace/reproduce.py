@@ -66,61 +66,84 @@ def generalisation(s, tables: AgentTables | None, spaace_override: dict | None, 
 
 
 def reproduce_all(*, scenarios_dir: Path, results_dir: Path, max_episodes: int | None = None, progress=None,
-                  extra_seeds: int | None = None) -> Path:
-    """Every case file of the paper in `scenarios_dir` (the CLI's `rlspaace reproduce`)."""
+                  extra_seeds: int | None = None, workers: int | None = None, scheduler: str | None = None) -> Path:
+    """Every case file of the paper in `scenarios_dir` (the CLI's `rlspaace reproduce`);
+    with `workers` > 1 or a `scheduler` the cases run in parallel on Dask."""
     missing = [c for c in CASES if not (Path(scenarios_dir) / f"{c}.yaml").exists()]
     if missing:
         raise UserError(f"{scenarios_dir}: missing case files {missing}")
     return reproduce(Path(scenarios_dir), Path(results_dir), progress, max_episodes=max_episodes,
-                     n_extra_seeds=N_EXTRA_SEEDS if extra_seeds is None else extra_seeds)
+                     n_extra_seeds=N_EXTRA_SEEDS if extra_seeds is None else extra_seeds, workers=workers,
+                     scheduler=scheduler)
 
 
 def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES,
-              max_episodes: int | None = None, n_extra_seeds: int = N_EXTRA_SEEDS) -> Path:
+              max_episodes: int | None = None, n_extra_seeds: int = N_EXTRA_SEEDS, workers: int | None = None,
+              scheduler: str | None = None) -> Path:
+    from rlspaace import parallel
+
     t_start = time.time()
-    sections = []
-    summary = []
-    for case in cases:
-        path = scenarios_dir / f"{case}.yaml"
-        s = load_scenario(path)
-        t0 = time.time()
-        say = (lambda msg: progress({"case": case, "step": msg})) if progress else (lambda msg: None)
-        rl = case != "case1b"  # Table II compares SPAACE only
-        tables = None
-        train_info = ""
-        if rl:
-            say("train")
-            out = W.train(s, results_dir=results_dir, max_episodes=max_episodes)
-            tables = api.load_tables(s, results_dir)
-            prov = store.read_provenance(out)
-            train_info = (f"{prov.get('episodes')} episodes, converged {bool(prov.get('converged'))}; "
-                          + _decision_matrix_drift(out, tables))
-        tuned = None
-        if s.controllers.spaace is not None and case != "case1b":
-            say("tune spaace")
-            tuned = W.tune_spaace(s, results_dir=results_dir)["best"]
-        spread = []
-        if rl and n_extra_seeds > 0:
-            say("train other seeds")
-            spread = seed_spread(s, results_dir, n_extra_seeds, max_episodes)
-        say("evaluate")
-        controllers = ["baseline", "spaace"] + (["rl-spaace"] if rl else [])
-        rows = W.evaluate(s, results_dir=results_dir, controllers=controllers)
-        if tuned is not None:
-            trace = api.run_scenario(s, "spaace", spaace_override={"m": tuned["m"], "t_pred_s": tuned["t_pred_s"]})
-            for r in api.trace_metrics(s, trace, "spaace"):
-                r["controller"] = "spaace-tuned"
-                rows.append(r)
-        say("generalisation")
-        gen = generalisation(s, tables, {"m": tuned["m"], "t_pred_s": tuned["t_pred_s"]} if tuned else None,
-                             N_GENERALISATION, s.seed + 1_000_003)
-        bounds = brake_bounds(s) if any(ev.paradigm(s.evaluation_run(), inv.name, inv.tracked_variable) == "disturbance" for ev in s.events for inv in s.supervised_inverters) else []
-        figs = plots.plot_file(store.evaluation_file(results_dir, s.name), results_dir / "figures" / case)
-        if rl:
-            figs += plots.plot_file(store.training_file(results_dir, s.name), results_dir / "figures" / case)
-        wall = time.time() - t0
-        sections.append(_section(case, s, rows, tuned, gen, bounds, spread, figs, results_dir, train_info, wall))
-        summary.append((case, wall))
+    if parallel.wants_cluster(workers, scheduler):
+        with parallel.cluster(workers=workers, scheduler=scheduler) as client:
+            futures = [client.submit(run_case, scenarios_dir, results_dir, case, None, max_episodes, n_extra_seeds,
+                                     pure=False) for case in cases]
+            done = []
+            for case, fut in zip(cases, futures):  # gathered in case order; they run side by side
+                done.append(fut.result())
+                if progress:
+                    progress({"case": case, "step": "done", "wall_s": round(done[-1][1], 1)})
+    else:
+        done = [run_case(scenarios_dir, results_dir, case, progress, max_episodes, n_extra_seeds) for case in cases]
+    sections = [sec for sec, _ in done]
+    summary = [(case, wall) for case, (_, wall) in zip(cases, done)]
+    return _write_report(results_dir, t_start, sections, summary)
+
+
+def run_case(scenarios_dir: Path, results_dir: Path, case: str, progress, max_episodes: int | None,
+             n_extra_seeds: int) -> tuple[str, float]:
+    """Train, tune, evaluate and plot one case; (its report section, wall time s)."""
+    path = scenarios_dir / f"{case}.yaml"
+    s = load_scenario(path)
+    t0 = time.time()
+    say = (lambda msg: progress({"case": case, "step": msg})) if progress else (lambda msg: None)
+    rl = case != "case1b"  # Table II compares SPAACE only
+    tables = None
+    train_info = ""
+    if rl:
+        say("train")
+        out = W.train(s, results_dir=results_dir, max_episodes=max_episodes)
+        tables = api.load_tables(s, results_dir)
+        prov = store.read_provenance(out)
+        train_info = (f"{prov.get('episodes')} episodes, converged {bool(prov.get('converged'))}; "
+                      + _decision_matrix_drift(out, tables))
+    tuned = None
+    if s.controllers.spaace is not None and case != "case1b":
+        say("tune spaace")
+        tuned = W.tune_spaace(s, results_dir=results_dir)["best"]
+    spread = []
+    if rl and n_extra_seeds > 0:
+        say("train other seeds")
+        spread = seed_spread(s, results_dir, n_extra_seeds, max_episodes)
+    say("evaluate")
+    controllers = ["baseline", "spaace"] + (["rl-spaace"] if rl else [])
+    rows = W.evaluate(s, results_dir=results_dir, controllers=controllers)
+    if tuned is not None:
+        trace = api.run_scenario(s, "spaace", spaace_override={"m": tuned["m"], "t_pred_s": tuned["t_pred_s"]})
+        for r in api.trace_metrics(s, trace, "spaace"):
+            r["controller"] = "spaace-tuned"
+            rows.append(r)
+    say("generalisation")
+    gen = generalisation(s, tables, {"m": tuned["m"], "t_pred_s": tuned["t_pred_s"]} if tuned else None,
+                         N_GENERALISATION, s.seed + 1_000_003)
+    bounds = brake_bounds(s) if any(ev.paradigm(s.evaluation_run(), inv.name, inv.tracked_variable) == "disturbance" for ev in s.events for inv in s.supervised_inverters) else []
+    figs = plots.plot_file(store.evaluation_file(results_dir, s.name), results_dir / "figures" / case)
+    if rl:
+        figs += plots.plot_file(store.training_file(results_dir, s.name), results_dir / "figures" / case)
+    wall = time.time() - t0
+    return _section(case, s, rows, tuned, gen, bounds, spread, figs, results_dir, train_info, wall), wall
+
+
+def _write_report(results_dir: Path, t_start: float, sections: list, summary: list) -> Path:
     report = results_dir / "report.md"
     head = ["# rlspaace: reproduction of the RL-SPAACE paper", "",
             f"Wall time {time.time() - t_start:.0f} s in all (" + ", ".join(f"{c} {w:.0f} s" for c, w in summary) + ").",

@@ -189,3 +189,13 @@ def test_library_train_writes_last_scenario(tmp_path, scenario):
     out = training_run.train(scenario, results_dir=tmp_path, max_episodes=4)
     last = store.read_last_scenario(tmp_path)
     assert Path(last.results_file) == out.resolve() and last.scenario_sha256 == scenario.source_sha256
+
+
+def test_workers_and_scheduler_together_is_exit_2(tmp_path):
+    from typer.testing import CliRunner
+
+    from rlspaace.cli import app
+
+    r = CliRunner().invoke(app, ["train", str(CASE1), "--results-dir", str(tmp_path), "--workers", "2",
+                                 "--scheduler", "tcp://127.0.0.1:1"])
+    assert r.exit_code == 2 and "exclude each other" in r.output
