@@ -19,7 +19,7 @@ from pathlib import Path
 
 import yaml
 
-from rlspaace.errors import UserError
+from rlspaace.errors import Interrupted, UserError
 
 
 @dataclass(frozen=True)
@@ -109,7 +109,7 @@ def sweep(base, *, params: list[Param], out_dir: Path, controllers: list[str], s
           max_episodes: int | None = None, workers: int | None = None, scheduler: str | None = None,
           resume: bool = False, metric: str = "peak_excursion_pct", progress=None) -> dict:
     """Run the grid (module docstring); {"file", "figure", "points", "done", "skipped"}."""
-    from rlspaace import parallel, plots, provenance, store
+    from rlspaace import plots, provenance, store
 
     if base.source_text is None:
         raise UserError("a sweep needs a scenario loaded from a file (its text is the base of every point)")
@@ -149,18 +149,29 @@ def sweep(base, *, params: list[Param], out_dir: Path, controllers: list[str], s
 
     points_dir = out_dir / "points"
     with store.results_lock(out_dir, "rlspaace sweep"):
-        if parallel.wants_cluster(workers, scheduler) and todo:
-            from distributed import as_completed
-
-            with parallel.cluster(workers=workers, scheduler=scheduler) as client:
-                futs = {client.submit(run_point, j[3], controllers, points_dir, max_episodes, pure=False): j
-                        for j in todo}
-                for fut in as_completed(futs):
-                    finish(futs[fut], fut.result())
-        else:
-            for j in todo:
-                finish(j, run_point(j[3], controllers, points_dir, max_episodes))
+        try:
+            _run(todo, finish, controllers, points_dir, max_episodes, workers, scheduler)
+        except KeyboardInterrupt:
+            raise Interrupted(f"sweep stopped with {len(done)} of {len(jobs)} runs finished, kept in {path}; run the "
+                              "same command with --resume to do the rest") from None
         if not path.exists():  # everything was done already and nothing rewrote the file
             raise UserError(f"{path}: nothing to do")
         fig = plots.plot_sweep(path, out_dir / f"sweep-{metric}.png", param=params[0].path, metric=metric)
     return {"file": str(path), "figure": str(fig), "runs": len(jobs), "skipped": len(jobs) - len(todo)}
+
+
+def _run(todo, finish, controllers, points_dir, max_episodes, workers, scheduler) -> None:
+    """Every job of `todo` through run_point, on Dask if asked; `finish(job, rows)` as each ends."""
+    from rlspaace import parallel
+
+    if parallel.wants_cluster(workers, scheduler) and todo:
+        from distributed import as_completed
+
+        with parallel.cluster(workers=workers, scheduler=scheduler) as client:
+            futs = {client.submit(run_point, j[3], controllers, points_dir, max_episodes, pure=False): j
+                    for j in todo}
+            for fut in as_completed(futs):
+                finish(futs[fut], fut.result())
+    else:
+        for j in todo:
+            finish(j, run_point(j[3], controllers, points_dir, max_episodes))

@@ -7,7 +7,7 @@ import pytest
 
 from rlspaace import store
 from rlspaace import sweep as S
-from rlspaace.errors import UserError
+from rlspaace.errors import Interrupted, UserError
 from rlspaace.scenario.load import load_scenario
 
 CASE1 = Path(__file__).resolve().parents[2] / "scenarios" / "case1.yaml"
@@ -34,7 +34,7 @@ def test_sweep_interrupted_halfway_resumes_only_the_rest(tmp_path):
         if len(seen) == 1:
             raise KeyboardInterrupt
 
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(Interrupted, match="1 of 2 runs finished.*--resume"):
         S.sweep(base, params=params, out_dir=tmp_path, controllers=["baseline", "spaace"],
                 progress=stop_after_first)
     half = store.read_sweep(tmp_path / "sweep.h5")
