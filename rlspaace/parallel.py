@@ -22,7 +22,9 @@ from typing import Iterator
 from rlspaace.errors import UserError
 from rlspaace.rl.trainer import play_episode
 
-_EPISODES: dict = {}  # worker side: scenario digest -> TrainingEpisodes
+_EPISODES: dict = {}
+#: dask config of the local cluster (set the same on the workers of a remote one)
+PROFILER_OFF = {"distributed.worker.profile.enabled": False}  # worker side: scenario digest -> TrainingEpisodes
 
 
 def scenario_key(s) -> str:
@@ -67,13 +69,17 @@ class DaskRounds:
         self.s_future = client.scatter(s, broadcast=True, hash=False)
         self.seed = int(seed)
         self.max_decisions = int(max_decisions)
-        self.n_workers = max(1, len(client.scheduler_info()["workers"]))
+        self.n_workers: int | None = None  # blocks per round; None: one per worker
 
     def __call__(self, tables, jobs: list) -> list:
+        # one block per worker, pinned to it: left free, the scheduler may queue two
+        # blocks on one worker (it did here), which serialises the round
+        workers = sorted(self.client.scheduler_info()["workers"])
         t_future = self.client.scatter(tables, broadcast=True, hash=False)
+        blocks = split(jobs, self.n_workers or len(workers))
         futures = [self.client.submit(play_block, self.s_future, t_future, block, self.seed, self.max_decisions,
-                                      pure=False)
-                   for block in split(jobs, self.n_workers)]
+                                      pure=False, workers=[workers[i % len(workers)]], allow_other_workers=False)
+                   for i, block in enumerate(blocks)]
         out = []
         for block in self.client.gather(futures):
             out.extend(block)
@@ -104,8 +110,12 @@ def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterato
     n = int(workers or 1)
     if n < 1:
         raise UserError(f"--workers must be >= 1, got {n}")
-    # worker processes inherit os.environ, where rlspaace/__init__ put NUMBA_CACHE_DIR
-    with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+    # worker processes inherit os.environ, where rlspaace/__init__ put NUMBA_CACHE_DIR.
+    # Dask's sampling profiler is off: its thread competes for the GIL with the compiled
+    # loop (which holds it) at every return to Python, and halved the workers' speed here.
+    import dask
+
+    with dask.config.set(PROFILER_OFF), distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                   silence_logs=40) as lc, distributed.Client(lc) as client:
         yield client
 
