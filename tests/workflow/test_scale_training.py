@@ -43,9 +43,8 @@ def arrays_equal(a, b) -> bool:
 
 @pytest.fixture(scope="module")
 def client():
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=3, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                  silence_logs=40) as lc, distributed.Client(lc) as c:
+    pytest.importorskip("distributed")
+    with parallel.cluster(workers=3) as c:  # processes, one thread each
         yield c
 
 
