@@ -7,6 +7,7 @@ the cold start (a fresh interpreter: import, build, first step, numba cache warm
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -191,7 +192,9 @@ def parallel_training(case: str = "case1", n_episodes: int = 192, workers: tuple
 
     s = load_scenario(_Path(__file__).resolve().parents[1] / "scenarios" / f"{case}.yaml")
     settings = api.trainer_settings(s, n_episodes)
-    out = {"name": f"parallel-training-{case}", "episodes": n_episodes, "round_episodes": settings.round_episodes}
+    # the machine's load is part of the figure: on shared cores a speed-up needs free ones
+    out = {"name": f"parallel-training-{case}", "episodes": n_episodes, "round_episodes": settings.round_episodes,
+           "load_average_1min_start": os.getloadavg()[0]}
 
     def timed(map_round):
         spent = {"rounds": 0, "play_s": 0.0}
@@ -226,6 +229,7 @@ def parallel_training(case: str = "case1", n_episodes: int = 192, workers: tuple
         out[f"eps_per_s_{n}w"] = result.episodes / wall
         out[f"merge_ms_per_round_{n}w"] = 1e3 * merge
         out[f"same_tables_{n}w"] = all(np.array_equal(ref[k], d[k]) for k in ref)
+    out["load_average_1min_end"] = os.getloadavg()[0]
     for n in workers[1:]:
         out[f"speedup_{n}w"] = out[f"eps_per_s_{n}w"] / out[f"eps_per_s_{workers[0]}w"]
     return out
