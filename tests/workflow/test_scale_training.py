@@ -198,3 +198,21 @@ def test_workers_and_scheduler_together_is_exit_2(tmp_path):
     r = CliRunner().invoke(app, ["train", str(CASE1), "--results-dir", str(tmp_path), "--workers", "2",
                                  "--scheduler", "tcp://127.0.0.1:1"])
     assert r.exit_code == 2 and "exclude each other" in r.output
+
+
+def test_train_refuses_a_folder_locked_by_another_process(tmp_path, scenario):
+    """A second writer of the same scenario folder gets ResultsLocked (exit 2) naming the holder."""
+    folder = store.training_file(tmp_path, scenario.name).parent
+    code = ("import sys, time; from rlspaace import store\n"
+            f"with store.results_lock({str(folder)!r}, 'holder-test'):\n"
+            "    print('locked', flush=True); time.sleep(60)\n")
+    holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
+                              env={**os.environ, "PYTHONPATH": str(ROOT)})
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        with pytest.raises(store.ResultsLocked, match=rf"pid {holder.pid}.*holder-test"):
+            training_run.train(scenario, results_dir=tmp_path, max_episodes=4)
+        assert not store.training_file(tmp_path, scenario.name).exists()
+    finally:
+        holder.kill()
+        holder.wait(timeout=30)
