@@ -221,6 +221,20 @@ def _after_training(s, out: Path, results_dir: Path, max_episodes, seeds, verbos
         typer.echo(R.format_seed_spread(study["spread"]))
 
 
+def _scale_options(workers: Optional[int], scheduler: Optional[str], resume: bool = False) -> dict:
+    """The keyword arguments of --workers / --scheduler / --resume that were given."""
+    if workers is not None and scheduler is not None:
+        raise UserError("--workers and --scheduler exclude each other: a scheduler's cluster has its own workers")
+    out: dict[str, Any] = {}
+    if workers is not None:
+        out["workers"] = workers
+    if scheduler is not None:
+        out["scheduler"] = scheduler
+    if resume:
+        out["resume"] = True
+    return out
+
+
 # --------------------------------------------------------------------------------------
 # commands
 # --------------------------------------------------------------------------------------
@@ -278,6 +292,11 @@ def train(
     verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per episode instead of a progress bar"),
     agent: str = typer.Option("rl-spaace", "--agent", help="rl-spaace (tabular RTDP), or dqn / ppo (the [deep] extra)"),
     timesteps: Optional[int] = typer.Option(None, "--timesteps", min=1, help="dqn/ppo: environment steps to train"),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="play each round's episodes on a local "
+                                          "Dask cluster of this many processes (same tables for any number)"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a running Dask scheduler "
+                                            "(tcp://host:8786) to use instead of a local cluster"),
+    resume: bool = typer.Option(False, "--resume", help="continue from the run's last checkpoint"),
 ) -> None:
     """Learn RL-SPAACE policies for the scenario's supervised inverters; ends with a summary."""
     from rlspaace.store import write_last_scenario
@@ -298,8 +317,9 @@ def train(
         raise UserError(f"unknown agent {agent!r} (agents: rl-spaace, dqn, ppo)")
     fn = _workflow("train")
     _warn_start(s)
+    scale = _scale_options(workers, scheduler, resume)
     out = Path(_with_bar("training", verbose, lambda bar: fn(s, results_dir=results_dir, max_episodes=max_episodes,
-                                                             progress=bar.episode)))
+                                                             progress=bar.episode, **scale)))
     write_last_scenario(
         results_dir, scenario_path=scenario, scenario_name=s.name, scenario_sha256=s.source_sha256, results_file=out
     )
@@ -459,13 +479,45 @@ def reproduce(
     extra_seeds: Optional[int] = typer.Option(
         None, "--extra-seeds", min=0, help="retrain RL-SPAACE with this many other seeds and report the spread "
         "(default 2, rlspaace.reproduce.N_EXTRA_SEEDS)"),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="run the cases side by side on a local "
+                                          "Dask cluster of this many processes"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a running Dask scheduler"),
 ) -> None:
     """Train, tune, evaluate and report all five case studies (results/report.md)."""
     from rlspaace.reproduce import reproduce_all
 
     out = reproduce_all(scenarios_dir=scenarios_dir, results_dir=results_dir, max_episodes=max_episodes, progress=_progress,
-             extra_seeds=extra_seeds)
+             extra_seeds=extra_seeds, **_scale_options(workers, scheduler))
     typer.echo(f"report: {out}")
+
+
+@app.command()
+@_handles_user_errors
+def sweep(
+    scenario: Path = typer.Argument(..., help="scenario YAML file (the base of every point)"),
+    param: list[str] = typer.Option(..., "--param", help="PATH=V1,V2,...: a dotted path into the scenario "
+                                    "(simulation.comm_interval_s, inverters.0.grid_following.current_kp_pu)"),
+    seeds: int = typer.Option(1, "--seeds", min=1, help="seeds per point: the scenario's seed, seed + 1, ..."),
+    controllers: list[str] = typer.Option(["baseline", "spaace", "rl-spaace"], "--controllers", "-c",
+                                          help="controllers to evaluate at every point"),
+    out: Optional[Path] = typer.Option(None, "--out", help="sweep folder (default results/sweep-<name>)"),
+    max_episodes: Optional[int] = typer.Option(None, "--max-episodes", min=1, help="override the episode budget"),
+    metric: str = typer.Option("peak_excursion_pct", "--metric", help="metric column to plot"),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="local Dask cluster of this many processes"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a running Dask scheduler"),
+    resume: bool = typer.Option(False, "--resume", help="skip the points the sweep file lists as finished"),
+    results_dir: Path = ResultsDir,
+) -> None:
+    """Train and evaluate a grid of scenario variants x seeds; one HDF5 table and a plot."""
+    from rlspaace import sweep as S
+
+    s = _load(scenario)
+    params = [S.parse_param(p) for p in param]
+    names = list(dict.fromkeys(parse_controller(c) for c in controllers))
+    res = S.sweep(s, params=params, out_dir=out or results_dir / f"sweep-{s.name}", controllers=names, seeds=seeds,
+                  max_episodes=max_episodes, metric=metric, progress=_progress, resume=resume,
+                  **_scale_options(workers, scheduler))
+    typer.echo(json.dumps(res, indent=2))
 
 
 @app.command("steady-state")

@@ -16,7 +16,7 @@ from typing import Callable
 
 import numpy as np
 
-from rlspaace import api, provenance, store
+from rlspaace import api, provenance, store, table_fit
 from rlspaace.build import controller_rows
 from rlspaace.errors import UserError
 from rlspaace.runner import TrainingEpisodes, comparable_peak
@@ -41,15 +41,6 @@ def with_seed(s: Scenario, seed: int) -> Scenario:
     return s.model_copy(update={"seed": int(seed)})
 
 
-def _agent_metas(s: Scenario) -> list:
-    """The store's record of each agent and paradigm, from the one writer `train` uses."""
-    try:  # after the hardening branch (issue 13): rlspaace.table_fit writes them
-        from rlspaace.table_fit import scenario_agent_metas
-    except ImportError:
-        from rlspaace.workflows import _agent_meta as scenario_agent_metas
-    return scenario_agent_metas(s)
-
-
 def train_to(s: Scenario, out: Path, *, max_episodes: int | None = None, progress=None) -> Path:
     """Train the scenario (its own seed) and write the training file `out` (a store path)."""
     t0 = time.time()
@@ -60,7 +51,7 @@ def train_to(s: Scenario, out: Path, *, max_episodes: int | None = None, progres
     hyper = {"trainer": json.dumps(asdict(settings)), "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
              "converged": int(result.converged), "episodes": result.episodes}
     with store.results_lock(out.parent, f"rlspaace train --seed {s.seed}"):
-        store.write_training(out, provenance=prov, hyperparameters=hyper, tables=tables, agents=_agent_metas(s),
+        store.write_training(out, provenance=prov, hyperparameters=hyper, tables=tables, agents=table_fit.scenario_agent_metas(s),
                              curve=result.curve)
     return out
 

@@ -22,21 +22,18 @@ from rlspaace.scenario.schema import Scenario
 
 
 # -- training --------------------------------------------------------------------------------
-def train(s: Scenario, *, results_dir: Path, max_episodes: int | None = None, progress=None) -> Path:
-    """Algorithm 1 on the scenario's training distribution; writes the training file."""
+def train(s: Scenario, *, results_dir: Path, max_episodes: int | None = None, progress=None,
+          workers: int | None = None, scheduler: str | None = None, resume: bool = False) -> Path:
+    """Algorithm 1 on the scenario's training distribution; writes the training file.
+
+    Checks before the first episode: rlspaace.preflight. Checkpoints, --resume, Ctrl-C /
+    SIGTERM, the results lock and the last_scenario pointer: rlspaace.training_run.
+    `workers` > 1 or `scheduler`: rounds on Dask."""
+    from rlspaace import training_run
+
     preflight.check_training(s, results_dir=results_dir, max_episodes=max_episodes)
-    t0 = time.time()
-    tables, result, settings = api.train_tables(s, max_episodes=max_episodes, progress=progress)
-    tables.check_size()
-    out = store.training_file(results_dir, s.name)
-    prov = provenance.from_scenario(s, command="train", wall_time_start_s=t0,
-                                    extra={"episodes": result.episodes, "converged": int(result.converged)})
-    hyper = {"trainer": json.dumps(asdict(settings)), "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
-             "converged": int(result.converged), "episodes": result.episodes}
-    with store.results_lock(out.parent, "rlspaace train"):
-        store.write_training(out, provenance=prov, hyperparameters=hyper, tables=tables, agents=table_fit.scenario_agent_metas(s),
-                             curve=result.curve)
-    return out
+    return training_run.train(s, results_dir=results_dir, max_episodes=max_episodes, progress=progress,
+                              workers=workers, scheduler=scheduler, resume=resume)
 
 
 # -- evaluation ------------------------------------------------------------------------------

@@ -39,8 +39,11 @@ LEVELS = {
     "rlspaace.env": 8,
     "rlspaace.export": 8,
     "rlspaace.deep": 9,
+    "rlspaace.parallel": 8,
+    "rlspaace.training_run": 8,
     "rlspaace.workflows": 9,
     "rlspaace.reproduce": 10,
+    "rlspaace.sweep": 10,
     "rlspaace.cli": 11,
     "rlspaace.progress_bar": 0,  # rich only
     "rlspaace.spaace_tuning": 8,
