@@ -147,7 +147,7 @@ def test_sigterm_then_sigkill_of_a_real_train_process(tmp_path):
     results = tmp_path / "results"
     ckpt = store.checkpoint_file(results, s.name)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    args = ["train", case, "--results-dir", results, "--max-episodes", n]
+    args = ["train", case, "--results-dir", results, "--max-episodes", n, "-v"]  # -v: episode lines
 
     def start():
         return subprocess.Popen(_cli(*args), env=env, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
