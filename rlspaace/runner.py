@@ -78,19 +78,25 @@ class Runner:
         sim.finish()
         return trace, sim
 
-    def metrics(self, run: Run, trace, controller: str) -> list[dict]:
-        """Metric rows of a trace: one per supervised inverter and event of that inverter."""
+    def metrics(self, run: Run, trace, controller: str, window_trace=None) -> list[dict]:
+        """Metric rows of a trace: one per supervised inverter and event of that inverter.
+
+        `window_trace(ev, window_s)`, if given, is asked for each event's Trace instead of
+        `trace` (a streamed run read back per window: rlspaace.streaming); it must hold the
+        window and the samples before it that the metrics look back to.
+        """
         rows = []
         for inv in self.s.supervised_inverters:
-            x = trace.signal(inv.name, "x")
-            x_sp = trace.signal(inv.name, "x_sp")
             limit_band = self.s.rl_spaace_of(inv.name).limit_band
-            signals = {key: trace.signal(inv.name, name) for key, name in METRIC_SIGNALS.items()}
             for ev, window in run.windows():
                 paradigm = ev.paradigm(run, inv.name, inv.tracked_variable)
                 if paradigm is None:
                     continue
-                m = event_metrics(trace.t_s, x, x_sp, t_event_s=ev.t_s, window_s=window, paradigm=paradigm,
+                tr = trace if window_trace is None else window_trace(ev, window)
+                x = tr.signal(inv.name, "x")
+                x_sp = tr.signal(inv.name, "x_sp")
+                signals = {key: tr.signal(inv.name, name) for key, name in METRIC_SIGNALS.items()}
+                m = event_metrics(tr.t_s, x, x_sp, t_event_s=ev.t_s, window_s=window, paradigm=paradigm,
                                   comm_interval_s=self.s.comm_interval_of(inv.name), settle_band=METRIC_SETTLE_BAND,
                                   limit_band=limit_band, target_pu=ev.metric_target_pu, **signals)
                 rows.append({"controller": controller, "inverter": inv.name, "event": ev.display_name,

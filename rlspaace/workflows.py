@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rlspaace import api, preflight, provenance, store, table_fit
+from rlspaace import api, preflight, provenance, store, streaming, table_fit
 from rlspaace.build import CONTROLLERS, build_plant, controller_rows
 from rlspaace.engine.simulate import SIGNAL_UNITS, SIGNALS
 from rlspaace.errors import UserError
@@ -58,6 +58,9 @@ def evaluate(s: Scenario, *, results_dir: Path, controllers: list[str], progress
     rows, runs = [], []
     tables = (api.load_tables(s, results_dir, allow_stale=allow_stale, warn=warn)
               if "rl-spaace" in controllers else None)
+    if streaming.needs_streaming(s):  # above the memory limit: the runs stream to the file
+        return streaming.evaluate(s, controllers=controllers, tables=tables, t0=t0, progress=progress,
+                                  out=store.evaluation_file(results_dir, s.name))
     runner = Runner(s)
     for c in [c for c in CONTROLLERS if c in controllers]:
         if c == "spaace" and s.controllers.spaace is None:
@@ -80,6 +83,9 @@ def simulate(s: Scenario, *, controller: str, results_dir: Path, output: Path | 
     t0 = time.time()
     tables = (api.load_tables(s, results_dir, allow_stale=allow_stale, warn=warn)
               if controller == "rl-spaace" else None)
+    if streaming.needs_streaming(s):  # above the memory limit: the run streams to the file
+        out = Path(output) if output is not None else store.simulation_file(results_dir, s.name, controller)
+        return out, streaming.simulate(s, controller=controller, tables=tables, out=out, t0=t0)
     trace = api.run_scenario(s, controller, tables)
     rows = api.trace_metrics(s, trace, controller)
     out = Path(output) if output is not None else store.simulation_file(results_dir, s.name, controller)

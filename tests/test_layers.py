@@ -36,6 +36,7 @@ LEVELS = {
     "rlspaace.plots": 8,
     "rlspaace.bench": 8,
     "rlspaace.preflight": 8,
+    "rlspaace.streaming": 8,
     "rlspaace.workflows": 9,
     "rlspaace.reproduce": 10,
     "rlspaace.cli": 11,

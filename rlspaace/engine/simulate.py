@@ -27,6 +27,9 @@ from rlspaace.slots import P_COMM_INTERVAL_S, P_DELAY_INTERVALS, make_baseline_p
 #: Steps per call of the numba loop: ~0.1 s of wall time, a negligible share of Python
 #: overhead per call (measured in the branch report), and Ctrl-C is honoured within it.
 CHUNK_STEPS = 16384
+#: recorder buffer of a run with a sink (Simulation.run(sink=...)): its chunks are shortened
+#: so one chunk's samples fit, and memory stays this size whatever the run's length
+SINK_BUFFER_BYTES = 2 * 2**20
 
 
 @dataclass(frozen=True)
@@ -224,13 +227,20 @@ class Simulation:
 
     def run(self, t_end_s: float, rng: np.random.Generator | None = None, learn: bool = False,
             epsilon: float = 0.0, stop: Callable[["Simulation"], bool] | None = None,
-            chunk_steps: int = CHUNK_STEPS) -> Trace:
+            chunk_steps: int = CHUNK_STEPS, sink: Callable[[np.ndarray, np.ndarray, np.ndarray], None] | None = None,
+            buffer_bytes: int = SINK_BUFFER_BYTES) -> Trace:
         """Simulate from the present step to t_end_s; raises DivergenceError on blow-up.
 
         learn/epsilon/rng go to the supplementary controllers. `stop(sim)` is asked after
         every chunk of at most `chunk_steps` steps and after every decision that changed
         one of its `watch_slots` (an optional attribute: rlspaace.slots ST_* indices); when
         it returns True the run ends there and `stopped_early` is set.
+
+        `sink(t_s, inv, v_node_v)`, if given, receives each chunk's recorded samples (the
+        Trace arrays of that chunk; views into a buffer reused afterwards, so copy what is
+        kept) and the returned Trace is empty (wall_s set): the recorder then holds at most
+        ~`buffer_bytes` (chunks are shortened to fit) and the memory limit does not apply.
+        The samples are the in-memory run's, bit for bit (chunking changes no result).
         """
         if rng is None:
             rng = np.random.default_rng(0)  # drawn from only when learning with epsilon > 0
@@ -243,7 +253,13 @@ class Simulation:
             raise UserError(f"t_end_s = {t_end_s} s is not after the present time")
         n_rec = n_steps // self.rec_every + 1
         n_nodes = p.net.n_nodes if self.record_nodes else 0
-        check_record_memory(n_rec, len(p.inverters), n_nodes, self.rec_every * p.dt_s, n_steps * p.dt_s)
+        if sink is None:
+            check_record_memory(n_rec, len(p.inverters), n_nodes, self.rec_every * p.dt_s, n_steps * p.dt_s)
+        else:
+            # a chunk of n steps records at most n // every + 1 samples: the buffer never overflows
+            rows = max(1, int(buffer_bytes) // record_bytes(1, len(p.inverters), n_nodes))
+            chunk_steps = max(1, min(chunk_steps, (rows - 1) * self.rec_every if rows > 1 else 1))
+            n_rec = min(n_rec, chunk_steps // self.rec_every + 1)
         rec = K.Recorder(every=self.rec_every, t=np.full(n_rec, np.nan),
                          inv=np.zeros((n_rec, len(p.inverters), K.N_REC)),
                          v=np.zeros((n_rec, p.net.n_nodes if self.record_nodes else 0)),
@@ -268,6 +284,10 @@ class Simulation:
                 if status in (K.STATUS_OK, K.STATUS_WATCH):
                     self.step = int(self.state.step[0])
                 self._raise_on(status, diag)
+                if sink is not None:
+                    m = int(rec.next[0])
+                    sink(rec.t[:m], rec.inv[:m], rec.v[:m])
+                    rec.next[0] = 0
                 if stop is not None and stop(self):
                     self.stopped_early = self.step <= n_end
                     break
