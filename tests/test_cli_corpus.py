@@ -275,9 +275,11 @@ def test_evaluate_before_any_training(trained, tmp_path):
 
 # -- resources and odd results folders -------------------------------------------------------------
 def test_simulate_beyond_the_memory_limit(trained, tmp_path):
+    # above the memory limit a run streams to disk (tests/test_streaming.py), but Case 1's
+    # last metric window runs to the end of the run and is read back whole: refused first
     f = variant(tmp_path / "long.yaml", ("t_end_s: 0.3", "t_end_s: 3600.0"))
     r = invoke("simulate", f, "--results-dir", trained["results"])
-    check(r, 2, "GiB", "RLSPAACE_MEMORY_LIMIT_GB")
+    check(r, 2, "metric_window_s", "RLSPAACE_MEMORY_LIMIT_GB")
     assert not (trained["results"] / "case1" / "simulate-baseline.h5").exists()
     intact(trained)
 
