@@ -14,6 +14,7 @@ back within the memory limit (simulation.metric_window_s shortens it).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import shutil
 import time
@@ -29,6 +30,7 @@ from rlspaace.engine.simulate import (MEMORY_LIMIT_ENV, SIGNAL_UNITS, SIGNALS, M
 from rlspaace.errors import UserError
 from rlspaace.runner import Runner
 from rlspaace.scenario.schema import Scenario
+from rlspaace.store.errors import ResultFileError
 from rlspaace.store.h5 import write_provenance
 from rlspaace.store.results import write_metrics
 from rlspaace.store.stream import RunWindow, RunWriter
@@ -156,11 +158,23 @@ def window_metrics(s: Scenario, runner: Runner, window: RunWindow, controller: s
     return runner.metrics(s.evaluation_run(), None, controller, window_trace=window_trace)
 
 
+@contextlib.contextmanager
+def _streamed_file(out: Path):
+    """store.atomic_h5(out); an OSError of the streamed write (a full disk, also at the final
+    flush) is a ResultFileError naming `out` (the temporary file is removed either way)."""
+    try:
+        with store.atomic_h5(out) as f:
+            yield f
+    except OSError as exc:
+        raise ResultFileError(out, f"cannot be written while the run streams to it ({exc})",
+                              "free disk space, or choose another --output / --results-dir") from None
+
+
 def simulate(s: Scenario, *, controller: str, tables, out: Path, t0: float) -> list[dict]:
     """workflows.simulate of a run above the memory limit: the result file and its metric rows."""
     check_streaming(s, out, 1)
     runner = Runner(s)
-    with store.atomic_h5(out) as f:
+    with _streamed_file(out) as f:
         window = stream_run(f, out, runner, s, controller, tables)
         rows = window_metrics(s, runner, window, controller)
         write_provenance(f, provenance.from_scenario(s, command=f"simulate {controller}", wall_time_start_s=t0),
@@ -175,7 +189,7 @@ def evaluate(s: Scenario, *, controllers: list[str], tables, out: Path, t0: floa
     check_streaming(s, out, len(chosen))
     runner = Runner(s)
     rows: list[dict] = []
-    with store.atomic_h5(out) as f:
+    with _streamed_file(out) as f:
         for c in chosen:
             t_c = time.perf_counter()
             window = stream_run(f, out, runner, s, c, tables if c == "rl-spaace" else None)

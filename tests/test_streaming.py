@@ -179,3 +179,23 @@ def test_streamed_run_refused_when_a_metric_window_cannot_be_read_back(tmp_path,
     r = CliRunner().invoke(cli.app, ["simulate", str(f), "--results-dir", str(tmp_path / "results")])
     assert r.exit_code == 2, r.output
     assert "metric_window_s" in r.output and "Traceback" not in r.output
+
+
+def test_a_write_failure_while_streaming_is_exit_2_and_leaves_nothing(tmp_path, monkeypatch):
+    f = _variant(tmp_path, "case1.yaml")
+    calls = []
+    real = streaming._chunk_columns
+
+    def full_disk(names, inv):
+        calls.append(1)
+        if len(calls) > 1:
+            raise OSError(28, "No space left on device")
+        return real(names, inv)
+
+    monkeypatch.setattr(streaming, "_chunk_columns", full_disk)
+    out = tmp_path / "out" / "sim.h5"
+    r = CliRunner().invoke(cli.app, ["simulate", str(f), "-o", str(out), "--results-dir", str(tmp_path / "results")],
+                           env={MEMORY_LIMIT_ENV: TINY_LIMIT_GB})
+    assert r.exit_code == 2, r.output
+    assert "No space left" in r.output and str(out) in r.output.replace("\n", "") and "Traceback" not in r.output
+    assert len(calls) == 2 and not out.exists() and not list(out.parent.glob(".*.tmp"))
