@@ -41,6 +41,10 @@ DISK_MARGIN_BYTES = 64 * 2**20
 LOOKBACK_EXTRA = 4
 
 
+#: controllers whose evaluation is one run of controller_rows(s, c): the ones that stream
+STREAMED_CONTROLLERS = ("baseline", "spaace", "rl-spaace")
+
+
 class DiskSpaceError(UserError):
     """A streamed result would not fit the free disk space (exit 2, before the run)."""
 
@@ -106,8 +110,16 @@ def _free_bytes(path: Path) -> int:
     return shutil.disk_usage(p).free
 
 
-def check_streaming(s: Scenario, out: Path, n_runs: int) -> None:
-    """Refuse now what a streamed run would fail on later: disk space and the metric windows."""
+def check_streaming(s: Scenario, out: Path, n_runs: int, controllers=()) -> None:
+    """Refuse now what a streamed run would fail on later: a controller that cannot stream,
+    disk space, the metric windows."""
+    other = [c for c in controllers if c not in STREAMED_CONTROLLERS]
+    if other:
+        raise MemoryLimitError(
+            f"scenario {s.name!r}: its runs exceed the memory limit ({record_estimate_bytes(s) / 2**30:.2f} GiB "
+            f"> {memory_limit_bytes() / 2**30:.2f} GiB) and stream to disk, which controller(s) {other} do not "
+            f"support (only {list(STREAMED_CONTROLLERS)}); shorten the run, raise simulation.record_interval_s, "
+            f"or set {MEMORY_LIMIT_ENV} higher")
     n = record_samples(s)
     raw = n_runs * 8 * n * (1 + len(s.inverters) * (K.N_REC + 1))  # time + signals + error per inverter
     free = _free_bytes(out)
@@ -172,7 +184,7 @@ def _streamed_file(out: Path):
 
 def simulate(s: Scenario, *, controller: str, tables, out: Path, t0: float) -> list[dict]:
     """workflows.simulate of a run above the memory limit: the result file and its metric rows."""
-    check_streaming(s, out, 1)
+    check_streaming(s, out, 1, [controller])
     runner = Runner(s)
     with _streamed_file(out) as f:
         window = stream_run(f, out, runner, s, controller, tables)
@@ -186,7 +198,7 @@ def simulate(s: Scenario, *, controller: str, tables, out: Path, t0: float) -> l
 def evaluate(s: Scenario, *, controllers: list[str], tables, out: Path, t0: float, progress=None) -> list[dict]:
     """workflows.evaluate of runs above the memory limit: metric rows (the file is written)."""
     chosen = [c for c in CONTROLLERS if c in controllers and not (c == "spaace" and s.controllers.spaace is None)]
-    check_streaming(s, out, len(chosen))
+    check_streaming(s, out, len(chosen), chosen)
     runner = Runner(s)
     rows: list[dict] = []
     with _streamed_file(out) as f:

@@ -19,7 +19,7 @@ import pytest
 from typer.testing import CliRunner
 
 from rlspaace import api, cli, store, streaming, workflows
-from rlspaace.engine.simulate import MEMORY_LIMIT_ENV
+from rlspaace.engine.simulate import MEMORY_LIMIT_ENV, MemoryLimitError
 from rlspaace.runner import Runner
 from rlspaace.scenario import load_scenario
 
@@ -199,3 +199,11 @@ def test_a_write_failure_while_streaming_is_exit_2_and_leaves_nothing(tmp_path, 
     assert r.exit_code == 2, r.output
     assert "No space left" in r.output and str(out) in r.output.replace("\n", "") and "Traceback" not in r.output
     assert len(calls) == 2 and not out.exists() and not list(out.parent.glob(".*.tmp"))
+
+
+def test_a_controller_that_cannot_stream_is_refused_before_the_run(tmp_path, monkeypatch):
+    s = load_scenario(CASE1)
+    monkeypatch.setenv(MEMORY_LIMIT_ENV, TINY_LIMIT_GB)
+    with pytest.raises(MemoryLimitError, match="do not support"):
+        streaming.check_streaming(s, tmp_path / "x.h5", 1, ["baseline", "not-a-single-run"])
+    streaming.check_streaming(s, tmp_path / "x.h5", 3, list(streaming.STREAMED_CONTROLLERS))
