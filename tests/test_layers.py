@@ -41,6 +41,7 @@ LEVELS = {
     "rlspaace.deep": 9,
     "rlspaace.parallel": 8,
     "rlspaace.training_run": 8,
+    "rlspaace.streaming": 8,
     "rlspaace.workflows": 9,
     "rlspaace.reproduce": 10,
     "rlspaace.sweep": 10,
