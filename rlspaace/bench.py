@@ -204,14 +204,17 @@ def run_all(n_steps: int = 20000, rounds: int = 3) -> list[dict]:
     rows.append(dps)
     rows.append(training_rate())
     rows.append(env_rate())
-    rows.append(parallel_training())
+    rows.append(parallel_training())  # the scenario's rounds (4)
+    rows.append(parallel_training(round_episodes=16))  # rounds a study would choose for 2+ workers
     return rows
 
 
-def parallel_training(case: str = "case1", n_episodes: int = 192, workers: tuple = (1, 2)) -> dict:
+def parallel_training(case: str = "case1", n_episodes: int = 192, workers: tuple = (1, 2),
+                      round_episodes: int | None = None) -> dict:
     """Training episodes/s of `case` in this process and on local Dask clusters of each
     `workers` count (same tables, checked), the driver's merge + backup time per round and
-    the speed-up over one process. The cluster start and a warm-up round are not timed."""
+    the speed-up over one process, with rounds of `round_episodes` (default the case's).
+    The cluster start and a warm-up round are not timed."""
     import time as _time
     from pathlib import Path as _Path
 
@@ -221,9 +224,11 @@ def parallel_training(case: str = "case1", n_episodes: int = 192, workers: tuple
     from rlspaace.scenario.load import load_scenario
 
     s = load_scenario(_Path(__file__).resolve().parents[1] / "scenarios" / f"{case}.yaml")
+    if round_episodes is not None:
+        s = s.model_copy(update={"training": s.training.model_copy(update={"round_episodes": round_episodes})})
     settings = api.trainer_settings(s, n_episodes)
     # the machine's load is part of the figure: on shared cores a speed-up needs free ones
-    out = {"name": f"parallel-training-{case}", "episodes": n_episodes, "round_episodes": settings.round_episodes,
+    out = {"name": f"parallel-training-{case}-rounds-{settings.round_episodes}", "episodes": n_episodes, "round_episodes": settings.round_episodes,
            "load_average_1min_start": os.getloadavg()[0]}
 
     def timed(map_round):

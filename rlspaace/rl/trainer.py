@@ -119,7 +119,7 @@ class TrainerSettings:
     patience: int = 50  # converged when the decision matrices are unchanged this many episodes (whole rounds)
     min_episodes: int = 0  # never declare convergence before this many episodes
     change_tolerance: int = 0  # a round is "unchanged" if at most this many states changed
-    round_episodes: int = 16  # episodes per round, all played on the round's start tables
+    round_episodes: int = 4  # episodes per round, all played on the round's start tables (schema default)
 
     def validate(self) -> None:
         bad = []

@@ -29,11 +29,15 @@ class TrainingSpec(Model):
         description="an episode counts as unchanged when at most this many states changed their greedy action "
                     "(0: the strict reading; with epsilon > 0 exploration keeps adding states)",
     )
+    # 4, not 16: every episode of a round learns from the round's start tables, and with 16
+    # Case 5's grid-forming agent (1000 decisions an episode) fell from 4-5 % to 25 % peak
+    # (seeds 8-42 %); rounds of 1 and 4 both gave 5-6 % and Case 1 10-12 % (measured with
+    # seeds 5 and 1). Larger rounds spread over more workers; choose them per study.
     round_episodes: StrictInt = Field(
-        16, ge=1, le=100_000,
+        4, ge=1, le=100_000,
         description="episodes per training round: a round's episodes all start from the tables of the round's "
                     "start, their statistics are merged and Q is backed up before the next round (the unit of "
-                    "parallel training; the result does not depend on the number of workers)",
+                    "parallel training: up to this many workers help; the result does not depend on their number)",
     )
     checkpoint_every_episodes: StrictInt = Field(
         200, ge=1,
