@@ -284,6 +284,17 @@ def test_simulate_beyond_the_memory_limit(trained, tmp_path):
     intact(trained)
 
 
+def test_inverter_too_large_for_its_bus_names_it(trained, tmp_path):
+    # 600 MVA at bus 1 (a 25 MVA substation): the steady-state fixed point diverges; the
+    # message used to be a bare "did not converge" with nothing to act on
+    f = variant(tmp_path / "big.yaml", ("  - name: IBR1                   # bus 1, 6 MVA\n",
+                                        "  - name: IBR1\n    rating_mva: 600.0\n"),
+                ("      i_d_pu: 0.0", "      i_d_pu: 1.0"))
+    for cmd in (("steady-state", f), ("simulate", f, "--results-dir", tmp_path)):
+        check(invoke(*cmd), 2, "did not converge", "IBR1 (bus 1, 600 MVA)", "lower their rating")
+    intact(trained)
+
+
 def test_memory_limit_variable_that_is_not_a_number(trained, tmp_path):
     r = invoke("simulate", trained["scenario"], "--results-dir", tmp_path, env={"RLSPAACE_MEMORY_LIMIT_GB": "lots"})
     check(r, 2, "RLSPAACE_MEMORY_LIMIT_GB")

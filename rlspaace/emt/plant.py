@@ -264,7 +264,15 @@ class Plant:
             if delta < 1e-9 * max(1.0, max([abs(x) for x in inj.values()] + [1.0])):
                 break
         else:
-            raise NetworkError("steady-state initialisation did not converge")
+            # the fixed point (current injections follow their PLL angle) diverges when an
+            # injection turns its own terminal voltage too far: name the inverters and the cause
+            gf = [(s.site.name, s.site.bus, s.site.rating_mva) for s in self.inverters
+                  if s.control.mode == "grid_following"]
+            raise NetworkError(
+                f"steady-state initialisation did not converge in {max_iter} iterations: the grid-following "
+                f"inverters {', '.join(f'{n} (bus {b}, {r:g} MVA)' for n, b, r in gf)} move their own terminal "
+                "voltage too much for a steady start; lower their rating or initial current, or strengthen the "
+                "network at their bus")
         v, ybus, jsrc = solve_phasors(el, yph, e_ph, excluded, inj, fixed)
         # converter currents and EMFs
         for k, s in enumerate(self.inverters):
