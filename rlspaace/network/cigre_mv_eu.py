@@ -87,6 +87,12 @@ TOPOLOGY = (
 )
 
 
+#: the paper's inverter sites (Fig. 2), on the same buses in both variants, and the switch
+#: between the Thevenin grid and bus 0 (open: islanded)
+PAPER_SITES = (SiteDefault("IBR1", 1, 6.0, "S1"), SiteDefault("IBR2", 5, 1.0, "S2"), SiteDefault("IBR3", 6, 0.5, "S3"))
+GRID_SWITCH = "S4"
+
+
 def lines_of(cable: LineType, overhead: LineType) -> tuple[Line, ...]:
     """The CIGRE MV lines with the given line types."""
     types = {"cable": cable, "overhead": overhead}
@@ -148,9 +154,8 @@ DEFINITION = NetworkDefinition(
     buses=BUSES,
     mv_buses=tuple(range(1, 15)),
     grid=GRID,
-    grid_switch="S4",
-    inverter_sites=(SiteDefault("IBR1", 1, 6.0, "S1"), SiteDefault("IBR2", 5, 1.0, "S2"),
-                    SiteDefault("IBR3", 6, 0.5, "S3")),
+    grid_switch=GRID_SWITCH,
+    inverter_sites=PAPER_SITES,
     builder=_build,
 )
 

@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import math
 
-from rlspaace.network.cigre_mv_eu import lines_of
+from rlspaace.network.cigre_mv_eu import GRID_SWITCH, PAPER_SITES, lines_of
 from rlspaace.network.data import Bus, LineType, NetworkData, Transformer
-from rlspaace.network.definition import (GridDefaults, NetworkDefinition, SiteDefault, bus_table, grid_source,
+from rlspaace.network.definition import (GridDefaults, NetworkDefinition, bus_table, grid_source,
                                          loads_of)
 
 F_HZ = 60.0
@@ -69,9 +69,7 @@ _LOADS_20KV = {
 }
 
 #: Inverter sites of the paper: name -> (bus, rating_mva, switch)
-IBR_SITES = {"IBR1": (1, 6.0, "S1"), "IBR2": (5, 1.0, "S2"), "IBR3": (6, 0.5, "S3")}
-#: The switch that connects the feeders to the 115 kV grid (between the Thevenin source and bus 0)
-GRID_SWITCH = "S4"
+IBR_SITES = {st.name: (st.bus, st.rating_mva, st.switch) for st in PAPER_SITES}
 
 BUSES = (Bus(0, "Bus 0", V_HV_KV),) + tuple(Bus(i, f"Bus {i}", V_MV_KV) for i in range(1, 15))
 GRID = GridDefaults(bus=0, v_kv=V_HV_KV, v_pu=1.03, sc_mva=5000.0, x_over_r=10.0)
@@ -100,7 +98,7 @@ DEFINITION = NetworkDefinition(
     mv_buses=tuple(range(1, 15)),
     grid=GRID,
     grid_switch=GRID_SWITCH,
-    inverter_sites=tuple(SiteDefault(n, b, mva, sw) for n, (b, mva, sw) in IBR_SITES.items()),
+    inverter_sites=PAPER_SITES,
     builder=_build,
 )
 
