@@ -77,7 +77,6 @@ def load_tables(s: Scenario, results_dir: Path, *, allow_stale: bool = False, wa
     if not path.exists():
         raise UserError(f"no trained agent for scenario {s.name!r}: {path} does not exist "
                         f"(run `rlspaace train` on the scenario first)")
-    tables = store.read_tables(path)
-    table_fit.check_fit(s, path)
+    table_fit.check_fit(s, path)  # the metas only: a misfit is refused before the tables are read
     table_fit.check_stale(s, path, allow_stale=allow_stale, warn=warn)
-    return tables
+    return store.read_tables(path)

@@ -147,33 +147,25 @@ def _load(path: Path):
     return load_scenario(path)
 
 
-def _resolve_scenario(path: Optional[Path], results_dir: Path, allow_stale: bool = False):
-    """The named scenario, else the one recorded by the last `train` (refused if its file has
-    changed since, unless `allow_stale`: the stale-results rule)."""
+def _resolve_scenario(path: Optional[Path], results_dir: Path):
+    """The named scenario, else the one recorded by the last `train`."""
     if path is not None:
         return _load(path)
     from rlspaace.store import read_last_scenario
 
     last = read_last_scenario(results_dir)
     scenario = _load(Path(last.scenario_path))
-    if scenario.source_sha256 != last.scenario_sha256:
-        msg = (f"{last.scenario_path} has changed since it was trained "
-               f"(sha256 {last.scenario_sha256[:12]} -> {scenario.source_sha256[:12]})")
-        if not allow_stale:
-            raise UserError(msg + "; retrain, or pass --allow-stale to use the old training file anyway")
-        typer.echo(f"warning: {msg} (used anyway: --allow-stale)", err=True)
+    # a file changed since training is the stale-results rule, which loading the training
+    # file applies (rlspaace.table_fit.check_stale): one rule, one message
     typer.echo(f"scenario: {last.scenario_path} (trained last)", err=True)
     return scenario
 
 
 def _progress(info: dict) -> None:
-    """One line per progress report on stderr: `key value` pairs, floats shortened."""
-    parts = []
-    for key, value in info.items():
-        if isinstance(value, float):
-            value = f"{value:.4g}"
-        parts.append(f"{key} {value}")
-    typer.echo("  ".join(parts), err=True)
+    """One line per progress report on stderr."""
+    from rlspaace.progress_bar import progress_line
+
+    typer.echo(progress_line(info), err=True)
 
 
 def _print_rows(rows: list[dict], as_json: bool) -> None:
@@ -299,8 +291,6 @@ def train(
     resume: bool = typer.Option(False, "--resume", help="continue from the run's last checkpoint"),
 ) -> None:
     """Learn RL-SPAACE policies for the scenario's supervised inverters; ends with a summary."""
-    from rlspaace.store import write_last_scenario
-
     s = _load(scenario)
     if seed is not None:
         from rlspaace.robustness import with_seed
@@ -308,6 +298,11 @@ def train(
         s = with_seed(s, seed)
     agent = agent.strip().lower()
     if agent in ("dqn", "ppo"):  # deep-RL baselines on rlspaace/Setpoint-v0
+        given = [o for o, v in (("--max-episodes", max_episodes), ("--seeds", seeds), ("--workers", workers),
+                                ("--scheduler", scheduler), ("--resume", resume or None)) if v is not None]
+        if given:
+            raise UserError(f"{', '.join(given)}: options of the tabular RL-SPAACE trainer, not of --agent {agent} "
+                            "(it takes --timesteps and --seed)")
         _warn_start(s)
         out = Path(_workflow("train_deep")(s, agent=agent, results_dir=results_dir, timesteps=timesteps,
                                            progress=_progress))
@@ -315,15 +310,14 @@ def train(
         return
     if agent not in ("rl-spaace", "rl_spaace", "rlspaace"):
         raise UserError(f"unknown agent {agent!r} (agents: rl-spaace, dqn, ppo)")
+    if timesteps is not None:
+        raise UserError("--timesteps is an option of --agent dqn|ppo; RL-SPAACE trains --max-episodes episodes")
     fn = _workflow("train")
     _warn_start(s)
     scale = _scale_options(workers, scheduler, resume)
     out = Path(_with_bar("training", verbose, lambda bar: fn(s, results_dir=results_dir, max_episodes=max_episodes,
                                                              progress=bar.episode, **scale)))
-    write_last_scenario(
-        results_dir, scenario_path=scenario, scenario_name=s.name, scenario_sha256=s.source_sha256, results_file=out
-    )
-    typer.echo(f"trained: {out}")
+    typer.echo(f"trained: {out}")  # the library wrote results/last_scenario (rlspaace.training_run)
     _after_training(s, out, results_dir, max_episodes, seeds, verbose)
 
 
@@ -343,7 +337,7 @@ def evaluate(
     """Run the learned RL-SPAACE policy on the scenario's events and report metrics."""
     if random_seed is not None and random is None:
         raise UserError("--seed chooses the generator of --random events; give --random N too")
-    s = _resolve_scenario(scenario, results_dir, allow_stale)
+    s = _resolve_scenario(scenario, results_dir)
     fn = _workflow("evaluate")
     _warn_start(s)
     if random is not None:
@@ -375,7 +369,7 @@ def compare(
     if not only and "rl-spaace" not in names:
         names = ["rl-spaace"] + names
     names = list(dict.fromkeys(names))
-    s = _resolve_scenario(scenario, results_dir, allow_stale)
+    s = _resolve_scenario(scenario, results_dir)
     if "spaace" in names and s.controllers.spaace is None:
         raise UserError(f"scenario {s.name!r} has no SPAACE settings (controllers.spaace is null)")
     if "spaace-tuned" in names:  # before any run: NotTuned says how to tune

@@ -14,7 +14,8 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 
-def _line(info: dict) -> str:
+def progress_line(info: dict) -> str:
+    """One progress report as `key value` pairs, floats shortened."""
     parts = []
     for key, value in info.items():
         if isinstance(value, float):
@@ -66,7 +67,7 @@ class ProgressBar:
     def episode(self, info: dict) -> None:
         """A training report: a line with ``-v``, else the bar (with the episode return)."""
         if self.verbose:
-            self.echo(_line(info))
+            self.echo(progress_line(info))
             return
         if "episode" in info and "of" in info:
             ret = info.get("ret")

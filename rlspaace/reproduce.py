@@ -16,9 +16,7 @@ from rlspaace import workflows as W
 from rlspaace import plots, store
 from rlspaace import robustness as R
 from rlspaace.bounds import brake_bounds
-from rlspaace.build import controller_rows
 from rlspaace.errors import UserError
-from rlspaace.runner import TrainingEpisodes
 from rlspaace.rl.tables import AgentTables
 from rlspaace.scenario.load import load_scenario
 from rlspaace.spaace_tuning import tuned_rows
@@ -104,7 +102,7 @@ def run_case(scenarios_dir: Path, results_dir: Path, case: str, progress, max_ep
         tables = api.load_tables(s, results_dir)
         prov = store.read_provenance(out)
         train_info = (f"{prov.get('episodes')} episodes, converged {bool(prov.get('converged'))}; "
-                      + _decision_matrix_drift(out, tables))
+                      + _decision_matrix_drift(out))
     tuned = None
     if s.controllers.spaace is not None and case != "case1b":
         say("tune spaace")
@@ -149,7 +147,7 @@ def seed_spread(s, results_dir: Path, n_extra: int, max_episodes: int | None) ->
                          max_episodes=max_episodes)
 
 
-def _decision_matrix_drift(training_file: Path, tables: AgentTables) -> str:
+def _decision_matrix_drift(training_file: Path) -> str:
     """How far from converged: decision-matrix changes per episode over the last 10 %
     (rlspaace.robustness.training_summary, as `train` prints it)."""
     d = R.training_summary(None, training_file, n_events=0)

@@ -5,19 +5,14 @@ rlspaace.runner) and writes results through rlspaace.store; the CLI only parses 
 
 from __future__ import annotations
 
-import json
 import time
-from dataclasses import asdict
 from pathlib import Path
 
-import numpy as np
-
-from rlspaace import api, preflight, provenance, store, streaming, table_fit
-from rlspaace.build import CONTROLLERS, build_plant, controller_rows
+from rlspaace import api, preflight, provenance, store, streaming
+from rlspaace.build import CONTROLLERS, build_plant
 from rlspaace.engine.simulate import SIGNAL_UNITS, SIGNALS
 from rlspaace.errors import UserError
-from rlspaace.rl.tables import AgentTables
-from rlspaace.runner import Runner, TrainingEpisodes
+from rlspaace.runner import Runner
 from rlspaace.scenario.schema import Scenario
 
 
@@ -118,6 +113,9 @@ def train_deep(s: Scenario, *, agent: str, results_dir: Path, timesteps: int | N
 def simulate(s: Scenario, *, controller: str, results_dir: Path, output: Path | None = None,
              allow_stale: bool = False, warn=None) -> tuple[Path, list[dict]]:
     """One run of the scenario's events with `controller`; (result file, metric rows)."""
+    if controller == "spaace-tuned":  # one setting per paradigm: several runs, not one
+        raise UserError("simulate runs one controller setting; spaace-tuned has one per paradigm: "
+                        "use `rlspaace compare spaace-tuned`")
     t0 = time.time()
     tables = (api.load_tables(s, results_dir, allow_stale=allow_stale, warn=warn)
               if controller == "rl-spaace" else None)
@@ -174,7 +172,6 @@ def bench(*, scenario: Scenario | None = None, n_steps: int = 20000) -> list[dic
 # the grid lives with the tuner (rlspaace.spaace_tuning); these names are kept for callers
 from rlspaace.spaace_tuning import GRID_M as SPAACE_GRID_M  # noqa: E402
 from rlspaace.spaace_tuning import GRID_T_PRED_S as SPAACE_GRID_T_PRED_S  # noqa: E402
-from rlspaace.spaace_tuning import SEED_OFFSET as TUNE_SEED_OFFSET  # noqa: E402,F401
 
 
 @preflight.holding_results_lock("rlspaace tune spaace")

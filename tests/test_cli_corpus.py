@@ -192,7 +192,7 @@ def test_last_scenario_changed_since_training(trained, tmp_path):
     last = store.read_last_scenario(trained["results"])
     store.write_last_scenario(results, scenario_path=changed, scenario_name="case1",
                               scenario_sha256=last.scenario_sha256, results_file=store.training_file(results, "case1"))
-    check(invoke("evaluate", "--results-dir", results), 2, "has changed since it was trained", "--allow-stale")
+    check(invoke("evaluate", "--results-dir", results), 2, "was trained on another scenario text", "--allow-stale")
     intact(trained)
 
 

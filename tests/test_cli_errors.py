@@ -40,9 +40,13 @@ def fake_workflows(monkeypatch, tmp_path):
         calls.append(("train", scenario.name, max_episodes))
         progress({"episode": 1, "epsilon": 0.3, "return": -12.5, "n_changed": 40})
         out = Path(results_dir) / scenario.name / "training.h5"
-        # a real (empty) training file: last_scenario may only name a complete one
-        return store.save_results(out, provenance=provenance.from_scenario(scenario, command="train"),
-                                  kind="training")
+        # a real (empty) training file: last_scenario may only name a complete one; the pointer
+        # is the library's to write, as rlspaace.training_run does
+        out = store.save_results(out, provenance=provenance.from_scenario(scenario, command="train"),
+                                 kind="training")
+        store.write_last_scenario(results_dir, scenario_path=scenario.source_path, scenario_name=scenario.name,
+                                  scenario_sha256=scenario.source_sha256, results_file=out)
+        return out
 
     def evaluate(scenario, *, results_dir, controllers, progress):
         calls.append(("evaluate", scenario.name, tuple(controllers)))

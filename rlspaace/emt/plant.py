@@ -418,7 +418,7 @@ class Plant:
         e = parts.g_element
         self.el.g_on_s[e] = g * eye
         self.net.g_on[e] = g * eye
-        self._replace_fixed_admittance(e, g * eye)
+        self.net.y[e] = g * eye
         if parts.l_element >= 0:
             e = parts.l_element
             self.el.l_h[e] = l_h * eye
@@ -426,27 +426,39 @@ class Plant:
             self.net.hv[e] = y
             self.net.hi[e] = eye
             self.net.hb[e] = eye
-            self._replace_fixed_admittance(e, y)
+            self.net.y[e] = y
         else:
             e = parts.c_element
             self.el.c_f[e] = c_f * eye
             y = 2.0 * c_f / dt * eye
             self.net.hv[e] = -y
-            self._replace_fixed_admittance(e, y)
+            self.net.y[e] = y
+        self._restamp_fixed([parts.g_element, max(parts.l_element, parts.c_element)])
 
-    def _replace_fixed_admittance(self, e: int, y_new: np.ndarray) -> None:
-        """Set the companion Y of fixed element e and move g_fixed by K^T (Y_new - Y_old) K."""
+    def _restamp_fixed(self, elements: list[int]) -> None:
+        """Rebuild g_fixed on the nodes only `elements` touch (a switched load's internal node)
+        from their present companion Y, summed from zero in element order as __init__ does.
+
+        An increment (g_fixed += K^T dY K) would carry the rounding of every value the
+        cached plant held before, so tables would depend on which episodes a worker ran."""
         net = self.net
-        k = net.incidence[e]
-        dk = k.T @ (y_new - net.y[e]) @ k
         n = net.n_nodes
-        if self.el.group[e] < 0:
-            for r in range(6):
-                for c in range(6):
-                    nr, nc = net.nodes[e, r], net.nodes[e, c]
-                    if nr < n and nc < n:
-                        net.g_fixed[nr, nc] += dk[r, c]
-        net.y[e] = y_new
+        elements = sorted(elements)
+
+        def live(e):
+            return [r for r in range(6) if net.nodes[e, r] < n and net.incidence[e, :, r].any()]
+
+        idx = sorted({int(net.nodes[e, r]) for e in elements for r in live(e)})
+        others = [e for e in range(len(net.y)) if e not in elements and self.el.group[e] < 0
+                  and any(int(net.nodes[e, r]) in idx for r in live(e))]
+        if others:
+            raise RuntimeError(f"switched-load nodes shared with fixed elements {others}: cannot restamp")
+        net.g_fixed[np.ix_(idx, idx)] = 0.0
+        for e in elements:
+            kyk = net.incidence[e].T @ net.y[e] @ net.incidence[e]
+            for r in live(e):
+                for c in live(e):
+                    net.g_fixed[net.nodes[e, r], net.nodes[e, c]] += kyk[r, c]
 
     def rest_state(self, group_closed: np.ndarray | None = None):
         """All currents and voltages zero at t = 0, sources at their t = 0 values.

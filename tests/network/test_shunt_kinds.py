@@ -234,3 +234,17 @@ def test_set_switched_load_and_set_fault_validation():
         plant.set_fault("LD", "three_phase", "abc", 1.0)
     with pytest.raises(NetworkError, match="both 0"):
         _load_plant(0.0, 0.0)
+
+
+def test_set_switched_load_leaves_no_trace_of_earlier_values():
+    """Two cached plants that held different loads before reach the same value: the fixed
+    matrix is bit-identical (an increment g_fixed += K^T dY K kept each plant's rounding
+    history, so training tables depended on which episodes a worker had run)."""
+    a, b = _load_plant(3.0, 1.5), _load_plant(9.0, 2.0)
+    rng = np.random.default_rng(0)
+    for p_mw, q_mvar in zip(rng.uniform(0.1, 10.0, 40), rng.uniform(0.1, 5.0, 40)):
+        b.set_switched_load("LD", float(p_mw), float(q_mvar))
+    b.set_switched_load("LD", 6.0, 0.5)
+    a.set_switched_load("LD", 6.0, 0.5)
+    np.testing.assert_array_equal(a.net.g_fixed, b.net.g_fixed)
+    np.testing.assert_array_equal(a.net.y, b.net.y)
