@@ -401,7 +401,7 @@ class RampDistribution(_StepDistribution):
 
 
 class _DisturbanceDistribution(_Distribution):
-    bus: int | list[int] = Field(description="bus, or a list of buses drawn uniformly")
+    bus: int | Annotated[list[int], Field(min_length=1)] = Field(description="bus, or a list of buses drawn uniformly")
     operating_point_pu: float = Field(1.0, description="tracked set point held during the episode, pu")
 
     @property
@@ -441,7 +441,8 @@ class LoadDistribution(_DisturbanceDistribution):
 
 class FaultDistribution(_DisturbanceDistribution):
     kind: Literal["fault"] = Field(description="a fault with random resistance (and type, phases, bus if listed)")
-    fault_type: FaultType | list[FaultType] = Field("three_phase", description="fault type, or a list drawn uniformly")
+    fault_type: FaultType | Annotated[list[FaultType], Field(min_length=1)] = Field(
+        "three_phase", description="fault type, or a list drawn uniformly")
     phases: str | None = Field(
         None, description="faulted phases; default: drawn uniformly from the type's (a/b/c, ab/bc/ca); "
         "a single-line-to-ground default before format 2 was phase a",

@@ -152,6 +152,10 @@ class Scenario(Model):
             if inv.name in by_name:
                 issues.append((f"inverters[{i}].name", f"inverter {inv.name!r} is listed twice"))
             by_name[inv.name] = inv
+            if inv.switch == net.grid_switch or inv.switch in {o.switch for o in by_name.values() if o is not inv}:
+                issues.append((f"inverters[{i}].switch", (
+                    f"switch {inv.switch!r} already connects {'the grid' if inv.switch == net.grid_switch else 'another inverter'}; "
+                    "every inverter needs its own switch")))
             switch_names.add(inv.switch)
             missing = [k for k in ("bus", "rating_mva") if getattr(inv, k) is None]
             for k in missing:

@@ -87,3 +87,23 @@ def test_supervised_inverters_must_share_bin_counts():
     text = (SCENARIOS / "examples" / "two_agents_bus5_bus10.yaml").read_text().replace(
         "    rating_mva: 2.0\n", "    rating_mva: 2.0\n    rl_spaace: {n_e_bins: 10}\n")
     assert "bin counts" in _err(text)
+
+
+def test_an_inverter_needs_its_own_switch():
+    text = (SCENARIOS / "examples" / "two_agents_bus5_bus10.yaml").read_text()
+    shared = text.replace("    rating_mva: 2.0\n", "    rating_mva: 2.0\n    switch: S_PV5\n")
+    assert "already connects another inverter" in _err(shared)
+    grid = text.replace("    rating_mva: 2.0\n", "    rating_mva: 2.0\n    switch: S4\n")
+    assert "already connects the grid" in _err(grid)
+
+
+def test_empty_choice_lists_are_refused():
+    text = (SCENARIOS / "examples" / "ll_fault_cleared.yaml").read_text()
+    assert "bus" in _err(text.replace("- {kind: fault, bus: 5, fault_type: [line_to_line, double_line_to_ground]",
+                                      "- {kind: fault, bus: [], fault_type: [line_to_line, double_line_to_ground]"))
+    assert "fault_type" in _err(text.replace("fault_type: [line_to_line, double_line_to_ground]", "fault_type: []"))
+
+
+def test_fixed_load_override_q_cannot_be_capacitive():
+    text = (SCENARIOS / "case5.yaml").read_text().replace("{p_mw: 0.025, q_mvar: 0.0}", "{p_mw: 0.025, q_mvar: -0.01}")
+    assert "q_mvar" in _err(text)
