@@ -79,11 +79,6 @@ def train_agent(s: Scenario, agent: str, *, results_dir: Path, timesteps: int | 
     return out
 
 
-def trained_agents(s: Scenario, results_dir: Path) -> list[str]:
-    """Deep agents with a saved policy for this scenario."""
-    return [a for a in store.DEEP_AGENTS if store.deep_policy_file(results_dir, s.name, a).exists()]
-
-
 def evaluation_trace(s: Scenario, agent: str, results_dir: Path, runner: Runner | None = None):
     """The saved `agent` (greedy, deterministic) on the scenario's events; the Trace."""
     cls = _model_class(agent)

@@ -22,9 +22,10 @@ from typing import Iterator
 from rlspaace.errors import UserError
 from rlspaace.rl.trainer import play_episode
 
+#: worker side: scenario digest -> TrainingEpisodes (built once per worker, not per task)
 _EPISODES: dict = {}
 #: dask config of the local cluster (set the same on the workers of a remote one)
-PROFILER_OFF = {"distributed.worker.profile.enabled": False}  # worker side: scenario digest -> TrainingEpisodes
+PROFILER_OFF = {"distributed.worker.profile.enabled": False}
 
 
 def scenario_key(s) -> str:

@@ -1,5 +1,6 @@
-"""The restructured engine reproduces the pre-restructure results bit for bit (Case 1:
-baseline, SPAACE, and RL-SPAACE after 30 training episodes; the trained tables)."""
+"""Case 1 fingerprint: baseline and SPAACE traces are the pre-restructure engine's, bit for
+bit; the training entries (tables, curve, RL-SPAACE traces) were re-recorded when training
+moved to rounds (issue 11), so for them this guards against unintended change only."""
 
 import json
 import os

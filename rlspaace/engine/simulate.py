@@ -333,7 +333,6 @@ class Simulation:
             if code == ERR_BAD_KIND:
                 raise RuntimeError(f"inverter {name}: its controller settings row has no known controller kind")
             raise RuntimeError(f"inverter {name}: unknown controller error code {code}")
-        self.controller_reports = reports
         return reports
     # -- lean stepping (rlspaace.env): no recording, arguments built once per reset --------
     def advance(self, n_steps: int, rng: np.random.Generator, learn: bool = False, epsilon: float = 0.0) -> None:

@@ -72,10 +72,6 @@ class ParadigmSettings(Model):
         return self
 
 
-def _default_paradigms() -> "Paradigms":
-    return Paradigms()
-
-
 class Paradigms(Model):
     """Defaults: DESIGN.md section 2 (increase pulls x_sp back, decrease and disturbance push)."""
 

@@ -16,9 +16,6 @@ from rlspaace.store.errors import ResultFileError
 from rlspaace.store.paths import tuning_file
 
 #: the keys of one tuned setting
-SETTING_KEYS = ("m", "t_pred_s", "mean_peak_pct", "mean_s_e")
-
-
 class NotTuned(UserError):
     """``spaace-tuned`` was asked for, but the scenario has no tuning record."""
 

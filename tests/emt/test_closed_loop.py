@@ -238,7 +238,8 @@ def test_v_pcc_against_recorded_node_voltages():
     np.testing.assert_array_equal(coarse.signal("IBR", "v_pcc"), win[:, -1])
     np.testing.assert_array_equal(coarse.signal("IBR", "v_pcc_min"), win.min(axis=1))
     np.testing.assert_array_equal(coarse.signal("IBR", "v_pcc_max"), win.max(axis=1))
-    assert np.all(coarse.signal("IBR", "v_pcc_max") - coarse.signal("IBR", "v_pcc_min") >= 0)
+    # the load switching makes the interval extremes differ somewhere (they are not one sample)
+    assert (coarse.signal("IBR", "v_pcc_max") > coarse.signal("IBR", "v_pcc_min")).any()
 
 
 def test_i_abc_max_against_the_converter_current():

@@ -8,7 +8,8 @@ of the same brochure; its Newton-Raphson power flow is the reference. Made compa
   (pfe_kw = i0_percent = 0) and neglected in ours;
 * switch states: pandapower opens each tie line at ONE end only (its switches S1-S3), so
   those cables stay energised from the other end and their charging reaches the network
-  (measured: up to 2.5e-4 pu at bus 11). Ours are radial with the tie lines disconnected,
+  (measured by hand, not asserted: 2.5e-4 pu at bus 11 with constant-Z loads, 2.9e-4 with
+  pandapower's own constant-P loads). Ours are radial with the tie lines disconnected,
   so the test takes them out of service in pandapower too;
 * pandapower's ext_grid is an ideal slack (its s_sc_mva only serves short-circuit studies):
   the slack moves to a new 110 kV bus behind a pandapower impedance equal to our Thevenin
