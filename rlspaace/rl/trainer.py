@@ -40,6 +40,7 @@ from rlspaace.slots import (
     ST_EXPLORATORY,
     ST_RETURN,
     ST_SETTLED,
+    ST_T_START_S,
     ST_TERMINAL_REASON,
     ST_TRANSIENTS,
     ST_VIOLATIONS,
@@ -48,13 +49,15 @@ from rlspaace.slots import (
 from rlspaace.rl.merge import EpisodeDelta, backup_pairs, copy_tables, merge_delta
 from rlspaace.rl.tables import AgentTables
 
-def transients_ended(sup_par: np.ndarray, sup_st: np.ndarray) -> bool:
-    """True when there is an RL-SPAACE row and every one has seen a transient that ended."""
+def transients_ended(sup_par: np.ndarray, sup_st: np.ndarray, since_s: float = -np.inf) -> bool:
+    """True when there is an RL-SPAACE row and every one has seen a transient, started at or
+    after `since_s`, that ended."""
     rl = sup_par[:, P_KIND] == KIND_RL_SPAACE
     if not rl.any():
         return False
     st = sup_st[rl]
-    return bool(np.all(st[:, ST_TRANSIENTS] > 0.0) and np.all(st[:, ST_ACTIVE] == 0.0))
+    return bool(np.all(st[:, ST_TRANSIENTS] > 0.0) and np.all(st[:, ST_ACTIVE] == 0.0)
+                and np.all(st[:, ST_T_START_S] >= since_s))
 
 
 class TransientsEnded:
@@ -71,7 +74,10 @@ class TransientsEnded:
 
     def __call__(self, sim) -> bool:
         last = sim.last_event_step
-        return last is not None and sim.step_done > last and transients_ended(sim.sup_par, sim.sup_st)
+        # the transient that ended must be the last event's: a fault that settled before it
+        # is cleared must not end the episode before the clearing transient is learned
+        since_s = (last - 0.5) * sim.plant.dt_s if last is not None else 0.0
+        return last is not None and sim.step_done > last and transients_ended(sim.sup_par, sim.sup_st, since_s)
 
 
 CURVE_FIELDS = ("episode", "epsilon", "ret", "dm_changes", "decisions", "violations", "settled")

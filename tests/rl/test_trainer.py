@@ -148,3 +148,19 @@ def test_change_tolerance_lets_a_noisy_decision_matrix_converge():
         results[tol] = train(tables, plant.run_episode, step_sampler(0.0, 0.1, 1.1), 0, st, par=plant.par)
     assert results[10_000].converged and results[10_000].episodes == 5
     assert results[0].episodes > 5
+
+
+def test_episode_stop_waits_for_the_last_events_transient():
+    """A fault that settled before it is cleared: the ended transient started before the
+    clearing (the last event), so the episode goes on to learn the clearing transient."""
+    from rlspaace.rl.trainer import transients_ended
+    from rlspaace.slots import KIND_RL_SPAACE, N_ST, P_KIND, ST_ACTIVE, ST_T_START_S, ST_TRANSIENTS
+
+    par = np.zeros((1, 64))
+    par[0, P_KIND] = KIND_RL_SPAACE
+    st = np.zeros((1, N_ST))
+    st[0, ST_TRANSIENTS], st[0, ST_ACTIVE], st[0, ST_T_START_S] = 1, 0, 0.2501  # the fault's, ended
+    assert transients_ended(par, st)  # the rule without an event time
+    assert not transients_ended(par, st, since_s=0.3)  # cleared at 0.3 s: not yet
+    st[0, ST_TRANSIENTS], st[0, ST_T_START_S] = 2, 0.3002  # the clearing transient, ended
+    assert transients_ended(par, st, since_s=0.3)
