@@ -8,6 +8,15 @@ the rl-spaace trace) were rewritten when training moved to exact rounds (issue 1
 streams keyed by episode index, statistics merged per round); baseline and spaace entries
 are still the pre-restructure ones.
 
+Bits depend on the machine through OpenBLAS, which picks its kernels by CPU at run time
+(the steady-state solve and the element inverses go through LAPACK): on 2026-12-17 an AMD
+EPYC gave other bits than the recorded Intel ones in 36 of 55 entries, and forcing other
+OpenBLAS kernels on one machine changed the same 36. So the fingerprint is computed in a
+fresh interpreter with PINNED_ENV: OpenBLAS's Nehalem kernels (SSE4.2, which any x86-64
+of the last 15 years runs) and numba's generic x86-64 code. With those pins the
+pre-restructure engine (2c5ee9d on 841d751) and this code gave identical baseline and
+spaace entries on 2026-12-17, when the file was rewritten.
+
 Only the twelve signals that existed then are hashed (signals added later widen the
 record array without changing these), each as its own contiguous float64 column.
 """
@@ -16,6 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -26,6 +36,8 @@ DATA = Path(__file__).resolve().parent / "data" / "bitexact_case1.json"
 SCENARIO = ROOT / "scenarios" / "case1.yaml"
 #: the recorded signals of the pre-restructure engine, in their order
 SIGNALS_V1 = ("x_sp", "x_sp_issued", "x", "i_d", "i_q", "v_d", "v_q", "p", "q", "omega", "m", "sat")
+#: the environment of the fingerprint's interpreter: no CPU-dependent kernel choice
+PINNED_ENV = {"OPENBLAS_CORETYPE": "Nehalem", "NUMBA_CPU_NAME": "generic"}
 TABLE_FIELDS = ("q", "n_sa", "r_sum", "head", "succ_state", "succ_count", "succ_next", "pool_used")
 N_EPISODES = 30
 
@@ -73,7 +85,23 @@ def compute() -> dict:
     return out
 
 
+def compute_pinned() -> dict:
+    """compute() in a fresh interpreter with PINNED_ENV (both are read when numpy and numba
+    load, so they cannot be set in a running one)."""
+    import os
+    import subprocess
+
+    env = {**os.environ, **PINNED_ENV}
+    out = subprocess.run([sys.executable, "-m", "tests.bitexact"], cwd=ROOT, env=env, capture_output=True,
+                         text=True)
+    if out.returncode != 0:
+        raise RuntimeError(f"fingerprint interpreter failed:\n{out.stderr[-2000:]}")
+    return json.loads(out.stdout)
+
+
 if __name__ == "__main__":
+    if any(os.environ.get(k) != v for k, v in PINNED_ENV.items()):
+        sys.exit(f"run with {PINNED_ENV} set (tests.bitexact.compute_pinned does)")
     if sys.argv[1:] == ["write"]:
         DATA.write_text(json.dumps(compute(), indent=1, sort_keys=True) + "\n")
         print(f"wrote {DATA}")
