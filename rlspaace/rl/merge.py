@@ -33,42 +33,80 @@ class EpisodeDelta:
 
     @classmethod
     def between(cls, start: AgentTables, after: AgentTables) -> "EpisodeDelta":
-        changed = after.n_sa != start.n_sa
-        idx = np.argwhere(changed).astype(np.int64)
-        dn = (after.n_sa - start.n_sa)[changed]
-        dr = (after.r_sum - start.r_sum)[changed]
-        old_k, old_dc, new = [], [], []
-        for g in range(start.n_agents):
-            u0, u1 = int(start.pool_used[g]), int(after.pool_used[g])
-            dc = after.succ_count[g, :u0] - start.succ_count[g, :u0]
-            for k in np.nonzero(dc)[0]:
-                old_k.append((g, int(k)))
-                old_dc.append(int(dc[k]))
-            if u1 > u0:
-                new.append(_new_entries(after, idx[idx[:, 0] == g], g, u0, u1))
-        new_arr = np.concatenate(new) if new else np.zeros((0, 6), dtype=np.int64)
-        return cls(pair=idx, dn=dn.astype(np.int64), dr=dr.astype(np.float64),
-                   old_k=np.array(old_k, dtype=np.int64).reshape(-1, 2), old_dc=np.array(old_dc, dtype=np.int64),
-                   new=new_arr)
+        pair, dn, dr, old_k, old_dc, new, complete = _delta_arrays(
+            start.n_sa, after.n_sa, start.r_sum, after.r_sum, start.succ_count, after.succ_count,
+            start.pool_used, after.pool_used, after.head, after.succ_state, after.succ_next)
+        if not complete:
+            raise ValueError("new pool entries are not all reachable from a changed pair")
+        return cls(pair=pair, dn=dn, dr=dr, old_k=old_k, old_dc=old_dc, new=new)
 
     @property
     def decisions(self) -> int:
         return int(self.dn.sum())
 
 
-def _new_entries(after: AgentTables, pairs: np.ndarray, g: int, u0: int, u1: int) -> np.ndarray:
-    """(g, p, s, a, s_next, count) of pool entries u0..u1-1 of agent g, by pool index.
+@numba.njit(cache=True)
+def _delta_arrays(n0, n1, r0, r1, sc0, sc1, pu0, pu1, head1, ss1, sn1):
+    """EpisodeDelta's arrays from the start (0) and end (1) tables of an episode, and
+    whether every new pool entry was reached from a changed pair.
 
-    New entries are prepended, so each changed pair's list starts with its new ones."""
-    rows = np.full((u1 - u0, 6), -1, dtype=np.int64)
-    for _, p, s, a in pairs:
-        k = int(after.head[g, p, s, a])
-        while k >= u0:
-            rows[k - u0] = (g, p, s, a, after.succ_state[g, k], after.succ_count[g, k])
-            k = int(after.succ_next[g, k])
-    if np.any(rows[:, 0] < 0):
-        raise ValueError(f"agent {g}: new pool entries {u0}..{u1 - 1} are not all reachable from a changed pair")
-    return rows
+    Pairs come in C order (as np.argwhere), old entries by (agent, index), new entries by
+    (agent, pool index): new entries are prepended, so each changed pair's list starts
+    with its new ones."""
+    G, P, S, A = n0.shape
+    m = 0
+    for g in range(G):
+        for p in range(P):
+            for s in range(S):
+                for a in range(A):
+                    if n1[g, p, s, a] != n0[g, p, s, a]:
+                        m += 1
+    pair = np.empty((m, 4), dtype=np.int64)
+    dn = np.empty(m, dtype=np.int64)
+    dr = np.empty(m, dtype=np.float64)
+    i = 0
+    for g in range(G):
+        for p in range(P):
+            for s in range(S):
+                for a in range(A):
+                    if n1[g, p, s, a] != n0[g, p, s, a]:
+                        pair[i, 0], pair[i, 1], pair[i, 2], pair[i, 3] = g, p, s, a
+                        dn[i] = n1[g, p, s, a] - n0[g, p, s, a]
+                        dr[i] = r1[g, p, s, a] - r0[g, p, s, a]
+                        i += 1
+    n_old = 0
+    n_new = 0
+    for g in range(G):
+        for k in range(pu0[g]):
+            if sc1[g, k] != sc0[g, k]:
+                n_old += 1
+        n_new += pu1[g] - pu0[g]
+    old_k = np.empty((n_old, 2), dtype=np.int64)
+    old_dc = np.empty(n_old, dtype=np.int64)
+    j = 0
+    for g in range(G):
+        for k in range(pu0[g]):
+            if sc1[g, k] != sc0[g, k]:
+                old_k[j, 0], old_k[j, 1] = g, k
+                old_dc[j] = sc1[g, k] - sc0[g, k]
+                j += 1
+    new = np.full((n_new, 6), -1, dtype=np.int64)
+    offset = np.zeros(G, dtype=np.int64)
+    for g in range(1, G):
+        offset[g] = offset[g - 1] + pu1[g - 1] - pu0[g - 1]
+    for i in range(m):
+        g, p, s, a = pair[i, 0], pair[i, 1], pair[i, 2], pair[i, 3]
+        k = head1[g, p, s, a]
+        while k >= pu0[g]:
+            r = offset[g] + k - pu0[g]
+            new[r, 0], new[r, 1], new[r, 2], new[r, 3] = g, p, s, a
+            new[r, 4], new[r, 5] = ss1[g, k], sc1[g, k]
+            k = sn1[g, k]
+    complete = True
+    for r in range(n_new):
+        if new[r, 0] < 0:
+            complete = False
+    return pair, dn, dr, old_k, old_dc, new, complete
 
 
 @numba.njit(cache=True)
@@ -126,6 +164,65 @@ def backup_pairs(tables: AgentTables, pairs: np.ndarray, n_actions: np.ndarray, 
                   np.ascontiguousarray(gamma, dtype=np.float64))
 
 
-def copy_tables(t: AgentTables) -> AgentTables:
-    """An independent copy (same pool capacity)."""
+def copy_tables(t: AgentTables, out: AgentTables | None = None) -> AgentTables:
+    """An independent copy of `t` (same pool capacity): into `out` if its shapes fit
+    (an episode's scratch, reused to spare the allocation), else new arrays."""
+    if out is not None and same_shapes(out, t):
+        for o, a in zip(out.arrays(), t.arrays()):
+            np.copyto(o, a)
+        return out
     return AgentTables(*(a.copy() for a in t.arrays()))
+
+
+def same_shapes(a: AgentTables, b: AgentTables) -> bool:
+    """True if every array of `a` has the shape of `b`'s (one can be copied into the other)."""
+    return all(x.shape == y.shape for x, y in zip(a.arrays(), b.arrays()))
+
+
+def unique_pairs(pairs: list, shape: tuple) -> np.ndarray:
+    """The distinct (g, p, s, a) rows of the int64[n, 4] arrays `pairs`, ascending, for
+    tables of n_sa shape `shape` (np.unique on flat indices: the rows' lexicographic order)."""
+    if not pairs:
+        return np.zeros((0, 4), dtype=np.int64)
+    rows = np.concatenate(pairs).reshape(-1, 4)
+    flat = np.unique(np.ravel_multi_index(tuple(rows.T), shape))
+    return np.stack(np.unravel_index(flat, shape), axis=1).astype(np.int64)
+
+
+#: EpisodeDelta fields, their dtypes and row shapes (for packing)
+_DELTA_FIELDS = (("pair", np.int64, (4,)), ("dn", np.int64, ()), ("dr", np.float64, ()),
+                 ("old_k", np.int64, (2,)), ("old_dc", np.int64, ()), ("new", np.int64, (6,)))
+
+
+@dataclass(frozen=True)
+class PackedDeltas:
+    """Episode deltas as one array per field (rows of every delta in order) and their row
+    counts: cheap to send (a few large buffers instead of six small arrays per episode)."""
+
+    arrays: tuple  # one array per EpisodeDelta field, the deltas' rows concatenated
+    counts: np.ndarray  # int64[n_deltas, 6]: rows of each delta in each field
+
+    def __len__(self) -> int:
+        return int(self.counts.shape[0])
+
+
+def pack_deltas(deltas: list) -> PackedDeltas:
+    """The deltas in order, as PackedDeltas."""
+    counts = np.array([[len(getattr(d, f)) for f, _, _ in _DELTA_FIELDS] for d in deltas],
+                      dtype=np.int64).reshape(-1, len(_DELTA_FIELDS))
+    arrays = tuple(np.concatenate([getattr(d, f) for d in deltas]) if deltas else np.zeros((0,) + shape, dtype)
+                   for f, dtype, shape in _DELTA_FIELDS)
+    return PackedDeltas(arrays, counts)
+
+
+def unpack_deltas(p: PackedDeltas) -> list:
+    """The EpisodeDelta list of `p`, as views of fresh copies of its arrays (arrays that
+    arrive over the network may be unaligned views of the message, and numba compiles a
+    second, slower variant of every kernel for unaligned arrays)."""
+    arrays = [np.array(a, dtype=dtype).reshape((-1,) + shape) for a, (_, dtype, shape) in zip(p.arrays, _DELTA_FIELDS)]
+    ends = np.cumsum(p.counts, axis=0)
+    out = []
+    for i in range(len(p)):
+        parts = [a[e - c:e] for a, e, c in zip(arrays, ends[i], p.counts[i])]
+        out.append(EpisodeDelta(*parts))
+    return out

@@ -46,7 +46,7 @@ from rlspaace.slots import (
     ST_VIOLATIONS,
     paradigm_slot,
 )
-from rlspaace.rl.merge import EpisodeDelta, backup_pairs, copy_tables, merge_delta
+from rlspaace.rl.merge import EpisodeDelta, backup_pairs, copy_tables, merge_delta, same_shapes, unique_pairs
 from rlspaace.rl.tables import AgentTables
 
 def transients_ended(sup_par: np.ndarray, sup_st: np.ndarray, since_s: float = -np.inf) -> bool:
@@ -193,12 +193,14 @@ def episode_rng(seed: int, episode: int) -> np.random.Generator:
 
 
 def play_episode(start: AgentTables, run_episode: Callable, sample_event: Callable, seed: int, episode: int,
-                 epsilon: float, max_decisions: int) -> tuple[EpisodeStats, EpisodeDelta]:
+                 epsilon: float, max_decisions: int, scratch: AgentTables | None = None
+                 ) -> tuple[EpisodeStats, EpisodeDelta]:
     """One learning episode on a private copy of `start`; (stats, what it added to the model).
 
     Within the episode RTDP records and backs up on its copy (Algorithm 1 steps 1-8); the
-    copy's Q is dropped, its statistics are returned for the driver to merge."""
-    local = copy_tables(start)
+    copy's Q is dropped, its statistics are returned for the driver to merge. The copy is
+    made into `scratch` when its shapes fit (the caller's reused buffer)."""
+    local = copy_tables(start, scratch)
     local.ensure_capacity(max_decisions)
     rng = episode_rng(seed, episode)
     event = sample_event(rng)
@@ -219,11 +221,27 @@ def backup_spec(par: np.ndarray, n_agents: int) -> tuple[np.ndarray, np.ndarray]
     return n_actions, gamma
 
 
+def merge_round(tables: AgentTables, deltas: list, n_actions: np.ndarray, gamma: np.ndarray) -> None:
+    """End of a round: add the episodes' `deltas` in episode order, then back up every pair
+    the round visited once (eq. 3, ascending (agent, paradigm, s, a)). The one definition of
+    a round's update: the driver and the workers holding resident tables both call it."""
+    for delta in deltas:
+        merge_delta(tables, delta)
+    backup_pairs(tables, unique_pairs([d.pair for d in deltas], tables.n_sa.shape), n_actions, gamma)
+
+
 def local_rounds(run_episode: Callable, sample_event: Callable, seed: int, max_decisions: int) -> Callable:
     """map_round for one process: the round's episodes one after the other."""
 
+    scratch = []  # one reused episode copy (an allocation per episode cost as much as the copy)
+
     def map_round(tables: AgentTables, jobs: list) -> list:
-        return [play_episode(tables, run_episode, sample_event, seed, ep, eps, max_decisions) for ep, eps in jobs]
+        if not scratch or not same_shapes(scratch[0], tables):  # the pool grew: a new buffer
+            scratch[:] = [copy_tables(tables)]
+        out = []
+        for ep, eps in jobs:
+            out.append(play_episode(tables, run_episode, sample_event, seed, ep, eps, max_decisions, scratch[0]))
+        return out
 
     return map_round
 
@@ -272,10 +290,7 @@ def train(
                     f"episode {ep}: controller error codes {stats.errors} (see rlspaace.slots ERR_*); "
                     "a pool overflow means max_decisions_per_episode is too small"
                 )
-        for _, delta in outcomes:
-            merge_delta(tables, delta)
-        visited = np.concatenate([d.pair for _, d in outcomes]) if outcomes else np.zeros((0, 4), np.int64)
-        backup_pairs(tables, np.unique(visited, axis=0), n_actions, gamma)
+        merge_round(tables, [d for _, d in outcomes], n_actions, gamma)
 
         dm = tables.decision_matrices()
         changes = int(np.count_nonzero(dm != st.dm_prev))
