@@ -2,10 +2,18 @@
 
 `cluster(workers=N)` starts a LocalCluster of N single-threaded worker processes;
 `cluster(scheduler=ADDRESS)` connects to a running scheduler. `DaskRounds` is the
-trainer's `map_round` (rlspaace.rl.trainer.train): the round's start tables are sent once
-to every worker, the episodes are split into one contiguous block per worker, and the
-(stats, delta) pairs come back in episode order, so the trainer's result is that of one
-process.
+trainer's `map_round` (rlspaace.rl.trainer.train): the episodes of a round are split into
+one contiguous block per worker and the (stats, delta) pairs come back in episode order, so
+the trainer's result is that of one process.
+
+The tables stay on the workers. Each worker holds a Dask actor (`ResidentTables`) with its
+own copy, sent whole once; after that a round's call carries only the previous round's
+episode deltas, which the actor applies with the driver's own update
+(rlspaace.rl.trainer.merge_round), so its copy stays bit-equal to the driver's. Actor calls
+go straight from the driver to the worker, not through the scheduler: a round trip took
+4.4 ms here against 16-18 ms for a task, and a full copy of Case 1's tables 12 ms to scatter.
+A cheap digest of the driver's tables (pool use, visit count, bit sums of Q and reward sums)
+travels with every call and the actor refuses to play on a copy that differs.
 
 Workers keep one built `TrainingEpisodes` per scenario (module cache keyed by the
 scenario's JSON digest): plants and kernels are built once per worker process, and the
@@ -19,8 +27,11 @@ import contextlib
 import hashlib
 from typing import Iterator
 
+import numpy as np
+
 from rlspaace.errors import UserError
-from rlspaace.rl.trainer import play_episode
+from rlspaace.rl.merge import PackedDeltas, copy_tables, pack_deltas, same_shapes, unpack_deltas
+from rlspaace.rl.trainer import backup_spec, merge_round, play_episode
 
 #: worker side: scenario digest -> TrainingEpisodes (built once per worker, not per task)
 _EPISODES: dict = {}
@@ -44,10 +55,47 @@ def training_episodes(s):
     return _EPISODES[key]
 
 
-def play_block(s, tables, jobs, seed: int, max_decisions: int) -> list:
-    """Worker task: the episodes `jobs` [(episode, epsilon)] of one round on `tables`."""
-    ep = training_episodes(s)
-    return [play_episode(tables, ep.run_episode, ep.sample, seed, e, eps, max_decisions) for e, eps in jobs]
+def digest(tables) -> tuple:
+    """A cheap fingerprint of tables: pool use, visits, and the wrapping integer sums of the
+    bit patterns of Q and the reward sums (a float sum is not: numpy's pairwise sum of the
+    same values can differ in the last bit with the array's alignment)."""
+    with np.errstate(over="ignore"):
+        bits = tuple(int(a.view(np.int64).sum()) for a in (tables.q, tables.r_sum))
+    return (tuple(int(u) for u in tables.pool_used), int(tables.n_sa.sum())) + bits
+
+
+class ResidentTables:
+    """Dask actor: one worker's copy of the training tables and the episodes it plays."""
+
+    def __init__(self, s, seed: int, max_decisions: int):
+        self.s, self.seed, self.max_decisions = s, int(seed), int(max_decisions)
+        self.tables = None
+        self.scratch = None
+
+    def play(self, tables, update: PackedDeltas, expect: tuple, jobs: list) -> tuple[list, PackedDeltas]:
+        """Take a copy of `tables` (not None) or apply the previous round's deltas `update`;
+        check the copy against the driver's digest `expect`; play `jobs` [(episode,
+        epsilon)]. Returns the episodes' stats and their deltas, packed."""
+        ep = training_episodes(self.s)
+        if tables is not None:
+            # a copy: arrays unpickled by Dask are views of the message, possibly unaligned,
+            # and numba's unaligned variant of the loop ran each episode 2-3x slower here
+            self.tables = copy_tables(tables)
+        else:
+            deltas = unpack_deltas(update)
+            if self.tables is None:
+                raise RuntimeError("resident tables: a round update arrived before the tables")
+            n_actions, gamma = backup_spec(ep.rows, self.tables.n_agents)
+            merge_round(self.tables, deltas, n_actions, gamma)
+        got = digest(self.tables)
+        if got != tuple(expect):
+            raise RuntimeError(f"resident tables differ from the driver's: {got} against {tuple(expect)}")
+        self.tables.ensure_capacity(self.max_decisions)
+        if self.scratch is None or not same_shapes(self.scratch, self.tables):
+            self.scratch = copy_tables(self.tables)
+        played = [play_episode(self.tables, ep.run_episode, ep.sample, self.seed, e, eps, self.max_decisions,
+                               self.scratch) for e, eps in jobs]
+        return [stats for stats, _ in played], pack_deltas([d for _, d in played])
 
 
 def split(jobs: list, n: int) -> list[list]:
@@ -67,23 +115,41 @@ class DaskRounds:
 
     def __init__(self, client, s, seed: int, max_decisions: int):
         self.client = client
-        self.s_future = client.scatter(s, broadcast=True, hash=False)
+        self.s = s
         self.seed = int(seed)
         self.max_decisions = int(max_decisions)
         self.n_workers: int | None = None  # blocks per round; None: one per worker
+        self.actors: list = []
+        self._last = None  # (tables, expected visit count, deltas) after the previous call
+
+    def _start_actors(self) -> None:
+        # one actor per worker, pinned to it: each block of a round runs on its own core
+        workers = sorted(self.client.scheduler_info()["workers"])
+        n = min(self.n_workers or len(workers), len(workers))
+        futures = [self.client.submit(ResidentTables, self.s, self.seed, self.max_decisions, actor=True,
+                                      workers=[w], allow_other_workers=False, pure=False) for w in workers[:n]]
+        self.actors = [f.result() for f in futures]
 
     def __call__(self, tables, jobs: list) -> list:
-        # one block per worker, pinned to it: left free, the scheduler may queue two
-        # blocks on one worker (it did here), which serialises the round
-        workers = sorted(self.client.scheduler_info()["workers"])
-        t_future = self.client.scatter(tables, broadcast=True, hash=False)
-        blocks = split(jobs, self.n_workers or len(workers))
-        futures = [self.client.submit(play_block, self.s_future, t_future, block, self.seed, self.max_decisions,
-                                      pure=False, workers=[workers[i % len(workers)]], allow_other_workers=False)
-                   for i, block in enumerate(blocks)]
-        out = []
-        for block in self.client.gather(futures):
-            out.extend(block)
+        if not self.actors:
+            self._start_actors()
+        last = self._last
+        # the previous round's deltas are enough when `tables` are the driver's same tables,
+        # merged since with exactly them (a new or resumed training sends its tables whole)
+        update = (last is not None and last[0] is tables and int(tables.n_sa.sum()) == last[1])
+        expect = digest(tables)
+        blocks = split(jobs, len(self.actors))
+        blocks += [[]] * (len(self.actors) - len(blocks))  # every actor takes the update
+        futures = [actor.play(None if update else tables, last[2] if update else pack_deltas([]), expect, block)
+                   for actor, block in zip(self.actors, blocks)]
+        out, played = [], []
+        for f in futures:
+            stats, packed = f.result()
+            played.append(packed)
+            out.extend(zip(stats, unpack_deltas(packed)))
+        # the next round's update: this round's deltas in episode order, packed once
+        update_next = pack_deltas([d for _, d in out])
+        self._last = (tables, expect[1] + sum(d.decisions for _, d in out), update_next)
         return out
 
 

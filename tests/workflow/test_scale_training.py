@@ -96,6 +96,51 @@ def test_same_tables_bit_for_bit_with_1_2_3_dask_workers(client, scenario, refer
     assert res.episodes == result.episodes == N_EPISODES
 
 
+def test_one_dask_rounds_serves_a_second_training_and_resends_its_tables(client, scenario, reference):
+    """The actors keep the first run's tables; a new training (new tables, as after a resume)
+    must be sent whole, not patched with the old run's deltas."""
+    tables, _, settings = reference
+    mr = parallel.DaskRounds(client, scenario, scenario.seed, settings.max_decisions_per_episode)
+    api.train_tables(scenario, max_episodes=8, map_round=mr)
+    got, _, _ = api.train_tables(scenario, max_episodes=N_EPISODES, map_round=mr)
+    assert arrays_equal(got, tables)
+
+
+def test_resident_tables_refuse_to_play_on_a_copy_unlike_the_driver(client, scenario, reference):
+    from rlspaace.rl.merge import pack_deltas
+
+    tables, _, settings = reference
+    actor = client.submit(parallel.ResidentTables, scenario, scenario.seed, settings.max_decisions_per_episode,
+                          actor=True, pure=False).result()
+    good = parallel.digest(tables)
+    stats, packed = actor.play(tables, pack_deltas([]), good, [(0, 0.3)]).result()
+    assert len(stats) == len(packed) == 1
+    bad = good[:1] + (good[1] + 1,) + good[2:]  # one visit more on the driver
+    with pytest.raises(RuntimeError, match="differ from the driver's"):
+        actor.play(None, pack_deltas([]), bad, [(1, 0.3)]).result()
+
+
+def test_digest_sees_bits_not_float_sums():
+    """Equal bits give equal digests whatever the alignment; one ulp of Q changes it."""
+    t = copy_tables(api_tables_example())
+    buf = np.empty(t.q.nbytes + 8, dtype=np.uint8)[1:1 + t.q.nbytes].view(np.float64).reshape(t.q.shape)
+    buf[...] = t.q  # an unaligned copy, as Dask may unpickle one
+    u = copy_tables(t)
+    u.q = buf
+    assert not buf.flags.aligned and parallel.digest(u) == parallel.digest(t)
+    u.q = t.q.copy()
+    u.q.flat[7] = np.nextafter(u.q.flat[7], 1.0)
+    assert parallel.digest(u) != parallel.digest(t)
+
+
+def api_tables_example():
+    from rlspaace.rl.tables import AgentTables
+
+    t = AgentTables.allocate(1, 30, 4, pool_capacity=16)
+    t.q[...] = np.random.default_rng(0).standard_normal(t.q.shape)
+    return t
+
+
 def test_another_seed_gives_other_tables(scenario, reference):
     other = scenario.model_copy(update={"seed": scenario.seed + 1})
     got, _, _ = api.train_tables(other, max_episodes=8)
