@@ -33,12 +33,24 @@ class EpisodeDelta:
 
     @classmethod
     def between(cls, start: AgentTables, after: AgentTables) -> "EpisodeDelta":
-        pair, dn, dr, old_k, old_dc, new, complete = _delta_arrays(
-            start.n_sa, after.n_sa, start.r_sum, after.r_sum, start.succ_count, after.succ_count,
-            start.pool_used, after.pool_used, after.head, after.succ_state, after.succ_next)
+        n0, n1 = start.n_sa.ravel(), after.n_sa.ravel()
+        flat = np.flatnonzero(n1 != n0)
+        pair = np.stack(np.unravel_index(flat, start.n_sa.shape), axis=1).astype(np.int64).reshape(-1, 4)
+        r0, r1 = start.r_sum.ravel(), after.r_sum.ravel()
+        old_k, old_dc = [], []
+        for g in range(start.n_agents):
+            u0 = int(start.pool_used[g])
+            c0, c1 = start.succ_count[g, :u0], after.succ_count[g, :u0]
+            k = np.flatnonzero(c1 != c0)
+            old_k.append(np.stack([np.full(len(k), g), k], axis=1))
+            old_dc.append(c1[k] - c0[k])
+        new, complete = _new_rows(pair, start.pool_used, after.pool_used, after.head, after.succ_state,
+                                  after.succ_count, after.succ_next)
         if not complete:
             raise ValueError("new pool entries are not all reachable from a changed pair")
-        return cls(pair=pair, dn=dn, dr=dr, old_k=old_k, old_dc=old_dc, new=new)
+        return cls(pair=pair, dn=(n1[flat] - n0[flat]).astype(np.int64), dr=(r1[flat] - r0[flat]).astype(np.float64),
+                   old_k=np.concatenate(old_k).astype(np.int64).reshape(-1, 2),
+                   old_dc=np.concatenate(old_dc).astype(np.int64), new=new)
 
     @property
     def decisions(self) -> int:
@@ -46,67 +58,29 @@ class EpisodeDelta:
 
 
 @numba.njit(cache=True)
-def _delta_arrays(n0, n1, r0, r1, sc0, sc1, pu0, pu1, head1, ss1, sn1):
-    """EpisodeDelta's arrays from the start (0) and end (1) tables of an episode, and
-    whether every new pool entry was reached from a changed pair.
+def _new_rows(pair, pu0, pu1, head, succ_state, succ_count, succ_next):
+    """(g, p, s, a, s_next, count) of the pool entries pu0[g]..pu1[g]-1 of every agent, by
+    (agent, pool index), and whether every one was reached from a changed pair.
 
-    Pairs come in C order (as np.argwhere), old entries by (agent, index), new entries by
-    (agent, pool index): new entries are prepended, so each changed pair's list starts
-    with its new ones."""
-    G, P, S, A = n0.shape
-    m = 0
+    New entries are prepended, so each changed pair's list starts with its new ones."""
+    G = pu0.shape[0]
+    offset = np.zeros(G + 1, dtype=np.int64)
     for g in range(G):
-        for p in range(P):
-            for s in range(S):
-                for a in range(A):
-                    if n1[g, p, s, a] != n0[g, p, s, a]:
-                        m += 1
-    pair = np.empty((m, 4), dtype=np.int64)
-    dn = np.empty(m, dtype=np.int64)
-    dr = np.empty(m, dtype=np.float64)
-    i = 0
-    for g in range(G):
-        for p in range(P):
-            for s in range(S):
-                for a in range(A):
-                    if n1[g, p, s, a] != n0[g, p, s, a]:
-                        pair[i, 0], pair[i, 1], pair[i, 2], pair[i, 3] = g, p, s, a
-                        dn[i] = n1[g, p, s, a] - n0[g, p, s, a]
-                        dr[i] = r1[g, p, s, a] - r0[g, p, s, a]
-                        i += 1
-    n_old = 0
-    n_new = 0
-    for g in range(G):
-        for k in range(pu0[g]):
-            if sc1[g, k] != sc0[g, k]:
-                n_old += 1
-        n_new += pu1[g] - pu0[g]
-    old_k = np.empty((n_old, 2), dtype=np.int64)
-    old_dc = np.empty(n_old, dtype=np.int64)
-    j = 0
-    for g in range(G):
-        for k in range(pu0[g]):
-            if sc1[g, k] != sc0[g, k]:
-                old_k[j, 0], old_k[j, 1] = g, k
-                old_dc[j] = sc1[g, k] - sc0[g, k]
-                j += 1
-    new = np.full((n_new, 6), -1, dtype=np.int64)
-    offset = np.zeros(G, dtype=np.int64)
-    for g in range(1, G):
-        offset[g] = offset[g - 1] + pu1[g - 1] - pu0[g - 1]
-    for i in range(m):
+        offset[g + 1] = offset[g] + pu1[g] - pu0[g]
+    new = np.full((offset[G], 6), -1, dtype=np.int64)
+    for i in range(pair.shape[0]):
         g, p, s, a = pair[i, 0], pair[i, 1], pair[i, 2], pair[i, 3]
-        k = head1[g, p, s, a]
+        k = head[g, p, s, a]
         while k >= pu0[g]:
             r = offset[g] + k - pu0[g]
             new[r, 0], new[r, 1], new[r, 2], new[r, 3] = g, p, s, a
-            new[r, 4], new[r, 5] = ss1[g, k], sc1[g, k]
-            k = sn1[g, k]
+            new[r, 4], new[r, 5] = succ_state[g, k], succ_count[g, k]
+            k = succ_next[g, k]
     complete = True
-    for r in range(n_new):
+    for r in range(offset[G]):
         if new[r, 0] < 0:
             complete = False
-    return pair, dn, dr, old_k, old_dc, new, complete
+    return new, complete
 
 
 @numba.njit(cache=True)
