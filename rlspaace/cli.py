@@ -315,6 +315,8 @@ def train(
     fn = _workflow("train")
     _warn_start(s)
     scale = _scale_options(workers, scheduler, resume)
+    for line in _workflow("parallel_notes")(s, workers):
+        typer.echo(line, err=True)
     out = Path(_with_bar("training", verbose, lambda bar: fn(s, results_dir=results_dir, max_episodes=max_episodes,
                                                              progress=bar.episode, **scale)))
     typer.echo(f"trained: {out}")  # the library wrote results/last_scenario (rlspaace.training_run)

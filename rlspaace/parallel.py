@@ -153,6 +153,22 @@ class DaskRounds:
         return out
 
 
+#: episodes per worker and round below which parallel training is not expected to gain
+#: (each round costs an actor round trip, the workers' merge and the slower block's wait;
+#: docs/scaling.md has the measured speed-ups per round size)
+MIN_EPISODES_PER_WORKER = 8
+
+
+def round_size_note(round_episodes: int, workers: int | None) -> str | None:
+    """A note when `workers` local workers would get too few of a round's episodes to gain."""
+    if workers is None or workers < 2 or round_episodes >= MIN_EPISODES_PER_WORKER * workers:
+        return None
+    return (f"note: rounds of {round_episodes} episodes give each of the {workers} workers "
+            f"{round_episodes / workers:g} per round, too few for the per-round exchange to pay off: "
+            f"parallel training may run slower than one process. training.round_episodes >= "
+            f"{MIN_EPISODES_PER_WORKER * workers} gains (it changes the result; docs/scaling.md)")
+
+
 def _distributed():
     try:
         import distributed

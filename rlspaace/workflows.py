@@ -151,6 +151,14 @@ def start_warnings(s: Scenario) -> list[str]:
     return [f"{f.level}: {f.message}" for f in op.check_start(build_plant(s))]
 
 
+def parallel_notes(s: Scenario, workers: int | None) -> list[str]:
+    """Notes on parallel training with `workers` local workers (train prints them)."""
+    from rlspaace import parallel
+
+    note = parallel.round_size_note(s.training.round_episodes, workers)
+    return [note] if note else []
+
+
 # -- benchmarks, tuning, plots -----------------------------------------------------------------
 def bench(*, scenario: Scenario | None = None, n_steps: int = 20000) -> list[dict]:
     """The engine benchmarks (rlspaace.bench), or with a scenario the timing of its own

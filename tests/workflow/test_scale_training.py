@@ -141,6 +141,18 @@ def api_tables_example():
     return t
 
 
+def test_round_size_note_when_local_workers_get_too_few_episodes(scenario):
+    from rlspaace import workflows
+
+    note = parallel.round_size_note(4, 2)
+    assert "2 per round" in note and "training.round_episodes >= 16" in note
+    assert parallel.round_size_note(16, 2) is None and parallel.round_size_note(40, 3) is None
+    assert parallel.round_size_note(4, 1) is None and parallel.round_size_note(4, None) is None
+    rounds = scenario.training.round_episodes
+    assert workflows.parallel_notes(scenario, rounds) == [parallel.round_size_note(rounds, rounds)]
+    assert workflows.parallel_notes(scenario, None) == []
+
+
 def test_another_seed_gives_other_tables(scenario, reference):
     other = scenario.model_copy(update={"seed": scenario.seed + 1})
     got, _, _ = api.train_tables(other, max_episodes=8)
