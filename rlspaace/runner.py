@@ -125,16 +125,14 @@ class TrainingEpisodes(Runner):
         return self.sampler.sample(rng)
 
     def run_episode(self, tables, run: Run, rng: np.random.Generator, epsilon: float, learn: bool) -> EpisodeStats:
-        # episodes are counted here (the trainer's contract passes no number): a divergence
-        # then names the episode and its event, not only the time within it
-        self.episodes_run = getattr(self, "episodes_run", 0) + 1
         try:
             # the trainer's rule ends a learning episode once every agent's transient has ended
             _, sim = self.run(run, self.rows, tables, rng=rng, learn=learn, epsilon=epsilon,
                               stop=TransientsEnded() if learn else None)
         except DivergenceError as exc:
+            # the event, not only the time within it; the trainer adds the episode's number
             events = ", ".join(ev.display_name for ev in run.events) or "no event"
-            raise DivergenceError(f"training episode {self.episodes_run} ({events}): {exc}") from None
+            raise DivergenceError(f"({events}): {exc}") from None
         return EpisodeStats.from_state(sim.sup_st)
 
     def event_metrics(self, run: Run, tables, rows, controller: str = "") -> list[dict]:

@@ -18,6 +18,7 @@ from rlspaace.build import new_tables
 from rlspaace.engine.simulate import MemoryLimitError, ControllerError, K, record_bytes
 from rlspaace.errors import DivergenceError
 from rlspaace.rl.tables import AgentTables
+from rlspaace.rl.trainer import play_episode
 from rlspaace.runner import Runner, TrainingEpisodes
 from rlspaace.scenario import load_scenario
 
@@ -119,8 +120,13 @@ def test_training_divergence_names_the_episode_and_its_event(case1, monkeypatch)
     monkeypatch.setattr(Runner, "run", diverge)
     with pytest.raises(DivergenceError) as info:
         episodes.run_episode(new_tables(case1), run, np.random.default_rng(0), 0.1, True)
+    assert run.events[0].display_name in str(info.value) and "t = 0.004000 s" in str(info.value)
+    # the trainer names the episode by its index in the curve, the same on any worker
+    tables = new_tables(case1)
+    with pytest.raises(DivergenceError) as info:
+        play_episode(tables, episodes.run_episode, episodes.sample, 1, 17, 0.1, 100)
     msg = str(info.value)
-    assert "training episode 1" in msg and run.events[0].display_name in msg and "t = 0.004000 s" in msg
+    assert msg.startswith("training episode 17 (") and "t = 0.004000 s" in msg
 
 
 # -- Ctrl-C and SIGTERM on a real process ---------------------------------------------------------

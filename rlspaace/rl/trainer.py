@@ -26,6 +26,7 @@ from typing import Callable
 
 import numpy as np
 
+from rlspaace.errors import DivergenceError
 from rlspaace.slots import (
     ERR_NONE,
     KIND_RL_SPAACE,
@@ -204,7 +205,11 @@ def play_episode(start: AgentTables, run_episode: Callable, sample_event: Callab
     local.ensure_capacity(max_decisions)
     rng = episode_rng(seed, episode)
     event = sample_event(rng)
-    stats = run_episode(local, event, rng, epsilon, True)
+    try:
+        stats = run_episode(local, event, rng, epsilon, True)
+    except DivergenceError as exc:
+        # the episode's index in the curve: a worker's own count would differ per process
+        raise DivergenceError(f"training episode {episode} {exc}") from None
     return stats, EpisodeDelta.between(start, local)
 
 
