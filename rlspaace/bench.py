@@ -204,17 +204,70 @@ def run_all(n_steps: int = 20000, rounds: int = 3) -> list[dict]:
     rows.append(dps)
     rows.append(training_rate())
     rows.append(env_rate())
-    rows.append(parallel_training())  # the scenario's rounds (4)
-    rows.append(parallel_training(round_episodes=16))  # rounds a study would choose for 2+ workers
+    rows.append(parallel_training(ceiling=False))  # the scenario's rounds (4)
+    # larger rounds: what a study on 2+ workers would choose (Case 1 learns as well with
+    # them, docs/scaling.md); the ceiling once, with the largest
+    rows.append(parallel_training(round_episodes=16, ceiling=False))
+    rows.append(parallel_training(round_episodes=64))
     return rows
 
 
-def parallel_training(case: str = "case1", n_episodes: int = 192, workers: tuple = (1, 2),
-                      round_episodes: int | None = None) -> dict:
-    """Training episodes/s of `case` in this process and on local Dask clusters of each
-    `workers` count (same tables, checked), the driver's merge + backup time per round and
-    the speed-up over one process, with rounds of `round_episodes` (default the case's).
-    The cluster start and a warm-up round are not timed."""
+def _episode_block(s, tables, jobs: list, seed: int, max_decisions: int) -> float:
+    """Worker task of the ceiling: play `jobs` on private copies of `tables`, no merging;
+    the wall time inside the worker."""
+    import time as _time
+
+    from rlspaace import parallel
+    from rlspaace.rl.merge import copy_tables
+    from rlspaace.rl.trainer import play_episode
+
+    ep = parallel.training_episodes(s)
+    start = copy_tables(tables)
+    start.ensure_capacity(max_decisions)
+    scratch = copy_tables(start)
+    t = _time.perf_counter()
+    for e, eps in jobs:
+        play_episode(start, ep.run_episode, ep.sample, seed, e, eps, max_decisions, scratch)
+    return _time.perf_counter() - t
+
+
+def parallel_ceiling(client, s, tables, first_episode: int, n_jobs: int = 48, max_decisions: int = 10_000,
+                     repeats: int = 3) -> dict:
+    """The machine's own 2-worker speed-up on training episodes: the same block of `n_jobs`
+    episodes (on fixed `tables`, nothing merged or sent back but a time) on one worker
+    alone, then on two workers at once. No training scheme can beat it: on shared or
+    virtual cores two busy processes each run slower than one alone."""
+    import time as _time
+
+    workers = sorted(client.scheduler_info()["workers"])[:2]
+    jobs = [(first_episode + k, 0.2) for k in range(n_jobs)]
+    t_f, s_f = client.scatter(tables, broadcast=True), client.scatter(s, broadcast=True)
+
+    def on(ws):
+        t = _time.perf_counter()
+        client.gather([client.submit(_episode_block, s_f, t_f, jobs, s.seed, max_decisions, workers=[w],
+                                     pure=False) for w in ws])
+        return _time.perf_counter() - t
+
+    on(workers)  # warm-up (plants built on each worker)
+    ratios = []
+    for _ in range(repeats):  # alternated, so both see the same machine
+        solo = on(workers[:1])
+        ratios.append(2 * solo / on(workers))
+    return {"ceiling_2w": float(np.median(ratios)), "ceiling_2w_rounds": ratios, "ceiling_block_episodes": n_jobs}
+
+
+def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes: int | None = None,
+                      repeats: int = 3, ceiling: bool = True) -> dict:
+    """Training episodes/s of `case` in this process and on a local Dask cluster of 2
+    workers (same tables, checked), with rounds of `round_episodes` (default the case's).
+
+    The two are timed in alternation, `repeats` pairs on the same cluster, because this
+    machine's speed drifts within seconds; `speedup_2w` is the median of the pairs' ratios.
+    `driver_ms_per_round_*` is the time per round outside the episodes' play (merge,
+    backup, convergence; for 2 workers also the transport). With `ceiling`, the cluster
+    also measures parallel_ceiling, and `efficiency_2w` is speed-up / ceiling. The cluster
+    start and a warm-up run are not timed."""
     import time as _time
     from pathlib import Path as _Path
 
@@ -228,14 +281,13 @@ def parallel_training(case: str = "case1", n_episodes: int = 192, workers: tuple
         s = s.model_copy(update={"training": s.training.model_copy(update={"round_episodes": round_episodes})})
     settings = api.trainer_settings(s, n_episodes)
     # the machine's load is part of the figure: on shared cores a speed-up needs free ones
-    out = {"name": f"parallel-training-{case}-rounds-{settings.round_episodes}", "episodes": n_episodes, "round_episodes": settings.round_episodes,
-           "load_average_1min_start": os.getloadavg()[0]}
+    out = {"name": f"parallel-training-{case}-rounds-{settings.round_episodes}", "episodes": n_episodes,
+           "round_episodes": settings.round_episodes, "load_average_1min_start": os.getloadavg()[0]}
+    ep = TrainingEpisodes(s)
+    local = local_rounds(ep.run_episode, ep.sample, s.seed, settings.max_decisions_per_episode)
 
     def timed(map_round):
         spent = {"rounds": 0, "play_s": 0.0}
-        if map_round is None:
-            ep = TrainingEpisodes(s)
-            map_round = local_rounds(ep.run_episode, ep.sample, s.seed, settings.max_decisions_per_episode)
 
         def wrapped(tables, jobs):
             t = _time.perf_counter()
@@ -244,29 +296,38 @@ def parallel_training(case: str = "case1", n_episodes: int = 192, workers: tuple
             spent["rounds"] += 1
             return res
 
-        api.train_tables(s, max_episodes=settings.round_episodes, map_round=map_round)  # warm-up
         t = _time.perf_counter()
         tables, result, _ = api.train_tables(s, max_episodes=n_episodes, map_round=wrapped)
         wall = _time.perf_counter() - t
-        return tables, result, wall, (wall - spent["play_s"]) / max(spent["rounds"], 1)
+        return tables.to_dict(), result.episodes / wall, (wall - spent["play_s"]) / max(spent["rounds"], 1)
 
-    ref = None
-    for n in workers:
-        if n == 1:
-            tables, result, wall, merge = timed(None)
-        else:
-            with parallel.cluster(workers=n) as client:
-                tables, result, wall, merge = timed(parallel.DaskRounds(client, s, s.seed,
-                                                                        settings.max_decisions_per_episode))
-        d = tables.to_dict()
-        if ref is None:
-            ref = d
-        out[f"eps_per_s_{n}w"] = result.episodes / wall
-        out[f"merge_ms_per_round_{n}w"] = 1e3 * merge
-        out[f"same_tables_{n}w"] = all(np.array_equal(ref[k], d[k]) for k in ref)
+    rates = {1: [], 2: []}
+    driver = {1: [], 2: []}
+    same = True
+    with parallel.cluster(workers=2) as client:
+        dask_rounds = parallel.DaskRounds(client, s, s.seed, settings.max_decisions_per_episode)
+        for mr in (local, dask_rounds):  # warm-up: plants, kernels, actors
+            api.train_tables(s, max_episodes=settings.round_episodes, map_round=mr)
+        ref = None
+        for _ in range(repeats):
+            for n, mr in ((1, local), (2, dask_rounds)):
+                d, rate, drv = timed(mr)
+                ref = d if ref is None else ref
+                same = same and all(np.array_equal(ref[k], d[k]) for k in ref)
+                rates[n].append(rate)
+                driver[n].append(drv)
+        if ceiling:
+            out.update(parallel_ceiling(client, s, api.train_tables(s, max_episodes=n_episodes)[0], n_episodes,
+                                        max_decisions=settings.max_decisions_per_episode, repeats=max(repeats, 5)))
+    for n in (1, 2):
+        out[f"eps_per_s_{n}w"] = float(np.median(rates[n]))
+        out[f"driver_ms_per_round_{n}w"] = 1e3 * float(np.median(driver[n]))
+    out["same_tables"] = bool(same)
+    out["speedup_2w_rounds"] = [b / a for a, b in zip(rates[1], rates[2])]
+    out["speedup_2w"] = float(np.median(out["speedup_2w_rounds"]))
     out["load_average_1min_end"] = os.getloadavg()[0]
-    for n in workers[1:]:
-        out[f"speedup_{n}w"] = out[f"eps_per_s_{n}w"] / out[f"eps_per_s_{workers[0]}w"]
+    if "ceiling_2w" in out:
+        out["efficiency_2w"] = out["speedup_2w"] / out["ceiling_2w"]
     return out
 
 
