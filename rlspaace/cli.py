@@ -199,8 +199,9 @@ def _with_bar(label: str, verbose: bool, call: Callable):
         return call(bar)
 
 
-def _after_training(s, out: Path, results_dir: Path, max_episodes, seeds, verbose: bool) -> None:
-    """The training summary, and with --seeds K the other seeds and their spread."""
+def _after_training(s, out: Path, results_dir: Path, max_episodes, seeds, verbose: bool, scale: dict) -> None:
+    """The training summary, and with --seeds K the other seeds (side by side on the
+    cluster of `scale`'s --workers / --scheduler) and their spread."""
     from rlspaace import robustness as R
 
     summary = R.training_summary(s, out)
@@ -209,7 +210,8 @@ def _after_training(s, out: Path, results_dir: Path, max_episodes, seeds, verbos
     if seeds is not None and seeds > 1:
         study = _with_bar(f"seeds {s.seed + 1}..{s.seed + seeds - 1}", verbose, lambda bar: R.seed_study(
             s, seeds, results_dir=results_dir, trained_file=out, max_episodes=max_episodes,
-            progress=lambda seed, info: bar.episode({"seed": seed, **info})))
+            progress=lambda seed, info: bar.episode({"seed": seed, **info}),
+            workers=scale.get("workers"), scheduler=scale.get("scheduler")))
         typer.echo(R.format_seed_spread(study["spread"]))
 
 
@@ -320,7 +322,7 @@ def train(
     out = Path(_with_bar("training", verbose, lambda bar: fn(s, results_dir=results_dir, max_episodes=max_episodes,
                                                              progress=bar.episode, **scale)))
     typer.echo(f"trained: {out}")  # the library wrote results/last_scenario (rlspaace.training_run)
-    _after_training(s, out, results_dir, max_episodes, seeds, verbose)
+    _after_training(s, out, results_dir, max_episodes, seeds, verbose, scale)
 
 
 @app.command(epilog=COLUMNS_HELP)

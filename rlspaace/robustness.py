@@ -72,17 +72,33 @@ def seed_rows(s: Scenario, training_file: Path, out: Path | None = None) -> list
     return rows
 
 
+def train_seed(s: Scenario, seed: int, *, results_dir: Path, max_episodes: int | None = None,
+               progress: Callable | None = None) -> list[dict]:
+    """Train one seed into results/<name>/seeds/<seed>/training.h5, evaluate it there; its
+    metric rows (key ``seed``). A Dask task of train_seeds, too."""
+    sk = with_seed(s, seed)
+    tf = train_to(sk, store.seed_training_file(results_dir, s.name, seed), max_episodes=max_episodes,
+                  progress=progress)
+    return seed_rows(sk, tf, store.seed_evaluation_file(results_dir, s.name, seed))
+
+
 def train_seeds(s: Scenario, seeds: list[int], *, results_dir: Path, max_episodes: int | None = None,
-                progress: Callable | None = None) -> list[dict]:
-    """Train each seed into results/<name>/seeds/<seed>/training.h5 and evaluate it there;
-    the metric rows of every seed (key ``seed``). `progress(seed, info)` per report."""
+                progress: Callable | None = None, client=None) -> list[dict]:
+    """train_seed for each seed, the rows in seed order. With a Dask `client` the seeds
+    train side by side, one task each (independent runs: the same files as in one
+    process); `progress(seed, info)` then counts finished seeds ("episode" of "of"), else
+    reports every episode."""
+    if client is None:
+        return [r for seed in seeds for r in train_seed(
+            s, seed, results_dir=results_dir, max_episodes=max_episodes,
+            progress=(lambda info, _k=seed: progress(_k, info)) if progress is not None else None)]
+    futures = [client.submit(train_seed, s, seed, results_dir=results_dir, max_episodes=max_episodes, pure=False)
+               for seed in seeds]
     rows = []
-    for seed in seeds:
-        sk = with_seed(s, seed)
-        report = (lambda info, _k=seed: progress(_k, info)) if progress is not None else None
-        tf = train_to(sk, store.seed_training_file(results_dir, s.name, seed), max_episodes=max_episodes,
-                      progress=report)
-        rows += seed_rows(sk, tf, store.seed_evaluation_file(results_dir, s.name, seed))
+    for i, (seed, fut) in enumerate(zip(seeds, futures)):  # gathered in seed order; they run side by side
+        rows += fut.result()
+        if progress is not None:
+            progress(seed, {"episode": i + 1, "of": len(seeds), "seeds_trained": i + 1})
     return rows
 
 
@@ -261,16 +277,23 @@ def format_training_summary(d: dict) -> str:
 
 # -- what the CLI calls ---------------------------------------------------------------------------
 def seed_study(s: Scenario, k: int, *, results_dir: Path, trained_file: Path, max_episodes: int | None = None,
-               progress: Callable | None = None) -> dict:
+               progress: Callable | None = None, workers: int | None = None, scheduler: str | None = None) -> dict:
     """``train --seeds K``: the seed just trained (`trained_file`, copied to seeds/<seed>/)
-    and seeds + 1 .. + K - 1 trained beside it; every seed evaluated on the scenario's
-    events. {"rows", "spread"}."""
+    and seeds + 1 .. + K - 1 trained beside it (on a Dask cluster with `workers` > 1 or
+    `scheduler`); every seed evaluated on the scenario's events. {"rows", "spread"}."""
+    from rlspaace import parallel
+
     if k < 1:
         raise UserError(f"--seeds {k}: expected at least 1")
     base = store.copy_result(trained_file, store.seed_training_file(results_dir, s.name, s.seed), "training")
     rows = seed_rows(s, base, store.seed_evaluation_file(results_dir, s.name, s.seed))
-    rows += train_seeds(s, [s.seed + j for j in range(1, k)], results_dir=results_dir, max_episodes=max_episodes,
-                        progress=progress)
+    others = [s.seed + j for j in range(1, k)]
+    if others and parallel.wants_cluster(workers, scheduler):
+        with parallel.cluster(workers=workers, scheduler=scheduler) as client:
+            rows += train_seeds(s, others, results_dir=results_dir, max_episodes=max_episodes, progress=progress,
+                                client=client)
+    else:
+        rows += train_seeds(s, others, results_dir=results_dir, max_episodes=max_episodes, progress=progress)
     return {"rows": rows, "spread": seed_spread(s, rows)}
 
 

@@ -54,6 +54,7 @@ def fake_workflows(monkeypatch, tmp_path):
 
     mod.train, mod.evaluate = train, evaluate
     mod.start_warnings = lambda scenario: []  # the start-feasibility check the commands print
+    mod.parallel_notes = lambda scenario, workers: []  # train's note on rounds per worker
     monkeypatch.setitem(sys.modules, "rlspaace.workflows", mod)
     return mod, calls
 

@@ -153,6 +153,22 @@ def test_round_size_note_when_local_workers_get_too_few_episodes(scenario):
     assert workflows.parallel_notes(scenario, None) == []
 
 
+def test_extra_seeds_on_the_cluster_give_the_files_and_rows_of_one_process(client, scenario, tmp_path):
+    from rlspaace import robustness
+
+    seeds = [7, 8]
+    local = robustness.train_seeds(scenario, seeds, results_dir=tmp_path / "one", max_episodes=4)
+    seen = []
+    remote = robustness.train_seeds(scenario, seeds, results_dir=tmp_path / "dask", max_episodes=4, client=client,
+                                    progress=lambda seed, info: seen.append((seed, info["episode"], info["of"])))
+    assert remote == local and {r["seed"] for r in remote} == set(seeds)
+    assert seen == [(7, 1, 2), (8, 2, 2)]
+    for seed in seeds:
+        a = store.read_tables(store.seed_training_file(tmp_path / "one", scenario.name, seed))
+        b = store.read_tables(store.seed_training_file(tmp_path / "dask", scenario.name, seed))
+        assert arrays_equal(a, b)
+
+
 def test_another_seed_gives_other_tables(scenario, reference):
     other = scenario.model_copy(update={"seed": scenario.seed + 1})
     got, _, _ = api.train_tables(other, max_episodes=8)
