@@ -35,7 +35,7 @@ from typing import Any, Callable, Optional
 
 import typer
 
-from rlspaace.errors import DivergenceError, Interrupted, UserError
+from rlspaace.errors import ClusterError, DivergenceError, Interrupted, UserError
 
 WORKFLOWS = ("train", "evaluate", "simulate", "plot", "bench", "tune_spaace", "steady_state", "start_warnings",
              "migrate", "train_deep")
@@ -45,6 +45,8 @@ _ALIASES = {"rl_spaace": "rl-spaace", "rlspaace": "rl-spaace", "rl": "rl-spaace"
 DEFAULT_RESULTS = os.environ.get("RLSPAACE_RESULTS", "results")
 #: exit code of a command stopped by Ctrl-C or SIGTERM (128 + SIGINT, the shell convention)
 EXIT_INTERRUPTED = 130
+#: exit code of a run whose Dask worker or scheduler failed (finished rounds kept in a checkpoint)
+EXIT_CLUSTER = 3
 
 
 class FeatureUnavailable(UserError):
@@ -82,6 +84,10 @@ def _handles_user_errors(fn: Callable) -> Callable:
         except Interrupted as exc:
             typer.echo(f"interrupted: {exc}", err=True)
             raise typer.Exit(EXIT_INTERRUPTED) from None
+        except ClusterError as exc:
+            # not the user's input and not a bug here: a worker or the scheduler went away
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(EXIT_CLUSTER) from None
         except KeyboardInterrupt:
             typer.echo("interrupted: nothing finished was left to keep", err=True)
             raise typer.Exit(EXIT_INTERRUPTED) from None

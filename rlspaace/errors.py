@@ -21,3 +21,8 @@ class Interrupted(Exception):
     """A run stopped by Ctrl-C or SIGTERM after keeping its finished work: exit code 130.
 
     The message says what was kept (e.g. the checkpoint written) and how to go on."""
+
+
+class ClusterError(RuntimeError):
+    """A Dask worker or scheduler failed during a run: exit code 3. The message says which
+    work was lost and what was kept (e.g. the checkpoint written) and how to go on."""

@@ -29,7 +29,7 @@ from typing import Iterator
 
 import numpy as np
 
-from rlspaace.errors import UserError
+from rlspaace.errors import ClusterError, DivergenceError, UserError
 from rlspaace.rl.merge import PackedDeltas, copy_tables, pack_deltas, same_shapes, unpack_deltas
 from rlspaace.rl.trainer import backup_spec, merge_round, play_episode
 
@@ -140,12 +140,18 @@ class DaskRounds:
         expect = digest(tables)
         blocks = split(jobs, len(self.actors))
         blocks += [[]] * (len(self.actors) - len(blocks))  # every actor takes the update
-        futures = [actor.play(None if update else tables, last[2] if update else pack_deltas([]), expect, block)
-                   for actor, block in zip(self.actors, blocks)]
-        out, played = [], []
-        for f in futures:
-            stats, packed = f.result()
-            played.append(packed)
+        out = []
+        try:
+            futures = [actor.play(None if update else tables, last[2] if update else pack_deltas([]), expect, block)
+                       for actor, block in zip(self.actors, blocks)]
+            results = [f.result() for f in futures]
+        except DivergenceError:
+            raise
+        except Exception as exc:  # a lost worker, scheduler or connection: the round is gone
+            self.actors, self._last = [], None  # a later call starts afresh from whole tables
+            raise ClusterError(f"the Dask cluster failed during the round of episodes {jobs[0][0]}-{jobs[-1][0]} "
+                               f"({type(exc).__name__}: {exc})") from exc
+        for stats, packed in results:
             out.extend(zip(stats, unpack_deltas(packed)))
         # the next round's update: this round's deltas in episode order, packed once
         update_next = pack_deltas([d for _, d in out])

@@ -24,7 +24,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from rlspaace import api, parallel, provenance, store, table_fit
-from rlspaace.errors import Interrupted, UserError
+from rlspaace.errors import ClusterError, Interrupted, UserError
 from rlspaace.rl.trainer import TrainingState
 
 
@@ -110,10 +110,24 @@ def train(s, *, results_dir: Path, max_episodes: int | None = None, progress=Non
             if st.next_episode // every > written["episode"] // every:
                 checkpoint(st, tab)
 
-        with stop.installed(), _map_round(s, settings, workers, scheduler, client) as map_round:
-            tables, result, _ = api.train_tables(s, max_episodes=max_episodes, progress=progress,
-                                                 map_round=map_round, tables=tables, state=state,
-                                                 after_round=after_round)
+        last = {}  # the state after the last finished round (what a failed cluster leaves)
+
+        def after_round_kept(st: TrainingState, tab) -> None:
+            last["state"], last["tables"] = st, tab
+            after_round(st, tab)
+
+        try:
+            with stop.installed(), _map_round(s, settings, workers, scheduler, client) as map_round:
+                tables, result, _ = api.train_tables(s, max_episodes=max_episodes, progress=progress,
+                                                     map_round=map_round, tables=tables, state=state,
+                                                     after_round=after_round_kept)
+        except ClusterError as exc:
+            if not last:
+                raise ClusterError(f"{exc}; no round had finished, nothing to keep") from None
+            checkpoint(last["state"], last["tables"])
+            raise ClusterError(f"{exc}; checkpoint {ckpt} written after episode {last['state'].next_episode}; run "
+                               f"`rlspaace train {s.source_path or s.name} --resume` to continue (same seed, same "
+                               "result)") from None
         final = TrainingState(result.episodes, {k: list(v) for k, v in result.curve.items()},
                               result.decision_matrices, 0, result.converged)
         if written["episode"] != final.next_episode:

@@ -191,3 +191,18 @@ def test_format_table_rows():
     assert f"{8.19 / 9.01:.2f}" in rl  # S_e ratio against the baseline of the same event
     assert "12.30" in next(l for l in lines[2:] if "baseline" in l)  # settling in ms
     assert format_table([]) == "(no results)"
+
+
+def test_a_failed_cluster_is_exit_3_with_the_message_and_no_traceback(fake_workflows, tmp_path):
+    from rlspaace.errors import ClusterError
+
+    mod, _ = fake_workflows
+
+    def train(scenario, **kw):
+        raise ClusterError("the Dask cluster failed during the round of episodes 12-15 (worker lost); checkpoint "
+                           "x.h5 written after episode 12; run `rlspaace train case1.yaml --resume` to continue")
+
+    mod.train = train
+    r = _invoke("train", CASE1, "--results-dir", tmp_path, "--workers", 2)
+    assert r.exit_code == cli.EXIT_CLUSTER == 3
+    assert "episodes 12-15" in r.stderr and "--resume" in r.stderr and "Traceback" not in r.output

@@ -200,6 +200,30 @@ def test_interrupt_writes_checkpoint_and_resume_equals_uninterrupted(tmp_path, s
     assert not ckpt.exists()  # the finished training file replaced it
 
 
+def test_a_killed_worker_keeps_the_finished_rounds_and_resume_equals_uninterrupted(tmp_path, scenario, reference):
+    """SIGKILL of a Dask worker mid-run: ClusterError, a checkpoint of the last finished
+    round, and --resume (here in one process) ends with the uninterrupted tables."""
+    from rlspaace.errors import ClusterError
+
+    tables, result, _ = reference
+    with parallel.cluster(workers=2) as own:
+        pids = own.run(os.getpid)
+
+        def progress(info):
+            if info["episode"] == 9:  # round 3 (episodes 8-11) is being reported: kill before round 4
+                for pid in pids.values():
+                    os.kill(pid, signal.SIGKILL)
+
+        with pytest.raises(ClusterError, match=r"episodes 12-15.*--resume") as exc:
+            training_run.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES, progress=progress,
+                               client=own)
+    ckpt = store.checkpoint_file(tmp_path, scenario.name)
+    assert str(ckpt) in str(exc.value) and store.read_checkpoint(ckpt).next_episode == 12
+    out = training_run.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES, resume=True)
+    assert arrays_equal(store.read_tables(out), tables)
+    np.testing.assert_array_equal(store.read_training_curve(out)["ret"], result.curve["ret"])
+
+
 def test_resume_refuses_other_settings_and_missing_checkpoint(tmp_path, scenario):
     from rlspaace.errors import UserError
 
