@@ -32,6 +32,10 @@ PAPER = {
     "case5": {"*": {"rl-spaace": (24.4, None), "spaace": (37.7, None), "baseline": (42.2, None)}},
 }
 CASES = ("case1", "case1b", "case2", "case3", "case4", "case5")
+#: the cases longest first, the order a cluster starts them in (one process, 2026-12-17:
+#: case5 119 s, case2 57 s, case4 42 s, case1 30 s, case3 21 s, case1b 7 s). Started in
+#: report order, case5 began only when a worker came free, ~100 s in, and bounded the run.
+LONGEST_FIRST = ("case5", "case2", "case4", "case1", "case3", "case1b")
 N_GENERALISATION = 50
 N_EXTRA_SEEDS = 2  # RL-SPAACE retrained with seed + 1 and seed + 2: the spread one seed hides
 
@@ -72,8 +76,10 @@ def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES
     t_start = time.time()
     if parallel.wants_cluster(workers, scheduler):
         with parallel.cluster(workers=workers, scheduler=scheduler) as client:
+            # higher priority starts first: the longest cases, so the short ones fill in beside them
+            rank = {c: len(LONGEST_FIRST) - i for i, c in enumerate(LONGEST_FIRST)}
             futures = [client.submit(run_case, scenarios_dir, results_dir, case, None, max_episodes, n_extra_seeds,
-                                     pure=False) for case in cases]
+                                     pure=False, priority=rank.get(case, 0)) for case in cases]
             done = []
             for case, fut in zip(cases, futures):  # gathered in case order; they run side by side
                 done.append(fut.result())

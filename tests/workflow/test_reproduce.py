@@ -19,3 +19,9 @@ def test_reproduce_writes_report_with_paper_figures_bound_and_figures(tmp_path):
     figures = sorted(p.name for p in (tmp_path / "figures" / "case3").glob("*.png"))
     assert any(f.startswith("evaluation_response_IBR2_") for f in figures) and "training_training_curve.png" in figures
     assert any(f.startswith("training_decision_IBR2_") for f in figures)
+
+
+def test_the_cluster_start_order_names_every_case_once():
+    from rlspaace.reproduce import CASES, LONGEST_FIRST
+
+    assert sorted(LONGEST_FIRST) == sorted(CASES) and len(set(LONGEST_FIRST)) == len(CASES)
