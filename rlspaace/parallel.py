@@ -120,7 +120,7 @@ class DaskRounds:
         self.max_decisions = int(max_decisions)
         self.n_workers: int | None = None  # blocks per round; None: one per worker
         self.actors: list = []
-        self._last = None  # (tables, expected visit count, deltas) after the previous call
+        self._last = None  # (tables, expected visit count, packed deltas) after the previous call
 
     def _start_actors(self) -> None:
         # one actor per worker, pinned to it: each block of a round runs on its own core
