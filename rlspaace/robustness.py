@@ -18,7 +18,7 @@ import numpy as np
 
 from rlspaace import api, provenance, store, table_fit
 from rlspaace.build import controller_rows
-from rlspaace.errors import UserError
+from rlspaace.errors import ClusterError, DivergenceError, UserError
 from rlspaace.runner import TrainingEpisodes, comparable_peak
 from rlspaace.scenario.schema import Scenario
 
@@ -96,7 +96,13 @@ def train_seeds(s: Scenario, seeds: list[int], *, results_dir: Path, max_episode
                for seed in seeds]
     rows = []
     for i, (seed, fut) in enumerate(zip(seeds, futures)):  # gathered in seed order; they run side by side
-        rows += fut.result()
+        try:
+            rows += fut.result()
+        except (UserError, DivergenceError):
+            raise
+        except Exception as exc:  # a lost worker or scheduler: the seeds before it are whole on disk
+            raise ClusterError(f"seed {seed}: the Dask cluster failed ({type(exc).__name__}: {exc}); seeds "
+                               f"{seeds[:i] or 'none'} finished (their files under seeds/<seed>/ are whole)") from exc
         if progress is not None:
             progress(seed, {"episode": i + 1, "of": len(seeds), "seeds_trained": i + 1})
     return rows

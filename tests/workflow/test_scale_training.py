@@ -169,6 +169,29 @@ def test_extra_seeds_on_the_cluster_give_the_files_and_rows_of_one_process(clien
         assert arrays_equal(a, b)
 
 
+def test_a_seed_task_lost_with_its_worker_is_a_cluster_error_naming_the_finished_seeds(scenario, tmp_path):
+    from rlspaace import robustness
+    from rlspaace.errors import ClusterError
+
+    class Done:
+        def result(self):
+            return [{"seed": 7}]
+
+    class Lost:
+        def result(self):
+            raise OSError("Timed out trying to connect to tcp://127.0.0.1:1")  # as a vanished worker gives
+
+    class Client:
+        def __init__(self):
+            self.futures = iter([Done(), Lost()])
+
+        def submit(self, *a, **k):
+            return next(self.futures)
+
+    with pytest.raises(ClusterError, match=r"seed 8: the Dask cluster failed \(OSError.*seeds \[7\] finished"):
+        robustness.train_seeds(scenario, [7, 8], results_dir=tmp_path, client=Client())
+
+
 def test_another_seed_gives_other_tables(scenario, reference):
     other = scenario.model_copy(update={"seed": scenario.seed + 1})
     got, _, _ = api.train_tables(other, max_episodes=8)
