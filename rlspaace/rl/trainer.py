@@ -127,6 +127,7 @@ class TrainerSettings:
     min_episodes: int = 0  # never declare convergence before this many episodes
     change_tolerance: int = 0  # a round is "unchanged" if at most this many states changed
     round_episodes: int = 4  # episodes per round, all played on the round's start tables (schema default)
+    backup_sweeps: int = 1  # backups of the round's visited pairs after its merge (schema default)
 
     def validate(self) -> None:
         bad = []
@@ -144,6 +145,8 @@ class TrainerSettings:
             bad.append("patience >= 1")
         if self.round_episodes < 1:
             bad.append("round_episodes >= 1")
+        if self.backup_sweeps < 1:
+            bad.append("backup_sweeps >= 1")
         if self.change_tolerance < 0:
             bad.append("change_tolerance >= 0")
         if self.decay_episodes is not None and self.decay_episodes < 1:
@@ -226,13 +229,17 @@ def backup_spec(par: np.ndarray, n_agents: int) -> tuple[np.ndarray, np.ndarray]
     return n_actions, gamma
 
 
-def merge_round(tables: AgentTables, deltas: list, n_actions: np.ndarray, gamma: np.ndarray) -> None:
+def merge_round(tables: AgentTables, deltas: list, n_actions: np.ndarray, gamma: np.ndarray,
+                sweeps: int = 1) -> None:
     """End of a round: add the episodes' `deltas` in episode order, then back up every pair
-    the round visited once (eq. 3, ascending (agent, paradigm, s, a)). The one definition of
-    a round's update: the driver and the workers holding resident tables both call it."""
+    the round visited, `sweeps` times over (eq. 3, ascending (agent, paradigm, s, a) each
+    time). The one definition of a round's update: the driver and the workers holding
+    resident tables both call it."""
     for delta in deltas:
         merge_delta(tables, delta)
-    backup_pairs(tables, unique_pairs([d.pair for d in deltas], tables.n_sa.shape), n_actions, gamma)
+    pairs = unique_pairs([d.pair for d in deltas], tables.n_sa.shape)
+    for _ in range(sweeps):
+        backup_pairs(tables, pairs, n_actions, gamma)
 
 
 def local_rounds(run_episode: Callable, sample_event: Callable, seed: int, max_decisions: int) -> Callable:
@@ -295,7 +302,7 @@ def train(
                     f"episode {ep}: controller error codes {stats.errors} (see rlspaace.slots ERR_*); "
                     "a pool overflow means max_decisions_per_episode is too small"
                 )
-        merge_round(tables, [d for _, d in outcomes], n_actions, gamma)
+        merge_round(tables, [d for _, d in outcomes], n_actions, gamma, settings.backup_sweeps)
 
         dm = tables.decision_matrices()
         changes = int(np.count_nonzero(dm != st.dm_prev))

@@ -39,6 +39,12 @@ class TrainingSpec(Model):
                     "start, their statistics are merged and Q is backed up before the next round (the unit of "
                     "parallel training: up to this many workers help; the result does not depend on their number)",
     )
+    backup_sweeps: StrictInt = Field(
+        1, ge=1, le=1000,
+        description="eq. 3 backups of every pair a round visited, repeated this many times in ascending order after "
+                    "the round's statistics are merged (more carry values further along the visited states per "
+                    "round; with rounds of 16, 5 sweeps kept Case 5 at 4-5 % where 1 gave 8-42 %, docs/scaling.md)",
+    )
     checkpoint_every_episodes: StrictInt = Field(
         200, ge=1,
         description="write a training checkpoint (results/<scenario>/training.checkpoint.h5) at the first round "

@@ -130,6 +130,8 @@ def test_epsilon_schedules():
     assert short.epsilon(2) == pytest.approx(0.1) and short.epsilon(50) == pytest.approx(0.1)
     with pytest.raises(ValueError, match="epsilon_schedule"):
         TrainerSettings(epsilon_schedule="cosine").validate()
+    with pytest.raises(ValueError, match="backup_sweeps >= 1"):
+        TrainerSettings(backup_sweeps=0).validate()
 
 
 def test_change_tolerance_lets_a_noisy_decision_matrix_converge():

@@ -192,6 +192,19 @@ def test_a_seed_task_lost_with_its_worker_is_a_cluster_error_naming_the_finished
         robustness.train_seeds(scenario, [7, 8], results_dir=tmp_path, client=Client())
 
 
+def test_backup_sweeps_change_the_tables_and_stay_exact_on_workers(client, scenario, reference):
+    """backup_sweeps > 1 is replayed by the workers' resident tables: same bits with 2
+    workers as in one process, and other tables than one sweep."""
+    tables, _, _ = reference
+    swept = scenario.model_copy(update={"training": scenario.training.model_copy(update={"backup_sweeps": 3})})
+    local, _, settings = api.train_tables(swept, max_episodes=N_EPISODES)
+    assert settings.backup_sweeps == 3 and not arrays_equal(local, tables)
+    mr = parallel.DaskRounds(client, swept, swept.seed, settings.max_decisions_per_episode)
+    mr.n_workers = 2
+    got, _, _ = api.train_tables(swept, max_episodes=N_EPISODES, map_round=mr)
+    assert arrays_equal(got, local)
+
+
 def test_another_seed_gives_other_tables(scenario, reference):
     other = scenario.model_copy(update={"seed": scenario.seed + 1})
     got, _, _ = api.train_tables(other, max_episodes=8)
