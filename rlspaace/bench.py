@@ -208,6 +208,7 @@ def run_all(n_steps: int = 20000, rounds: int = 3) -> list[dict]:
     # larger rounds: what a study on 2+ workers would choose (Case 1 learns as well with
     # them, docs/scaling.md); the ceiling once, with the largest
     rows.append(parallel_training(round_episodes=16, ceiling=False))
+    rows.append(parallel_training(round_episodes=16, backup_sweeps=5, ceiling=False))  # docs/scaling.md
     rows.append(parallel_training(round_episodes=64))
     return rows
 
@@ -258,9 +259,10 @@ def parallel_ceiling(client, s, tables, first_episode: int, n_jobs: int = 48, ma
 
 
 def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes: int | None = None,
-                      repeats: int = 3, ceiling: bool = True) -> dict:
+                      repeats: int = 3, ceiling: bool = True, backup_sweeps: int | None = None) -> dict:
     """Training episodes/s of `case` in this process and on a local Dask cluster of 2
-    workers (same tables, checked), with rounds of `round_episodes` (default the case's).
+    workers (same tables, checked), with rounds of `round_episodes` and `backup_sweeps`
+    (defaults: the case's).
 
     The two are timed in alternation, `repeats` pairs on the same cluster, because this
     machine's speed drifts within seconds; `speedup_2w` is the median of the pairs' ratios.
@@ -277,12 +279,14 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
     from rlspaace.scenario.load import load_scenario
 
     s = load_scenario(_Path(__file__).resolve().parents[1] / "scenarios" / f"{case}.yaml")
-    if round_episodes is not None:
-        s = s.model_copy(update={"training": s.training.model_copy(update={"round_episodes": round_episodes})})
+    given = {k: v for k, v in (("round_episodes", round_episodes), ("backup_sweeps", backup_sweeps)) if v is not None}
+    if given:
+        s = s.model_copy(update={"training": s.training.model_copy(update=given)})
     settings = api.trainer_settings(s, n_episodes)
     # the machine's load is part of the figure: on shared cores a speed-up needs free ones
-    out = {"name": f"parallel-training-{case}-rounds-{settings.round_episodes}", "episodes": n_episodes,
-           "round_episodes": settings.round_episodes, "load_average_1min_start": os.getloadavg()[0]}
+    out = {"name": f"parallel-training-{case}-rounds-{settings.round_episodes}-sweeps-{settings.backup_sweeps}",
+           "episodes": n_episodes, "round_episodes": settings.round_episodes, "backup_sweeps": settings.backup_sweeps,
+           "load_average_1min_start": os.getloadavg()[0]}
     ep = TrainingEpisodes(s)
     local = local_rounds(ep.run_episode, ep.sample, s.seed, settings.max_decisions_per_episode)
 
