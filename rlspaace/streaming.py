@@ -17,8 +17,11 @@ from __future__ import annotations
 import contextlib
 import math
 import shutil
+import signal
+import threading
 import time
 from pathlib import Path
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -137,6 +140,32 @@ def check_streaming(s: Scenario, out: Path, n_runs: int, controllers=()) -> None
             f"(seconds scored after each event), raise simulation.record_interval_s, or set {MEMORY_LIMIT_ENV} higher")
 
 
+@contextlib.contextmanager
+def _interrupts_between_writes() -> Iterator[Callable[[], None]]:
+    """Ctrl-C / SIGTERM noted while a run streams, raised as KeyboardInterrupt only by the
+    returned check, which the sink calls after each chunk is written: never inside an HDF5
+    call. (A streamed simulate once ignored Ctrl-C for 30 s in CI; an exception cutting an
+    HDF5 write is the likely cause.) Outside the main thread signals cannot be handled, and
+    the check does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: None
+        return
+    noted: list[int] = []
+    old = {sig: signal.signal(sig, lambda signum, frame: noted.append(signum))
+           for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def check() -> None:
+        if noted:
+            raise KeyboardInterrupt
+
+    try:
+        yield check
+        check()  # a signal during the last chunk
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+
+
 def stream_run(f, out: Path, runner: Runner, s: Scenario, controller: str, tables) -> RunWindow:
     """Run the evaluation events with `controller` straight into /runs/<controller> of `f`."""
     run = s.evaluation_run()
@@ -144,7 +173,12 @@ def stream_run(f, out: Path, runner: Runner, s: Scenario, controller: str, table
                             record_interval_s=s.simulation.record_interval_effective_s)
     names = list(sim.inv_names)
     writer = RunWriter(f, controller, _columns(names), path=out)
-    sim.run(run.t_end_s, sink=lambda t, inv, v: writer.append(t, _chunk_columns(names, inv)))
+    with _interrupts_between_writes() as check:
+        def sink(t, inv, v):
+            writer.append(t, _chunk_columns(names, inv))
+            check()
+
+        sim.run(run.t_end_s, sink=sink)
     sim.finish()
     writer.close({"wall_s": sim.wall_s})
     return RunWindow(writer.group)
