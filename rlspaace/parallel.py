@@ -29,7 +29,7 @@ from typing import Iterator
 
 import numpy as np
 
-from rlspaace.errors import ClusterError, DivergenceError, UserError
+from rlspaace.errors import ClusterError, UserError
 from rlspaace.rl.merge import PackedDeltas, copy_tables, pack_deltas, same_shapes, unpack_deltas
 from rlspaace.rl.trainer import backup_spec, merge_round, play_episode
 
@@ -147,9 +147,9 @@ class DaskRounds:
             futures = [actor.play(None if update else tables, last[2] if update else pack_deltas([]), expect, block)
                        for actor, block in zip(self.actors, blocks)]
             results = [f.result() for f in futures]
-        except DivergenceError:
-            raise
-        except Exception as exc:  # a lost worker, scheduler or connection: the round is gone
+        except Exception as exc:
+            if not lost_cluster(exc):
+                raise  # the work's own error (a diverged episode, a bug): not the cluster's
             self.actors, self._last = [], None  # a later call starts afresh from whole tables
             raise ClusterError(f"the Dask cluster failed during the round of episodes {jobs[0][0]}-{jobs[-1][0]} "
                                f"({type(exc).__name__}: {exc})") from exc
@@ -175,6 +175,19 @@ def round_size_note(round_episodes: int, workers: int | None) -> str | None:
             f"{round_episodes / workers:g} per round, too few for the per-round exchange to pay off: "
             f"parallel training may run slower than one process. training.round_episodes >= "
             f"{MIN_EPISODES_PER_WORKER * workers} gains (it changes the result; docs/scaling.md)")
+
+
+def lost_cluster(exc: BaseException) -> bool:
+    """True for what Dask raises when a worker, the scheduler or a connection went away:
+    connection and time-out errors (OSError, TimeoutError), cancelled futures, a task whose
+    workers kept dying (KilledWorker), a call to an actor whose worker is gone. An exception
+    raised by the work itself comes back as itself (a DivergenceError, a bug) and is not."""
+    import concurrent.futures
+
+    distributed = _distributed()
+    if isinstance(exc, (OSError, TimeoutError, concurrent.futures.CancelledError, distributed.KilledWorker)):
+        return True
+    return isinstance(exc, RuntimeError) and "Worker holding Actor was lost" in str(exc)
 
 
 def _distributed():

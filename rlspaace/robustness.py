@@ -18,7 +18,7 @@ import numpy as np
 
 from rlspaace import api, provenance, store, table_fit
 from rlspaace.build import controller_rows
-from rlspaace.errors import ClusterError, DivergenceError, UserError
+from rlspaace.errors import ClusterError, UserError
 from rlspaace.runner import TrainingEpisodes, comparable_peak
 from rlspaace.scenario.schema import Scenario
 
@@ -94,13 +94,16 @@ def train_seeds(s: Scenario, seeds: list[int], *, results_dir: Path, max_episode
             progress=(lambda info, _k=seed: progress(_k, info)) if progress is not None else None)]
     futures = [client.submit(train_seed, s, seed, results_dir=results_dir, max_episodes=max_episodes, pure=False)
                for seed in seeds]
+    from rlspaace import parallel
+
     rows = []
     for i, (seed, fut) in enumerate(zip(seeds, futures)):  # gathered in seed order; they run side by side
         try:
             rows += fut.result()
-        except (UserError, DivergenceError):
-            raise
-        except Exception as exc:  # a lost worker or scheduler: the seeds before it are whole on disk
+        except Exception as exc:
+            if not parallel.lost_cluster(exc):
+                raise  # the seed's own error (bad input, divergence, a bug)
+            # the seeds before it are whole on disk
             raise ClusterError(f"seed {seed}: the Dask cluster failed ({type(exc).__name__}: {exc}); seeds "
                                f"{seeds[:i] or 'none'} finished (their files under seeds/<seed>/ are whole)") from exc
         if progress is not None:

@@ -144,8 +144,8 @@ def check_streaming(s: Scenario, out: Path, n_runs: int, controllers=()) -> None
 def _interrupts_between_writes() -> Iterator[Callable[[], None]]:
     """Ctrl-C / SIGTERM noted while a run streams, raised as KeyboardInterrupt only by the
     returned check, which the sink calls after each chunk is written: never inside an HDF5
-    call. (A streamed simulate once ignored Ctrl-C for 30 s in CI; an exception cutting an
-    HDF5 write is the likely cause.) Outside the main thread signals cannot be handled, and
+    call. (A streamed simulate once ignored Ctrl-C for 30 s in a full test run; an exception
+    cutting an HDF5 write is suspected, not reproduced.) Outside the main thread signals cannot be handled, and
     the check does nothing."""
     if threading.current_thread() is not threading.main_thread():
         yield lambda: None

@@ -122,7 +122,7 @@ def test_resident_tables_refuse_to_play_on_a_copy_unlike_the_driver(client, scen
 
 def test_digest_sees_bits_not_float_sums():
     """Equal bits give equal digests whatever the alignment; one ulp of Q changes it."""
-    t = copy_tables(api_tables_example())
+    t = copy_tables(random_q_tables())
     buf = np.empty(t.q.nbytes + 8, dtype=np.uint8)[1:1 + t.q.nbytes].view(np.float64).reshape(t.q.shape)
     buf[...] = t.q  # an unaligned copy, as Dask may unpickle one
     u = copy_tables(t)
@@ -133,7 +133,7 @@ def test_digest_sees_bits_not_float_sums():
     assert parallel.digest(u) != parallel.digest(t)
 
 
-def api_tables_example():
+def random_q_tables():
     from rlspaace.rl.tables import AgentTables
 
     t = AgentTables.allocate(1, 30, 4, pool_capacity=16)
@@ -203,6 +203,19 @@ def test_backup_sweeps_change_the_tables_and_stay_exact_on_workers(client, scena
     mr.n_workers = 2
     got, _, _ = api.train_tables(swept, max_episodes=N_EPISODES, map_round=mr)
     assert arrays_equal(got, local)
+
+
+def test_lost_cluster_tells_dask_failures_from_the_work_own_errors():
+    import distributed
+    from distributed.comm.core import CommClosedError
+    from rlspaace.errors import DivergenceError
+
+    for exc in (RuntimeError("Worker holding Actor was lost.  Status: error"), CommClosedError("in: closed"),
+                OSError("Timed out trying to connect"), TimeoutError(), distributed.KilledWorker("k", None, 3)):
+        assert parallel.lost_cluster(exc), exc
+    for exc in (DivergenceError("training episode 3 (increase): diverged at t = 0.01 s"), ValueError("bug"),
+                RuntimeError("resident tables differ from the driver's: ...")):
+        assert not parallel.lost_cluster(exc), exc
 
 
 def test_another_seed_gives_other_tables(scenario, reference):
