@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 # (rlspaace/__init__.py); set RLSPAACE_NUMBA_CACHE to move it
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test bench reproduce clean
+.PHONY: setup run test lint bench reproduce clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -23,6 +23,11 @@ run: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+# ruff: lint rules and format check (pyproject [tool.ruff])
+lint: $(STAMP)
+	$(BIN)/ruff check rlspaace tests bench
+	$(BIN)/ruff format --check rlspaace tests bench
 
 # DPsim (the side-by-side reference) goes into this venv only through the `bench` extra
 bench: $(STAMP)

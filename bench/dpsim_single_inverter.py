@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """DPsim 1.4 reference for the `single-inverter` benchmark (issue 2, target (a)).
 
-The same circuit as `rlspaace.bench.single_inverter_plant`, built in DPsim's EMT domain:
+The same circuit as `rlspaace.studies.bench.single_inverter_plant`, built in DPsim's EMT domain:
 
     slack 12.47 kV --[source Z, 500 MVA, R/X 0.1]-- n1 --[1 km pi-line]-- n2 (PCC)
         n2: AvVoltageSourceInverterDQ (averaged GFL VSI, Rf-Lf-Cf-Rc filter,
@@ -47,7 +47,7 @@ import time
 
 NAME = "dpsim-single-inverter"
 
-# ---- circuit data (SI), matching rlspaace.bench.single_inverter_plant -------------------
+# ---- circuit data (SI), matching rlspaace.studies.bench.single_inverter_plant -------------------
 F_HZ = 60.0
 OMEGA = 2.0 * math.pi * F_HZ
 V_MV = 12.47e3  # line-to-line RMS, slack and PCC

@@ -57,11 +57,11 @@ def _trace_hashes(trace) -> dict:
 
 def compute() -> dict:
     """Fingerprint: traces of baseline, spaace, rl-spaace (30-episode tables) and the tables."""
-    from rlspaace.api import trainer_settings
-    from rlspaace.build import controller_rows, new_tables
+    from rlspaace.sim.library import trainer_settings
+    from rlspaace.sim.build import controller_rows, new_tables
     from rlspaace.engine.simulate import Simulation
     from rlspaace.rl.trainer import train
-    from rlspaace.runner import Runner, TrainingEpisodes
+    from rlspaace.sim.runner import Runner, TrainingEpisodes
     from rlspaace.scenario.load import load_scenario
 
     s = load_scenario(SCENARIO)

@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from rlspaace import cli, store
+from rlspaace import store
+from rlspaace.cli import commands as cli
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE1_TEXT = (ROOT / "scenarios" / "case1.yaml").read_text()

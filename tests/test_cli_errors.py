@@ -9,8 +9,10 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from rlspaace import cli, provenance, store
-from rlspaace.report_table import format_json, format_table
+from rlspaace import store
+from rlspaace.cli import commands as cli
+from rlspaace.store import provenance
+from rlspaace.report.tables import format_json, format_table
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE1 = ROOT / "scenarios" / "case1.yaml"
@@ -41,7 +43,7 @@ def fake_workflows(monkeypatch, tmp_path):
         progress({"episode": 1, "epsilon": 0.3, "return": -12.5, "n_changed": 40})
         out = Path(results_dir) / scenario.name / "training.h5"
         # a real (empty) training file: last_scenario may only name a complete one; the pointer
-        # is the library's to write, as rlspaace.training_run does
+        # is the library's to write, as rlspaace.workflows.training does
         out = store.save_results(out, provenance=provenance.from_scenario(scenario, command="train"),
                                  kind="training")
         store.write_last_scenario(results_dir, scenario_path=scenario.source_path, scenario_name=scenario.name,
@@ -159,13 +161,13 @@ def test_a_bug_exits_1_with_traceback(fake_workflows, tmp_path):
 def test_exit_codes_in_a_real_process(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: [unclosed\n")
-    proc = subprocess.run([sys.executable, "-m", "rlspaace.cli", "validate", str(bad)],
+    proc = subprocess.run([sys.executable, "-m", "rlspaace.cli.commands", "validate", str(bad)],
                           capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.startswith("error: ") and str(bad) in proc.stderr
     assert "line 1" in proc.stderr or "line 2" in proc.stderr
     assert "Traceback" not in proc.stderr
-    ok = subprocess.run([sys.executable, "-m", "rlspaace.cli", "validate", str(CASE1)],
+    ok = subprocess.run([sys.executable, "-m", "rlspaace.cli.commands", "validate", str(CASE1)],
                         capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert ok.returncode == 0
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from rlspaace.metrics import event_metrics, paradigm_for
+from rlspaace.analysis.metrics import event_metrics, paradigm_for
 
 DT = 1e-6
 T_EV = 0.01

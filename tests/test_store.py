@@ -9,7 +9,8 @@ import h5py
 import numpy as np
 import pytest
 
-from rlspaace import provenance, store
+from rlspaace import store
+from rlspaace.store import provenance
 from rlspaace.errors import UserError
 from rlspaace.store import AgentRecord, RunRecord, Signal, SparseTransitions
 

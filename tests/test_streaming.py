@@ -18,9 +18,12 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from rlspaace import api, cli, store, streaming, workflows
+from rlspaace import store, workflows
+from rlspaace.sim import library as api
+from rlspaace.cli import commands as cli
+from rlspaace.workflows import streaming
 from rlspaace.engine.simulate import MEMORY_LIMIT_ENV, MemoryLimitError
-from rlspaace.runner import Runner
+from rlspaace.sim.runner import Runner
 from rlspaace.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -134,7 +137,7 @@ def test_ctrl_c_during_a_streamed_simulate_leaves_no_result_file(tmp_path):
     f = _variant(tmp_path, "long.yaml", ("t_end_s: 0.3", "t_end_s: 200.0\n  metric_window_s: 0.05"))
     out = tmp_path / "out" / "sim.h5"
     env = dict(os.environ, **{MEMORY_LIMIT_ENV: "0.01"})
-    proc = subprocess.Popen([sys.executable, "-m", "rlspaace.cli", "simulate", str(f), "-o", str(out),
+    proc = subprocess.Popen([sys.executable, "-m", "rlspaace.cli.commands", "simulate", str(f), "-o", str(out),
                              "--results-dir", str(tmp_path / "results")], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
     deadline = time.monotonic() + 60.0

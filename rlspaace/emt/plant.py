@@ -1,6 +1,6 @@
 """Build the numba arrays of a plant and its steady-state initial condition.
 
-`build_plant` turns an element table (rlspaace.network.assemble) and inverter settings
+`build_plant` turns an element table (rlspaace.emt.assemble) and inverter settings
 into the `Net` tuple the kernel reads (nodes renumbered by a block minimum-degree order
 so the LU has no fill on a radial network) and `Plant.initial_state()` gives a `State` in
 exact discrete steady state (rlspaace.emt.steady_state).
@@ -20,7 +20,7 @@ from rlspaace.emt.sparse_lu import minimum_degree_order, symbolic
 from rlspaace.emt.steady_state import balanced, element_admittances, positive_sequence, solve_phasors
 from rlspaace.emt.steady_state import LimitCheck, SteadyPhasors, limit_checks
 from rlspaace.errors import NetworkError, UserError
-from rlspaace.network.assemble import Assembly, InverterSite
+from rlspaace.emt.assemble import Assembly, InverterSite
 
 TRACKED = ("i_d", "i_q", "v_d", "v_q")
 
@@ -376,7 +376,7 @@ class Plant:
         """
         if name not in self.asm.faults:
             raise UserError(f"set_fault: {name!r} is not a switched fault; faults: {sorted(self.asm.faults)}")
-        from rlspaace.network.assemble import FaultShunt, fault_conductance, normalise_phases
+        from rlspaace.emt.assemble import FaultShunt, fault_conductance, normalise_phases
 
         g = fault_conductance(fault_type, phases, resistance_ohm, who=f"fault {name}")
         e = self.asm.element_of[name]
@@ -400,7 +400,7 @@ class Plant:
         if name not in self.asm.switched_loads:
             raise UserError(f"set_switched_load: {name!r} is not a switched load; "
                             f"loads: {sorted(self.asm.switched_loads)}")
-        from rlspaace.network.assemble import load_admittance_parts
+        from rlspaace.emt.assemble import load_admittance_parts
 
         parts = self.asm.switched_loads[name]
         who = f"switched load {name}"

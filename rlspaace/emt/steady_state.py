@@ -8,7 +8,7 @@ the network data, and knows nothing of this table.)
 
 `SteadyPhasors` holds such a solution; `LimitCheck` compares one inverter quantity at the
 start with the limit its primary control enforces (one wording for Plant.initial_state's
-refusal and rlspaace.operating_point's verdict).
+refusal and rlspaace.analysis.operating_point's verdict).
 """
 
 from __future__ import annotations

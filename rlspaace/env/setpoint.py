@@ -1,7 +1,7 @@
 """Gymnasium environment of one supervised inverter's supplementary controller.
 
 Each step is one communication interval of the scenario's compiled plant (the same
-plant, classifier and reward as RL-SPAACE's training, rlspaace.runner): the agent's m
+plant, classifier and reward as RL-SPAACE's training, rlspaace.sim.runner): the agent's m
 reaches the plant through the external controller kind (slots.KIND_EXTERNAL), which
 classifies the decision and rewards it (eq. 2) in the kernel exactly as RL-SPAACE does.
 
@@ -29,8 +29,8 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from rlspaace.build import controller_rows
-from rlspaace.runner import Runner
+from rlspaace.sim.build import controller_rows
+from rlspaace.sim.runner import Runner
 from rlspaace.scenario.runs import EpisodeSampler, Run
 from rlspaace.scenario.schema import PARADIGMS, Scenario
 from rlspaace.slots import (KIND_BASELINE, KIND_EXTERNAL, P_KIND, REASON_SETTLED, REASON_VIOLATION, ST_ACTIVE,

@@ -9,7 +9,7 @@ p and q times the rating (W, var); omega (rad/s), m and sat as recorded. Samples
 16-bit integers with value = a * sample + b (a = (max - min) / 65534, b = (max + min) / 2),
 so each channel is exact to a / 2. Time stamps are in microseconds from the first sample;
 the trigger (event) instant is the scenario's first event. The bases come from the
-result's own scenario (its provenance), rebuilt with rlspaace.build.
+result's own scenario (its provenance), rebuilt with rlspaace.sim.build.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from rlspaace import store
-from rlspaace.build import build_plant
+from rlspaace.sim.build import build_plant
 from rlspaace.emt import inverter_control as ic
 from rlspaace.errors import UserError
 from rlspaace.scenario.load import parse_scenario

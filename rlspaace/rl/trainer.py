@@ -12,7 +12,7 @@ st row, and returns EpisodeStats.from_state(st). The trainer guarantees, before 
 
     sample_event(rng) -> event_sample      (the scenario's training distribution)
 
-Parallel training (rlspaace.parallel) supplies `map_round`: the round structure below makes
+Parallel training (rlspaace.workflows.parallel) supplies `map_round`: the round structure below makes
 the tables independent of how many processes played the episodes.
 
 `TransientsEnded` is the trainer's early-stop rule for an episode: the closed loop runs in

@@ -1,6 +1,6 @@
 """Supplementary controller settings: SPAACE (paper eq. 4) and RL-SPAACE (eq. 1-3).
 
-These models are the one source of every controller default; rlspaace.build turns them
+These models are the one source of every controller default; rlspaace.sim.build turns them
 into the slot rows of rlspaace.slots.
 """
 

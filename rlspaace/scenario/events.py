@@ -8,7 +8,7 @@ Every event kind is one model that
 Every training distribution is one model whose `sample(rng, ctx)` draws concrete events from
 the one seeded generator. A training episode and an evaluation run are then the same thing,
 a `Run` (rlspaace.scenario.runs) of concrete events, run and scored by one path
-(rlspaace.runner).
+(rlspaace.sim.runner).
 
 Adding an event kind: write its model here (fields with units, `display_name`,
 `paradigm`, `translate`), add it to `Event` and `EVENT_MODELS`; a training distribution the
@@ -181,7 +181,7 @@ class LoadEnergisation(_Event):
         return ("load", self.bus, int(np.sign(self.q_mvar)))
 
     def shunt(self, name: str):
-        from rlspaace.network.assemble import SwitchedLoad
+        from rlspaace.emt.assemble import SwitchedLoad
 
         return SwitchedLoad(name, self.bus, self.p_mw, self.q_mvar)
 
@@ -243,7 +243,7 @@ class Fault(_Event):
         return ("fault", self.bus)
 
     def shunt(self, name: str):
-        from rlspaace.network.assemble import FaultShunt
+        from rlspaace.emt.assemble import FaultShunt
 
         return FaultShunt(name, self.bus, self.fault_type, self.faulted_phases, self.resistance_ohm)
 

@@ -1,5 +1,5 @@
 """A run: concrete events, initial set points and an end time. Evaluation and training
-episodes are both runs; rlspaace.runner builds, simulates and scores them by one path."""
+episodes are both runs; rlspaace.sim.runner builds, simulates and scores them by one path."""
 
 from __future__ import annotations
 

@@ -20,7 +20,7 @@ import h5py
 import numpy as np
 
 from rlspaace.errors import DivergenceError
-from rlspaace.provenance import REQUIRED_ATTRS
+from rlspaace.store.provenance import REQUIRED_ATTRS
 from rlspaace.store.atomic import atomic_path
 from rlspaace.store.errors import ResultFileError
 

@@ -72,7 +72,7 @@ def simulation_file(results_dir: str | Path, scenario_name: str, controller: str
     return scenario_dir(results_dir, scenario_name) / f"simulate-{controller}.h5"
 
 
-#: the deep-RL agents `rlspaace train --agent` knows (rlspaace.deep)
+#: the deep-RL agents `rlspaace train --agent` knows (rlspaace.workflows.deep)
 DEEP_AGENTS = ("dqn", "ppo")
 
 

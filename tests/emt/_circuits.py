@@ -7,7 +7,7 @@ import numpy as np
 from rlspaace.emt.elements import ElementTable
 from rlspaace.emt.plant import Plant
 from rlspaace.engine.simulate import Simulation
-from rlspaace.network.assemble import Assembly
+from rlspaace.emt.assemble import Assembly
 
 EYE = np.eye(3)
 

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from rlspaace import slots as L
-from rlspaace.build import controller_rows, new_tables
+from rlspaace.sim.build import controller_rows, new_tables
 from rlspaace.emt import inverter_control as ic
 from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
 from rlspaace.engine import loop as K
 from rlspaace.engine.simulate import SIGNAL_UNITS, SIGNALS, SetpointEvent, Simulation, SwitchEvent
-from rlspaace.runner import TrainingEpisodes
-from rlspaace.network.assemble import InverterSite, SwitchedLoad, assemble
+from rlspaace.sim.runner import TrainingEpisodes
+from rlspaace.emt.assemble import InverterSite, SwitchedLoad, assemble
 from rlspaace.network.cigre_mv_na import CABLE
 from rlspaace.network.data import Bus, GridSource, Line, NetworkData
 from rlspaace.rl.trainer import TransientsEnded

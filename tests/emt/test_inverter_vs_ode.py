@@ -23,7 +23,7 @@ import pytest
 
 from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
 from rlspaace.engine.simulate import SetpointEvent, Simulation
-from rlspaace.network.assemble import SWITCH_R_ON_OHM, InverterSite, assemble
+from rlspaace.emt.assemble import SWITCH_R_ON_OHM, InverterSite, assemble
 from rlspaace.network.data import Bus, GridSource, NetworkData
 from tests.reference import inverter_ode as ode
 from tests.reference.phasor import grid_emf, grid_z

@@ -1,4 +1,4 @@
-"""The initial operating point (rlspaace.operating_point) against independent references.
+"""The initial operating point (rlspaace.analysis.operating_point) against independent references.
 
 * Bus voltages: the phasor nodal solution tests/reference/phasor.py of the same
   NetworkData, each inverter modelled there by its own means: its step-up transformer as a
@@ -22,12 +22,12 @@ import math
 import numpy as np
 import pytest
 
-from rlspaace.build import build_plant, network_of
+from rlspaace.sim.build import build_plant, network_of
 from rlspaace.engine.simulate import Simulation
 from rlspaace.errors import UserError
-from rlspaace.network.assemble import SWITCH_R_ON_OHM
+from rlspaace.emt.assemble import SWITCH_R_ON_OHM
 from rlspaace.network.data import Bus, Transformer
-from rlspaace.operating_point import (LIMIT_MARGIN, PCC_BAND_PU, as_dict, check_start, feasibility, format_text,
+from rlspaace.analysis.operating_point import (LIMIT_MARGIN, PCC_BAND_PU, as_dict, check_start, feasibility, format_text,
                                       operating_point, verdict)
 from rlspaace.scenario.load import load_scenario
 from tests.emt._circuits import with_breaker_in_source

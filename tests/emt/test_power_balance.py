@@ -17,7 +17,7 @@ import numpy as np
 from rlspaace.emt.elements import KIND_G, KIND_RL
 from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
 from rlspaace.engine.simulate import Simulation
-from rlspaace.network.assemble import InverterSite, assemble
+from rlspaace.emt.assemble import InverterSite, assemble
 from rlspaace.network.cigre_mv_na import IBR_SITES, cigre_mv_na
 
 DT = 1e-5

@@ -11,7 +11,7 @@ from rlspaace.emt.elements import ElementTable
 from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
 from rlspaace.engine.simulate import SetpointEvent, Simulation
 from rlspaace.errors import DivergenceError, NetworkError, UserError
-from rlspaace.network.assemble import Assembly, InverterSite, assemble
+from rlspaace.emt.assemble import Assembly, InverterSite, assemble
 from rlspaace.network.cigre_mv_na import IBR_SITES, cigre_mv_na
 
 DT = 1e-5

@@ -8,7 +8,7 @@ import sys
 import pytest
 from typer.testing import CliRunner
 
-from rlspaace.cli import app
+from rlspaace.cli.commands import app
 from tests.env.test_setpoint_env import CASE1
 
 

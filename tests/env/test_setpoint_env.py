@@ -10,8 +10,8 @@ from gymnasium.utils.env_checker import check_env
 
 import rlspaace.env  # noqa: F401
 import rlspaace.slots
-from rlspaace.build import controller_rows
-from rlspaace.runner import Runner
+from rlspaace.sim.build import controller_rows
+from rlspaace.sim.runner import Runner
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 CASE1 = str(ROOT / "scenarios" / "case1.yaml")
@@ -127,8 +127,8 @@ def test_run_policy_driven_by_the_exported_greedy_tables_reproduces_rl_spaace(tm
     greedy policy (rlspaace.export.policy) through run_policy gives RL-SPAACE's trace."""
     from typer.testing import CliRunner
 
-    from rlspaace import api
-    from rlspaace.cli import app
+    from rlspaace.sim import library as api
+    from rlspaace.cli.commands import app
     from rlspaace.env import run_policy
     from rlspaace.export.policy import read_policies
     from rlspaace.scenario.load import load_scenario

@@ -5,7 +5,7 @@ import pathlib
 import pytest
 from typer.testing import CliRunner
 
-from rlspaace.cli import app
+from rlspaace.cli.commands import app
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 CASE1 = ROOT / "scenarios" / "case1.yaml"

@@ -9,7 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from rlspaace import store
-from rlspaace.cli import app
+from rlspaace.cli.commands import app
 from rlspaace.scenario.load import load_scenario
 
 comtrade = pytest.importorskip("comtrade")

@@ -13,7 +13,7 @@ import pytest
 from typer.testing import CliRunner
 
 from rlspaace import store
-from rlspaace.cli import app
+from rlspaace.cli.commands import app
 from rlspaace.export.policy import read_policies
 from rlspaace.rl.model import decision_matrix
 

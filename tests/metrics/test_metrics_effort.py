@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from rlspaace.metrics import event_metrics
+from rlspaace.analysis.metrics import event_metrics
 
 T_COMM = 1e-4
 DT = 1e-5  # recorded every EMT step: ten samples per decision

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from rlspaace.metrics import EventMetrics, event_metrics
+from rlspaace.analysis.metrics import EventMetrics, event_metrics
 
 H = 1e-3
 K_EV = 2

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from rlspaace.metrics import event_metrics
+from rlspaace.analysis.metrics import event_metrics
 
 A, TAU, F = 0.8, 2e-3, 200.0  # e(t) = A exp(-t/tau) cos(2 pi f t) after the event
 T_EV, WINDOW = 0.01, 0.04  # the window holds 20 tau: the tail beyond it is exp(-40), negligible

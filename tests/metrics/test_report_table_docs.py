@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlspaace.metrics import FIELD_UNITS, EventMetrics, event_metrics
-from rlspaace.report_table import COLUMNS, ROW_HEADERS, format_json, format_table
+from rlspaace.analysis.metrics import FIELD_UNITS, EventMetrics, event_metrics
+from rlspaace.report.tables import COLUMNS, ROW_HEADERS, format_json, format_table
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "metrics.md"
 

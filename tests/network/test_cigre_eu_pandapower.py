@@ -32,7 +32,7 @@ import pytest
 
 from rlspaace.emt.plant import Plant
 from rlspaace.engine.simulate import Simulation
-from rlspaace.network.assemble import SWITCH_R_ON_OHM, assemble
+from rlspaace.emt.assemble import SWITCH_R_ON_OHM, assemble
 from rlspaace.network.cigre_mv_eu import cigre_mv_eu
 from tests.network._waves import phasors, positive_sequence
 from tests.reference.phasor import solve_network

@@ -16,7 +16,7 @@ import pytest
 
 from rlspaace.emt.plant import Plant
 from rlspaace.emt.steady_state import balanced, element_admittances, solve_phasors
-from rlspaace.network.assemble import SWITCH_R_ON_OHM, FaultShunt, assemble
+from rlspaace.emt.assemble import SWITCH_R_ON_OHM, FaultShunt, assemble
 from rlspaace.network.registry import NETWORKS, get_network
 from tests.network._waves import positive_sequence
 

@@ -21,7 +21,7 @@ import pytest
 from rlspaace.emt.plant import Plant
 from rlspaace.engine.simulate import Simulation, SwitchEvent
 from rlspaace.errors import NetworkError, UserError
-from rlspaace.network.assemble import SWITCH_R_ON_OHM, FaultShunt, SwitchedLoad, assemble, fault_conductance
+from rlspaace.emt.assemble import SWITCH_R_ON_OHM, FaultShunt, SwitchedLoad, assemble, fault_conductance
 from rlspaace.network.data import Bus, GridSource, Line, LineType, NetworkData
 from tests.network._waves import A_OP, phasors
 

@@ -2,7 +2,7 @@
 integrated with scipy's `solve_ivp`: the independent reference for the EMT inverter.
 
 Written from the documented control law (rlspaace/emt/inverter_control.py docstrings) and
-the circuit, WITHOUT importing rlspaace.emt or rlspaace.network.assemble. Conventions:
+the circuit, WITHOUT importing rlspaace.emt or rlspaace.emt.assemble. Conventions:
 SI inside, abc instantaneous quantities, peak phasors with cosine reference; the control
 works in per unit of the inverter base (peak phase voltage V_b = V_LL sqrt(2/3), peak
 current I_b = sqrt(2) S / (sqrt(3) V_LL), Z_b = V_LL^2 / S).

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 jsonschema = pytest.importorskip("jsonschema")
 
-from rlspaace.cli import app  # noqa: E402
+from rlspaace.cli.commands import app  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 FILES = sorted((ROOT / "scenarios").glob("*.yaml")) + sorted((ROOT / "scenarios" / "examples").glob("*.yaml"))

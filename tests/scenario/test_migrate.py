@@ -3,7 +3,7 @@
 import pytest
 from typer.testing import CliRunner
 
-from rlspaace.cli import app
+from rlspaace.cli.commands import app
 from rlspaace.errors import ScenarioError
 from rlspaace.scenario import load_scenario, parse_scenario
 from rlspaace.scenario.migrate import migrate_text

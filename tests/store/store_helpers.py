@@ -14,7 +14,8 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 os.environ.setdefault("RLSPAACE_NUMBA_CACHE", os.path.join(ROOT, ".numba_cache"))
 
-from rlspaace import provenance, store  # noqa: E402
+from rlspaace import store  # noqa: E402
+from rlspaace.store import provenance
 from rlspaace.slots import ERR_NONE, PARADIGM_NAMES  # noqa: E402
 from rlspaace.rl.model import backup, record_transition  # noqa: E402
 from rlspaace.rl.tables import AgentTables  # noqa: E402

@@ -4,10 +4,11 @@ and settle band drawn, shared y limits, zoom to the event, trained paradigms onl
 import numpy as np
 import pytest
 
-from rlspaace import plots, store
+from rlspaace import store
+from rlspaace.report import plots
 from rlspaace.errors import UserError
-from rlspaace.metrics import event_metrics
-from rlspaace.runner import METRIC_SETTLE_BAND
+from rlspaace.analysis.metrics import event_metrics
+from rlspaace.sim.runner import METRIC_SETTLE_BAND
 
 DT = 1e-4
 

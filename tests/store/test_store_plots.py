@@ -6,8 +6,9 @@ import pytest
 from store_helpers import prov
 from typer.testing import CliRunner
 
-from rlspaace import plots, store
-from rlspaace.cli import app
+from rlspaace import store
+from rlspaace.report import plots
+from rlspaace.cli.commands import app
 
 
 def test_plot_of_a_foreign_or_empty_hdf5_file_is_the_store_error(tmp_path):

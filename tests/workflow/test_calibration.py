@@ -5,7 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlspaace import api, workflows
+from rlspaace import workflows
+from rlspaace.sim import library as api
 from rlspaace.emt.inverter_control import S_VFF_D, S_VD
 from rlspaace.scenario.load import load_scenario, parse_scenario
 
@@ -38,7 +39,7 @@ def test_unfiltered_feedforward_cancels_the_load_step():
 
 def test_filtered_feedforward_starts_in_steady_state():
     s = load_scenario(SCENARIOS / "case3.yaml")
-    from rlspaace.build import build_plant
+    from rlspaace.sim.build import build_plant
     from rlspaace.engine.simulate import Simulation
 
     plant = build_plant(s)

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from rlspaace import api, store, workflows
-from rlspaace.cli import app
+from rlspaace import store, workflows
+from rlspaace.sim import library as api
+from rlspaace.cli.commands import app
 from rlspaace.scenario.load import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]

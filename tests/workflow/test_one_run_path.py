@@ -5,8 +5,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rlspaace import api, runner as R
-from rlspaace.build import controller_rows
+from rlspaace.sim import library as api
+from rlspaace.sim import runner as R
+from rlspaace.sim.build import controller_rows
 from rlspaace.rl.tables import AgentTables
 from rlspaace.scenario.load import load_scenario
 

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from rlspaace.reproduce import reproduce
+from rlspaace.studies.reproduce import reproduce
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -22,6 +22,6 @@ def test_reproduce_writes_report_with_paper_figures_bound_and_figures(tmp_path):
 
 
 def test_the_cluster_start_order_names_every_case_once():
-    from rlspaace.reproduce import CASES, LONGEST_FIRST
+    from rlspaace.studies.reproduce import CASES, LONGEST_FIRST
 
     assert sorted(LONGEST_FIRST) == sorted(CASES) and len(set(LONGEST_FIRST)) == len(CASES)

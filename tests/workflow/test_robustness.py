@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from rlspaace import robustness as R
+from rlspaace.studies import seeds as R
 from rlspaace import store, workflows
-from rlspaace.cli import app
+from rlspaace.cli.commands import app
 from rlspaace.scenario.load import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -114,7 +114,7 @@ def test_spaace_tuned_per_paradigm_and_not_tuned_says_how(tmp_path):
 
 def test_compiling_once_is_said_on_a_cold_cache(tmp_path, monkeypatch):
     import rlspaace
-    from rlspaace import cli
+    from rlspaace.cli import commands as cli
 
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cold"))
     assert rlspaace.numba_cache_cold()

@@ -14,7 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlspaace import api, parallel, store, training_run
+from rlspaace import store
+from rlspaace.sim import library as api
+from rlspaace.workflows import parallel
+from rlspaace.workflows import training as training_run
 from rlspaace.errors import Interrupted
 from rlspaace.rl.merge import EpisodeDelta, copy_tables, merge_delta
 from rlspaace.scenario.load import load_scenario
@@ -63,8 +66,8 @@ def reference(scenario):
 def test_merged_episode_statistics_equal_the_episode_own(scenario):
     """One episode's delta merged into its start tables gives its own counts and pool, exactly."""
     from rlspaace.rl.trainer import play_episode
-    from rlspaace.runner import TrainingEpisodes
-    from rlspaace.build import new_tables
+    from rlspaace.sim.runner import TrainingEpisodes
+    from rlspaace.sim.build import new_tables
 
     ep = TrainingEpisodes(scenario)
     start = new_tables(scenario)
@@ -154,7 +157,7 @@ def test_round_size_note_when_local_workers_get_too_few_episodes(scenario):
 
 
 def test_extra_seeds_on_the_cluster_give_the_files_and_rows_of_one_process(client, scenario, tmp_path):
-    from rlspaace import robustness
+    from rlspaace.studies import seeds as robustness
 
     seeds = [7, 8]
     local = robustness.train_seeds(scenario, seeds, results_dir=tmp_path / "one", max_episodes=4)
@@ -170,7 +173,7 @@ def test_extra_seeds_on_the_cluster_give_the_files_and_rows_of_one_process(clien
 
 
 def test_a_seed_task_lost_with_its_worker_is_a_cluster_error_naming_the_finished_seeds(scenario, tmp_path):
-    from rlspaace import robustness
+    from rlspaace.studies import seeds as robustness
     from rlspaace.errors import ClusterError
 
     class Done:
@@ -281,7 +284,7 @@ def test_resume_refuses_other_settings_and_missing_checkpoint(tmp_path, scenario
 
 
 def _cli(*args):
-    return [sys.executable, "-m", "rlspaace.cli", *map(str, args)]
+    return [sys.executable, "-m", "rlspaace.cli.commands", *map(str, args)]
 
 
 def test_sigterm_then_sigkill_of_a_real_train_process(tmp_path):
@@ -339,7 +342,7 @@ def test_library_train_writes_last_scenario(tmp_path, scenario):
 def test_workers_and_scheduler_together_is_exit_2(tmp_path):
     from typer.testing import CliRunner
 
-    from rlspaace.cli import app
+    from rlspaace.cli.commands import app
 
     r = CliRunner().invoke(app, ["train", str(CASE1), "--results-dir", str(tmp_path), "--workers", "2",
                                  "--scheduler", "tcp://127.0.0.1:1"])

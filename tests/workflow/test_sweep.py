@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from rlspaace import store
-from rlspaace import sweep as S
+from rlspaace.studies import sweep as S
 from rlspaace.errors import Interrupted, UserError
 from rlspaace.scenario.load import load_scenario
 

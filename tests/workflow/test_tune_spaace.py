@@ -3,7 +3,8 @@
 import json
 from pathlib import Path
 
-from rlspaace import api, workflows
+from rlspaace import workflows
+from rlspaace.sim import library as api
 from rlspaace.scenario.load import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"

@@ -46,7 +46,7 @@ def scenario_key(s) -> str:
 
 def training_episodes(s):
     """This process's TrainingEpisodes of `s` (built on first use, then reused)."""
-    from rlspaace.runner import TrainingEpisodes
+    from rlspaace.sim.runner import TrainingEpisodes
 
     key = scenario_key(s)
     if key not in _EPISODES:
@@ -69,7 +69,7 @@ class ResidentTables:
 
     def __init__(self, s, seed: int, max_decisions: int):
         self.s, self.seed, self.max_decisions = s, int(seed), int(max_decisions)
-        # the trainer's backup_sweeps comes from the same field (rlspaace.api.trainer_settings)
+        # the trainer's backup_sweeps comes from the same field (rlspaace.sim.library.trainer_settings)
         self.sweeps = int(s.training.backup_sweeps)
         self.tables = None
         self.scratch = None

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
-from rlspaace.network.assemble import InverterSite, assemble
+from rlspaace.emt.assemble import InverterSite, assemble
 from rlspaace.rl.tables import AgentTables
 from rlspaace.scenario.schema import PARADIGMS, Scenario
 from rlspaace.slots import DIST_SCALE_FIXED, DIST_SCALE_SETPOINT, SPAACE_KEYWORDS, make_par
@@ -85,7 +85,7 @@ def controller_rows(s: Scenario, controller: str, spaace_override: dict | None =
     if controller not in CONTROLLERS:
         raise ValueError(controller)
     if controller == "spaace-tuned" and not spaace_override:
-        raise ValueError("spaace-tuned needs its tuned setting as spaace_override (rlspaace.spaace_tuning)")
+        raise ValueError("spaace-tuned needs its tuned setting as spaace_override (rlspaace.workflows.tuning)")
     agents = agent_index(s)
     rows = []
     for inv in s.inverters:

@@ -2,7 +2,7 @@
 
 A row is a mapping with at least ``controller``, ``inverter``, ``event``,
 ``peak_excursion_pct``, ``s_e`` and ``settling_time_s``; other keys of
-:class:`rlspaace.metrics.EventMetrics` are shown when present. Every key and column header
+:class:`rlspaace.analysis.metrics.EventMetrics` are shown when present. Every key and column header
 is defined in docs/metrics.md. Rows are ordered by event time (``t_event_s``; rows without
 it last), then inverter, event, and controller (baseline, spaace, rl-spaace, others).
 """

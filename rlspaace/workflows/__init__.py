@@ -1,6 +1,6 @@
 """The workflows the CLI calls: train, evaluate, simulate, tune, bench, plot, reproduce,
-steady-state, migrate (reproduce, which runs these for every case, is rlspaace.reproduce). Each takes a validated Scenario, calls the library (rlspaace.api,
-rlspaace.runner) and writes results through rlspaace.store; the CLI only parses and prints.
+steady-state, migrate (reproduce, which runs these for every case, is rlspaace.studies.reproduce). Each takes a validated Scenario, calls the library (rlspaace.sim.library,
+rlspaace.sim.runner) and writes results through rlspaace.store; the CLI only parses and prints.
 """
 
 from __future__ import annotations
@@ -8,11 +8,15 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from rlspaace import api, preflight, provenance, store, streaming
-from rlspaace.build import CONTROLLERS, build_plant
+from rlspaace import store
+from rlspaace.sim import library as api
+from rlspaace.workflows import preflight
+from rlspaace.store import provenance
+from rlspaace.workflows import streaming
+from rlspaace.sim.build import CONTROLLERS, build_plant
 from rlspaace.engine.simulate import SIGNAL_UNITS, SIGNALS
 from rlspaace.errors import UserError
-from rlspaace.runner import Runner
+from rlspaace.sim.runner import Runner
 from rlspaace.scenario.schema import Scenario
 
 
@@ -21,10 +25,10 @@ def train(s: Scenario, *, results_dir: Path, max_episodes: int | None = None, pr
           workers: int | None = None, scheduler: str | None = None, resume: bool = False) -> Path:
     """Algorithm 1 on the scenario's training distribution; writes the training file.
 
-    Checks before the first episode: rlspaace.preflight. Checkpoints, --resume, Ctrl-C /
-    SIGTERM, the results lock and the last_scenario pointer: rlspaace.training_run.
+    Checks before the first episode: rlspaace.workflows.preflight. Checkpoints, --resume, Ctrl-C /
+    SIGTERM, the results lock and the last_scenario pointer: rlspaace.workflows.training.
     `workers` > 1 or `scheduler`: rounds on Dask."""
-    from rlspaace import training_run
+    from rlspaace.workflows import training as training_run
 
     preflight.check_training(s, results_dir=results_dir, max_episodes=max_episodes)
     return training_run.train(s, results_dir=results_dir, max_episodes=max_episodes, progress=progress,
@@ -57,8 +61,8 @@ def evaluate(s: Scenario, *, results_dir: Path, controllers: list[str], progress
     for c in [c for c in CONTROLLERS if c in controllers]:
         if c == "spaace" and s.controllers.spaace is None:
             continue
-        if c == "spaace-tuned":  # one run per tuned setting its events need (rlspaace.spaace_tuning)
-            from rlspaace.spaace_tuning import tuned_rows
+        if c == "spaace-tuned":  # one run per tuned setting its events need (rlspaace.workflows.tuning)
+            from rlspaace.workflows.tuning import tuned_rows
 
             tuned, traces = tuned_rows(s, results_dir, runner=runner)
             rows.extend(tuned)
@@ -82,14 +86,14 @@ def evaluate(s: Scenario, *, results_dir: Path, controllers: list[str], progress
 
 
 def _deep_traces(s: Scenario, results_dir: Path, runner, progress):
-    """(agent, Trace) of every saved deep-RL policy of the scenario (rlspaace.deep); a saved
+    """(agent, Trace) of every saved deep-RL policy of the scenario (rlspaace.workflows.deep); a saved
     policy without the [deep] extra installed is reported and skipped."""
     paths = {a: store.deep_policy_file(results_dir, s.name, a) for a in store.DEEP_AGENTS}
     present = [a for a, p in paths.items() if p.exists()]
     if not present:
         return
     try:
-        from rlspaace import deep
+        from rlspaace.workflows import deep
         deep._sb3()
     except UserError as exc:
         if progress is not None:
@@ -103,8 +107,8 @@ def _deep_traces(s: Scenario, results_dir: Path, runner, progress):
 
 
 def train_deep(s: Scenario, *, agent: str, results_dir: Path, timesteps: int | None = None, progress=None) -> Path:
-    """`rlspaace train --agent dqn|ppo`: an SB3 agent on rlspaace/Setpoint-v0 (rlspaace.deep)."""
-    from rlspaace import deep
+    """`rlspaace train --agent dqn|ppo`: an SB3 agent on rlspaace/Setpoint-v0 (rlspaace.workflows.deep)."""
+    from rlspaace.workflows import deep
 
     return deep.train_agent(s, agent, results_dir=results_dir, timesteps=timesteps, progress=progress)
 
@@ -135,7 +139,7 @@ def simulate(s: Scenario, *, controller: str, results_dir: Path, output: Path | 
 def steady_state(s: Scenario) -> dict:
     """The initial operating point of the scenario's plant and its feasibility findings:
     {"text": tables, "dict": JSON-ready, "findings": [...], "verdict": ok/warning/infeasible}."""
-    from rlspaace import operating_point as op
+    from rlspaace.analysis import operating_point as op
 
     plant = build_plant(s)
     point = op.operating_point(plant)
@@ -146,40 +150,23 @@ def steady_state(s: Scenario) -> dict:
 
 def start_warnings(s: Scenario) -> list[str]:
     """One line per feasibility finding of the scenario's start (train/evaluate/simulate print them)."""
-    from rlspaace import operating_point as op
+    from rlspaace.analysis import operating_point as op
 
     return [f"{f.level}: {f.message}" for f in op.check_start(build_plant(s))]
 
 
 def parallel_notes(s: Scenario, workers: int | None) -> list[str]:
     """Notes on parallel training with `workers` local workers (train prints them)."""
-    from rlspaace import parallel
+    from rlspaace.workflows import parallel
 
     note = parallel.round_size_note(s.training.round_episodes, workers)
     return [note] if note else []
 
 
 # -- benchmarks, tuning, plots -----------------------------------------------------------------
-def bench(*, scenario: Scenario | None = None, n_steps: int = 20000) -> list[dict]:
-    """The engine benchmarks (rlspaace.bench), or with a scenario the timing of its own
-    plant over its whole run (baseline, best of 3); one JSON object per benchmark."""
-    from rlspaace import bench as B
-
-    if scenario is None:
-        return B.run_all(n_steps)
-    runner = Runner(scenario)
-    api.run_scenario(scenario, "baseline", runner=runner)  # compile / load from cache
-    walls = [api.run_scenario(scenario, "baseline", runner=runner).wall_s for _ in range(3)]
-    plant, _ = runner.plant(scenario.evaluation_run())
-    n = scenario.simulation.n_steps
-    best = min(walls)
-    return [{"name": scenario.name, "us_per_step": best / n * 1e6, "rtf": scenario.simulation.t_end_s / best,
-             "n_steps": n, "n_nodes": plant.net.n_nodes, "n_elements": len(plant.el.names)}]
-
-
-# the grid lives with the tuner (rlspaace.spaace_tuning); these names are kept for callers
-from rlspaace.spaace_tuning import GRID_M as SPAACE_GRID_M  # noqa: E402
-from rlspaace.spaace_tuning import GRID_T_PRED_S as SPAACE_GRID_T_PRED_S  # noqa: E402
+# the grid lives with the tuner (rlspaace.workflows.tuning); these names are kept for callers
+from rlspaace.workflows.tuning import GRID_M as SPAACE_GRID_M  # noqa: E402
+from rlspaace.workflows.tuning import GRID_T_PRED_S as SPAACE_GRID_T_PRED_S  # noqa: E402
 
 
 @preflight.holding_results_lock("rlspaace tune spaace")
@@ -187,7 +174,7 @@ def tune_spaace(s: Scenario, *, results_dir: Path, progress=None, n_events: int 
     """Grid search of SPAACE's m and t_pred on the TRAINING distribution (never the
     evaluation events), per paradigm present; stores the record for `compare spaace-tuned`.
     `progress(done, total)` after each grid point."""
-    from rlspaace.spaace_tuning import grid_search, summary_rows
+    from rlspaace.workflows.tuning import grid_search, summary_rows
 
     record = grid_search(s, n_events=n_events, progress=progress)
     out = store.write_tuning(results_dir, s.name, record)
@@ -197,8 +184,8 @@ def tune_spaace(s: Scenario, *, results_dir: Path, progress=None, n_events: int 
 
 
 def plot(results_file: Path, *, out_dir: Path, fmt: str = "png", span_s: float | None = None) -> list[Path]:
-    """Every figure of a result file (rlspaace.plots), as PNG at 300 dpi or PDF."""
-    from rlspaace import plots
+    """Every figure of a result file (rlspaace.report.plots), as PNG at 300 dpi or PDF."""
+    from rlspaace.report import plots
 
     return plots.plot_file(Path(results_file), Path(out_dir), fmt=fmt, span_s=span_s)
 

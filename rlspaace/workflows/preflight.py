@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rlspaace import store
-from rlspaace.api import trainer_settings
+from rlspaace.sim.library import trainer_settings
 from rlspaace.engine.simulate import check_record_memory
 from rlspaace.errors import UserError
 from rlspaace.rl.tables import AGENT_SIZE_LIMIT_BYTES
@@ -55,7 +55,7 @@ class TrainingEstimate:
 
 
 def estimate_training(s: Scenario, max_episodes: int | None = None) -> TrainingEstimate:
-    """Sizes of the tables rlspaace.build.new_tables allocates (without allocating them)."""
+    """Sizes of the tables rlspaace.sim.build.new_tables allocates (without allocating them)."""
     sup = s.supervised_inverters
     rls = [s.rl_spaace_of(inv.name) for inv in sup] or [s.controllers.rl_spaace]
     n_s = rls[0].n_e_bins * rls[0].n_de_bins

@@ -90,7 +90,8 @@ def grid(params: list[Param]) -> list[dict]:
 
 def run_point(s, controllers: list[str], results_dir: Path, max_episodes: int | None) -> list[dict]:
     """Train (if rl-spaace is asked for) and evaluate one point; its metric rows."""
-    from rlspaace import api, training_run
+    from rlspaace.sim import library as api
+    from rlspaace.workflows import training as training_run
 
     tables = None
     if "rl-spaace" in controllers:
@@ -109,7 +110,9 @@ def sweep(base, *, params: list[Param], out_dir: Path, controllers: list[str], s
           max_episodes: int | None = None, workers: int | None = None, scheduler: str | None = None,
           resume: bool = False, metric: str = "peak_excursion_pct", progress=None) -> dict:
     """Run the grid (module docstring); {"file", "figure", "points", "done", "skipped"}."""
-    from rlspaace import plots, provenance, store
+    from rlspaace import store
+    from rlspaace.report import plots
+    from rlspaace.store import provenance
 
     if base.source_text is None:
         raise UserError("a sweep needs a scenario loaded from a file (its text is the base of every point)")
@@ -162,7 +165,7 @@ def sweep(base, *, params: list[Param], out_dir: Path, controllers: list[str], s
 
 def _run(todo, finish, controllers, points_dir, max_episodes, workers, scheduler) -> None:
     """Every job of `todo` through run_point, on Dask if asked; `finish(job, rows)` as each ends."""
-    from rlspaace import parallel
+    from rlspaace.workflows import parallel
 
     if parallel.wants_cluster(workers, scheduler) and todo:
         from distributed import as_completed

@@ -14,10 +14,10 @@ from collections import OrderedDict
 
 import numpy as np
 
-from rlspaace.build import build_plant, controller_rows
+from rlspaace.sim.build import build_plant, controller_rows
 from rlspaace.engine.simulate import Simulation
 from rlspaace.errors import DivergenceError
-from rlspaace.metrics import event_metrics
+from rlspaace.analysis.metrics import event_metrics
 from rlspaace.rl.trainer import EpisodeStats, TransientsEnded
 from rlspaace.scenario.events import Fault, LoadEnergisation
 from rlspaace.scenario.runs import EpisodeSampler, Run
@@ -82,7 +82,7 @@ class Runner:
         """Metric rows of a trace: one per supervised inverter and event of that inverter.
 
         `window_trace(ev, window_s)`, if given, is asked for each event's Trace instead of
-        `trace` (a streamed run read back per window: rlspaace.streaming); it must hold the
+        `trace` (a streamed run read back per window: rlspaace.workflows.streaming); it must hold the
         window and the samples before it that the metrics look back to.
         """
         rows = []

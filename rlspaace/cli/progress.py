@@ -1,6 +1,6 @@
 """Progress on stderr: a rich progress bar with ETA, or one line per report (``-v``).
 
-Training reports dicts with ``episode`` and ``of`` (rlspaace.api.train_tables); the tuner
+Training reports dicts with ``episode`` and ``of`` (rlspaace.sim.library.train_tables); the tuner
 and random evaluation report ``(done, total)``. Without a terminal (pipes, tests) the bar
 is not drawn; with ``verbose`` every report is a line.
 """

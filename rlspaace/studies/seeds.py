@@ -16,10 +16,13 @@ from typing import Callable
 
 import numpy as np
 
-from rlspaace import api, provenance, store, table_fit
-from rlspaace.build import controller_rows
+from rlspaace import store
+from rlspaace.sim import library as api
+from rlspaace.store import provenance
+from rlspaace.sim import table_fit
+from rlspaace.sim.build import controller_rows
 from rlspaace.errors import ClusterError, UserError
-from rlspaace.runner import TrainingEpisodes, comparable_peak
+from rlspaace.sim.runner import TrainingEpisodes, comparable_peak
 from rlspaace.scenario.schema import Scenario
 
 #: generator of `evaluate --random` by default: training seed + this (training uses the seed itself)
@@ -94,7 +97,7 @@ def train_seeds(s: Scenario, seeds: list[int], *, results_dir: Path, max_episode
             progress=(lambda info, _k=seed: progress(_k, info)) if progress is not None else None)]
     futures = [client.submit(train_seed, s, seed, results_dir=results_dir, max_episodes=max_episodes, pure=False)
                for seed in seeds]
-    from rlspaace import parallel
+    from rlspaace.workflows import parallel
 
     rows = []
     for i, (seed, fut) in enumerate(zip(seeds, futures)):  # gathered in seed order; they run side by side
@@ -178,7 +181,7 @@ def random_evaluation(s: Scenario, *, n: int, seed: int | None = None, tables=No
     event's parameters. rl-spaace needs `tables`, spaace-tuned the `tuning` record;
     `spaace_override` replaces the case file's (m, t_pred_s) of ``spaace``; `training_seed`
     is the seed the tables were trained with (default the scenario's)."""
-    from rlspaace.spaace_tuning import tuned_setting
+    from rlspaace.workflows.tuning import tuned_setting
 
     if n < 1:
         raise UserError(f"--random {n}: expected at least 1 event")
@@ -290,7 +293,7 @@ def seed_study(s: Scenario, k: int, *, results_dir: Path, trained_file: Path, ma
     """``train --seeds K``: the seed just trained (`trained_file`, copied to seeds/<seed>/)
     and seeds + 1 .. + K - 1 trained beside it (on a Dask cluster with `workers` > 1 or
     `scheduler`); every seed evaluated on the scenario's events. {"rows", "spread"}."""
-    from rlspaace import parallel
+    from rlspaace.workflows import parallel
 
     if k < 1:
         raise UserError(f"--seeds {k}: expected at least 1")

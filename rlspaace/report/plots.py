@@ -21,7 +21,7 @@ import numpy as np  # noqa: E402
 
 from rlspaace import store  # noqa: E402
 from rlspaace.errors import UserError  # noqa: E402
-from rlspaace.runner import METRIC_SETTLE_BAND  # noqa: E402
+from rlspaace.sim.runner import METRIC_SETTLE_BAND  # noqa: E402
 
 FORMATS = ("png", "pdf")
 DPI = 300

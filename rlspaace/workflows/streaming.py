@@ -25,13 +25,14 @@ from typing import Callable, Iterator
 
 import numpy as np
 
-from rlspaace import provenance, store
-from rlspaace.build import CONTROLLERS, controller_rows
+from rlspaace import store
+from rlspaace.store import provenance
+from rlspaace.sim.build import CONTROLLERS, controller_rows
 from rlspaace.engine import loop as K
 from rlspaace.engine.simulate import (MEMORY_LIMIT_ENV, SIGNAL_UNITS, SIGNALS, MemoryLimitError, Trace,
                                       memory_limit_bytes, record_bytes)
 from rlspaace.errors import UserError
-from rlspaace.runner import Runner
+from rlspaace.sim.runner import Runner
 from rlspaace.scenario.schema import Scenario
 from rlspaace.store.errors import ResultFileError
 from rlspaace.store.h5 import write_provenance
@@ -191,7 +192,7 @@ def window_metrics(s: Scenario, runner: Runner, window: RunWindow, controller: s
     back = _lookback_samples(s)
 
     def window_trace(ev, window_s: float) -> Trace:
-        tol = 1e-9 * max(1.0, abs(ev.t_s))  # the metrics' own window test (rlspaace.metrics)
+        tol = 1e-9 * max(1.0, abs(ev.t_s))  # the metrics' own window test (rlspaace.analysis.metrics)
         i0 = window.index(ev.t_s - tol)
         i1 = window.index(ev.t_s + window_s - tol) + 1
         t, cols = window.read(i0 - back, i1, keys)

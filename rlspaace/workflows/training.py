@@ -23,7 +23,11 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
-from rlspaace import api, parallel, provenance, store, table_fit
+from rlspaace import store
+from rlspaace.sim import library as api
+from rlspaace.workflows import parallel
+from rlspaace.store import provenance
+from rlspaace.sim import table_fit
 from rlspaace.errors import ClusterError, Interrupted, UserError
 from rlspaace.rl.trainer import TrainingState
 

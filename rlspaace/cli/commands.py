@@ -162,20 +162,20 @@ def _resolve_scenario(path: Optional[Path], results_dir: Path):
     last = read_last_scenario(results_dir)
     scenario = _load(Path(last.scenario_path))
     # a file changed since training is the stale-results rule, which loading the training
-    # file applies (rlspaace.table_fit.check_stale): one rule, one message
+    # file applies (rlspaace.sim.table_fit.check_stale): one rule, one message
     typer.echo(f"scenario: {last.scenario_path} (trained last)", err=True)
     return scenario
 
 
 def _progress(info: dict) -> None:
     """One line per progress report on stderr."""
-    from rlspaace.progress_bar import progress_line
+    from rlspaace.cli.progress import progress_line
 
     typer.echo(progress_line(info), err=True)
 
 
 def _print_rows(rows: list[dict], as_json: bool) -> None:
-    from rlspaace.report_table import format_json, format_table
+    from rlspaace.report.tables import format_json, format_table
 
     typer.echo(format_json(rows) if as_json else format_table(rows))
 
@@ -199,7 +199,7 @@ COLUMNS_HELP = ("Columns (docs/metrics.md): peak % is the paper's peak overshoot
 
 def _with_bar(label: str, verbose: bool, call: Callable):
     """`call(bar)` with a progress bar on stderr (every report as a line with -v)."""
-    from rlspaace.progress_bar import ProgressBar
+    from rlspaace.cli.progress import ProgressBar
 
     with ProgressBar(label, verbose=verbose, echo=lambda text: typer.echo(text, err=True)) as bar:
         return call(bar)
@@ -208,7 +208,7 @@ def _with_bar(label: str, verbose: bool, call: Callable):
 def _after_training(s, out: Path, results_dir: Path, max_episodes, seeds, verbose: bool, scale: dict) -> None:
     """The training summary, and with --seeds K the other seeds (side by side on the
     cluster of `scale`'s --workers / --scheduler) and their spread."""
-    from rlspaace import robustness as R
+    from rlspaace.studies import seeds as R
 
     summary = R.training_summary(s, out)
     if summary is not None:
@@ -301,7 +301,7 @@ def train(
     """Learn RL-SPAACE policies for the scenario's supervised inverters; ends with a summary."""
     s = _load(scenario)
     if seed is not None:
-        from rlspaace.robustness import with_seed
+        from rlspaace.studies.seeds import with_seed
 
         s = with_seed(s, seed)
     agent = agent.strip().lower()
@@ -327,7 +327,7 @@ def train(
         typer.echo(line, err=True)
     out = Path(_with_bar("training", verbose, lambda bar: fn(s, results_dir=results_dir, max_episodes=max_episodes,
                                                              progress=bar.episode, **scale)))
-    typer.echo(f"trained: {out}")  # the library wrote results/last_scenario (rlspaace.training_run)
+    typer.echo(f"trained: {out}")  # the library wrote results/last_scenario (rlspaace.workflows.training)
     _after_training(s, out, results_dir, max_episodes, seeds, verbose, scale)
 
 
@@ -351,7 +351,7 @@ def evaluate(
     fn = _workflow("evaluate")
     _warn_start(s)
     if random is not None:
-        from rlspaace import robustness as R
+        from rlspaace.studies import seeds as R
 
         res = _with_bar("random events", verbose, lambda bar: R.evaluate_random(
             s, results_dir=results_dir, n=random, seed=random_seed, progress=bar.step,
@@ -446,7 +446,9 @@ def bench(
 ) -> None:
     """Time the EMT engine: us per step, real-time factor, decisions per second."""
     s = _load(scenario) if scenario is not None else None
-    fn = _workflow("bench")
+    from rlspaace.studies.bench import bench as fn
+
+    _note_compiling("bench")
     rows: list[dict[str, Any]] = list(fn(scenario=s, n_steps=n_steps))
     if as_json:
         typer.echo(json.dumps(rows, indent=2, default=str))
@@ -465,7 +467,7 @@ def tune_spaace(
 ) -> None:
     """Grid-search SPAACE's m and t_pred per paradigm on the training distribution, never the
     evaluation events; stores the best for `compare spaace-tuned`."""
-    from rlspaace.spaace_tuning import format_summary
+    from rlspaace.workflows.tuning import format_summary
 
     s = _load(scenario)
     fn = _workflow("tune_spaace")
@@ -482,13 +484,13 @@ def reproduce(
     max_episodes: Optional[int] = typer.Option(None, "--max-episodes", min=1, help="override every episode budget"),
     extra_seeds: Optional[int] = typer.Option(
         None, "--extra-seeds", min=0, help="retrain RL-SPAACE with this many other seeds and report the spread "
-        "(default 2, rlspaace.reproduce.N_EXTRA_SEEDS)"),
+        "(default 2, rlspaace.studies.reproduce.N_EXTRA_SEEDS)"),
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="run the cases side by side on a local "
                                           "Dask cluster of this many processes"),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a running Dask scheduler"),
 ) -> None:
     """Train, tune, evaluate and report all five case studies (results/report.md)."""
-    from rlspaace.reproduce import reproduce_all
+    from rlspaace.studies.reproduce import reproduce_all
 
     out = reproduce_all(scenarios_dir=scenarios_dir, results_dir=results_dir, max_episodes=max_episodes, progress=_progress,
              extra_seeds=extra_seeds, **_scale_options(workers, scheduler))
@@ -513,7 +515,7 @@ def sweep(
     results_dir: Path = ResultsDir,
 ) -> None:
     """Train and evaluate a grid of scenario variants x seeds; one HDF5 table and a plot."""
-    from rlspaace import sweep as S
+    from rlspaace.studies import sweep as S
 
     s = _load(scenario)
     params = [S.parse_param(p) for p in param]
@@ -582,7 +584,7 @@ def export_cmd(
 
 
 def main() -> None:
-    """Console entry point (pyproject: rlspaace = rlspaace.cli:main)."""
+    """Console entry point (pyproject: rlspaace = rlspaace.cli.commands:main)."""
     import signal
 
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)

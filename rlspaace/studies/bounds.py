@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from rlspaace import api
+from rlspaace.sim import library as api
 from rlspaace.engine.simulate import SetpointEvent
-from rlspaace.runner import Runner
+from rlspaace.sim.runner import Runner
 
 LOBE_THRESHOLD = 0.01  # of |x_pre|: a lobe starts once the excursion exceeds this
 

@@ -13,11 +13,12 @@ from typing import Callable
 
 import numpy as np
 
-from rlspaace import api, store
-from rlspaace.build import controller_rows
+from rlspaace import store
+from rlspaace.sim import library as api
+from rlspaace.sim.build import controller_rows
 from rlspaace.errors import UserError
 from rlspaace.rl.tables import AgentTables
-from rlspaace.runner import TrainingEpisodes
+from rlspaace.sim.runner import TrainingEpisodes
 from rlspaace.scenario.schema import Scenario
 
 # m stops at 0.8, the reach of RL-SPAACE's disturbance actions (x'_sp down to 0.2 x_sp)

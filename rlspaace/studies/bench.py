@@ -15,7 +15,7 @@ import numpy as np
 
 from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
 from rlspaace.engine.simulate import SetpointEvent, Simulation, SwitchEvent
-from rlspaace.network.assemble import FaultShunt, InverterSite, assemble
+from rlspaace.emt.assemble import FaultShunt, InverterSite, assemble
 from rlspaace.network.cigre_mv_na import CABLE, IBR_SITES, cigre_mv_na
 from rlspaace.network.data import Bus, GridSource, Line, NetworkData
 
@@ -81,7 +81,7 @@ def time_case(name: str, n_steps: int = 20000, repeats: int = 7) -> dict:
 
 def cold_start_s(name: str) -> float:
     """Wall time of a fresh interpreter that imports, builds and runs one step."""
-    code = ("import time; t=time.perf_counter(); from rlspaace.bench import CASES, DT_S; "
+    code = ("import time; t=time.perf_counter(); from rlspaace.studies.bench import CASES, DT_S; "
             "from rlspaace.engine.simulate import Simulation; "
             f"m,e,_=CASES[{name!r}]; s=Simulation(m(), e(), comm_interval_s=1e-4); s.run(DT_S); "
             "print(time.perf_counter()-t)")
@@ -104,8 +104,8 @@ def bench_scenario_path(name: str):
 
 def training_rate(n_episodes: int = 200) -> dict:
     """Decisions per second while training Case 1, and the RL bookkeeping overhead."""
-    from rlspaace.build import controller_rows, new_tables
-    from rlspaace.runner import TrainingEpisodes
+    from rlspaace.sim.build import controller_rows, new_tables
+    from rlspaace.sim.runner import TrainingEpisodes
     from rlspaace.scenario.load import load_scenario
     from rlspaace.slots import ST_DECISIONS
 
@@ -218,7 +218,7 @@ def _episode_block(s, tables, jobs: list, seed: int, max_decisions: int) -> floa
     the wall time inside the worker."""
     import time as _time
 
-    from rlspaace import parallel
+    from rlspaace.workflows import parallel
     from rlspaace.rl.merge import copy_tables
     from rlspaace.rl.trainer import play_episode
 
@@ -273,9 +273,10 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
     import time as _time
     from pathlib import Path as _Path
 
-    from rlspaace import api, parallel
+    from rlspaace.sim import library as api
+    from rlspaace.workflows import parallel
     from rlspaace.rl.trainer import local_rounds
-    from rlspaace.runner import TrainingEpisodes
+    from rlspaace.sim.runner import TrainingEpisodes
     from rlspaace.scenario.load import load_scenario
 
     s = load_scenario(_Path(__file__).resolve().parents[1] / "scenarios" / f"{case}.yaml")
@@ -333,6 +334,25 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
     if "ceiling_2w" in out:
         out["efficiency_2w"] = out["speedup_2w"] / out["ceiling_2w"]
     return out
+
+
+# `rlspaace bench` (was rlspaace.workflows.bench: a study, above the workflows)
+def bench(*, scenario=None, n_steps: int = 20000) -> list[dict]:
+    """The engine benchmarks (run_all), or with a scenario the timing of its own
+    plant over its whole run (baseline, best of 3); one JSON object per benchmark."""
+    if scenario is None:
+        return run_all(n_steps)
+    from rlspaace.sim import library as api
+    from rlspaace.sim.runner import Runner
+
+    runner = Runner(scenario)
+    api.run_scenario(scenario, "baseline", runner=runner)  # compile / load from cache
+    walls = [api.run_scenario(scenario, "baseline", runner=runner).wall_s for _ in range(3)]
+    plant, _ = runner.plant(scenario.evaluation_run())
+    n = scenario.simulation.n_steps
+    best = min(walls)
+    return [{"name": scenario.name, "us_per_step": best / n * 1e6, "rtf": scenario.simulation.t_end_s / best,
+             "n_steps": n, "n_nodes": plant.net.n_nodes, "n_elements": len(plant.el.names)}]
 
 
 if __name__ == "__main__":

@@ -9,13 +9,14 @@ from __future__ import annotations
 from pathlib import Path
 
 
-from rlspaace import store, table_fit
-from rlspaace.build import controller_rows, new_tables
+from rlspaace import store
+from rlspaace.sim import table_fit
+from rlspaace.sim.build import controller_rows, new_tables
 from rlspaace.errors import UserError
 from rlspaace.rl.tables import AgentTables
 from rlspaace.rl.trainer import TrainerSettings
 from rlspaace.rl.trainer import train as rtdp_train
-from rlspaace.runner import Runner, TrainingEpisodes
+from rlspaace.sim.runner import Runner, TrainingEpisodes
 from rlspaace.scenario.schema import Scenario
 
 
@@ -53,7 +54,7 @@ def train_tables(s: Scenario, *, max_episodes: int | None = None, progress=None,
                  tables: AgentTables | None = None, state=None, after_round=None):
     """Algorithm 1 on the scenario's training distribution: (tables, TrainingResult, settings).
 
-    `map_round` spreads each round's episodes (rlspaace.parallel; default: this process);
+    `map_round` spreads each round's episodes (rlspaace.workflows.parallel; default: this process);
     `tables` and `state` resume a checkpoint; `after_round(state, tables)` runs after each
     round (rlspaace.rl.trainer.train)."""
     episodes = TrainingEpisodes(s)
@@ -71,7 +72,7 @@ def train_tables(s: Scenario, *, max_episodes: int | None = None, progress=None,
 
 def load_tables(s: Scenario, results_dir: Path, *, allow_stale: bool = False, warn=None) -> AgentTables:
     """The trained tables of scenario `s` from its training file, refused (exit 2) if they do
-    not fit `s` (rlspaace.table_fit) or, unless `allow_stale`, were trained on another text
+    not fit `s` (rlspaace.sim.table_fit) or, unless `allow_stale`, were trained on another text
     of it (then `warn(message)` reports it)."""
     path = store.training_file(results_dir, s.name)
     if not path.exists():

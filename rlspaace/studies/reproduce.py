@@ -11,15 +11,16 @@ from pathlib import Path
 
 import numpy as np
 
-from rlspaace import api
+from rlspaace.sim import library as api
 from rlspaace import workflows as W
-from rlspaace import plots, store
-from rlspaace import robustness as R
-from rlspaace.bounds import brake_bounds
+from rlspaace import store
+from rlspaace.report import plots
+from rlspaace.studies import seeds as R
+from rlspaace.studies.bounds import brake_bounds
 from rlspaace.errors import UserError
 from rlspaace.rl.tables import AgentTables
 from rlspaace.scenario.load import load_scenario
-from rlspaace.spaace_tuning import tuned_rows
+from rlspaace.workflows.tuning import tuned_rows
 
 #: The paper's tables (peak overshoot/undershoot %, S_e): case -> event label -> controller.
 PAPER = {
@@ -50,7 +51,7 @@ def _paper(case: str, inverter: str, event: str, controller: str):
 
 def generalisation(s, tables: AgentTables | None, spaace_override: dict | None, n: int, seed: int) -> dict:
     """Mean and spread of the peak excursion over `n` random training-distribution events
-    (rlspaace.robustness.random_evaluation, as `evaluate --random`)."""
+    (rlspaace.studies.seeds.random_evaluation, as `evaluate --random`)."""
     res = R.random_evaluation(s, n=n, seed=seed, tables=tables, controllers=("baseline", "spaace", "rl-spaace"),
                               spaace_override=spaace_override)
     return res["controllers"]
@@ -71,7 +72,7 @@ def reproduce_all(*, scenarios_dir: Path, results_dir: Path, max_episodes: int |
 def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES,
               max_episodes: int | None = None, n_extra_seeds: int = N_EXTRA_SEEDS, workers: int | None = None,
               scheduler: str | None = None) -> Path:
-    from rlspaace import parallel
+    from rlspaace.workflows import parallel
 
     t_start = time.time()
     if parallel.wants_cluster(workers, scheduler):
@@ -147,7 +148,7 @@ def _write_report(results_dir: Path, t_start: float, sections: list, summary: li
 
 def seed_spread(s, results_dir: Path, n_extra: int, max_episodes: int | None) -> list[dict]:
     """RL-SPAACE metric rows on the evaluation events, retrained with seeds s.seed + 1 ..
-    s.seed + n_extra (rlspaace.robustness.train_seeds, as `train --seeds`: training files
+    s.seed + n_extra (rlspaace.studies.seeds.train_seeds, as `train --seeds`: training files
     under results/<name>/seeds/<seed>/, apart from the case's own)."""
     return R.train_seeds(s, [s.seed + k for k in range(1, n_extra + 1)], results_dir=results_dir,
                          max_episodes=max_episodes)
@@ -155,7 +156,7 @@ def seed_spread(s, results_dir: Path, n_extra: int, max_episodes: int | None) ->
 
 def _decision_matrix_drift(training_file: Path) -> str:
     """How far from converged: decision-matrix changes per episode over the last 10 %
-    (rlspaace.robustness.training_summary, as `train` prints it)."""
+    (rlspaace.studies.seeds.training_summary, as `train` prints it)."""
     d = R.training_summary(None, training_file, n_events=0)
     return (f"over the last {d['drift_episodes']} episodes the decision matrices changed in "
             f"{d['drift_mean_states']:.1f} states per episode (max {d['drift_max_states']}) of "

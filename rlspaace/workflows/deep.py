@@ -14,10 +14,11 @@ import json
 import time
 from pathlib import Path
 
-from rlspaace import provenance, store
+from rlspaace import store
+from rlspaace.store import provenance
 from rlspaace.env.setpoint import SetpointEnv, run_policy
 from rlspaace.errors import UserError
-from rlspaace.runner import Runner
+from rlspaace.sim.runner import Runner
 from rlspaace.scenario.schema import Scenario
 
 #: environment steps of a training run unless --timesteps says otherwise (a few minutes here)

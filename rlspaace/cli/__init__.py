@@ -1,0 +1,1 @@
+"""Command line (typer): parse, call, print (commands); the progress display (progress)."""

@@ -1,0 +1,1 @@
+"""Reports: metric tables (tables) and figures (plots) of result files."""
