@@ -208,3 +208,10 @@ def test_a_failed_cluster_is_exit_3_with_the_message_and_no_traceback(fake_workf
     r = _invoke("train", CASE1, "--results-dir", tmp_path, "--workers", 2)
     assert r.exit_code == cli.EXIT_CLUSTER == 3
     assert "episodes 12-15" in r.stderr and "--resume" in r.stderr and "Traceback" not in r.output
+
+
+def test_help_texts_keep_their_square_brackets():
+    # rich reads "[deep]" as markup and drops it unless escaped
+    out = runner.invoke(cli.app, ["train", "--help"], env={"COLUMNS": "200", "TERM": "dumb"})
+    assert out.exit_code == 0, out.output
+    assert "(the [deep] extra)" in out.output

@@ -290,7 +290,7 @@ def train(
     seeds: Optional[int] = typer.Option(None, "--seeds", min=1, help="train K seeds (seed, seed+1, ...) side by side "
                                         "under results/<name>/seeds/<seed>/ and report their spread and outliers"),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per episode instead of a progress bar"),
-    agent: str = typer.Option("rl-spaace", "--agent", help="rl-spaace (tabular RTDP), or dqn / ppo (the [deep] extra)"),
+    agent: str = typer.Option("rl-spaace", "--agent", help="rl-spaace (tabular RTDP), or dqn / ppo (the \\[deep] extra)"),
     timesteps: Optional[int] = typer.Option(None, "--timesteps", min=1, help="dqn/ppo: environment steps to train"),
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="play each round's episodes on a local "
                                           "Dask cluster of this many processes (same tables for any number)"),

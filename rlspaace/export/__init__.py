@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from rlspaace import store
+from rlspaace import provenance, store
 from rlspaace.errors import UserError
 
 FORMATS = ("comtrade", "c", "json")
@@ -28,6 +28,8 @@ def export(result: Path, fmt: str, *, out_dir: Path | None = None, run: str | No
     from rlspaace.export.policy import read_policies
 
     policies = read_policies(result)
+    # the source by name and content, not by this machine's path: an export is shipped elsewhere
+    source = {"file": result.name, "sha256": provenance.sha256_file(result)}
     stem = f"{store.read_provenance(result, 'training').get('scenario_path', result.stem)}"
     stem = Path(str(stem)).stem + "_policy"
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -36,13 +38,13 @@ def export(result: Path, fmt: str, *, out_dir: Path | None = None, run: str | No
 
         path = out_dir / f"{stem}.h"
         with store.atomic_path(path) as tmp:
-            tmp.write_text(header_text(policies, str(result)), encoding="ascii")
+            tmp.write_text(header_text(policies, source), encoding="ascii")
         return [path]
     from rlspaace.export.json_policy import POLICY_SCHEMA, policy_document
 
     path, schema = out_dir / f"{stem}.json", out_dir / "rlspaace-policy.schema.json"
     with store.atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(policy_document(policies, str(result))) + "\n")
+        tmp.write_text(json.dumps(policy_document(policies, source)) + "\n")
     with store.atomic_path(schema) as tmp:
         tmp.write_text(json.dumps(POLICY_SCHEMA, indent=2) + "\n")
     return [path, schema]

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from rlspaace.export.policy import Policy
 
-FORMAT = "rlspaace-policy/1"
+FORMAT = "rlspaace-policy/2"  # 2: source is {file, sha256}, no longer a path
 
 POLICY_SCHEMA = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -18,7 +18,10 @@ POLICY_SCHEMA = {
     "additionalProperties": False,
     "properties": {
         "format": {"const": FORMAT},
-        "source": {"type": "string", "description": "the training file"},
+        "source": {"type": "object", "description": "the training file, by name and content",
+                   "required": ["file", "sha256"], "additionalProperties": False,
+                   "properties": {"file": {"type": "string"},
+                                  "sha256": {"type": "string", "pattern": "^[0-9a-f]{64}$"}}},
         "policies": {"type": "array", "minItems": 1, "items": {"$ref": "#/$defs/policy"}},
     },
     "$defs": {
@@ -57,8 +60,8 @@ POLICY_SCHEMA = {
 }
 
 
-def policy_document(policies: list[Policy], source: str) -> dict:
-    return {"format": FORMAT, "source": source, "policies": [{
+def policy_document(policies: list[Policy], source: dict) -> dict:
+    return {"format": FORMAT, "source": dict(source), "policies": [{
         "inverter": pol.inverter, "settle_band": pol.settle_band, "pass_in_band": pol.pass_in_band,
         "paradigms": [{
             "paradigm": pp.paradigm, "index": i, "actions_m": [float(m) for m in pp.actions_m],

@@ -3,6 +3,8 @@ dense sweep of states (bin edges, beyond the ranges, inf, NaN); the JSON export 
 against its schema and holds the same matrices; the Python policy is the greedy policy of
 the stored tables."""
 
+import dataclasses
+import hashlib
 import json
 import math
 import shutil
@@ -76,6 +78,51 @@ def test_c_header_matches_the_python_policy_on_a_dense_sweep(results, tmp_path):
         want = pol.action_index(p, e, d)
         assert int(a) == want, (p, e, d)
         assert float(m) == pol.paradigms[p].actions_m[want]
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="no gcc on this machine")
+@pytest.mark.parametrize("fn, ctype", [("action", "int"), ("m", "double")])
+def test_c_header_builds_in_a_program_that_calls_one_function(results, tmp_path, fn, ctype):
+    # a deployment calls one of the functions; an unused static one would fail -Werror
+    out = CliRunner().invoke(app, ["export", str(results["training"]), "--format", "c", "--out", str(tmp_path)])
+    assert out.exit_code == 0, out.output
+    header = next(tmp_path.glob("*.h"))
+    src = tmp_path / "one.c"
+    src.write_text(f'#include "{header.name}"\n'
+                   f"int main(void) {{ {ctype} r = rlspaace_IBR1_{fn}(0, 0.5, -3.0); return r < 0; }}\n")
+    res = subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-o",
+                          str(tmp_path / "one"), str(src)], cwd=tmp_path, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+
+
+def test_exports_name_the_source_by_file_name_and_sha256(results, tmp_path):
+    src = results["training"]
+    digest = hashlib.sha256(src.read_bytes()).hexdigest()
+    r = CliRunner()
+    for fmt in ("c", "json"):
+        out = r.invoke(app, ["export", str(src), "--format", fmt, "--out", str(tmp_path)])
+        assert out.exit_code == 0, out.output
+    text = next(tmp_path.glob("*.h")).read_text()
+    assert f"training.h5 (sha256 {digest})" in text
+    assert str(src.parent) not in text and str(tmp_path) not in text
+    doc = json.loads((tmp_path / "case1_policy.json").read_text())
+    assert doc["source"] == {"file": "training.h5", "sha256": digest}
+    assert str(src.parent) not in json.dumps(doc)
+
+
+def test_inverter_names_equal_after_sanitising_are_refused(results, tmp_path, monkeypatch):
+    pol = read_policies(results["training"])[0]
+    twins = [dataclasses.replace(pol, inverter="IBR-1"), dataclasses.replace(pol, inverter="IBR_1")]
+    monkeypatch.setattr("rlspaace.export.policy.read_policies", lambda path: twins)
+    out = CliRunner().invoke(app, ["export", str(results["training"]), "--format", "c", "--out", str(tmp_path)])
+    assert out.exit_code == 2, out.output
+    assert "IBR-1" in out.output and "IBR_1" in out.output and "Traceback" not in out.output
+    assert not list(tmp_path.glob("*.h"))
+    # distinct after sanitising: accepted
+    monkeypatch.setattr("rlspaace.export.policy.read_policies",
+                        lambda path: [twins[0], dataclasses.replace(pol, inverter="IBR2")])
+    out = CliRunner().invoke(app, ["export", str(results["training"]), "--format", "c", "--out", str(tmp_path)])
+    assert out.exit_code == 0, out.output
 
 
 def test_json_export_validates_and_holds_the_same_policy(results, tmp_path):
