@@ -6,7 +6,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from rlspaace import provenance, store
+from rlspaace import store
+from rlspaace.store import provenance
 from rlspaace.errors import UserError
 
 FORMATS = ("comtrade", "c", "json")
