@@ -280,3 +280,17 @@ def test_the_readme_layout_matches_the_tree():
             for name in set(re.findall(r"\b(\w+\.py)\b", body)):
                 assert (PKG.parent / head / name).exists(), f"README layout: {head}{name} does not exist"
 
+
+
+def test_modules_find_the_checkout_from_their_folder():
+    """Paths from a module's own file to the checkout (scenarios/, bench/) survive the move
+    into the layer folders (a regression of the house layout: they pointed into rlspaace/)."""
+    from rlspaace.store import provenance
+    from rlspaace.studies import bench
+
+    assert bench.bench_scenario_path("case1.yaml").is_file()
+    assert (PKG.parent / "bench" / "dpsim_single_inverter.py").is_file()
+    text = (PKG / "studies" / "bench.py").read_text()
+    assert text.count("parents[2]") == 3 and "parent.parent" not in text
+    assert "parents[2]" in (PKG / "store" / "provenance.py").read_text()
+    assert provenance._git_commit() != "unknown" or not (PKG.parent / ".git").exists()

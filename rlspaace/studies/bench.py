@@ -95,7 +95,7 @@ def bench_scenario_path(name: str):
 
     from rlspaace.errors import UserError
 
-    path = Path(__file__).resolve().parent.parent / "scenarios" / name
+    path = Path(__file__).resolve().parents[2] / "scenarios" / name
     if not path.is_file():
         raise UserError(f"the training benchmark needs the shipped case file {path}, which is not there "
                         "(run `rlspaace bench` from a source checkout of rlspaace)")
@@ -171,7 +171,7 @@ def dpsim_reference() -> dict:
     """DPsim 1.4 on the single-inverter circuit (bench/dpsim_single_inverter.py), if installed."""
     from pathlib import Path
 
-    script = Path(__file__).resolve().parent.parent / "bench" / "dpsim_single_inverter.py"
+    script = Path(__file__).resolve().parents[2] / "bench" / "dpsim_single_inverter.py"
     if not script.exists():
         return {"name": "dpsim-single-inverter", "skipped": "bench/dpsim_single_inverter.py not found"}
     out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True)
@@ -279,7 +279,7 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
     from rlspaace.sim.runner import TrainingEpisodes
     from rlspaace.scenario.load import load_scenario
 
-    s = load_scenario(_Path(__file__).resolve().parents[1] / "scenarios" / f"{case}.yaml")
+    s = load_scenario(_Path(__file__).resolve().parents[2] / "scenarios" / f"{case}.yaml")
     given = {k: v for k, v in (("round_episodes", round_episodes), ("backup_sweeps", backup_sweeps)) if v is not None}
     if given:
         s = s.model_copy(update={"training": s.training.model_copy(update=given)})
