@@ -3,7 +3,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 # numba cache: ~/.cache/rlspaace/numba/<hash of the sources>, the plain CLI's default too
-# (rlspaace/__init__.py); set RLSPAACE_NUMBA_CACHE to move it
+# (rlspaace/runtime.py); set RLSPAACE_NUMBA_CACHE to move it
 STAMP := $(VENV)/.installed
 
 .PHONY: setup run test lint bench reproduce clean

@@ -180,12 +180,7 @@ def make_par(
     `m_values` and `action_of_scale` are per paradigm (increase, decrease, disturbance).
     Ranges are of e_norm = e/scale (1) and of d(e_norm)/dt (1/s).
     """
-    if isinstance(kind, str):
-        if kind not in KIND_NAMES:
-            raise ValueError(f"unknown controller kind {kind!r}; valid: {sorted(KIND_NAMES)}")
-        kind = KIND_NAMES[kind]
-    if kind not in (KIND_BASELINE, KIND_SPAACE, KIND_RL_SPAACE, KIND_EXTERNAL):
-        raise ValueError(f"kind must be 0, 1, 2 or 3, got {kind}")
+    kind = _kind_number(kind)
     spaace = {"spaace_m": spaace_m, "spaace_t_pred_s": spaace_t_pred_s, "spaace_relative": spaace_relative,
               "spaace_x_min": spaace_x_min, "spaace_x_max": spaace_x_max}
     missing = [k for k, v in spaace.items() if v is None]
@@ -194,7 +189,7 @@ def make_par(
     if missing:  # unused by this kind: stored as zeros
         spaace_m, spaace_t_pred_s, spaace_relative, spaace_x_min, spaace_x_max = 0.0, 0.0, False, 0.0, 0.0
     _check_channel(comm_interval_s, delay_intervals)
-    checks = {
+    _check_settings({
         "spaace_t_pred_s >= 0": spaace_t_pred_s >= 0,
         "spaace_x_min <= spaace_x_max": spaace_x_min <= spaace_x_max,
         "sp_change_tol > 0": sp_change_tol > 0,
@@ -207,10 +202,7 @@ def make_par(
         "n_e >= 1 and n_de >= 1": n_e >= 1 and n_de >= 1,
         "agent >= 0": agent >= 0,
         "dist_scale_mode in (0, 1)": dist_scale_mode in (DIST_SCALE_SETPOINT, DIST_SCALE_FIXED),
-    }
-    bad = [k for k, ok in checks.items() if not ok]
-    if bad:
-        raise ValueError("invalid controller settings, need: " + "; ".join(bad))
+    })
     if not (len(e_range) == len(de_range_per_s) == len(m_values) == len(action_of_scale) == N_PARADIGMS):
         raise ValueError("e_range, de_range_per_s, m_values and action_of_scale need one entry per paradigm")
 
@@ -239,26 +231,52 @@ def make_par(
     par[P_VIOLATION_REWARD] = violation_reward
     par[P_N_E] = n_e
     par[P_N_DE] = n_de
-    signs = (-1.0, 1.0, 1.0)
     for p in range(N_PARADIGMS):
-        (e_lo, e_hi), (de_lo, de_hi) = e_range[p], de_range_per_s[p]
-        m = np.asarray(m_values[p], dtype=np.float64)
-        name = PARADIGM_NAMES[p]
-        if not (e_lo < e_hi and de_lo < de_hi):
-            raise ValueError(f"{name}: ranges need lo < hi, got e {e_range[p]}, de {de_range_per_s[p]}")
-        if not (1 <= m.size <= MAX_ACTIONS) or not np.all(np.isfinite(m)):
-            raise ValueError(f"{name}: need 1..{MAX_ACTIONS} finite m values, got {m.size}")
-        par[paradigm_slot(p, PB_E_LO)] = e_lo
-        par[paradigm_slot(p, PB_E_HI)] = e_hi
-        par[paradigm_slot(p, PB_DE_LO)] = de_lo
-        par[paradigm_slot(p, PB_DE_HI)] = de_hi
-        par[paradigm_slot(p, PB_SIGN)] = signs[p]
-        par[paradigm_slot(p, PB_N_ACTIONS)] = m.size
-        par[paradigm_slot(p, PB_ACTION_OF_SCALE)] = 1.0 if action_of_scale[p] else 0.0
-        # argmin picks the lowest index on ties, like the greedy policy
-        par[paradigm_slot(p, PB_DEFAULT_ACTION)] = int(np.argmin(np.abs(m)))
-        par[paradigm_slot(p, PB_M0) : paradigm_slot(p, PB_M0) + m.size] = m
+        _write_paradigm(par, p, e_range[p], de_range_per_s[p], m_values[p], action_of_scale[p])
     return par
+
+
+def _kind_number(kind: int | str) -> int:
+    """KIND_* of a kind number or name (KIND_NAMES), or a ValueError listing the valid ones."""
+    if isinstance(kind, str):
+        if kind not in KIND_NAMES:
+            raise ValueError(f"unknown controller kind {kind!r}; valid: {sorted(KIND_NAMES)}")
+        kind = KIND_NAMES[kind]
+    if kind not in (KIND_BASELINE, KIND_SPAACE, KIND_RL_SPAACE, KIND_EXTERNAL):
+        raise ValueError(f"kind must be 0, 1, 2 or 3, got {kind}")
+    return kind
+
+
+def _check_settings(checks: dict[str, bool]) -> None:
+    """A ValueError naming every condition (its key) that does not hold."""
+    bad = [k for k, ok in checks.items() if not ok]
+    if bad:
+        raise ValueError("invalid controller settings, need: " + "; ".join(bad))
+
+
+#: direction of x'_sp per paradigm (increase pulls back, decrease and disturbance push)
+_SIGNS = (-1.0, 1.0, 1.0)
+
+
+def _write_paradigm(par: np.ndarray, p: int, e_range, de_range_per_s, m_values, action_of_scale: bool) -> None:
+    """The slots of paradigm `p`: state ranges, sign, actions (checked here)."""
+    (e_lo, e_hi), (de_lo, de_hi) = e_range, de_range_per_s
+    m = np.asarray(m_values, dtype=np.float64)
+    name = PARADIGM_NAMES[p]
+    if not (e_lo < e_hi and de_lo < de_hi):
+        raise ValueError(f"{name}: ranges need lo < hi, got e {e_range}, de {de_range_per_s}")
+    if not (1 <= m.size <= MAX_ACTIONS) or not np.all(np.isfinite(m)):
+        raise ValueError(f"{name}: need 1..{MAX_ACTIONS} finite m values, got {m.size}")
+    par[paradigm_slot(p, PB_E_LO)] = e_lo
+    par[paradigm_slot(p, PB_E_HI)] = e_hi
+    par[paradigm_slot(p, PB_DE_LO)] = de_lo
+    par[paradigm_slot(p, PB_DE_HI)] = de_hi
+    par[paradigm_slot(p, PB_SIGN)] = _SIGNS[p]
+    par[paradigm_slot(p, PB_N_ACTIONS)] = m.size
+    par[paradigm_slot(p, PB_ACTION_OF_SCALE)] = 1.0 if action_of_scale else 0.0
+    # argmin picks the lowest index on ties, like the greedy policy
+    par[paradigm_slot(p, PB_DEFAULT_ACTION)] = int(np.argmin(np.abs(m)))
+    par[paradigm_slot(p, PB_M0) : paradigm_slot(p, PB_M0) + m.size] = m
 
 
 def make_baseline_par(*, comm_interval_s: float, delay_intervals: int) -> np.ndarray:

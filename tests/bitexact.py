@@ -57,7 +57,7 @@ def _trace_hashes(trace) -> dict:
 
 def compute() -> dict:
     """Fingerprint: traces of baseline, spaace, rl-spaace (30-episode tables) and the tables."""
-    from rlspaace.sim.library import trainer_settings
+    from rlspaace.sim.build import trainer_settings
     from rlspaace.sim.build import controller_rows, new_tables
     from rlspaace.engine.simulate import Simulation
     from rlspaace.rl.trainer import train

@@ -7,29 +7,15 @@ from __future__ import annotations
 import numpy as np
 
 from rlspaace import slots as L
-from rlspaace.scenario.schema import PARADIGMS, RlSpaaceSettings, SimulationSpec, SpaaceSettings
+from rlspaace.scenario.schema import RlSpaaceSettings, SimulationSpec, SpaaceSettings
+from rlspaace.sim.controllers import rl_spaace_keywords, spaace_keywords
 
 
 def schema_keywords() -> dict:
-    """make_par keywords of the schema's default RL-SPAACE and SPAACE settings."""
-    rl, sp = RlSpaaceSettings(), SpaaceSettings()
-    pars = [getattr(rl.paradigms, p) for p in PARADIGMS]
-    return dict(
-        comm_interval_s=SimulationSpec.model_fields["comm_interval_s"].default, delay_intervals=0,
-        spaace_m=sp.m, spaace_t_pred_s=sp.t_pred_s, spaace_relative=sp.limits_relative,
-        spaace_x_min=sp.x_min_pu, spaace_x_max=sp.x_max_pu,
-        trigger_band=rl.trigger_band, settle_band=rl.settle_band, settle_count=rl.settle_hold_decisions,
-        limit_band=rl.limit_band, limit_of_step=rl.limit_reference == "setpoint_or_step",
-        pass_in_band=rl.pass_through_in_band, violation_terminal=rl.violation_terminal,
-        dist_scale_mode=L.DIST_SCALE_SETPOINT if rl.paradigms.disturbance.normalise_by == "setpoint"
-        else L.DIST_SCALE_FIXED,
-        lam=rl.penalty_lambda, gamma=rl.gamma, violation_reward=rl.violation_reward,
-        n_e=rl.n_e_bins, n_de=rl.n_de_bins,
-        e_range=tuple(tuple(p.e_range) for p in pars),
-        de_range_per_s=tuple(tuple(p.de_dt_range_per_s) for p in pars),
-        m_values=tuple(tuple(p.actions_m) for p in pars),
-        action_of_scale=tuple(p.action_reference == "scale" for p in pars),
-    )
+    """make_par keywords of the schema's default RL-SPAACE and SPAACE settings (the scenario ->
+    make_par mapping is rlspaace.sim.controllers', written once)."""
+    return dict(comm_interval_s=SimulationSpec.model_fields["comm_interval_s"].default, delay_intervals=0,
+                **spaace_keywords(SpaaceSettings()), **rl_spaace_keywords(RlSpaaceSettings()))
 
 
 def row(kind, **overrides) -> np.ndarray:

@@ -3,13 +3,12 @@
 import json
 import subprocess
 import sys
-import types
 from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
 
-from rlspaace import store
+from rlspaace import store, workflows
 from rlspaace.cli import commands as cli
 from rlspaace.store import provenance
 from rlspaace.report.tables import format_json, format_table
@@ -32,13 +31,24 @@ def _invoke(*args):
     return runner.invoke(cli.app, [str(a) for a in args])
 
 
+class _StandIn:
+    """Attributes set here replace rlspaace.workflows' functions for one test (monkeypatch)."""
+
+    def __init__(self, monkeypatch):
+        object.__setattr__(self, "_mp", monkeypatch)
+
+    def __setattr__(self, name, value):
+        self._mp.setattr(workflows, name, value)
+
+
 @pytest.fixture
 def fake_workflows(monkeypatch, tmp_path):
-    """A stand-in rlspaace.workflows so the CLI is tested without the EMT engine."""
-    mod = types.ModuleType("rlspaace.workflows")
+    """Stand-ins for rlspaace.workflows' functions so the CLI is tested without the EMT engine
+    (the CLI imports the module statically and calls its functions by attribute)."""
+    mod = _StandIn(monkeypatch)
     calls = []
 
-    def train(scenario, *, results_dir, max_episodes, progress):
+    def train(scenario, *, results_dir, max_episodes, progress, **options):
         calls.append(("train", scenario.name, max_episodes))
         progress({"episode": 1, "epsilon": 0.3, "return": -12.5, "n_changed": 40})
         out = Path(results_dir) / scenario.name / "training.h5"
@@ -50,14 +60,13 @@ def fake_workflows(monkeypatch, tmp_path):
                                   scenario_sha256=scenario.source_sha256, results_file=out)
         return out
 
-    def evaluate(scenario, *, results_dir, controllers, progress):
+    def evaluate(scenario, *, results_dir, controllers, progress, **stale):
         calls.append(("evaluate", scenario.name, tuple(controllers)))
         return [dict(r, controller=c) for c in controllers for r in ROWS[:1]]
 
     mod.train, mod.evaluate = train, evaluate
     mod.start_warnings = lambda scenario: []  # the start-feasibility check the commands print
     mod.parallel_notes = lambda scenario, workers: []  # train's note on rounds per worker
-    monkeypatch.setitem(sys.modules, "rlspaace.workflows", mod)
     return mod, calls
 
 
@@ -112,16 +121,11 @@ def test_evaluate_without_training_is_a_user_error(tmp_path):
     assert r.exit_code == 2 and "rlspaace train" in r.stderr
 
 
-def test_missing_workflows_module_fails_cleanly(monkeypatch, tmp_path):
-    monkeypatch.setitem(sys.modules, "rlspaace.workflows", None)  # import raises ModuleNotFoundError
-    r = _invoke("train", CASE1, "--results-dir", tmp_path)
-    assert r.exit_code == 2 and "rlspaace.workflows.train" in r.stderr
-    assert "Traceback" not in r.output
-
-
-def test_missing_workflows_function_fails_cleanly(fake_workflows, tmp_path):
-    r = _invoke("tune", "spaace", CASE1, "--results-dir", tmp_path)
-    assert r.exit_code == 2 and "tune_spaace" in r.stderr and "not implemented" in r.stderr
+def test_the_cli_imports_its_workflows_statically():
+    """No importlib lookup: every command's callee is a name an editor can follow."""
+    text = (ROOT / "rlspaace" / "cli" / "commands.py").read_text()
+    assert "importlib" not in text and "import_module" not in text and "getattr(workflows" not in text
+    assert text.count("    from rlspaace import workflows\n") >= 8  # the commands' callee, by name
 
 
 def test_workflow_train_then_evaluate_and_compare_without_arguments(fake_workflows, tmp_path):

@@ -22,7 +22,7 @@ PKG = pathlib.Path(__file__).resolve().parents[1] / "rlspaace"
 LEVELS = {
     "rlspaace.errors": 0,  # the exception types shown to the user
     "rlspaace.slots": 0,  # the slot layout shared by engine, controllers and RL
-    "rlspaace": 0,  # the package __init__ (version, numba cache set-up)
+    "rlspaace.runtime": 0,  # the version and the numba cache set-up
     "rlspaace.rl": 1,  # discretisation, model statistics, planning, trainer
     "rlspaace.control": 2,  # baseline, SPAACE, RL-SPAACE decide
     "rlspaace.network": 3,  # pure data: test systems and the registry
@@ -38,6 +38,8 @@ LEVELS = {
     "rlspaace.workflows": 9,  # train, evaluate, simulate, tune, preflight, streaming, Dask, deep
     "rlspaace.studies": 10,  # seeds, sweep, reproduce, bench, bounds
     "rlspaace.cli": 11,  # typer: parse, call, print
+    "rlspaace.api": 11,  # the public API
+    "rlspaace": 12,  # the package __init__: the public API's names
 }
 
 #: Cycles tolerated for now (none); the test fails when a listed cycle disappears.
@@ -294,3 +296,23 @@ def test_modules_find_the_checkout_from_their_folder():
     assert text.count("parents[2]") == 3 and "parent.parent" not in text
     assert "parents[2]" in (PKG / "store" / "provenance.py").read_text()
     assert provenance._git_commit() != "unknown" or not (PKG.parent / ".git").exists()
+
+
+def private_imports(root: pathlib.Path) -> list[str]:
+    """`from pkg.mod import _name` across packages: a private name used outside its package."""
+    out = []
+    for path in sorted(root.rglob("*.py")):
+        mod = module_name(root, path)
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom) and not node.level and (node.module or "").startswith("rlspaace"):
+                if package_of(node.module) == package_of(mod):
+                    continue
+                out += [f"{mod} imports {node.module}.{a.name}" for a in node.names
+                        if a.name.startswith("_") and not a.name.startswith("__")]
+    return out
+
+
+def test_no_private_name_is_imported_across_packages(tmp_path):
+    assert private_imports(PKG) == []
+    root = _planted(tmp_path, {"studies/seeds.py": "from rlspaace.workflows import _deep_traces"})
+    assert private_imports(root) == ["rlspaace.studies.seeds imports rlspaace.workflows._deep_traces"]

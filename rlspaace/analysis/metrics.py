@@ -1,4 +1,4 @@
-"""Transient-response metrics (DESIGN.md section 3; every field defined in docs/metrics.md).
+"""Transient-response metrics (../shared/DESIGN.md section 3; every field defined in docs/metrics.md).
 
 Pure numpy, no plant knowledge. Conventions (all metrics use the *secondary* set point
 ``x_sp``; the issued ``x'_sp`` only enters the actuator-effort fields):
@@ -231,6 +231,71 @@ def event_metrics(
     the previous sample -> pcc_voltage_min_pu, pcc_voltage_max_pu. ``target_pu``: the set
     point the response is judged against when it is not x_sp at the event (a ramp's end value).
     """
+    t, x, x_sp, opt = _checked(t_s, x, x_sp, paradigm, window_s, comm_interval_s, {
+        "x_sp_issued": x_sp_issued, "saturation": saturation, "i_max_pu": i_max_pu, "v_pcc_pu": v_pcc_pu,
+        "v_pcc_min_pu": v_pcc_min_pu, "v_pcc_max_pu": v_pcc_max_pu})
+    idx = _window(t, t_event_s, window_s)
+    k0 = int(idx[0])
+    pre = k0 - 1 if k0 > 0 else k0
+    tw, xw, spw = t[idx], x[idx], x_sp[idx]
+    target = float(spw[0]) if target_pu is None else float(target_pu)
+    x_sp_before = float(x_sp[pre])
+    x_pre = float(x[pre])
+    step = target - x_sp_before
+    e = spw - xw
+
+    kp, excursion = _peak(paradigm, xw, target, x_pre)
+    disturbance = paradigm == "disturbance"
+    paper_ref = abs(x_pre) if disturbance else abs(target)  # the paper's reference for every *_pct
+    step_ref = NAN if disturbance else abs(step)  # NaN makes every *_step_pct NaN for a disturbance
+    band = settle_band * (abs(target) if disturbance else abs(step))
+    # s_e at the communication interval; its time integral (trapezoidal) does not depend on the interval
+    pick = _comm_picks(tw, t_event_s, window_s, comm_interval_s)
+    e_k = e[pick]
+    viol = _violations(paradigm, xw, spw, target, x_pre, limit_band)
+    dt_w = np.diff(tw, append=tw[-1] + (tw[-1] - tw[-2]))
+    t_cross, over, under = _after_crossing(tw, xw, target, paradigm, t_event_s)
+    rebound = _rebound(xw, target, band)
+    moves, travel = NAN, NAN
+    if opt["x_sp_issued"] is not None:
+        moves, travel = _actuator(t, x_sp, opt["x_sp_issued"], k0, int(idx[-1]) + 1, comm_interval_s)
+    lows = [opt[k][idx] for k in ("v_pcc_pu", "v_pcc_min_pu") if opt[k] is not None]
+    highs = [opt[k][idx] for k in ("v_pcc_pu", "v_pcc_max_pu") if opt[k] is not None]
+    return EventMetrics(
+        paradigm=paradigm,
+        target=target,
+        step=step,
+        x_pre=x_pre,
+        peak_value=float(xw[kp]),
+        t_peak_s=float(tw[kp] - t_event_s),
+        peak_excursion_pct=_pct(excursion, paper_ref),
+        peak_excursion_step_pct=_pct(excursion, step_ref),
+        s_e=float(np.sqrt(np.sum(e_k * e_k))),
+        settling_time_s=_settling(tw, xw, target, band, t_event_s),
+        rise_time_s=_rise(paradigm, tw, xw, x_sp_before, step),
+        iae=_trapezoid(np.abs(e), tw),
+        limit_violation_count=_runs(viol),
+        limit_violation_time_s=float(np.sum(dt_w[viol])),
+        n_samples=int(idx.size),
+        t_cross_s=t_cross,
+        overshoot_pct=_pct(over, paper_ref),
+        undershoot_pct=_pct(under, paper_ref),
+        overshoot_step_pct=_pct(over, step_ref),
+        undershoot_step_pct=_pct(under, step_ref),
+        rebound_pct=_pct(rebound, paper_ref),
+        rebound_step_pct=_pct(rebound, step_ref),
+        s_e_per_s=float(np.sqrt(_trapezoid(e_k * e_k, tw[pick]))) if pick.size > 1 else NAN,
+        actuator_moves=moves,
+        actuator_travel_pu=travel,
+        saturation_time_frac=_saturation_frac(opt["saturation"], idx, dt_w),
+        max_current_pu=float(np.max(opt["i_max_pu"][idx])) if opt["i_max_pu"] is not None else NAN,
+        pcc_voltage_min_pu=float(min(np.min(a) for a in lows)) if lows else NAN,
+        pcc_voltage_max_pu=float(max(np.max(a) for a in highs)) if highs else NAN,
+    )
+
+
+def _checked(t_s, x, x_sp, paradigm: str, window_s: float, comm_interval_s: float | None, optional: dict):
+    """The inputs as float64 arrays (t, x, x_sp, optional signals by name), or a ValueError."""
     if paradigm not in PARADIGMS:
         raise ValueError(f"paradigm must be one of {PARADIGMS}, received {paradigm!r}")
     t = np.asarray(t_s, dtype=np.float64)
@@ -242,121 +307,71 @@ def event_metrics(
         raise ValueError(f"window_s must be positive, received {window_s!r}")
     if comm_interval_s is not None and not comm_interval_s > 0:
         raise ValueError(f"comm_interval_s must be positive or None, received {comm_interval_s!r}")
-    opt = {name: _optional(name, a, t.size) for name, a in (
-        ("x_sp_issued", x_sp_issued), ("saturation", saturation), ("i_max_pu", i_max_pu),
-        ("v_pcc_pu", v_pcc_pu), ("v_pcc_min_pu", v_pcc_min_pu), ("v_pcc_max_pu", v_pcc_max_pu))}
+    return t, x, x_sp, {name: _optional(name, a, t.size) for name, a in optional.items()}
+
+
+def _window(t: np.ndarray, t_event_s: float, window_s: float) -> np.ndarray:
+    """Indices of the samples in [t_event_s, t_event_s + window_s), at least two."""
     tol = 1e-9 * max(1.0, abs(t_event_s))
-    in_win = (t >= t_event_s - tol) & (t < t_event_s + window_s - tol)
-    idx = np.flatnonzero(in_win)
+    idx = np.flatnonzero((t >= t_event_s - tol) & (t < t_event_s + window_s - tol))
     if idx.size < 2:
         raise ValueError(f"fewer than two samples in the window [{t_event_s}, {t_event_s + window_s})")
-    k0 = int(idx[0])
-    pre = k0 - 1 if k0 > 0 else k0
-    tw, xw, spw = t[idx], x[idx], x_sp[idx]
-    target = float(spw[0]) if target_pu is None else float(target_pu)
-    x_sp_before = float(x_sp[pre])
-    x_pre = float(x[pre])
-    step = target - x_sp_before
-    e = spw - xw
+    return idx
 
+
+def _peak(paradigm: str, xw: np.ndarray, target: float, x_pre: float) -> tuple[int, float]:
+    """(index, excursion) of the peak: beyond the target for a step, from x_pre for a disturbance."""
     if paradigm == "increase":
         kp = int(np.argmax(xw))
-        excursion = max(0.0, float(xw[kp] - target))
-    elif paradigm == "decrease":
+        return kp, max(0.0, float(xw[kp] - target))
+    if paradigm == "decrease":
         kp = int(np.argmin(xw))
-        excursion = max(0.0, float(target - xw[kp]))
-    else:
-        kp = int(np.argmax(np.abs(xw - x_pre)))
-        excursion = float(abs(xw[kp] - x_pre))
-    disturbance = paradigm == "disturbance"
-    paper_ref = abs(x_pre) if disturbance else abs(target)  # the paper's reference for every *_pct
-    step_ref = NAN if disturbance else abs(step)  # NaN makes every *_step_pct NaN for a disturbance
-    peak_pct = _pct(excursion, paper_ref)
-    peak_step_pct = _pct(excursion, step_ref)
-    band_ref = abs(target) if disturbance else abs(step)
+        return kp, max(0.0, float(target - xw[kp]))
+    kp = int(np.argmax(np.abs(xw - x_pre)))
+    return kp, float(abs(xw[kp] - x_pre))
 
-    # settling
-    band = settle_band * band_ref
+
+def _settling(tw: np.ndarray, xw: np.ndarray, target: float, band: float, t_event_s: float) -> float:
+    """Time after the event from which x stays within `band` of the target (NaN: never)."""
     outside = np.abs(xw - target) > band
     if not outside.any():
-        settling = 0.0
-    elif outside[-1]:
-        settling = float("nan")
-    else:
-        last_out = int(np.flatnonzero(outside)[-1])
-        settling = float(tw[last_out + 1] - t_event_s)
+        return 0.0
+    if outside[-1]:
+        return float("nan")
+    last_out = int(np.flatnonzero(outside)[-1])
+    return float(tw[last_out + 1] - t_event_s)
 
-    # rise
-    rise = float("nan")
-    if paradigm != "disturbance" and step != 0:
-        rising = step > 0
-        t10 = _first_crossing(tw, xw, x_sp_before + 0.1 * step, rising)
-        t90 = _first_crossing(tw, xw, x_sp_before + 0.9 * step, rising)
-        rise = t90 - t10
 
-    # s_e at the communication interval; its time integral (trapezoidal) does not depend on the interval
-    pick = _comm_picks(tw, t_event_s, window_s, comm_interval_s)
-    e_k = e[pick]
-    s_e = float(np.sqrt(np.sum(e_k * e_k)))
-    s_e_per_s = float(np.sqrt(_trapezoid(e_k * e_k, tw[pick]))) if pick.size > 1 else NAN
-    iae = _trapezoid(np.abs(e), tw)
+def _rise(paradigm: str, tw: np.ndarray, xw: np.ndarray, x_sp_before: float, step: float) -> float:
+    """10 % to 90 % of the step (NaN for a disturbance or no step)."""
+    if paradigm == "disturbance" or step == 0:
+        return float("nan")
+    rising = step > 0
+    t10 = _first_crossing(tw, xw, x_sp_before + 0.1 * step, rising)
+    t90 = _first_crossing(tw, xw, x_sp_before + 0.9 * step, rising)
+    return t90 - t10
 
-    # limit band beyond the target
+
+def _violations(paradigm: str, xw: np.ndarray, spw: np.ndarray, target: float, x_pre: float,
+                limit_band: float) -> np.ndarray:
+    """Samples beyond the limit band past the target (both sides for a disturbance)."""
     lim = limit_band * abs(target) if paradigm != "disturbance" or target != 0 else limit_band * abs(x_pre)
     if paradigm == "increase":
-        viol = xw - spw > lim
-    elif paradigm == "decrease":
-        viol = spw - xw > lim
-    else:
-        viol = np.abs(xw - spw) > lim
-    dt_w = np.diff(tw, append=tw[-1] + (tw[-1] - tw[-2]))
+        return xw - spw > lim
+    if paradigm == "decrease":
+        return spw - xw > lim
+    return np.abs(xw - spw) > lim
 
-    t_cross, over, under = _after_crossing(tw, xw, target, paradigm, t_event_s)
-    rebound = _rebound(xw, target, band)
-    moves, travel = NAN, NAN
-    if opt["x_sp_issued"] is not None:
-        moves, travel = _actuator(t, x_sp, opt["x_sp_issued"], k0, int(idx[-1]) + 1, comm_interval_s)
-    sat_frac = NAN
-    if opt["saturation"] is not None:
-        s = opt["saturation"][idx]
-        if not np.all((s >= 0.0) & (s <= 1.0)):  # also rejects NaN
-            bad = s[~((s >= 0.0) & (s <= 1.0))][0]
-            raise ValueError(f"saturation must be a 0/1 flag (or a fraction in [0, 1]), received {bad!r}")
-        sat_frac = float(np.sum(dt_w * s) / np.sum(dt_w))
-    i_max = float(np.max(opt["i_max_pu"][idx])) if opt["i_max_pu"] is not None else NAN
-    lows = [opt[k][idx] for k in ("v_pcc_pu", "v_pcc_min_pu") if opt[k] is not None]
-    highs = [opt[k][idx] for k in ("v_pcc_pu", "v_pcc_max_pu") if opt[k] is not None]
-    return EventMetrics(
-        paradigm=paradigm,
-        target=target,
-        step=step,
-        x_pre=x_pre,
-        peak_value=float(xw[kp]),
-        t_peak_s=float(tw[kp] - t_event_s),
-        peak_excursion_pct=peak_pct,
-        peak_excursion_step_pct=peak_step_pct,
-        s_e=s_e,
-        settling_time_s=settling,
-        rise_time_s=rise,
-        iae=iae,
-        limit_violation_count=_runs(viol),
-        limit_violation_time_s=float(np.sum(dt_w[viol])),
-        n_samples=int(idx.size),
-        t_cross_s=t_cross,
-        overshoot_pct=_pct(over, paper_ref),
-        undershoot_pct=_pct(under, paper_ref),
-        overshoot_step_pct=_pct(over, step_ref),
-        undershoot_step_pct=_pct(under, step_ref),
-        rebound_pct=_pct(rebound, paper_ref),
-        rebound_step_pct=_pct(rebound, step_ref),
-        s_e_per_s=s_e_per_s,
-        actuator_moves=moves,
-        actuator_travel_pu=travel,
-        saturation_time_frac=sat_frac,
-        max_current_pu=i_max,
-        pcc_voltage_min_pu=float(min(np.min(a) for a in lows)) if lows else NAN,
-        pcc_voltage_max_pu=float(max(np.max(a) for a in highs)) if highs else NAN,
-    )
+
+def _saturation_frac(saturation: np.ndarray | None, idx: np.ndarray, dt_w: np.ndarray) -> float:
+    """Time fraction of the window in a modulation or current limit (NaN without the signal)."""
+    if saturation is None:
+        return NAN
+    s = saturation[idx]
+    if not np.all((s >= 0.0) & (s <= 1.0)):  # also rejects NaN
+        bad = s[~((s >= 0.0) & (s <= 1.0))][0]
+        raise ValueError(f"saturation must be a 0/1 flag (or a fraction in [0, 1]), received {bad!r}")
+    return float(np.sum(dt_w * s) / np.sum(dt_w))
 
 
 def _trapezoid(y: np.ndarray, t: np.ndarray) -> float:

@@ -2,55 +2,38 @@
 
 Exit codes: 0 success; 2 user error (bad file or value, missing trained agent; printed as
 ``error: <message>`` on stderr, no traceback); 130 interrupted (Ctrl-C or SIGTERM; the message
-says what finished work was kept); 1 anything else (a bug: traceback shown).
+says what finished work was kept); 3 a Dask worker or scheduler lost; 1 anything else (a
+bug: traceback shown).
 
-The work is done by :mod:`rlspaace.workflows`, imported lazily per command. Functions
-this module expects there (see ``WORKFLOWS``):
-
-    train(scenario, *, results_dir: Path, max_episodes: int | None, progress) -> Path
-    evaluate(scenario, *, results_dir: Path, controllers: list[str], progress) -> list[dict]
-    simulate(scenario, *, controller: str, results_dir: Path, output: Path | None) -> (Path, list[dict])
-    plot(results_file: Path, *, out_dir: Path) -> list[Path]
-    bench(*, scenario, n_steps: int) -> list[dict]
-    tune_spaace(scenario, *, results_dir: Path, progress) -> dict
-    steady_state(scenario) -> dict (text, dict, findings)
-    start_warnings(scenario) -> list[str]
-    migrate(path, *, in_place: bool) -> (text, notes)
-    train_deep(scenario, *, agent: str, results_dir: Path, timesteps: int | None, progress) -> Path
-
-``scenario`` is a loaded :class:`rlspaace.scenario.Scenario` (its ``source_text`` and
-``source_sha256`` carry the provenance); ``progress`` is a callable taking one dict.
+Every command calls one function: of :mod:`rlspaace.workflows` (one scenario's train,
+evaluate, compare, simulate, tune, plot, steady-state, migrate), of :mod:`rlspaace.studies`
+(several runs: seeds, random-event evaluation, sweeps, reproduce, bench) or of
+:mod:`rlspaace.export`; ``progress`` callables take one dict. Those are imported by plain
+import statements inside the commands, so that `rlspaace --help` and `validate` do not
+load numba, Dask and matplotlib (0.1 s instead of 4 s).
 """
 
 from __future__ import annotations
 
-import difflib
 import functools
-import importlib
 import json
 import os
+import signal
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any, Optional
 
 import typer
 
+from rlspaace import runtime
 from rlspaace.errors import ClusterError, DivergenceError, Interrupted, UserError
 
-WORKFLOWS = ("train", "evaluate", "simulate", "plot", "bench", "tune_spaace", "steady_state", "start_warnings",
-             "migrate", "train_deep")
-CONTROLLERS = ("baseline", "spaace", "rl-spaace", "spaace-tuned")
-_ALIASES = {"rl_spaace": "rl-spaace", "rlspaace": "rl-spaace", "rl": "rl-spaace", "none": "baseline",
-            "spaace_tuned": "spaace-tuned", "tuned": "spaace-tuned"}
 DEFAULT_RESULTS = os.environ.get("RLSPAACE_RESULTS", "results")
 #: exit code of a command stopped by Ctrl-C or SIGTERM (128 + SIGINT, the shell convention)
 EXIT_INTERRUPTED = 130
 #: exit code of a run whose Dask worker or scheduler failed (finished rounds kept in a checkpoint)
 EXIT_CLUSTER = 3
-
-
-class FeatureUnavailable(UserError):
-    """The command needs a piece of rlspaace.workflows that is not implemented yet."""
 
 
 app = typer.Typer(
@@ -95,35 +78,13 @@ def _handles_user_errors(fn: Callable) -> Callable:
     return wrapper
 
 
-def _workflow(name: str) -> Callable:
-    """``rlspaace.workflows.<name>``, or a clean FeatureUnavailable."""
-    try:
-        # import_module, not `import a.b as c`: the latter prefers the package attribute,
-        # so a stand-in put in sys.modules (the CLI tests do) would be ignored
-        workflows = importlib.import_module("rlspaace.workflows")
-    except ModuleNotFoundError as exc:
-        if exc.name != "rlspaace.workflows":
-            raise  # a missing dependency inside workflows.py is a bug, not absent work
-        raise FeatureUnavailable(
-            f"this command needs rlspaace.workflows.{name}(), and rlspaace/workflows.py does not exist yet"
-        ) from None
-    fn = getattr(workflows, name, None)
-    if fn is None:
-        raise FeatureUnavailable(f"this command needs rlspaace.workflows.{name}(), which is not implemented yet")
-    _note_compiling(name)
-    return fn
-
-
-#: workflows that run the numba kernels
-_COMPILES = {"train", "evaluate", "simulate", "bench", "tune_spaace", "steady_state", "start_warnings"}
 _NOTED: list[bool] = []
 
 
-def _note_compiling(name: str) -> None:
-    """Say once per process that the kernels compile now (a cold cache: ~30-60 s, once)."""
-    import rlspaace
-
-    if name in _COMPILES and not _NOTED and rlspaace.numba_cache_cold():
+def _note_compiling() -> None:
+    """Say once per process that the kernels compile now (a cold cache: ~30-60 s, once);
+    called by the commands that run the numba kernels."""
+    if not _NOTED and runtime.numba_cache_cold():
         _NOTED.append(True)
         typer.echo(f"compiling (once): the EMT kernels are not cached yet for this version of the sources; "
                    f"cache {os.environ.get('NUMBA_CACHE_DIR')}", err=True)
@@ -131,20 +92,19 @@ def _note_compiling(name: str) -> None:
 
 def _warn_start(s) -> None:
     """The scenario's start-feasibility findings on stderr (the `steady-state` verdict)."""
-    for line in _workflow("start_warnings")(s):
+    from rlspaace import workflows
+
+    _note_compiling()
+    for line in workflows.start_warnings(s):
         typer.echo(line, err=True)
 
 
 def parse_controller(name: str) -> str:
-    """Canonical controller name; a UserError with a suggestion for a misspelt one."""
-    key = name.strip().lower()
-    if key in CONTROLLERS:
-        return key
-    if key in _ALIASES:
-        return _ALIASES[key]
-    close = difflib.get_close_matches(key, list(CONTROLLERS) + list(_ALIASES), n=1, cutoff=0.4)
-    hint = f"; did you mean {_ALIASES.get(close[0], close[0])!r}?" if close else ""
-    raise UserError(f"unknown controller {name!r}{hint} (controllers: {', '.join(CONTROLLERS)})")
+    """Canonical controller name (rlspaace.sim.controllers); a UserError with a suggestion
+    for a misspelt one."""
+    from rlspaace.sim.controllers import canonical
+
+    return canonical(name)
 
 
 def _load(path: Path):
@@ -154,16 +114,12 @@ def _load(path: Path):
 
 
 def _resolve_scenario(path: Optional[Path], results_dir: Path):
-    """The named scenario, else the one recorded by the last `train`."""
-    if path is not None:
-        return _load(path)
-    from rlspaace.store import read_last_scenario
+    """The named scenario, else the one recorded by the last `train` (said on stderr)."""
+    from rlspaace import workflows
 
-    last = read_last_scenario(results_dir)
-    scenario = _load(Path(last.scenario_path))
-    # a file changed since training is the stale-results rule, which loading the training
-    # file applies (rlspaace.sim.table_fit.check_stale): one rule, one message
-    typer.echo(f"scenario: {last.scenario_path} (trained last)", err=True)
+    scenario, note = workflows.resolve_scenario(path, results_dir)
+    if note:
+        typer.echo(note, err=True)
     return scenario
 
 
@@ -265,7 +221,8 @@ def validate(
 @_handles_user_errors
 def schema(
     output: Optional[Path] = typer.Option(None, "--output", "-o", help="write to this file instead of stdout"),
-    markdown: bool = typer.Option(False, "--markdown", help="the Markdown reference of docs/scenario_format.md instead"),
+    markdown: bool = typer.Option(False, "--markdown",
+                                  help="the Markdown reference of docs/scenario_format.md instead"),
 ) -> None:
     """Print the JSON Schema of the scenario format (for editor completion), or its Markdown reference."""
     from rlspaace.scenario.load import scenario_json_schema_text
@@ -290,7 +247,8 @@ def train(
     seeds: Optional[int] = typer.Option(None, "--seeds", min=1, help="train K seeds (seed, seed+1, ...) side by side "
                                         "under results/<name>/seeds/<seed>/ and report their spread and outliers"),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per episode instead of a progress bar"),
-    agent: str = typer.Option("rl-spaace", "--agent", help="rl-spaace (tabular RTDP), or dqn / ppo (the \\[deep] extra)"),
+    agent: str = typer.Option("rl-spaace", "--agent",
+                              help="rl-spaace (tabular RTDP), or dqn / ppo (the \\[deep] extra)"),
     timesteps: Optional[int] = typer.Option(None, "--timesteps", min=1, help="dqn/ppo: environment steps to train"),
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="play each round's episodes on a local "
                                           "Dask cluster of this many processes (same tables for any number)"),
@@ -299,34 +257,28 @@ def train(
     resume: bool = typer.Option(False, "--resume", help="continue from the run's last checkpoint"),
 ) -> None:
     """Learn RL-SPAACE policies for the scenario's supervised inverters; ends with a summary."""
+    from rlspaace import workflows
+    from rlspaace.sim.library import with_seed
+
     s = _load(scenario)
     if seed is not None:
-        from rlspaace.studies.seeds import with_seed
-
         s = with_seed(s, seed)
-    agent = agent.strip().lower()
-    if agent in ("dqn", "ppo"):  # deep-RL baselines on rlspaace/Setpoint-v0
-        given = [o for o, v in (("--max-episodes", max_episodes), ("--seeds", seeds), ("--workers", workers),
-                                ("--scheduler", scheduler), ("--resume", resume or None)) if v is not None]
-        if given:
-            raise UserError(f"{', '.join(given)}: options of the tabular RL-SPAACE trainer, not of --agent {agent} "
-                            "(it takes --timesteps and --seed)")
+    if agent.strip().lower() in workflows.DEEP_AGENTS:  # one line per report, no bar
+        if seeds is not None:
+            raise UserError(f"--seeds: an option of the tabular RL-SPAACE trainer, not of --agent {agent}")
         _warn_start(s)
-        out = Path(_workflow("train_deep")(s, agent=agent, results_dir=results_dir, timesteps=timesteps,
-                                           progress=_progress))
+        out = workflows.train(s, results_dir=results_dir, agent=agent, max_episodes=max_episodes,
+                              timesteps=timesteps, progress=_progress, workers=workers, scheduler=scheduler,
+                              resume=resume)
         typer.echo(f"trained: {out}")
         return
-    if agent not in ("rl-spaace", "rl_spaace", "rlspaace"):
-        raise UserError(f"unknown agent {agent!r} (agents: rl-spaace, dqn, ppo)")
-    if timesteps is not None:
-        raise UserError("--timesteps is an option of --agent dqn|ppo; RL-SPAACE trains --max-episodes episodes")
-    fn = _workflow("train")
     _warn_start(s)
     scale = _scale_options(workers, scheduler, resume)
-    for line in _workflow("parallel_notes")(s, workers):
+    for line in workflows.parallel_notes(s, workers):
         typer.echo(line, err=True)
-    out = Path(_with_bar("training", verbose, lambda bar: fn(s, results_dir=results_dir, max_episodes=max_episodes,
-                                                             progress=bar.episode, **scale)))
+    out = Path(_with_bar("training", verbose, lambda bar: workflows.train(
+        s, results_dir=results_dir, agent=agent, max_episodes=max_episodes, timesteps=timesteps,
+        progress=bar.episode, **scale)))
     typer.echo(f"trained: {out}")  # the library wrote results/last_scenario (rlspaace.workflows.training)
     _after_training(s, out, results_dir, max_episodes, seeds, verbose, scale)
 
@@ -340,26 +292,35 @@ def evaluate(
     allow_stale: bool = AllowStale,
     random: Optional[int] = typer.Option(None, "--random", min=1, help="instead: every controller on N events drawn "
                                          "from the training distribution (mean, std, max, worst event)"),
-    random_seed: Optional[int] = typer.Option(None, "--seed", min=0, help="generator of the --random events "
-                                              "(default: the training seed + 1000003; never the training seed)"),
+    events_seed: Optional[int] = typer.Option(None, "--events-seed", min=0, help="generator of the --random "
+                                              "events (default: the training seed + 1000003; never the training seed)"),
+    old_seed: Optional[int] = typer.Option(None, "--seed", min=0, hidden=True,
+                                           help="deprecated spelling of --events-seed"),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per run instead of a progress bar"),
 ) -> None:
     """Run the learned RL-SPAACE policy on the scenario's events and report metrics."""
+    from rlspaace import workflows
+    from rlspaace.studies import seeds as R
+
+    if old_seed is not None:  # `train --seed` is the training seed; here it never was
+        if events_seed is not None:
+            raise UserError("--seed is the old spelling of --events-seed; give one of them")
+        typer.echo("warning: evaluate --seed is deprecated: it is the --random events' generator, now "
+                   "--events-seed (train --seed stays the training seed)", err=True)
+        events_seed = old_seed
+    random_seed = events_seed
     if random_seed is not None and random is None:
-        raise UserError("--seed chooses the generator of --random events; give --random N too")
+        raise UserError("--events-seed chooses the generator of --random events; give --random N too")
     s = _resolve_scenario(scenario, results_dir)
-    fn = _workflow("evaluate")
     _warn_start(s)
     if random is not None:
-        from rlspaace.studies import seeds as R
-
         res = _with_bar("random events", verbose, lambda bar: R.evaluate_random(
             s, results_dir=results_dir, n=random, seed=random_seed, progress=bar.step,
             **_stale_kwargs(allow_stale)))
         typer.echo(json.dumps(res, indent=2, default=str) if as_json else R.format_random_evaluation(res))
         return
-    rows = fn(s, results_dir=results_dir, controllers=["rl-spaace"], progress=_progress,
-              **_stale_kwargs(allow_stale))
+    rows = workflows.evaluate(s, results_dir=results_dir, controllers=["rl-spaace"], progress=_progress,
+                              **_stale_kwargs(allow_stale))
     _print_rows(list(rows), as_json)
 
 
@@ -375,22 +336,13 @@ def compare(
     allow_stale: bool = AllowStale,
 ) -> None:
     """Compare RL-SPAACE with other controllers on the scenario's events."""
-    names = [parse_controller(c) for c in controllers]
-    if not only and "rl-spaace" not in names:
-        names = ["rl-spaace"] + names
-    names = list(dict.fromkeys(names))
-    s = _resolve_scenario(scenario, results_dir)
-    if "spaace" in names and s.controllers.spaace is None:
-        raise UserError(f"scenario {s.name!r} has no SPAACE settings (controllers.spaace is null)")
-    if "spaace-tuned" in names:  # before any run: NotTuned says how to tune
-        from rlspaace.store import read_tuning
+    from rlspaace import workflows
 
-        if s.controllers.spaace is None:
-            raise UserError(f"scenario {s.name!r} has no SPAACE settings (controllers.spaace is null)")
-        read_tuning(results_dir, s.name)
-    fn = _workflow("evaluate")
+    names = [parse_controller(c) for c in controllers]  # a misspelt name before anything is loaded
+    s = _resolve_scenario(scenario, results_dir)
     _warn_start(s)
-    rows = fn(s, results_dir=results_dir, controllers=names, progress=_progress, **_stale_kwargs(allow_stale))
+    rows = workflows.compare(s, names, results_dir=results_dir, only=only, progress=_progress,
+                             **_stale_kwargs(allow_stale))
     _print_rows(list(rows), as_json)
 
 
@@ -405,11 +357,13 @@ def simulate(
     allow_stale: bool = AllowStale,
 ) -> None:
     """Simulate the scenario's events once with one controller, store the waveforms, print the metrics."""
+    from rlspaace import workflows
+
     name = parse_controller(controller)
     s = _load(scenario)
-    fn = _workflow("simulate")
     _warn_start(s)
-    out, rows = fn(s, controller=name, results_dir=results_dir, output=output, **_stale_kwargs(allow_stale))
+    out, rows = workflows.simulate(s, controller=name, results_dir=results_dir, output=output,
+                                   **_stale_kwargs(allow_stale))
     _print_rows(list(rows), as_json)
     typer.echo(f"wrote {out}", err=True)
 
@@ -425,14 +379,13 @@ def plot(
                                             "the last controller settles, plus a margin)"),
 ) -> None:
     """Plot event responses (every controller overlaid), decision matrices and training curves."""
-    if results_file is None:
-        from rlspaace.store import read_last_scenario
+    from rlspaace import workflows
 
-        results_file = Path(read_last_scenario(results_dir).results_file)
+    if results_file is None:
+        results_file = workflows.last_results_file(results_dir)
     if not results_file.exists():
         raise UserError(f"{results_file}: no such result file")
-    fn = _workflow("plot")
-    for p in fn(results_file, out_dir=out_dir or results_file.parent / "figures", fmt=fmt.lower(),
+    for p in workflows.plot(results_file, out_dir=out_dir or results_file.parent / "figures", fmt=fmt.lower(),
                 span_s=None if span_ms is None else span_ms * 1e-3):
         typer.echo(str(p))
 
@@ -445,11 +398,11 @@ def bench(
     as_json: bool = typer.Option(False, "--json", help="print JSON"),
 ) -> None:
     """Time the EMT engine: us per step, real-time factor, decisions per second."""
-    s = _load(scenario) if scenario is not None else None
-    from rlspaace.studies.bench import bench as fn
+    from rlspaace.studies import bench as benchmarks
 
-    _note_compiling("bench")
-    rows: list[dict[str, Any]] = list(fn(scenario=s, n_steps=n_steps))
+    s = _load(scenario) if scenario is not None else None
+    _note_compiling()
+    rows: list[dict[str, Any]] = list(benchmarks.bench(scenario=s, n_steps=n_steps))
     if as_json:
         typer.echo(json.dumps(rows, indent=2, default=str))
     else:
@@ -467,11 +420,13 @@ def tune_spaace(
 ) -> None:
     """Grid-search SPAACE's m and t_pred per paradigm on the training distribution, never the
     evaluation events; stores the best for `compare spaace-tuned`."""
+    from rlspaace import workflows
     from rlspaace.workflows.tuning import format_summary
 
     s = _load(scenario)
-    fn = _workflow("tune_spaace")
-    best = _with_bar("tuning SPAACE", verbose, lambda bar: fn(s, results_dir=results_dir, progress=bar.step))
+    _note_compiling()
+    best = _with_bar("tuning SPAACE", verbose,
+                     lambda bar: workflows.tune_spaace(s, results_dir=results_dir, progress=bar.step))
     typer.echo(json.dumps(best, indent=2, default=str) if as_json else format_summary(best["summary"]))
     typer.echo(f"wrote {best['file']}", err=True)
 
@@ -490,10 +445,10 @@ def reproduce(
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a running Dask scheduler"),
 ) -> None:
     """Train, tune, evaluate and report all five case studies (results/report.md)."""
-    from rlspaace.studies.reproduce import reproduce_all
+    from rlspaace.studies import reproduce as reproduction
 
-    out = reproduce_all(scenarios_dir=scenarios_dir, results_dir=results_dir, max_episodes=max_episodes, progress=_progress,
-             extra_seeds=extra_seeds, **_scale_options(workers, scheduler))
+    out = reproduction.reproduce_all(scenarios_dir=scenarios_dir, results_dir=results_dir, max_episodes=max_episodes,
+                                     progress=_progress, extra_seeds=extra_seeds, **_scale_options(workers, scheduler))
     typer.echo(f"report: {out}")
 
 
@@ -533,8 +488,11 @@ def steady_state(
     as_json: bool = typer.Option(False, "--json", help="print JSON instead of tables"),
 ) -> None:
     """Print the initial operating point (bus voltages, inverter P, Q, modulation, current) and its feasibility."""
+    from rlspaace import workflows
+
     s = _load(scenario)
-    out = _workflow("steady_state")(s)
+    _note_compiling()
+    out = workflows.steady_state(s)
     typer.echo(json.dumps(out["dict"], indent=2) if as_json else out["text"])
 
 
@@ -545,7 +503,9 @@ def migrate(
     in_place: bool = typer.Option(False, "--in-place", "-i", help="rewrite the file instead of printing"),
 ) -> None:
     """Rewrite a format-1 scenario as format 2 (comments kept); see docs/scenario_format.md."""
-    text, notes = _workflow("migrate")(scenario, in_place=in_place)
+    from rlspaace import workflows
+
+    text, notes = workflows.migrate(scenario, in_place=in_place)
     if not in_place:
         typer.echo(text, nl=False)
     for n in notes:
@@ -569,9 +529,11 @@ def _sigterm_as_interrupt(signum, frame) -> None:
 @app.command("export")
 @_handles_user_errors
 def export_cmd(
-    results_file: Path = typer.Argument(..., help="result file: evaluation/simulation (comtrade) or training (c, json)"),
+    results_file: Path = typer.Argument(...,
+                                        help="result file: evaluation/simulation (comtrade) or training (c, json)"),
     fmt: str = typer.Option(..., "--format", "-f", help="comtrade, c or json"),
-    run: Optional[str] = typer.Option(None, "--run", help="comtrade: the run (controller) to export (default: the first)"),
+    run: Optional[str] = typer.Option(None, "--run",
+                                      help="comtrade: the run (controller) to export (default: the first)"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="output directory (default: <file dir>/export)"),
     revision: str = typer.Option("1999", "--revision", help="comtrade: C37.111 revision, 1999 or 2013"),
     ascii_dat: bool = typer.Option(False, "--ascii", help="comtrade: ASCII .dat instead of binary"),
@@ -585,8 +547,6 @@ def export_cmd(
 
 def main() -> None:
     """Console entry point (pyproject: rlspaace = rlspaace.cli.commands:main)."""
-    import signal
-
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     app(prog_name="rlspaace")
 

@@ -104,6 +104,35 @@ def _set_error(st, code):
         st[ST_ERROR] = code
 
 
+@numba.njit(cache=True, inline="always")
+def _reward(par, st):
+    """Eq. 2 on the new state, credited to the previous decision's (s, a), added to the
+    episode's return: the violation reward, else -|e_norm| - lambda |m - m_prev|."""
+    if st[ST_VIOLATED] != 0.0:
+        r = par[P_VIOLATION_REWARD]
+    else:
+        r = -abs(st[ST_E_NORM]) - par[P_LAMBDA] * st[ST_PEND_DM]
+    st[ST_RETURN] += r
+    return r
+
+
+@numba.njit(cache=True, inline="always")
+def _state(par, st, base):
+    """The discretised state of the classified transient (paradigm slots at `base`)."""
+    return state_index(st[ST_E_NORM], st[ST_DE_NORM_PER_S], par[base + PB_E_LO],
+                       par[base + PB_E_HI], par[base + PB_DE_LO], par[base + PB_DE_HI],
+                       int(par[P_N_E]), int(par[P_N_DE]))
+
+
+@numba.njit(cache=True, inline="always")
+def _scaled_setpoint(par, st, base, m, x_sp):
+    """x'_sp of eq. 1 for action m: m in units of the transient's scale (the step size) if
+    the paradigm acts on the scale, else the relative (1 +- m) x_sp."""
+    if par[base + PB_ACTION_OF_SCALE] != 0.0:
+        return x_sp + par[base + PB_SIGN] * m * st[ST_SCALE]
+    return (1.0 + par[base + PB_SIGN] * m) * x_sp
+
+
 @numba.njit(cache=True)
 def _rl_spaace(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used,
                x_sp, x, t_s, rng, learn, epsilon):
@@ -124,18 +153,13 @@ def _rl_spaace(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next,
         _set_error(st, ERR_TABLE_SHAPE)
         return x_sp
 
-    s = state_index(st[ST_E_NORM], st[ST_DE_NORM_PER_S], par[base + PB_E_LO],
-                    par[base + PB_E_HI], par[base + PB_DE_LO], par[base + PB_DE_HI], n_e, n_de)
+    s = _state(par, st, base)
     st[ST_STATE] = s
     terminal = status != STATUS_ACTIVE
 
     # eq. 2 on the new state, credited to the previous decision's (s, a)
     if st[ST_HAS_PENDING] != 0.0:
-        if st[ST_VIOLATED] != 0.0:
-            r = par[P_VIOLATION_REWARD]
-        else:
-            r = -abs(st[ST_E_NORM]) - par[P_LAMBDA] * st[ST_PEND_DM]
-        st[ST_RETURN] += r
+        r = _reward(par, st)
         if learn:
             ps = int(st[ST_PEND_STATE])
             pa = int(st[ST_PEND_ACTION])
@@ -169,11 +193,9 @@ def _rl_spaace(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next,
     st[ST_DECISIONS] += 1.0
     if explored:
         st[ST_EXPLORATORY] += 1.0
-    if par[base + PB_ACTION_OF_SCALE] != 0.0:
-        # m in units of the transient's scale (the step size): the same (e_norm, de_norm)
-        # state then asks for the same action whatever the step's target
-        return x_sp + par[base + PB_SIGN] * m * st[ST_SCALE]
-    return (1.0 + par[base + PB_SIGN] * m) * x_sp
+    # m in units of the transient's scale (the step size), if so: the same (e_norm, de_norm)
+    # state then asks for the same action whatever the step's target
+    return _scaled_setpoint(par, st, base, m, x_sp)
 
 
 @numba.njit(cache=True)
@@ -187,15 +209,9 @@ def _external_observe(par, st, x_sp, x, t_s, learn):
         return x_sp
     p = int(st[ST_PARADIGM])
     base = P_PARADIGM_BASE + p * PB_SIZE
-    s = state_index(st[ST_E_NORM], st[ST_DE_NORM_PER_S], par[base + PB_E_LO],
-                    par[base + PB_E_HI], par[base + PB_DE_LO], par[base + PB_DE_HI],
-                    int(par[P_N_E]), int(par[P_N_DE]))
+    s = _state(par, st, base)
     if st[ST_HAS_PENDING] != 0.0:
-        if st[ST_VIOLATED] != 0.0:
-            r = par[P_VIOLATION_REWARD]
-        else:
-            r = -abs(st[ST_E_NORM]) - par[P_LAMBDA] * st[ST_PEND_DM]
-        st[ST_RETURN] += r
+        _reward(par, st)  # eq. 2, written once (_reward)
         st[ST_HAS_PENDING] = 0.0
     st[ST_STATE] = -1.0 if status != STATUS_ACTIVE else s
     return x_sp
@@ -221,10 +237,7 @@ def external_act(par, st, m):
     st[ST_HAS_PENDING] = 1.0
     st[ST_DECISIONS] += 1.0
     st[ST_STATE] = -1.0  # this decision is answered
-    if par[base + PB_ACTION_OF_SCALE] != 0.0:
-        out = x_sp + par[base + PB_SIGN] * m * st[ST_SCALE]
-    else:
-        out = (1.0 + par[base + PB_SIGN] * m) * x_sp
+    out = _scaled_setpoint(par, st, base, m, x_sp)
     st[ST_X_SP_ISSUED] = out
     return out
 

@@ -86,6 +86,17 @@ class FaultShunt:
     phases: str
     resistance_ohm: float
 
+    def stamp(self, t: ElementTable, asm: Assembly, n3: np.ndarray, gid: int, omega: float) -> None:
+        """Add this fault to the element table as switch group `gid` at bus nodes `n3`."""
+        g = fault_conductance(self.fault_type, self.phases, self.resistance_ohm, who=f"fault {self.name}")
+        asm.faults[self.name] = FaultShunt(self.name, self.bus, self.fault_type,
+                                           normalise_phases(self.fault_type, self.phases), float(self.resistance_ohm))
+        asm.element_of[self.name] = t.add_conductance(self.name, n3, None, g, None, gid)
+
+    def refresh(self, plant) -> None:
+        """Set this fault's values on a plant assembled with a fault of this name (a cached one)."""
+        plant.set_fault(self.name, self.fault_type, self.phases, self.resistance_ohm)
+
 
 @dataclass(frozen=True)
 class SwitchedLoad:
@@ -103,6 +114,32 @@ class SwitchedLoad:
     bus: int
     p_mw: float
     q_mvar: float
+
+    def stamp(self, t: ElementTable, asm: Assembly, n3: np.ndarray, gid: int, omega: float) -> None:
+        """Add this load to the element table as switch group `gid` at bus nodes `n3`."""
+        v_kv = asm.bus_v_base_kv[self.bus]
+        g, l_h, c_f = load_admittance_parts(self.p_mw, self.q_mvar, v_kv, omega, f"switched load {self.name}")
+        if self.q_mvar == 0.0:
+            # resistive: the conductance itself is the switched element (no internal node,
+            # no series switch resistance), exactly as a three-phase shunt to ground
+            sw = t.add_conductance(self.name, n3, None, g * np.eye(3), None, gid)
+            asm.element_of[self.name] = sw
+            asm.switched_loads[self.name] = SwitchedLoadParts(self.bus, v_kv, sw, sw, -1, -1)
+            return
+        inner = t.add_node3(f"{self.name}.n")
+        sw = t.add_conductance(self.name, n3, inner, np.eye(3) / SWITCH_R_ON_OHM, None, gid)  # open: exactly 0 S
+        ge = t.add_conductance(f"{self.name}.G", inner, None, g * np.eye(3))
+        le = ce = -1
+        if l_h is not None:
+            le = t.add_shunt_rl(f"{self.name}.L", inner, np.zeros((3, 3)), l_h * np.eye(3))
+        else:
+            ce = t.add_shunt_c(f"{self.name}.C", inner, c_f * np.eye(3))
+        asm.element_of[self.name] = sw
+        asm.switched_loads[self.name] = SwitchedLoadParts(self.bus, v_kv, sw, ge, le, ce)
+
+    def refresh(self, plant) -> None:
+        """Set this load's values on a plant assembled with a load of this name (a cached one)."""
+        plant.set_switched_load(self.name, self.p_mw, self.q_mvar)
 
 
 @dataclass(frozen=True)
@@ -174,88 +211,110 @@ def assemble(net: NetworkData, switches: dict[str, bool], sites: list[InverterSi
              shunt_events: list[FaultShunt | SwitchedLoad] = (),
              grid_switch: str = "S4") -> Assembly:
     """Build the element table. `switches` maps the grid switch and the site switches -> closed;
-    `shunt_events` are switched shunts (faults, loads), each its own switch group, open at start."""
+    `shunt_events` are switched shunts (faults, loads: anything with `bus`, `name` and
+    `stamp`), each its own switch group, open at start. The order of the elements is fixed:
+    grid, lines, transformers, merged bus shunts, inverter sites, switched shunts."""
     w = 2.0 * math.pi * net.f_hz
-    t = ElementTable()
-    asm = Assembly(table=t)
-    known = net.bus_indices()
-    for b in sorted(known):
-        asm.bus_nodes[b] = t.add_node3(f"bus{b}")
-        asm.bus_v_base_kv[b] = net.v_base_kv(b)
-
-    def bus_nodes(bus: int, who: str) -> np.ndarray:
-        if bus not in asm.bus_nodes:
-            raise NetworkError(f"{who}: bus {bus} does not exist (buses {min(known)}..{max(known)})")
-        return asm.bus_nodes[bus]
-
-    def group(name: str) -> int:
-        if name not in asm.groups:
-            if name not in switches:
-                raise NetworkError(f"switch {name!r} has no state; give it in `switches`")
-            asm.groups[name] = t.add_group(name, switches[name])
-        return asm.groups[name]
-
-    g_on = np.eye(3) / SWITCH_R_ON_OHM
-    g_off = np.eye(3) / SWITCH_R_OFF_OHM
-
-    # grid: EMF behind R-L at its terminal, S4 between terminal and bus 0
-    gs = net.grid
-    z = gs.v_kv**2 / gs.sc_mva
-    x = z / math.sqrt(1.0 + gs.r_over_x**2)
-    term = t.add_node3("grid.t")
-    asm.grid_element = t.add_source_rl("grid", term, gs.r_over_x * x * np.eye(3), x / w * np.eye(3))
-    asm.grid_emf_peak_v = gs.v_pu * gs.v_kv * 1e3 * math.sqrt(2.0 / 3.0)
-    asm.grid_angle_rad = math.radians(gs.angle_deg)
-    asm.element_of[grid_switch] = t.add_conductance(grid_switch, term, bus_nodes(gs.bus, "grid"), g_on, g_off,
-                                                    group(grid_switch))
-
-    # shunts merged per bus: capacitance, load conductance, load inverse inductance
-    c_bus = {b: np.zeros((3, 3)) for b in known}
-    g_bus = {b: np.zeros((3, 3)) for b in known}
-    gamma_bus = {b: np.zeros((3, 3)) for b in known}
-
-    for ln in net.lines:
-        if not ln.in_service:
-            continue
-        lt = ln.line_type
-        if ln.length_km <= 0:
-            raise NetworkError(f"{ln.name}: length_km must be > 0, got {ln.length_km}")
-        r = _seq_to_phase(lt.r1_ohm_per_km, lt.r0_ohm_per_km) * ln.length_km
-        l = _seq_to_phase(lt.l1_mh_per_km, lt.l0_mh_per_km) * 1e-3 * ln.length_km
-        c = _seq_to_phase(lt.c1_nf_per_km, lt.c0_nf_per_km) * 1e-9 * ln.length_km
-        a, b = bus_nodes(ln.from_bus, ln.name), bus_nodes(ln.to_bus, ln.name)
-        asm.element_of[ln.name] = t.add_series_rl(ln.name, a, b, r, l)
-        c_bus[ln.from_bus] += c / 2.0
-        c_bus[ln.to_bus] += c / 2.0
-
-    for tr in net.transformers:
-        zb_lv = (tr.v_lv_kv * 1e3) ** 2 / (tr.rating_mva * 1e6)
-        x_pu = math.sqrt(max(tr.z_pu**2 - tr.r_pu**2, 0.0))
-        n = _turns_ratio(tr.v_lv_kv, tr.v_hv_kv, tr.connection)
-        asm.element_of[tr.name] = t.add_transformer(
-            tr.name, bus_nodes(tr.hv_bus, tr.name), bus_nodes(tr.lv_bus, tr.name), n,
-            tr.r_pu * zb_lv, x_pu * zb_lv / w, tr.connection)
-
-    for ld in net.loads:
-        v2 = (ld.v_rated_kv * 1e3) ** 2
-        bus_nodes(ld.bus, f"load at bus {ld.bus}")
-        if ld.p_mw < 0 or ld.q_mvar < 0:
-            raise NetworkError(f"load at bus {ld.bus}: P and Q must be >= 0 (constant impedance), "
-                               f"got {ld.p_mw} MW, {ld.q_mvar} Mvar")
-        g_bus[ld.bus] += np.eye(3) * ld.p_mw * 1e6 / v2
-        gamma_bus[ld.bus] += np.eye(3) * (ld.q_mvar * 1e6 / v2) * w  # 1/L = w / X
-
-    for b in sorted(known):
-        n3 = asm.bus_nodes[b]
-        if np.any(c_bus[b]):
-            asm.element_of[f"C{b}"] = t.add_shunt_c(f"C{b}", n3, c_bus[b])
-        if np.any(g_bus[b]):
-            asm.element_of[f"GL{b}"] = t.add_conductance(f"GL{b}", n3, None, g_bus[b])
-        if np.any(gamma_bus[b]):
-            asm.element_of[f"LL{b}"] = t.add_shunt_rl(f"LL{b}", n3, np.zeros((3, 3)),
-                                                      np.linalg.inv(gamma_bus[b]))
-
+    b = _Builder(net, switches, Assembly(table=ElementTable()))
+    b.grid(grid_switch, w)
+    c_bus = b.lines()
+    b.transformers(w)
+    b.bus_shunts(c_bus, w)
     for s in sites:
+        b.site(s, w)
+    for ev in shunt_events:
+        b.switched_shunt(ev, w)
+    return b.asm
+
+
+class _Builder:
+    """The steps of `assemble`, sharing the element table, the bus nodes and the switch groups."""
+
+    def __init__(self, net: NetworkData, switches: dict[str, bool], asm: Assembly):
+        self.net, self.switches, self.asm, self.t = net, switches, asm, asm.table
+        self.known = net.bus_indices()
+        for b in sorted(self.known):
+            asm.bus_nodes[b] = self.t.add_node3(f"bus{b}")
+            asm.bus_v_base_kv[b] = net.v_base_kv(b)
+
+    def bus_nodes(self, bus: int, who: str) -> np.ndarray:
+        if bus not in self.asm.bus_nodes:
+            raise NetworkError(f"{who}: bus {bus} does not exist (buses {min(self.known)}..{max(self.known)})")
+        return self.asm.bus_nodes[bus]
+
+    def group(self, name: str) -> int:
+        if name not in self.asm.groups:
+            if name not in self.switches:
+                raise NetworkError(f"switch {name!r} has no state; give it in `switches`")
+            self.asm.groups[name] = self.t.add_group(name, self.switches[name])
+        return self.asm.groups[name]
+
+    def grid(self, grid_switch: str, w: float) -> None:
+        """The grid: EMF behind R-L at its terminal, the grid switch between terminal and bus."""
+        t, asm, gs = self.t, self.asm, self.net.grid
+        z = gs.v_kv**2 / gs.sc_mva
+        x = z / math.sqrt(1.0 + gs.r_over_x**2)
+        term = t.add_node3("grid.t")
+        asm.grid_element = t.add_source_rl("grid", term, gs.r_over_x * x * np.eye(3), x / w * np.eye(3))
+        asm.grid_emf_peak_v = gs.v_pu * gs.v_kv * 1e3 * math.sqrt(2.0 / 3.0)
+        asm.grid_angle_rad = math.radians(gs.angle_deg)
+        asm.element_of[grid_switch] = t.add_conductance(grid_switch, term, self.bus_nodes(gs.bus, "grid"),
+                                                        np.eye(3) / SWITCH_R_ON_OHM, np.eye(3) / SWITCH_R_OFF_OHM,
+                                                        self.group(grid_switch))
+
+    def lines(self) -> dict[int, np.ndarray]:
+        """Series R-L of every line in service; the half line capacitances per bus (merged later)."""
+        c_bus = {b: np.zeros((3, 3)) for b in self.known}
+        for ln in self.net.lines:
+            if not ln.in_service:
+                continue
+            lt = ln.line_type
+            if ln.length_km <= 0:
+                raise NetworkError(f"{ln.name}: length_km must be > 0, got {ln.length_km}")
+            r = _seq_to_phase(lt.r1_ohm_per_km, lt.r0_ohm_per_km) * ln.length_km
+            l = _seq_to_phase(lt.l1_mh_per_km, lt.l0_mh_per_km) * 1e-3 * ln.length_km
+            c = _seq_to_phase(lt.c1_nf_per_km, lt.c0_nf_per_km) * 1e-9 * ln.length_km
+            a, b = self.bus_nodes(ln.from_bus, ln.name), self.bus_nodes(ln.to_bus, ln.name)
+            self.asm.element_of[ln.name] = self.t.add_series_rl(ln.name, a, b, r, l)
+            c_bus[ln.from_bus] += c / 2.0
+            c_bus[ln.to_bus] += c / 2.0
+        return c_bus
+
+    def transformers(self, w: float) -> None:
+        for tr in self.net.transformers:
+            zb_lv = (tr.v_lv_kv * 1e3) ** 2 / (tr.rating_mva * 1e6)
+            x_pu = math.sqrt(max(tr.z_pu**2 - tr.r_pu**2, 0.0))
+            n = _turns_ratio(tr.v_lv_kv, tr.v_hv_kv, tr.connection)
+            self.asm.element_of[tr.name] = self.t.add_transformer(
+                tr.name, self.bus_nodes(tr.hv_bus, tr.name), self.bus_nodes(tr.lv_bus, tr.name), n,
+                tr.r_pu * zb_lv, x_pu * zb_lv / w, tr.connection)
+
+    def bus_shunts(self, c_bus: dict[int, np.ndarray], w: float) -> None:
+        """Shunts merged per bus: line capacitance, load conductance, load inverse inductance."""
+        g_bus = {b: np.zeros((3, 3)) for b in self.known}
+        gamma_bus = {b: np.zeros((3, 3)) for b in self.known}
+        for ld in self.net.loads:
+            v2 = (ld.v_rated_kv * 1e3) ** 2
+            self.bus_nodes(ld.bus, f"load at bus {ld.bus}")
+            if ld.p_mw < 0 or ld.q_mvar < 0:
+                raise NetworkError(f"load at bus {ld.bus}: P and Q must be >= 0 (constant impedance), "
+                                   f"got {ld.p_mw} MW, {ld.q_mvar} Mvar")
+            g_bus[ld.bus] += np.eye(3) * ld.p_mw * 1e6 / v2
+            gamma_bus[ld.bus] += np.eye(3) * (ld.q_mvar * 1e6 / v2) * w  # 1/L = w / X
+        t, asm = self.t, self.asm
+        for b in sorted(self.known):
+            n3 = asm.bus_nodes[b]
+            if np.any(c_bus[b]):
+                asm.element_of[f"C{b}"] = t.add_shunt_c(f"C{b}", n3, c_bus[b])
+            if np.any(g_bus[b]):
+                asm.element_of[f"GL{b}"] = t.add_conductance(f"GL{b}", n3, None, g_bus[b])
+            if np.any(gamma_bus[b]):
+                asm.element_of[f"LL{b}"] = t.add_shunt_rl(f"LL{b}", n3, np.zeros((3, 3)),
+                                                          np.linalg.inv(gamma_bus[b]))
+
+    def site(self, s: InverterSite, w: float) -> None:
+        """An inverter: converter R-L, filter capacitor, transformer, its switch to the bus."""
+        t, asm = self.t, self.asm
         zb = s.z_base_ohm()
         for fld in ("rating_mva", "v_lv_kv", "l1_pu", "c_pu", "xfmr_x_pu"):
             if getattr(s, fld) <= 0:
@@ -270,44 +329,18 @@ def assemble(net: NetworkData, switches: dict[str, bool], sites: list[InverterSi
         asm.converter_element[s.name] = t.add_source_rl(
             f"{s.name}.L1", cap, s.r1_pu * zb * np.eye(3), s.l1_pu * zb / w * np.eye(3))
         asm.element_of[f"{s.name}.Cf"] = t.add_shunt_c(f"{s.name}.Cf", cap, np.eye(3) * s.c_pu / (w * zb))
-        bus_nodes(s.bus, f"inverter {s.name}")
-        n = _turns_ratio(s.v_lv_kv, net.v_base_kv(s.bus), s.xfmr_connection)
+        self.bus_nodes(s.bus, f"inverter {s.name}")
+        n = _turns_ratio(s.v_lv_kv, self.net.v_base_kv(s.bus), s.xfmr_connection)
         asm.element_of[f"{s.name}.T"] = t.add_transformer(
             f"{s.name}.T", hv, cap, n, s.xfmr_r_pu * zb, s.xfmr_x_pu * zb / w, s.xfmr_connection)
-        asm.element_of[s.switch] = t.add_conductance(s.switch, hv, asm.bus_nodes[s.bus], g_on, g_off,
-                                                     group(s.switch))
+        asm.element_of[s.switch] = t.add_conductance(s.switch, hv, asm.bus_nodes[s.bus], np.eye(3) / SWITCH_R_ON_OHM,
+                                                     np.eye(3) / SWITCH_R_OFF_OHM, self.group(s.switch))
 
-    for ev in shunt_events:
-        n3 = bus_nodes(ev.bus, ev.name)
-        if ev.name in asm.groups or ev.name in asm.element_of:
+    def switched_shunt(self, ev, w: float) -> None:
+        """A switched shunt, its own switch group (open), stamped by the shunt itself."""
+        n3 = self.bus_nodes(ev.bus, ev.name)
+        if ev.name in self.asm.groups or ev.name in self.asm.element_of:
             raise NetworkError(f"switched shunt {ev.name!r}: the name is already used")
-        gid = t.add_group(ev.name, False)
-        asm.groups[ev.name] = gid
-        if isinstance(ev, FaultShunt):
-            g = fault_conductance(ev.fault_type, ev.phases, ev.resistance_ohm, who=f"fault {ev.name}")
-            asm.faults[ev.name] = FaultShunt(ev.name, ev.bus, ev.fault_type,
-                                             normalise_phases(ev.fault_type, ev.phases), float(ev.resistance_ohm))
-            asm.element_of[ev.name] = t.add_conductance(ev.name, n3, None, g, None, gid)
-        elif isinstance(ev, SwitchedLoad):
-            v_kv = asm.bus_v_base_kv[ev.bus]
-            g, l_h, c_f = load_admittance_parts(ev.p_mw, ev.q_mvar, v_kv, w, f"switched load {ev.name}")
-            if ev.q_mvar == 0.0:
-                # resistive: the conductance itself is the switched element (no internal node,
-                # no series switch resistance), exactly as a three-phase shunt to ground
-                sw = t.add_conductance(ev.name, n3, None, g * np.eye(3), None, gid)
-                asm.element_of[ev.name] = sw
-                asm.switched_loads[ev.name] = SwitchedLoadParts(ev.bus, v_kv, sw, sw, -1, -1)
-                continue
-            inner = t.add_node3(f"{ev.name}.n")
-            sw = t.add_conductance(ev.name, n3, inner, g_on, None, gid)  # open: exactly 0 S
-            ge = t.add_conductance(f"{ev.name}.G", inner, None, g * np.eye(3))
-            le = ce = -1
-            if l_h is not None:
-                le = t.add_shunt_rl(f"{ev.name}.L", inner, np.zeros((3, 3)), l_h * np.eye(3))
-            else:
-                ce = t.add_shunt_c(f"{ev.name}.C", inner, c_f * np.eye(3))
-            asm.element_of[ev.name] = sw
-            asm.switched_loads[ev.name] = SwitchedLoadParts(ev.bus, v_kv, sw, ge, le, ce)
-        else:
-            raise TypeError(f"unknown switched shunt {ev!r}")
-    return asm
+        gid = self.t.add_group(ev.name, False)
+        self.asm.groups[ev.name] = gid
+        ev.stamp(self.t, self.asm, n3, gid, w)

@@ -53,7 +53,10 @@ class InverterControl:
 
 
 @dataclass(frozen=True)
-class InverterSpec:
+class PlantInverter:
+    """One inverter of a plant: where it connects (site) and its primary control. The
+    scenario's inverter model is rlspaace.scenario.inverters.InverterSpec; build translates."""
+
     site: InverterSite
     control: InverterControl
 
@@ -88,7 +91,7 @@ def _param_vector(site: InverterSite, c: InverterControl, omega0: float) -> np.n
 class Plant:
     """A built plant: kernel arrays, name maps and the steady-state initial condition."""
 
-    def __init__(self, asm: Assembly, inverters: list[InverterSpec], dt_s: float, f_hz: float):
+    def __init__(self, asm: Assembly, inverters: list[PlantInverter], dt_s: float, f_hz: float):
         if not dt_s > 0:
             raise UserError(f"dt_s must be > 0, got {dt_s}")
         self.dt_s = float(dt_s)

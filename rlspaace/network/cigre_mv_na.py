@@ -2,7 +2,7 @@
 
 DERIVED, not the brochure's tables: CIGRE TB 575's North American tables are not
 available here, so the variant is derived from the European version (the topology and
-per-km data pandapower ships as `create_cigre_network_mv`) as DESIGN.md section 4 says:
+per-km data pandapower ships as `create_cigre_network_mv`) as ../shared/DESIGN.md section 4 says:
 
 * topology, lengths and per-km R, L, C kept; reactances follow at 60 Hz from L;
 * cable zero sequence R0 0.817 ohm/km, X0(50 Hz) 1.598 ohm/km -> L0 5.087 mH/km, C0 = C1

@@ -21,6 +21,8 @@ import numpy as np  # noqa: E402
 
 from rlspaace import store  # noqa: E402
 from rlspaace.errors import UserError  # noqa: E402
+from rlspaace.report.tables import COLUMNS  # noqa: E402
+from rlspaace.sim import controllers as registry  # noqa: E402
 from rlspaace.sim.runner import METRIC_SETTLE_BAND  # noqa: E402
 
 FORMATS = ("png", "pdf")
@@ -32,9 +34,8 @@ PRE_FRAC = 0.1
 #: rolling window of the training curves, as a fraction of the episodes (at least 5 episodes)
 ROLL_FRAC = 0.05
 _TRACKED = ("i_d", "i_q", "v_d", "v_q")
-_ORDER = ("baseline", "spaace", "spaace-tuned", "rl-spaace")
-_STYLE = {"baseline": ("tab:gray", "-"), "spaace": ("tab:blue", "--"), "spaace-tuned": ("tab:green", "-."),
-          "rl-spaace": ("tab:red", "-")}
+#: metric key -> its table header (docs/metrics.md), the axis label of a sweep figure
+_HEADERS = {key: header for key, header, _, _ in COLUMNS}
 
 
 def _save(fig, path: Path, fmt: str) -> Path:
@@ -54,7 +55,14 @@ def _controller(run: store.RunRecord) -> str:
 
 
 def _rank(c: str) -> tuple:
-    return (_ORDER.index(c) if c in _ORDER else len(_ORDER), c)
+    """Legend order: the controller registry's (rlspaace.sim.controllers), others after."""
+    return (registry.rank(c), c)
+
+
+def _plot_style(c: str) -> dict:
+    """Line keywords of controller `c` from the registry: colour, style, z-order, label."""
+    st = registry.style(c)
+    return {"color": st.color, "ls": st.linestyle, "zorder": 2 + st.zorder, "label": registry.display_name(c)}
 
 
 def tracked_name(run: store.RunRecord, inv: str) -> str:
@@ -133,9 +141,7 @@ def response_figures(path: Path, runs: list[store.RunRecord], metrics: list[dict
                     continue
                 drawn.add(c)
                 sel = (run.time_s >= lo) & (run.time_s <= hi)
-                color, ls = _STYLE.get(c, (None, ":"))
-                ax.plot(1e3 * (run.time_s[sel] - t_ev), run.signals[f"{inv}/x"].data[sel], color=color, ls=ls, lw=1.2,
-                        label=c)
+                ax.plot(1e3 * (run.time_s[sel] - t_ev), run.signals[f"{inv}/x"].data[sel], lw=1.2, **_plot_style(c))
             ref_run = shown[0]
             sel = (ref_run.time_s >= lo) & (ref_run.time_s <= hi)
             ax.plot(1e3 * (ref_run.time_s[sel] - t_ev), ref_run.signals[f"{inv}/x_sp"].data[sel], color="black",
@@ -291,20 +297,25 @@ def plot_sweep(path: Path, out: Path, *, param: str, metric: str = "peak_excursi
     if not rows or col not in rows[0] or metric not in rows[0]:
         raise ValueError(f"{path}: no column {col!r} or {metric!r} in the sweep table")
     panels = sorted({(r["inverter"], r["event"]) for r in rows})
-    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels) + 1.4, 3.6), squeeze=False)
     for ax, (inv, ev) in zip(axes[0], panels):
-        for c in sorted({r["controller"] for r in rows}):
+        for c in sorted({r["controller"] for r in rows}, key=_rank):
             sel = [r for r in rows if r["inverter"] == inv and r["event"] == ev and r["controller"] == c]
+            if not sel:
+                continue
             xs = sorted({r[col] for r in sel})
             vals = [np.array([r[metric] for r in sel if r[col] == x], dtype=float) for x in xs]
             mean = np.array([v.mean() for v in vals])
-            line, = ax.plot(xs, mean, "o-", label=c)
-            ax.fill_between(xs, [v.min() for v in vals], [v.max() for v in vals], color=line.get_color(), alpha=0.2)
+            style = _plot_style(c)
+            line, = ax.plot(xs, mean, marker="o", **style)
+            ax.fill_between(xs, [v.min() for v in vals], [v.max() for v in vals], color=line.get_color(), alpha=0.2,
+                            lw=0, zorder=style["zorder"] - 0.5)
         ax.set_xscale("log" if min(r[col] for r in rows) > 0 else "linear")
         ax.set_xlabel(param)
-        ax.set_ylabel(metric)
-        ax.set_title(f"{inv} {ev}")
+        ax.set_ylabel(_HEADERS.get(metric, metric))
+        ax.set_title(f"{inv}: {ev}", fontsize=9)
         ax.grid(True, alpha=0.3)
-        ax.legend()
+    # one legend, outside the data (as the response figures): the panels share controllers and styles
+    axes[0, -1].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, borderaxespad=0.0)
     out = Path(out)
     return _save(fig, out, out.suffix.lstrip(".") or "png")

@@ -4,7 +4,8 @@ A row is a mapping with at least ``controller``, ``inverter``, ``event``,
 ``peak_excursion_pct``, ``s_e`` and ``settling_time_s``; other keys of
 :class:`rlspaace.analysis.metrics.EventMetrics` are shown when present. Every key and column header
 is defined in docs/metrics.md. Rows are ordered by event time (``t_event_s``; rows without
-it last), then inverter, event, and controller (baseline, spaace, rl-spaace, others).
+it last), then inverter, event, and controller (the controller registry's order,
+rlspaace.sim.controllers: baseline, spaace, rl-spaace, spaace-tuned, others).
 """
 
 from __future__ import annotations
@@ -13,7 +14,8 @@ import json
 import math
 from typing import Any, Iterable, Mapping
 
-CONTROLLERS = ("baseline", "spaace", "rl-spaace")  # display order
+from rlspaace.sim.controllers import rank  # the display order of the controller registry
+
 REQUIRED_KEYS = ("controller", "inverter", "event", "peak_excursion_pct", "s_e", "settling_time_s")
 ROW_HEADERS = ("inverter", "event", "controller")
 
@@ -60,8 +62,7 @@ def _event_time(row: Mapping) -> float:
 
 def _order(row: Mapping) -> tuple:
     ctrl = str(row.get("controller", ""))
-    rank = CONTROLLERS.index(ctrl) if ctrl in CONTROLLERS else len(CONTROLLERS)
-    return (_event_time(row), str(row.get("inverter", "")), str(row.get("event", "")), rank, ctrl)
+    return (_event_time(row), str(row.get("inverter", "")), str(row.get("event", "")), rank(ctrl), ctrl)
 
 
 def check_rows(rows: Iterable[Mapping]) -> list[dict]:

@@ -73,7 +73,7 @@ class ParadigmSettings(Model):
 
 
 class Paradigms(Model):
-    """Defaults: DESIGN.md section 2 (increase pulls x_sp back, decrease and disturbance push)."""
+    """Defaults: ../shared/DESIGN.md section 2 (increase pulls x_sp back, decrease and disturbance push)."""
 
     increase: ParadigmSettings = Field(
         default_factory=lambda: ParadigmSettings(

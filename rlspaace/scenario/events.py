@@ -10,15 +10,18 @@ the one seeded generator. A training episode and an evaluation run are then the 
 a `Run` (rlspaace.scenario.runs) of concrete events, run and scored by one path
 (rlspaace.sim.runner).
 
-Adding an event kind: write its model here (fields with units, `display_name`,
-`paradigm`, `translate`), add it to `Event` and `EVENT_MODELS`; a training distribution the
-same with `sample`, `DISTRIBUTION_MODELS`. docs/extending.md has a worked example.
+Adding an event kind: write its model here (fields with units, `display_name`, and either
+`translate` or, for a switched shunt, `shunt_key` and `shunt` on a `_ShuntEvent`), add it to
+`Event` and `EVENT_MODELS`; a training distribution the same with `sample`,
+`DISTRIBUTION_MODELS`. An event owns its time-consistency rule (`later_times`), its shunt
+and the refresh of a cached plant with this run's shunt values (`refresh`).
+docs/extending.md has a worked example, run by a test.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Annotated, Any, Literal, Protocol, Union
+from typing import Annotated, Any, ClassVar, Literal, Protocol, Union
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -100,6 +103,29 @@ class _Event(Model):
         """The plant structure this event needs (None: none); events with equal keys share a plant."""
         return None
 
+    def later_times(self) -> list[tuple[str, float]]:
+        """(field, offset after t_s) of what the event does later (a clearing, a ramp's end):
+        each must fall before the end of the run, as t_s itself."""
+        return []
+
+    def time_issues(self, t_end_s: float) -> list[tuple[str, str]]:
+        """(field, message) of each time of the event not before the end of the run."""
+        issues = []
+        if self.t_s >= t_end_s:
+            issues.append(("t_s", f"event at t_s = {self.t_s!r} is not before the end of the run t_end_s = {t_end_s!r}"))
+        for name, later in self.later_times():
+            if self.t_s + later >= t_end_s:
+                issues.append((name, f"t_s + {name} = {self.t_s + later!r} is not before t_end_s = {t_end_s!r}"))
+        return issues
+
+    def setpoint_target(self) -> tuple[str, str] | None:
+        """(inverter, variable) whose set point this event changes, None for a disturbance."""
+        return None
+
+    def refresh(self, plant, name: str) -> None:
+        """Set this run's values of the event's shunt `name` on a cached plant built for an
+        equal `shunt_key` (nothing for an event without a shunt)."""
+
     @property
     def metric_target_pu(self) -> float | None:
         """The set point the metrics judge the response against, if not x_sp at the event."""
@@ -113,6 +139,9 @@ class _SetpointEvent(_Event):
 
     def targets(self, inverter: str, variable: str) -> bool:
         return inverter == self.inverter and variable == self.variable
+
+    def setpoint_target(self) -> tuple[str, str]:
+        return self.inverter, self.variable
 
     def paradigm(self, ctx: Context, inverter: str, variable: str) -> str | None:
         if not self.targets(inverter, variable):
@@ -146,6 +175,9 @@ class SetpointRamp(_SetpointEvent):
     def end_s(self) -> float:
         return self.t_s + self.duration_s
 
+    def later_times(self) -> list[tuple[str, float]]:
+        return [("duration_s", self.duration_s)]
+
     @property
     def metric_target_pu(self) -> float:
         return self.value_pu  # x_sp at the ramp's start is still the old value
@@ -165,7 +197,39 @@ class SetpointRamp(_SetpointEvent):
         return Terms(actions=actions)
 
 
-class LoadEnergisation(_Event):
+class _ShuntEvent(_Event):
+    """An event that switches a shunt in at t_s (and out again after `open_after_s()`, if
+    not None): the plant is built with the shunt (`shunt`), runs with equal `shunt_key`
+    share a built plant, and `refresh` sets this run's shunt values on a cached one."""
+
+    def shunt_key(self) -> tuple:
+        raise NotImplementedError(f"{type(self).__name__}: a switched-shunt event names its plant structure")
+
+    def shunt(self, name: str):
+        """The switched shunt (rlspaace.emt.assemble: FaultShunt, SwitchedLoad) of this event."""
+        raise NotImplementedError(f"{type(self).__name__}: a switched-shunt event builds its shunt")
+
+    def open_after_s(self) -> float | None:
+        """Time after t_s the shunt is switched out again (None: never)."""
+        return None
+
+    def later_times(self) -> list[tuple[str, float]]:
+        later = self.open_after_s()
+        return [] if later is None else [(self.OPEN_FIELD, later)]
+
+    OPEN_FIELD: ClassVar[str] = "open_after_s"  # the field open_after_s() reads, named in messages
+
+    def refresh(self, plant, name: str) -> None:
+        self.shunt(name).refresh(plant)
+
+    def translate(self, ctx: Context, name: str) -> Terms:
+        acts = [_switch_action(self.t_s, name, True)]
+        if self.open_after_s() is not None:
+            acts.append(_switch_action(self.t_s + self.open_after_s(), name, False))
+        return Terms(shunts=[self.shunt(name)], actions=acts)
+
+
+class LoadEnergisation(_ShuntEvent):
     kind: Literal["load_energisation"] = Field(description="a constant-impedance load is switched in")
     bus: int = Field(description="bus of the load")
     p_mw: float = Field(gt=0, description="active power at the bus's rated voltage, MW")
@@ -185,11 +249,10 @@ class LoadEnergisation(_Event):
 
         return SwitchedLoad(name, self.bus, self.p_mw, self.q_mvar)
 
-    def translate(self, ctx: Context, name: str) -> Terms:
-        acts = [_switch_action(self.t_s, name, True)]
-        if self.off_after_s is not None:
-            acts.append(_switch_action(self.t_s + self.off_after_s, name, False))
-        return Terms(shunts=[self.shunt(name)], actions=acts)
+    OPEN_FIELD: ClassVar[str] = "off_after_s"
+
+    def open_after_s(self) -> float | None:
+        return self.off_after_s
 
 
 #: Smallest fault resistance the EMT solver supports, ohm. Its LU declares a 3 x 3 pivot block
@@ -211,7 +274,7 @@ def _fault_resistance(value: float) -> float:
     return value
 
 
-class Fault(_Event):
+class Fault(_ShuntEvent):
     kind: Literal["fault"] = Field(description="a shunt fault through a resistance")
     bus: int = Field(description="faulted bus")
     fault_type: FaultType = Field("three_phase", description="three_phase, single_line_to_ground, line_to_line or double_line_to_ground")
@@ -247,11 +310,10 @@ class Fault(_Event):
 
         return FaultShunt(name, self.bus, self.fault_type, self.faulted_phases, self.resistance_ohm)
 
-    def translate(self, ctx: Context, name: str) -> Terms:
-        acts = [_switch_action(self.t_s, name, True)]
-        if self.clear_after_s is not None:
-            acts.append(_switch_action(self.t_s + self.clear_after_s, name, False))
-        return Terms(shunts=[self.shunt(name)], actions=acts)
+    OPEN_FIELD: ClassVar[str] = "clear_after_s"
+
+    def open_after_s(self) -> float | None:
+        return self.clear_after_s
 
 
 Event = Annotated[Union[SetpointStep, SetpointRamp, LoadEnergisation, Fault], Field(discriminator="kind")]

@@ -141,11 +141,24 @@ class Scenario(Model):
     # -- cross-field rules -------------------------------------------------------------
     @model_validator(mode="after")
     def _consistency(self) -> "Scenario":
+        net = self.system.definition
+        mv = sorted(net.mv_buses)
+        issues, by_name, switch_names = self._inverter_issues(net, mv)
+        issues += self._system_issues(net, by_name, switch_names)
+        issues += self._event_issues(net, mv, by_name)
+        issues += self._controller_and_training_issues(net, mv, by_name)
+        issues.extend(self._sampling_issues())
+        if self.name in RESERVED_NAMES:
+            issues.append(("name", f"{self.name!r} is reserved by the results folder (reserved: {list(RESERVED_NAMES)})"))
+        if issues:
+            raise ScenarioConsistencyError(issues)
+        return self
+
+    def _inverter_issues(self, net, mv: list[int]) -> tuple[list[tuple[str, str]], dict[str, InverterSpec], set]:
+        """Each inverter's name, switch, site, bus and communication interval; (issues, the
+        inverters by name, every switch name of the study)."""
         issues: list[tuple[str, str]] = []
         sim = self.simulation
-        net = self.system.definition
-        buses = sorted(b.index for b in net.buses)
-        mv = sorted(net.mv_buses)
         by_name: dict[str, InverterSpec] = {}
         switch_names = set(net.switch_names)
         for i, inv in enumerate(self.inverters):
@@ -175,13 +188,19 @@ class Scenario(Model):
             if multiple_of(comm, sim.dt_s) is None:
                 issues.append((f"inverters[{i}].comm_interval_s",
                                f"comm_interval_s = {comm!r} is not an integer multiple of simulation.dt_s = {sim.dt_s!r}"))
+        return issues, by_name, switch_names
+
+    def _system_issues(self, net, by_name: dict[str, InverterSpec], switch_names: set) -> list[tuple[str, str]]:
+        """Switch states and load overrides name what exists; something is supervised; the
+        bins agree; an island has a grid-forming inverter."""
+        issues: list[tuple[str, str]] = []
+        buses = sorted(b.index for b in net.buses)
         for sw in self.system.switches:
             if sw not in switch_names:
                 issues.append((f"system.switches[{sw!r}]", unknown(sw, sorted(switch_names), f"a switch of this study")))
         for b in self.system.load_overrides:
             if b not in buses:
                 issues.append((f"system.load_overrides[{b}]", unknown(b, buses, f"a bus of {net.name}")))
-        names = sorted(by_name)
         sup = self.supervised_inverters
         if not sup:
             issues.append(("inverters", "no inverter has supplementary: true; nothing to control"))
@@ -193,34 +212,37 @@ class Scenario(Model):
                 f"{net.grid_switch} is open (islanded) but no connected inverter is grid_forming: nothing sets the voltage"
             )))
 
+        return issues
+
+    def _event_issues(self, net, mv: list[int], by_name: dict[str, InverterSpec]) -> list[tuple[str, str]]:
+        """Every event's own time rule, buses, inverter and variable; no two changes of one
+        set point at one instant; every metric window holds two records."""
+        issues: list[tuple[str, str]] = []
+        sim = self.simulation
+        names = sorted(by_name)
         record = sim.record_interval_effective_s
         for i, ev in enumerate(self.events):
             p = f"events[{i}]"
-            if ev.t_s >= sim.t_end_s:
-                issues.append((f"{p}.t_s", f"event at t_s = {ev.t_s!r} is not before the end of the run t_end_s = {sim.t_end_s!r}"))
-            for later_name in ("off_after_s", "clear_after_s", "duration_s"):
-                later = getattr(ev, later_name, None)
-                if later is not None and ev.t_s + later >= sim.t_end_s:
-                    issues.append((f"{p}.{later_name}", (
-                        f"t_s + {later_name} = {ev.t_s + later!r} is not before t_end_s = {sim.t_end_s!r}")))
+            issues.extend((f"{p}.{field}", msg) for field, msg in ev.time_issues(sim.t_end_s))
             for b in event_buses(ev):
                 if b not in mv:
                     issues.append((f"{p}.bus", unknown(b, mv, f"an MV bus of {net.name}")))
-            if hasattr(ev, "inverter"):
-                inv = by_name.get(ev.inverter)
+            target = ev.setpoint_target()
+            if target is not None:
+                inv = by_name.get(target[0])
                 if inv is None:
-                    issues.append((f"{p}.inverter", unknown(ev.inverter, names, "an inverter in `inverters`")))
-                elif ev.variable not in inv.allowed_variables:
+                    issues.append((f"{p}.inverter", unknown(target[0], names, "an inverter in `inverters`")))
+                elif target[1] not in inv.allowed_variables:
                     issues.append((f"{p}.variable", (
-                        f"{ev.inverter} is {inv.mode}: its set points are {list(inv.allowed_variables)}, received {ev.variable!r}"
-                    )))
+                        f"{target[0]} is {inv.mode}: its set points are {list(inv.allowed_variables)}, "
+                        f"received {target[1]!r}")))
         seen: dict[tuple, int] = {}
         for i, ev in enumerate(self.events):
-            if hasattr(ev, "inverter"):
-                key = (ev.inverter, ev.variable, ev.t_s)
+            if ev.setpoint_target() is not None:
+                key = (*ev.setpoint_target(), ev.t_s)
                 if key in seen:
                     issues.append((f"events[{i}]", (
-                        f"second change of {ev.inverter}.{ev.variable} at t_s = {ev.t_s!r} (events[{seen[key]}] is the first)"
+                        f"second change of {key[0]}.{key[1]} at t_s = {ev.t_s!r} (events[{seen[key]}] is the first)"
                     )))
                 seen.setdefault(key, i)
         for ev, window in self.evaluation_run().windows():
@@ -229,7 +251,14 @@ class Scenario(Model):
                 issues.append(("simulation.metric_window_s" if sim.metric_window_s else "events", (
                     f"{ev.display_name}: its metric window is {window:g} s, shorter than two record intervals "
                     f"({2 * record:g} s); the response cannot be measured")))
+        return issues
 
+    def _controller_and_training_issues(self, net, mv: list[int], by_name: dict[str, InverterSpec]
+                                        ) -> list[tuple[str, str]]:
+        """SPAACE's interval, the training window and the distributions' inverters and buses."""
+        issues: list[tuple[str, str]] = []
+        sim = self.simulation
+        names = sorted(by_name)
         spaace = self.controllers.spaace
         if spaace is not None and spaace.comm_interval_s is not None and multiple_of(spaace.comm_interval_s, sim.dt_s) is None:
             issues.append(("controllers.spaace.comm_interval_s", (
@@ -253,12 +282,7 @@ class Scenario(Model):
             for b in event_buses(d):
                 if b not in mv:
                     issues.append((f"training.distributions[{i}].bus", unknown(b, mv, f"an MV bus of {net.name}")))
-        issues.extend(self._sampling_issues())
-        if self.name in RESERVED_NAMES:
-            issues.append(("name", f"{self.name!r} is reserved by the results folder (reserved: {list(RESERVED_NAMES)})"))
-        if issues:
-            raise ScenarioConsistencyError(issues)
-        return self
+        return issues
 
     def _sampling_issues(self) -> list[tuple[str, str]]:
         """Relations between the intervals that the engine and the metrics rely on."""

@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
+from rlspaace.emt.plant import InverterControl, PlantInverter, Plant
 from rlspaace.emt.assemble import InverterSite, assemble
 from rlspaace.rl.tables import AgentTables
+from rlspaace.rl.trainer import TrainerSettings
 from rlspaace.scenario.schema import PARADIGMS, Scenario
-from rlspaace.slots import DIST_SCALE_FIXED, DIST_SCALE_SETPOINT, SPAACE_KEYWORDS, make_par
-
-CONTROLLERS = ("baseline", "spaace", "rl-spaace", "spaace-tuned")
-_KIND = {"baseline": "baseline", "spaace": "spaace", "rl-spaace": "rl_spaace", "spaace-tuned": "spaace"}
+from rlspaace.sim.controllers import CONTROLLERS, controller, rl_spaace_keywords
+from rlspaace.slots import SPAACE_KEYWORDS, make_par
 
 
 def network_of(s: Scenario):
@@ -69,7 +68,7 @@ def build_plant(s: Scenario, initial_pu: dict[str, float] | None = None, shunts=
     `shunts` are the switchable fault and load shunts of a run (rlspaace.scenario.runs.Run)."""
     net = network_of(s)
     initial_pu = initial_pu or {}
-    specs = [InverterSpec(_site(inv), _control(inv, initial_pu.get(inv.name))) for inv in s.inverters]
+    specs = [PlantInverter(_site(inv), _control(inv, initial_pu.get(inv.name))) for inv in s.inverters]
     asm = assemble(net, switch_states(s), [sp.site for sp in specs], list(shunts), grid_switch=s.system.grid_switch)
     return Plant(asm, specs, s.simulation.dt_s, net.f_hz)
 
@@ -79,45 +78,26 @@ def agent_index(s: Scenario) -> dict[str, int]:
     return {inv.name: k for k, inv in enumerate(s.supervised_inverters)}
 
 
-def controller_rows(s: Scenario, controller: str, spaace_override: dict | None = None) -> np.ndarray:
-    """One decide() settings row per inverter for `controller` (baseline / spaace / rl-spaace /
+def controller_rows(s: Scenario, name: str, spaace_override: dict | None = None) -> np.ndarray:
+    """One decide() settings row per inverter for controller `name` (rlspaace.sim.controllers;
     spaace-tuned: SPAACE with the tuned (m, t_pred_s) given as `spaace_override`)."""
-    if controller not in CONTROLLERS:
-        raise ValueError(controller)
-    if controller == "spaace-tuned" and not spaace_override:
-        raise ValueError("spaace-tuned needs its tuned setting as spaace_override (rlspaace.workflows.tuning)")
+    if name not in CONTROLLERS:
+        raise ValueError(name)
+    entry = controller(name)
+    if entry.needs_tuning and not spaace_override:
+        raise ValueError(f"{name} needs its tuned setting as spaace_override (rlspaace.workflows.tuning)")
     agents = agent_index(s)
     rows = []
     for inv in s.inverters:
-        kind = _KIND[controller] if inv.supplementary else "baseline"
         rl = s.rl_spaace_of(inv.name)
-        sp = s.spaace_of(inv.name)
         comm = s.comm_interval_of(inv.name)
-        if kind == "spaace":
-            if sp is None:
-                raise ValueError(f"the scenario has no SPAACE settings for {inv.name} (controllers.spaace is null)")
-            comm = sp.comm_interval_s or comm
-        kw = dict.fromkeys(SPAACE_KEYWORDS)  # only a SPAACE row carries SPAACE settings
-        if kind == "spaace":
-            settings = {"m": sp.m, "t_pred_s": sp.t_pred_s, **(spaace_override or {})}
-            kw = dict(spaace_m=settings["m"], spaace_t_pred_s=settings["t_pred_s"],
-                      spaace_relative=sp.limits_relative, spaace_x_min=sp.x_min_pu, spaace_x_max=sp.x_max_pu)
-        pars = [getattr(rl.paradigms, p) for p in PARADIGMS]
-        rows.append(make_par(
-            kind, agent=agents.get(inv.name, 0), comm_interval_s=comm, delay_intervals=inv.delay_intervals, **kw,
-            settle_band=rl.settle_band, trigger_band=rl.trigger_band, settle_count=rl.settle_hold_decisions,
-            limit_band=rl.limit_band,
-            limit_of_step=rl.limit_reference == "setpoint_or_step", pass_in_band=rl.pass_through_in_band,
-            violation_terminal=rl.violation_terminal,
-            dist_scale_mode=DIST_SCALE_SETPOINT if rl.paradigms.disturbance.normalise_by == "setpoint"
-            else DIST_SCALE_FIXED,
-            lam=rl.penalty_lambda, gamma=rl.gamma, violation_reward=rl.violation_reward,
-            n_e=rl.n_e_bins, n_de=rl.n_de_bins,
-            e_range=tuple(tuple(p.e_range) for p in pars),
-            de_range_per_s=tuple(tuple(p.de_dt_range_per_s) for p in pars),
-            m_values=tuple(tuple(p.actions_m) for p in pars),
-            action_of_scale=tuple(p.action_reference == "scale" for p in pars),
-        ))
+        kind = entry.kernel_kind if inv.supplementary else "baseline"
+        if inv.supplementary:
+            kw, comm = entry.row_keywords(s, inv, comm, spaace_override)
+        else:
+            kw = dict.fromkeys(SPAACE_KEYWORDS)  # only a SPAACE row carries SPAACE settings
+        rows.append(make_par(kind, agent=agents.get(inv.name, 0), comm_interval_s=comm,
+                             delay_intervals=inv.delay_intervals, **kw, **rl_spaace_keywords(rl)))
     return np.array(rows)
 
 
@@ -126,3 +106,19 @@ def new_tables(s: Scenario) -> AgentTables:
     rls = [s.rl_spaace_of(inv.name) for inv in sup] or [s.controllers.rl_spaace]
     n_a = max(len(getattr(rl.paradigms, p).actions_m) for rl in rls for p in PARADIGMS)
     return AgentTables.allocate(max(1, len(sup)), rls[0].n_e_bins * rls[0].n_de_bins, n_a)
+
+
+def trainer_settings(s: Scenario, max_episodes: int | None = None) -> TrainerSettings:
+    """The trainer's settings of the scenario (the one scenario -> engine translation of them);
+    `max_episodes` overrides the budget."""
+    rl = s.controllers.rl_spaace
+    tr = s.training
+    # pool headroom: at most one new successor entry per decision of every agent
+    comm = min(s.comm_interval_of(inv.name) for inv in s.supervised_inverters)
+    n_dec = int(round(tr.t_end_s / comm)) * max(1, len(s.supervised_inverters))
+    return TrainerSettings(
+        n_episodes=max_episodes or tr.max_episodes, max_decisions_per_episode=n_dec + 16,
+        epsilon_start=rl.epsilon_start, epsilon_end=rl.epsilon_end, decay_episodes=rl.epsilon_decay_episodes,
+        patience=tr.patience_episodes, change_tolerance=tr.convergence_tolerance_states,
+        round_episodes=tr.round_episodes, backup_sweeps=tr.backup_sweeps,
+    )

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from rlspaace import store
 from rlspaace.sim import table_fit
-from rlspaace.sim.build import controller_rows, new_tables
+from rlspaace.sim.build import controller_rows, new_tables, trainer_settings
 from rlspaace.errors import UserError
 from rlspaace.rl.tables import AgentTables
 from rlspaace.rl.trainer import TrainerSettings
@@ -36,30 +36,26 @@ def trace_metrics(s: Scenario, trace, controller: str) -> list[dict]:
     return Runner(s).metrics(s.evaluation_run(), trace, controller)
 
 
-def trainer_settings(s: Scenario, max_episodes: int | None = None) -> TrainerSettings:
-    rl = s.controllers.rl_spaace
-    tr = s.training
-    # pool headroom: at most one new successor entry per decision of every agent
-    comm = min(s.comm_interval_of(inv.name) for inv in s.supervised_inverters)
-    n_dec = int(round(tr.t_end_s / comm)) * max(1, len(s.supervised_inverters))
-    return TrainerSettings(
-        n_episodes=max_episodes or tr.max_episodes, max_decisions_per_episode=n_dec + 16,
-        epsilon_start=rl.epsilon_start, epsilon_end=rl.epsilon_end, decay_episodes=rl.epsilon_decay_episodes,
-        patience=tr.patience_episodes, change_tolerance=tr.convergence_tolerance_states,
-        round_episodes=tr.round_episodes, backup_sweeps=tr.backup_sweeps,
-    )
+def with_seed(s: Scenario, seed: int) -> Scenario:
+    """The scenario with its seed replaced (provenance then records `seed`; the file's text
+    and sha256 stay, so a stale check still compares against the file)."""
+    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
+        raise UserError(f"--seed {seed!r}: expected an integer >= 0")
+    return s.model_copy(update={"seed": int(seed)})
 
 
 def train_tables(s: Scenario, *, max_episodes: int | None = None, progress=None, map_round=None,
-                 tables: AgentTables | None = None, state=None, after_round=None):
+                 tables: AgentTables | None = None, state=None, after_round=None,
+                 settings: TrainerSettings | None = None):
     """Algorithm 1 on the scenario's training distribution: (tables, TrainingResult, settings).
 
     `map_round` spreads each round's episodes (rlspaace.workflows.parallel; default: this process);
     `tables` and `state` resume a checkpoint; `after_round(state, tables)` runs after each
-    round (rlspaace.rl.trainer.train)."""
+    round (rlspaace.rl.trainer.train); `settings` are rlspaace.sim.build.trainer_settings(s,
+    max_episodes) unless the caller computed them already."""
     episodes = TrainingEpisodes(s)
     tables = new_tables(s) if tables is None else tables
-    settings = trainer_settings(s, max_episodes)
+    settings = trainer_settings(s, max_episodes) if settings is None else settings
 
     def report(episode, n_episodes, row):
         if progress is not None:

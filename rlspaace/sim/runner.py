@@ -19,7 +19,6 @@ from rlspaace.engine.simulate import Simulation
 from rlspaace.errors import DivergenceError
 from rlspaace.analysis.metrics import event_metrics
 from rlspaace.rl.trainer import EpisodeStats, TransientsEnded
-from rlspaace.scenario.events import Fault, LoadEnergisation
 from rlspaace.scenario.runs import EpisodeSampler, Run
 from rlspaace.scenario.schema import Scenario
 
@@ -27,7 +26,7 @@ from rlspaace.scenario.schema import Scenario
 #: kinds x load signs); a drawn starting set point (staircases) is a new plant each episode,
 #: and the bound keeps those from filling the memory
 PLANT_CACHE_SIZE = 64
-#: the settle band of the reported settling time (DESIGN.md section 3: 2 %)
+#: the settle band of the reported settling time (../shared/DESIGN.md section 3: 2 %)
 METRIC_SETTLE_BAND = 0.02
 #: event_metrics keyword -> recorded signal (rlspaace.engine.SIGNALS)
 METRIC_SIGNALS = {"x_sp_issued": "x_sp_issued", "saturation": "sat", "i_max_pu": "i_abc_max",
@@ -53,12 +52,8 @@ class Runner:
             if len(self._plants) > PLANT_CACHE_SIZE:
                 self._plants.popitem(last=False)
         plant, st0 = self._plants[key]
-        for i, ev in enumerate(run.events):
-            name = run.shunt_name(i)
-            if isinstance(ev, Fault):
-                plant.set_fault(name, ev.fault_type, ev.faulted_phases, ev.resistance_ohm)
-            elif isinstance(ev, LoadEnergisation):
-                plant.set_switched_load(name, ev.p_mw, ev.q_mvar)
+        for i, ev in enumerate(run.events):  # each event sets its own shunt's values of this run
+            ev.refresh(plant, run.shunt_name(i))
         return plant, st0
 
     def simulation(self, run: Run, rows, tables=None, record_interval_s: float | None = None,

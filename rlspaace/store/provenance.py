@@ -19,10 +19,10 @@ def _version(dist: str) -> str:
 
 
 def package_versions() -> dict[str, str]:
-    import rlspaace
+    from rlspaace.runtime import __version__
 
     return {
-        "rlspaace_version": getattr(rlspaace, "__version__", "unknown"),
+        "rlspaace_version": __version__,
         "numpy_version": _version("numpy"),
         "numba_version": _version("numba"),
         "h5py_version": _version("h5py"),

@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 
-from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
+from rlspaace.emt.plant import InverterControl, PlantInverter, Plant
 from rlspaace.engine.simulate import SetpointEvent, Simulation, SwitchEvent
 from rlspaace.emt.assemble import FaultShunt, InverterSite, assemble
 from rlspaace.network.cigre_mv_na import CABLE, IBR_SITES, cigre_mv_na
@@ -37,7 +37,7 @@ def single_inverter_plant() -> Plant:
     # three-phase shunt through load_r is exactly that element)
     asm = assemble(net, {"S1": True, "S4": True}, [site], [FaultShunt("load", 1, "three_phase", "abc", load_r)])
     ctl = InverterControl(current_kp_pu=0.1, current_ki_pu_per_s=100.0, i_d_pu=0.5)
-    return Plant(asm, [InverterSpec(site, ctl)], DT_S, 60.0)
+    return Plant(asm, [PlantInverter(site, ctl)], DT_S, 60.0)
 
 
 def cigre_plant(names: list[str]) -> Plant:
@@ -49,7 +49,7 @@ def cigre_plant(names: list[str]) -> Plant:
         sites.append(InverterSite(n, bus, mva, sw, l1_pu=0.2))
     asm = assemble(cigre_mv_na(), switches, sites)
     ctl = InverterControl(current_kp_pu=0.1, current_ki_pu_per_s=100.0)
-    return Plant(asm, [InverterSpec(s, ctl) for s in sites], DT_S, 60.0)
+    return Plant(asm, [PlantInverter(s, ctl) for s in sites], DT_S, 60.0)
 
 
 CASES = {
@@ -273,9 +273,10 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
     import time as _time
     from pathlib import Path as _Path
 
-    from rlspaace.sim import library as api
-    from rlspaace.workflows import parallel
     from rlspaace.rl.trainer import local_rounds
+    from rlspaace.sim import library as api
+    from rlspaace.sim.build import trainer_settings
+    from rlspaace.workflows import parallel
     from rlspaace.sim.runner import TrainingEpisodes
     from rlspaace.scenario.load import load_scenario
 
@@ -283,7 +284,7 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
     given = {k: v for k, v in (("round_episodes", round_episodes), ("backup_sweeps", backup_sweeps)) if v is not None}
     if given:
         s = s.model_copy(update={"training": s.training.model_copy(update=given)})
-    settings = api.trainer_settings(s, n_episodes)
+    settings = trainer_settings(s, n_episodes)
     # the machine's load is part of the figure: on shared cores a speed-up needs free ones
     out = {"name": f"parallel-training-{case}-rounds-{settings.round_episodes}-sweeps-{settings.backup_sweeps}",
            "episodes": n_episodes, "round_episodes": settings.round_episodes, "backup_sweeps": settings.backup_sweeps,

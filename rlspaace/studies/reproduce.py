@@ -20,7 +20,7 @@ from rlspaace.studies.bounds import brake_bounds
 from rlspaace.errors import UserError
 from rlspaace.rl.tables import AgentTables
 from rlspaace.scenario.load import load_scenario
-from rlspaace.workflows.tuning import tuned_rows
+from rlspaace.workflows.tuning import GRID_M, GRID_T_PRED_S, tuned_rows
 
 #: The paper's tables (peak overshoot/undershoot %, S_e): case -> event label -> controller.
 PAPER = {
@@ -183,10 +183,10 @@ def _section(case, s, rows, tuned, gen, bounds, spread, figs, results_dir, train
                   f"t_pred = {s.controllers.spaace.t_pred_s * 1e6:.0f} us); `spaace` rows use the case file's "
                   "settings, `spaace-tuned` the tuned ones."
                   + (" The optimum lies on the grid's edge in t_pred (the grid ends at "
-                     f"{W.SPAACE_GRID_T_PRED_S[-1] * 1e6:.0f} us)." if tuned["t_pred_s"] == W.SPAACE_GRID_T_PRED_S[-1]
+                     f"{GRID_T_PRED_S[-1] * 1e6:.0f} us)." if tuned["t_pred_s"] == GRID_T_PRED_S[-1]
                      else "")
-                  + (f" m is at the grid's top, {W.SPAACE_GRID_M[-1]:g}, the reach of RL-SPAACE's disturbance "
-                     "actions." if tuned["m"] == W.SPAACE_GRID_M[-1] else ""), ""]
+                  + (f" m is at the grid's top, {GRID_M[-1]:g}, the reach of RL-SPAACE's disturbance "
+                     "actions." if tuned["m"] == GRID_M[-1] else ""), ""]
     for b in bounds:
         paper = _paper(case, b["inverter"], b["event"], "rl-spaace")
         verdict = ""

@@ -21,6 +21,7 @@ from rlspaace.sim import library as api
 from rlspaace.store import provenance
 from rlspaace.sim import table_fit
 from rlspaace.sim.build import controller_rows
+from rlspaace.sim.controllers import CONTROLLERS, controller
 from rlspaace.errors import ClusterError, UserError
 from rlspaace.sim.runner import TrainingEpisodes, comparable_peak
 from rlspaace.scenario.schema import Scenario
@@ -36,14 +37,6 @@ OUTLIER_PEAK_FACTOR = 2.0
 
 
 # -- seeds ------------------------------------------------------------------------------------
-def with_seed(s: Scenario, seed: int) -> Scenario:
-    """The scenario with its seed replaced (provenance then records `seed`; the file's text
-    and sha256 stay, so a stale check still compares against the file)."""
-    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
-        raise UserError(f"--seed {seed!r}: expected an integer >= 0")
-    return s.model_copy(update={"seed": int(seed)})
-
-
 def train_to(s: Scenario, out: Path, *, max_episodes: int | None = None, progress=None) -> Path:
     """Train the scenario (its own seed) and write the training file `out` (a store path)."""
     t0 = time.time()
@@ -62,7 +55,7 @@ def train_to(s: Scenario, out: Path, *, max_episodes: int | None = None, progres
 def seed_rows(s: Scenario, training_file: Path, out: Path | None = None) -> list[dict]:
     """RL-SPAACE of one training file on the scenario's evaluation events: metric rows with
     their ``seed``; with `out`, also the evaluation file of that seed."""
-    from rlspaace.workflows import _run_record
+    from rlspaace.workflows import run_record
 
     t0 = time.time()
     tables = store.read_tables(training_file)
@@ -71,7 +64,7 @@ def seed_rows(s: Scenario, training_file: Path, out: Path | None = None) -> list
     if out is not None:
         store.save_results(out, provenance=provenance.from_scenario(s, command=f"evaluate --seed {s.seed}",
                                                                     wall_time_start_s=t0),
-                           kind="evaluation", runs=[_run_record("rl-spaace", trace)], metrics=rows)
+                           kind="evaluation", runs=[run_record("rl-spaace", trace)], metrics=rows)
     return rows
 
 
@@ -79,7 +72,7 @@ def train_seed(s: Scenario, seed: int, *, results_dir: Path, max_episodes: int |
                progress: Callable | None = None) -> list[dict]:
     """Train one seed into results/<name>/seeds/<seed>/training.h5, evaluate it there; its
     metric rows (key ``seed``). A Dask task of train_seeds, too."""
-    sk = with_seed(s, seed)
+    sk = api.with_seed(s, seed)
     tf = train_to(sk, store.seed_training_file(results_dir, s.name, seed), max_episodes=max_episodes,
                   progress=progress)
     return seed_rows(sk, tf, store.seed_evaluation_file(results_dir, s.name, seed))
@@ -171,7 +164,7 @@ def _describe(run) -> dict:
 
 
 def random_evaluation(s: Scenario, *, n: int, seed: int | None = None, tables=None, tuning: dict | None = None,
-                      controllers=("baseline", "spaace", "spaace-tuned", "rl-spaace"),
+                      controllers=CONTROLLERS,
                       progress: Callable[[int, int], None] | None = None, spaace_override: dict | None = None,
                       training_seed: int | None = None) -> dict:
     """Every controller on `n` events drawn from the training distribution with generator
@@ -188,22 +181,22 @@ def random_evaluation(s: Scenario, *, n: int, seed: int | None = None, tables=No
     trained = s.seed if training_seed is None else int(training_seed)
     seed = trained + RANDOM_SEED_OFFSET if seed is None else int(seed)
     if seed == trained:
-        raise UserError(f"--seed {seed} is the training seed; random evaluation events need a generator apart "
-                        "from training's (choose another seed or leave --seed out)")
+        raise UserError(f"--events-seed {seed} is the training seed; random evaluation events need a generator "
+                        "apart from training's (choose another seed or leave --events-seed out)")
     ep = TrainingEpisodes(s)
     rng = np.random.default_rng(seed)
     runs = [ep.sample(rng) for _ in range(n)]
-    names = [c for c in controllers if not ((c == "spaace" or c == "spaace-tuned") and s.controllers.spaace is None)
-             and not (c == "rl-spaace" and tables is None) and not (c == "spaace-tuned" and tuning is None)]
+    names = [c for c in controllers if controller(c).available(s) and not (controller(c).needs_tables and tables is None)
+             and not (controller(c).needs_tuning and tuning is None)]
     out = {"n_events": n, "seed": seed, "controllers": {}}
     done, total = 0, len(names) * n
     for c in names:
         got = []
         for k, run in enumerate(runs):
-            if c == "spaace-tuned":
+            if controller(c).needs_tuning:
                 rows = _tuned_run_rows(s, ep, run, tuning, tuned_setting)
             else:
-                rows = ep.event_metrics(run, tables if c == "rl-spaace" else None,
+                rows = ep.event_metrics(run, tables if controller(c).needs_tables else None,
                                         controller_rows(s, c, spaace_override if c == "spaace" else None), c)
             got += [(k, r) for r in rows]
             done += 1

@@ -1,6 +1,7 @@
-"""The workflows the CLI calls: train, evaluate, simulate, tune, bench, plot, reproduce,
-steady-state, migrate (reproduce, which runs these for every case, is rlspaace.studies.reproduce). Each takes a validated Scenario, calls the library (rlspaace.sim.library,
-rlspaace.sim.runner) and writes results through rlspaace.store; the CLI only parses and prints.
+"""The workflows the CLI calls, one per command of one scenario: train, evaluate, compare,
+simulate, tune spaace, plot, steady-state, migrate. Each takes a validated Scenario, calls
+the library (rlspaace.sim) and writes results through rlspaace.store; the CLI only parses
+and prints. Commands of several runs (seeds, sweeps, reproduce, bench) are rlspaace.studies.
 """
 
 from __future__ import annotations
@@ -9,34 +10,69 @@ import time
 from pathlib import Path
 
 from rlspaace import store
-from rlspaace.sim import library as api
-from rlspaace.workflows import preflight
-from rlspaace.store import provenance
-from rlspaace.workflows import streaming
-from rlspaace.sim.build import CONTROLLERS, build_plant
 from rlspaace.engine.simulate import SIGNAL_UNITS, SIGNALS
 from rlspaace.errors import UserError
-from rlspaace.sim.runner import Runner
+from rlspaace.scenario.load import load_scenario
 from rlspaace.scenario.schema import Scenario
+from rlspaace.sim import library as api
+from rlspaace.sim.build import build_plant
+from rlspaace.sim.controllers import CONTROLLERS, canonical
+from rlspaace.sim.controllers import controller as entry_of
+from rlspaace.sim.runner import Runner
+from rlspaace.store import provenance
+from rlspaace.workflows import preflight, streaming, training
+
+
+# -- scenario ------------------------------------------------------------------------------
+def resolve_scenario(path: Path | None, results_dir: Path) -> tuple[Scenario, str | None]:
+    """The named scenario, else the one recorded by the last `train`; (scenario, a note
+    naming the file when it came from the record)."""
+    if path is not None:
+        return load_scenario(path), None
+    last = store.read_last_scenario(results_dir)
+    # a file changed since training is the stale-results rule, which loading the training
+    # file applies (rlspaace.sim.table_fit.check_stale): one rule, one message
+    return load_scenario(Path(last.scenario_path)), f"scenario: {last.scenario_path} (trained last)"
+
+
+def last_results_file(results_dir: Path) -> Path:
+    """The result file of the last `train` (results/last_scenario)."""
+    return Path(store.read_last_scenario(results_dir).results_file)
 
 
 # -- training --------------------------------------------------------------------------------
-def train(s: Scenario, *, results_dir: Path, max_episodes: int | None = None, progress=None,
-          workers: int | None = None, scheduler: str | None = None, resume: bool = False) -> Path:
-    """Algorithm 1 on the scenario's training distribution; writes the training file.
+#: agents of `rlspaace train --agent`: the tabular trainer, or a deep-RL baseline ([deep])
+DEEP_AGENTS = tuple(store.DEEP_AGENTS)
+AGENTS = ("rl-spaace",) + DEEP_AGENTS
 
-    Checks before the first episode: rlspaace.workflows.preflight. Checkpoints, --resume, Ctrl-C /
-    SIGTERM, the results lock and the last_scenario pointer: rlspaace.workflows.training.
-    `workers` > 1 or `scheduler`: rounds on Dask."""
-    from rlspaace.workflows import training as training_run
 
-    preflight.check_training(s, results_dir=results_dir, max_episodes=max_episodes)
-    return training_run.train(s, results_dir=results_dir, max_episodes=max_episodes, progress=progress,
-                              workers=workers, scheduler=scheduler, resume=resume)
+def train(s: Scenario, *, results_dir: Path, agent: str = "rl-spaace", max_episodes: int | None = None,
+          timesteps: int | None = None, progress=None, workers: int | None = None, scheduler: str | None = None,
+          resume: bool = False) -> Path:
+    """`rlspaace train`: RL-SPAACE's Algorithm 1 with checkpoints, --resume and Dask rounds
+    (rlspaace.workflows.training), or with `agent` dqn / ppo an SB3 agent on
+    rlspaace/Setpoint-v0 (rlspaace.workflows.deep); the training file."""
+    agent = agent.strip().lower()
+    if agent in DEEP_AGENTS:
+        given = [o for o, v in (("--max-episodes", max_episodes), ("--workers", workers), ("--scheduler", scheduler),
+                                ("--resume", resume or None)) if v is not None]
+        if given:
+            raise UserError(f"{', '.join(given)}: options of the tabular RL-SPAACE trainer, not of --agent {agent} "
+                            "(it takes --timesteps and --seed)")
+        from rlspaace.workflows import deep  # SB3 and torch only for this agent
+
+        return deep.train_agent(s, agent, results_dir=results_dir, timesteps=timesteps, progress=progress)
+    if agent != "rl-spaace" and agent not in entry_of("rl-spaace").aliases:
+        raise UserError(f"unknown agent {agent!r} (agents: {', '.join(AGENTS)})")
+    if timesteps is not None:
+        raise UserError("--timesteps is an option of --agent dqn|ppo; RL-SPAACE trains --max-episodes episodes")
+    return training.train(s, results_dir=results_dir, max_episodes=max_episodes, progress=progress,
+                          workers=workers, scheduler=scheduler, resume=resume)
 
 
 # -- evaluation ------------------------------------------------------------------------------
-def _run_record(name: str, trace) -> store.RunRecord:
+def run_record(name: str, trace) -> store.RunRecord:
+    """The stored record of a run: every recorded signal of every inverter, and its error x_sp - x."""
     sig = {}
     for inv in trace.inverter_names:
         for nm, un in zip(SIGNALS, SIGNAL_UNITS):
@@ -53,36 +89,57 @@ def evaluate(s: Scenario, *, results_dir: Path, controllers: list[str], progress
     t0 = time.time()
     rows, runs = [], []
     tables = (api.load_tables(s, results_dir, allow_stale=allow_stale, warn=warn)
-              if "rl-spaace" in controllers else None)
+              if any(entry_of(c).needs_tables for c in controllers) else None)
     if streaming.needs_streaming(s):  # above the memory limit: the runs stream to the file
         return streaming.evaluate(s, controllers=controllers, tables=tables, t0=t0, progress=progress,
                                   out=store.evaluation_file(results_dir, s.name))
     runner = Runner(s)
     for c in [c for c in CONTROLLERS if c in controllers]:
-        if c == "spaace" and s.controllers.spaace is None:
+        entry = entry_of(c)
+        if not entry.available(s):
             continue
-        if c == "spaace-tuned":  # one run per tuned setting its events need (rlspaace.workflows.tuning)
+        if entry.needs_tuning:  # one run per tuned setting its events need (rlspaace.workflows.tuning)
             from rlspaace.workflows.tuning import tuned_rows
 
             tuned, traces = tuned_rows(s, results_dir, runner=runner)
             rows.extend(tuned)
             for name, trace, setting in traces:  # the setting tells plots which events a run is for
-                runs.append(_run_record(name, trace))
+                runs.append(run_record(name, trace))
                 runs[-1].attrs.update({"spaace_m": setting["m"], "spaace_t_pred_s": setting["t_pred_s"]})
             continue
-        trace = api.run_scenario(s, c, tables if c == "rl-spaace" else None, runner=runner)
-        runs.append(_run_record(c, trace))
+        trace = api.run_scenario(s, c, tables if entry.needs_tables else None, runner=runner)
+        runs.append(run_record(c, trace))
         rows.extend(runner.metrics(s.evaluation_run(), trace, c))
         if progress is not None:
             progress({"controller": c, "wall_s": round(trace.wall_s, 3)})
     if "rl-spaace" in controllers:  # trained deep-RL agents sit beside RL-SPAACE (issue 12)
         for c, trace in _deep_traces(s, results_dir, runner, progress):
-            runs.append(_run_record(c, trace))
+            runs.append(run_record(c, trace))
             rows.extend(runner.metrics(s.evaluation_run(), trace, c))
     out = store.evaluation_file(results_dir, s.name)
     store.save_results(out, provenance=provenance.from_scenario(s, command="evaluate", wall_time_start_s=t0),
                        kind="evaluation", runs=runs, metrics=rows)
     return rows
+
+
+def compare(s: Scenario, names: list[str], *, results_dir: Path, only: bool = False, progress=None,
+            allow_stale: bool = False, warn=None) -> list[dict]:
+    """`rlspaace compare`: RL-SPAACE (unless `only`) and the named controllers (any spelling
+    of rlspaace.sim.controllers) on the scenario's events; refused before any run when the
+    scenario lacks a controller's settings or spaace-tuned has no tuning record."""
+    names = [canonical(n) for n in names]
+    if not only and "rl-spaace" not in names:
+        names = ["rl-spaace"] + names
+    names = list(dict.fromkeys(names))
+    for n in names:
+        entry = entry_of(n)
+        if not entry.available(s):
+            raise UserError(f"scenario {s.name!r} has no {entry.display_name} settings "
+                            f"(controllers.{entry.settings} is null)")
+        if entry.needs_tuning:  # before any run: NotTuned says how to tune
+            store.read_tuning(results_dir, s.name)
+    return evaluate(s, results_dir=results_dir, controllers=names, progress=progress, allow_stale=allow_stale,
+                    warn=warn)
 
 
 def _deep_traces(s: Scenario, results_dir: Path, runner, progress):
@@ -106,23 +163,16 @@ def _deep_traces(s: Scenario, results_dir: Path, runner, progress):
         yield a, trace
 
 
-def train_deep(s: Scenario, *, agent: str, results_dir: Path, timesteps: int | None = None, progress=None) -> Path:
-    """`rlspaace train --agent dqn|ppo`: an SB3 agent on rlspaace/Setpoint-v0 (rlspaace.workflows.deep)."""
-    from rlspaace.workflows import deep
-
-    return deep.train_agent(s, agent, results_dir=results_dir, timesteps=timesteps, progress=progress)
-
-
 @preflight.holding_results_lock("rlspaace simulate")
 def simulate(s: Scenario, *, controller: str, results_dir: Path, output: Path | None = None,
              allow_stale: bool = False, warn=None) -> tuple[Path, list[dict]]:
     """One run of the scenario's events with `controller`; (result file, metric rows)."""
-    if controller == "spaace-tuned":  # one setting per paradigm: several runs, not one
-        raise UserError("simulate runs one controller setting; spaace-tuned has one per paradigm: "
-                        "use `rlspaace compare spaace-tuned`")
+    entry = entry_of(controller)
+    if entry.needs_tuning:  # one setting per paradigm: several runs, not one
+        raise UserError(f"simulate runs one controller setting; {entry.name} has one per paradigm: "
+                        f"use `rlspaace compare {entry.name}`")
     t0 = time.time()
-    tables = (api.load_tables(s, results_dir, allow_stale=allow_stale, warn=warn)
-              if controller == "rl-spaace" else None)
+    tables = api.load_tables(s, results_dir, allow_stale=allow_stale, warn=warn) if entry.needs_tables else None
     if streaming.needs_streaming(s):  # above the memory limit: the run streams to the file
         out = Path(output) if output is not None else store.simulation_file(results_dir, s.name, controller)
         return out, streaming.simulate(s, controller=controller, tables=tables, out=out, t0=t0)
@@ -131,7 +181,7 @@ def simulate(s: Scenario, *, controller: str, results_dir: Path, output: Path | 
     out = Path(output) if output is not None else store.simulation_file(results_dir, s.name, controller)
     store.save_results(out, provenance=provenance.from_scenario(s, command=f"simulate {controller}",
                                                                 wall_time_start_s=t0),
-                       kind="simulation", runs=[_run_record(controller, trace)], metrics=rows)
+                       kind="simulation", runs=[run_record(controller, trace)], metrics=rows)
     return out, rows
 
 
@@ -164,11 +214,6 @@ def parallel_notes(s: Scenario, workers: int | None) -> list[str]:
 
 
 # -- benchmarks, tuning, plots -----------------------------------------------------------------
-# the grid lives with the tuner (rlspaace.workflows.tuning); these names are kept for callers
-from rlspaace.workflows.tuning import GRID_M as SPAACE_GRID_M  # noqa: E402
-from rlspaace.workflows.tuning import GRID_T_PRED_S as SPAACE_GRID_T_PRED_S  # noqa: E402
-
-
 @preflight.holding_results_lock("rlspaace tune spaace")
 def tune_spaace(s: Scenario, *, results_dir: Path, progress=None, n_events: int = 8) -> dict:
     """Grid search of SPAACE's m and t_pred on the TRAINING distribution (never the

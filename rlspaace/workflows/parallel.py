@@ -69,7 +69,7 @@ class ResidentTables:
 
     def __init__(self, s, seed: int, max_decisions: int):
         self.s, self.seed, self.max_decisions = s, int(seed), int(max_decisions)
-        # the trainer's backup_sweeps comes from the same field (rlspaace.sim.library.trainer_settings)
+        # the trainer's backup_sweeps comes from the same field (rlspaace.sim.build.trainer_settings)
         self.sweeps = int(s.training.backup_sweeps)
         self.tables = None
         self.scratch = None
@@ -214,7 +214,7 @@ def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterato
     n = int(workers or 1)
     if n < 1:
         raise UserError(f"--workers must be >= 1, got {n}")
-    # worker processes inherit os.environ, where rlspaace/__init__ put NUMBA_CACHE_DIR.
+    # worker processes inherit os.environ, where rlspaace.runtime put NUMBA_CACHE_DIR.
     # Dask's sampling profiler is off: its thread competes for the GIL with the compiled
     # loop (which holds it) at every return to Python, and halved the workers' speed here.
     import dask

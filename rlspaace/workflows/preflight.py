@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rlspaace import store
-from rlspaace.sim.library import trainer_settings
+from rlspaace.sim.build import trainer_settings
 from rlspaace.engine.simulate import check_record_memory
 from rlspaace.errors import UserError
 from rlspaace.rl.tables import AGENT_SIZE_LIMIT_BYTES
@@ -54,7 +54,7 @@ class TrainingEstimate:
         return self.n_agents * (self.dense_bytes + self.pool_max_bytes)
 
 
-def estimate_training(s: Scenario, max_episodes: int | None = None) -> TrainingEstimate:
+def estimate_training(s: Scenario, max_episodes: int | None = None, settings=None) -> TrainingEstimate:
     """Sizes of the tables rlspaace.sim.build.new_tables allocates (without allocating them)."""
     sup = s.supervised_inverters
     rls = [s.rl_spaace_of(inv.name) for inv in sup] or [s.controllers.rl_spaace]
@@ -62,7 +62,7 @@ def estimate_training(s: Scenario, max_episodes: int | None = None) -> TrainingE
     n_a = max(len(getattr(rl.paradigms, p).actions_m) for rl in rls for p in PARADIGMS)
     # q has one extra (terminal) state row; the others S rows
     dense = N_PARADIGMS * (8 * (n_s + 1) * n_a + 3 * 8 * n_s * n_a)
-    settings = trainer_settings(s, max_episodes)
+    settings = trainer_settings(s, max_episodes) if settings is None else settings
     entries = min(settings.n_episodes * settings.max_decisions_per_episode, N_PARADIGMS * n_s * n_a * n_s)
     return TrainingEstimate(dense_bytes=dense, pool_max_bytes=_POOL_BYTES_PER_ENTRY * entries,
                             n_agents=max(1, len(sup)))
@@ -88,12 +88,14 @@ def _probe_writable(folder: Path, need_bytes: int) -> None:
             f"{need_bytes / 2**20:.1f} MiB (+{_SPACE_MARGIN_BYTES / 2**20:.0f} MiB margin); free space first")
 
 
-def check_training(s: Scenario, *, results_dir: Path, max_episodes: int | None = None) -> TrainingEstimate:
-    """Everything a `train` of `s` could fail on at write time, checked now (PreflightError)."""
+def check_training(s: Scenario, *, results_dir: Path, max_episodes: int | None = None,
+                   settings=None) -> TrainingEstimate:
+    """Everything a `train` of `s` could fail on at write time, checked now (PreflightError);
+    `settings`: the run's trainer settings (rlspaace.sim.build.trainer_settings)."""
     if isinstance(s.seed, bool) or not isinstance(s.seed, int) or not 0 <= s.seed <= MAX_SEED:
         raise PreflightError(f"seed {s.seed!r}: expected an integer in [0, 2**63 - 1]")
     out = store.training_file(results_dir, s.name)  # the store's own name and path checks
-    est = estimate_training(s, max_episodes)
+    est = estimate_training(s, max_episodes, settings)
     if est.dense_bytes > AGENT_SIZE_LIMIT_BYTES:
         rl = s.rl_spaace_of(s.supervised_inverters[0].name) if s.supervised_inverters else s.controllers.rl_spaace
         raise PreflightError(

@@ -27,7 +27,8 @@ import numpy as np
 
 from rlspaace import store
 from rlspaace.store import provenance
-from rlspaace.sim.build import CONTROLLERS, controller_rows
+from rlspaace.sim.build import controller_rows
+from rlspaace.sim.controllers import CONTROLLERS, controller
 from rlspaace.engine import loop as K
 from rlspaace.engine.simulate import (MEMORY_LIMIT_ENV, SIGNAL_UNITS, SIGNALS, MemoryLimitError, Trace,
                                       memory_limit_bytes, record_bytes)
@@ -46,7 +47,7 @@ LOOKBACK_EXTRA = 4
 
 
 #: controllers whose evaluation is one run of controller_rows(s, c): the ones that stream
-STREAMED_CONTROLLERS = ("baseline", "spaace", "rl-spaace")
+STREAMED_CONTROLLERS = tuple(c for c in CONTROLLERS if controller(c).streamable)
 
 
 class DiskSpaceError(UserError):
@@ -71,7 +72,7 @@ def needs_streaming(s: Scenario) -> bool:
 
 
 def _columns(inverter_names) -> dict[str, tuple[str, str]]:
-    """The stored signals of a run, as workflows._run_record names them."""
+    """The stored signals of a run, as workflows.run_record names them."""
     cols = {}
     for inv in inverter_names:
         for nm, un in zip(SIGNALS, SIGNAL_UNITS):
@@ -232,14 +233,14 @@ def simulate(s: Scenario, *, controller: str, tables, out: Path, t0: float) -> l
 
 def evaluate(s: Scenario, *, controllers: list[str], tables, out: Path, t0: float, progress=None) -> list[dict]:
     """workflows.evaluate of runs above the memory limit: metric rows (the file is written)."""
-    chosen = [c for c in CONTROLLERS if c in controllers and not (c == "spaace" and s.controllers.spaace is None)]
+    chosen = [c for c in CONTROLLERS if c in controllers and controller(c).available(s)]
     check_streaming(s, out, len(chosen), chosen)
     runner = Runner(s)
     rows: list[dict] = []
     with _streamed_file(out) as f:
         for c in chosen:
             t_c = time.perf_counter()
-            window = stream_run(f, out, runner, s, c, tables if c == "rl-spaace" else None)
+            window = stream_run(f, out, runner, s, c, tables if controller(c).needs_tables else None)
             rows.extend(window_metrics(s, runner, window, c))
             if progress is not None:
                 progress({"controller": c, "wall_s": round(time.perf_counter() - t_c, 3)})

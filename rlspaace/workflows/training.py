@@ -25,7 +25,8 @@ from pathlib import Path
 
 from rlspaace import store
 from rlspaace.sim import library as api
-from rlspaace.workflows import parallel
+from rlspaace.sim.build import trainer_settings
+from rlspaace.workflows import parallel, preflight
 from rlspaace.store import provenance
 from rlspaace.sim import table_fit
 from rlspaace.errors import ClusterError, Interrupted, UserError
@@ -77,11 +78,13 @@ def _write(path: Path, s, settings, tables, state: TrainingState, t0: float, com
 
 def train(s, *, results_dir: Path, max_episodes: int | None = None, progress=None, workers: int | None = None,
           scheduler: str | None = None, resume: bool = False, client=None, command: str = "train") -> Path:
-    """Train RL-SPAACE on `s` into results_dir/<name>/training.h5 (module docstring)."""
+    """Train RL-SPAACE on `s` into results_dir/<name>/training.h5 (module docstring), after
+    the pre-flight checks (rlspaace.workflows.preflight)."""
     t0 = time.time()
+    settings = trainer_settings(s, max_episodes)  # once, for the checks, the trainer and the file
+    preflight.check_training(s, results_dir=results_dir, max_episodes=max_episodes, settings=settings)
     out = store.training_file(results_dir, s.name)
     ckpt = store.checkpoint_file(results_dir, s.name)
-    settings = api.trainer_settings(s, max_episodes)
     key = resume_key(s, settings)
     every = s.training.checkpoint_every_episodes
     with store.results_lock(out.parent, f"rlspaace {command}"):
@@ -124,7 +127,7 @@ def train(s, *, results_dir: Path, max_episodes: int | None = None, progress=Non
             with stop.installed(), _map_round(s, settings, workers, scheduler, client) as map_round:
                 tables, result, _ = api.train_tables(s, max_episodes=max_episodes, progress=progress,
                                                      map_round=map_round, tables=tables, state=state,
-                                                     after_round=after_round_kept)
+                                                     after_round=after_round_kept, settings=settings)
         except ClusterError as exc:
             if not last:
                 raise ClusterError(f"{exc}; no round had finished, nothing to keep") from None

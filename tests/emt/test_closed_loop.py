@@ -12,7 +12,7 @@ import pytest
 from rlspaace import slots as L
 from rlspaace.sim.build import controller_rows, new_tables
 from rlspaace.emt import inverter_control as ic
-from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
+from rlspaace.emt.plant import InverterControl, PlantInverter, Plant
 from rlspaace.engine import loop as K
 from rlspaace.engine.simulate import SIGNAL_UNITS, SIGNALS, SetpointEvent, Simulation, SwitchEvent
 from rlspaace.sim.runner import TrainingEpisodes
@@ -39,7 +39,7 @@ def small_plant() -> Plant:
     site = InverterSite("IBR", 1, 1.0, "S1")
     asm = assemble(net, {"S1": True, "S4": True}, [site], [SwitchedLoad("load", 1, 0.5, 0.0)])
     ctl = InverterControl(current_kp_pu=0.1, current_ki_pu_per_s=100.0, i_d_pu=0.5)
-    return Plant(asm, [InverterSpec(site, ctl)], DT, 60.0)
+    return Plant(asm, [PlantInverter(site, ctl)], DT, 60.0)
 
 
 def _trace_equal(a, b):

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
+from rlspaace.emt.plant import InverterControl, PlantInverter, Plant
 from rlspaace.engine.simulate import Simulation
 from rlspaace.emt.assemble import assemble
 from rlspaace.network.cigre_mv_na import cigre_mv_na
@@ -53,7 +53,7 @@ def test_from_rest_no_numerical_oscillation_at_bus0():
 def test_dyn1_inverter_site_no_load_voltage():
     site = dataclasses.replace(SITE, xfmr_connection="Dyn1")
     ctl = InverterControl(v_dc_kv=3.0)  # room for the wrong voltage, so the run starts
-    plant = Plant(assemble(NET, {"S4": True, "S1": True}, [site]), [InverterSpec(site, ctl)], DT, 60.0)
+    plant = Plant(assemble(NET, {"S4": True, "S1": True}, [site]), [PlantInverter(site, ctl)], DT, 60.0)
     tr = Simulation(plant, record_interval_s=1e-4).run(0.01)
     _, info = inverter_ode.steady_state(ode_case(site, ctl), 0.0, 0.0)
     assert abs(tr.signal("INV", "v_d")[-1] - info["v_dq"].real) < 1e-3

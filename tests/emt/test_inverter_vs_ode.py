@@ -21,7 +21,7 @@ import math
 import numpy as np
 import pytest
 
-from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
+from rlspaace.emt.plant import InverterControl, PlantInverter, Plant
 from rlspaace.engine.simulate import SetpointEvent, Simulation
 from rlspaace.emt.assemble import SWITCH_R_ON_OHM, InverterSite, assemble
 from rlspaace.network.data import Bus, GridSource, NetworkData
@@ -56,7 +56,7 @@ def ode_case(site: InverterSite, ctl: InverterControl) -> ode.GflCase:
 
 def emt_run(ctl: InverterControl, dt: float, site: InverterSite = SITE, t_end: float = T_END):
     asm = assemble(NET, {"S4": True, "S1": True}, [site])
-    plant = Plant(asm, [InverterSpec(site, ctl)], dt, F)
+    plant = Plant(asm, [PlantInverter(site, ctl)], dt, F)
     sim = Simulation(plant, [SetpointEvent(T_STEP, site.name, "i_d", 1.0)], record_interval_s=1e-5)
     return sim.run(t_end)
 

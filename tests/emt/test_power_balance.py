@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from rlspaace.emt.elements import KIND_G, KIND_RL
-from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
+from rlspaace.emt.plant import InverterControl, PlantInverter, Plant
 from rlspaace.engine.simulate import Simulation
 from rlspaace.emt.assemble import InverterSite, assemble
 from rlspaace.network.cigre_mv_na import IBR_SITES, cigre_mv_na
@@ -36,7 +36,7 @@ def test_cigre_power_balance_with_ibr1_rel_err_2e11():
     bus, mva, sw = IBR_SITES["IBR1"]
     site = InverterSite("IBR1", bus, mva, sw)
     asm = assemble(cigre_mv_na(), {"S1": True, "S4": True}, [site])
-    plant = Plant(asm, [InverterSpec(site, InverterControl(i_d_pu=1.0))], DT, 60.0)
+    plant = Plant(asm, [PlantInverter(site, InverterControl(i_d_pu=1.0))], DT, 60.0)
     sim = Simulation(plant, record_nodes=False)
     el, net, st = plant.el, plant.net, sim.state
     conv = asm.converter_element["IBR1"]

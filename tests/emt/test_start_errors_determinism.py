@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rlspaace.emt.elements import ElementTable
-from rlspaace.emt.plant import InverterControl, InverterSpec, Plant
+from rlspaace.emt.plant import InverterControl, PlantInverter, Plant
 from rlspaace.engine.simulate import SetpointEvent, Simulation
 from rlspaace.errors import DivergenceError, NetworkError, UserError
 from rlspaace.emt.assemble import Assembly, InverterSite, assemble
@@ -27,7 +27,7 @@ def _plant(names, switches, ctl=None, dt=DT):
     sites = [_site(n) for n in names]
     asm = assemble(cigre_mv_na(), switches, sites)
     ctl = ctl or InverterControl(i_d_pu=1.0)
-    return Plant(asm, [InverterSpec(s, ctl) for s in sites], dt, 60.0)
+    return Plant(asm, [PlantInverter(s, ctl) for s in sites], dt, 60.0)
 
 
 # ------------------------------------------------------------------------ 7. steady start

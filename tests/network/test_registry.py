@@ -1,7 +1,7 @@
 """The network registry, the definitions' consistency and the data each network builds.
 
 The North American data is checked field by field against the literal numbers of
-shared DESIGN.md section 4 (the values `cigre_mv_na()` had before the registry), the
+../shared/DESIGN.md section 4 (the values `cigre_mv_na()` had before the registry), the
 European loads against the brochure's per-bus MW / Mvar of the same table.
 """
 
@@ -16,7 +16,7 @@ from rlspaace.network.cigre_mv_na import cigre_mv_na
 from rlspaace.network.data import GridSource, Load, NetworkData
 from rlspaace.network.registry import NETWORKS, UnknownNetworkError, get_network
 
-# DESIGN.md section 4: lines (from, to, km, cable?, in service), loads at 20 kV (MW, Mvar)
+# ../shared/DESIGN.md section 4: lines (from, to, km, cable?, in service), loads at 20 kV (MW, Mvar)
 LINES = [(1, 2, 2.82, 1, 1), (2, 3, 4.42, 1, 1), (3, 4, 0.61, 1, 1), (4, 5, 0.56, 1, 1), (5, 6, 1.54, 1, 1),
          (7, 8, 1.67, 1, 1), (8, 9, 0.32, 1, 1), (9, 10, 0.77, 1, 1), (10, 11, 0.33, 1, 1), (3, 8, 1.30, 1, 1),
          (12, 13, 4.89, 0, 1), (13, 14, 2.99, 0, 1), (6, 7, 0.24, 1, 0), (11, 4, 0.49, 1, 0), (14, 8, 2.00, 0, 0)]
@@ -92,7 +92,7 @@ def test_na_options_scale_override_and_grid():
 
 def test_eu_loads_are_the_brochures():
     """Residential + commercial S and power factor per bus against the brochure's per-bus
-    MW / Mvar (DESIGN.md, 3 decimals: half a unit of the last digit, 5e-4, inclusive, as
+    MW / Mvar (../shared/DESIGN.md, 3 decimals: half a unit of the last digit, 5e-4, inclusive, as
     bus 7's 0.090 MVA x 0.85 = 0.0765 MW appears there as 0.076)."""
     tol = 5e-4 + 1e-12
     net = get_network("cigre_mv_eu").build()

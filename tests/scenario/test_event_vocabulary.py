@@ -35,6 +35,17 @@ def test_every_event_kind_translates_and_names_itself(kind):
         assert hasattr(model, name), (kind, name)
 
 
+@pytest.mark.parametrize("kind", sorted(E.EVENT_MODELS))
+def test_every_shunt_event_builds_and_refreshes_its_shunt(kind):
+    """A switched-shunt event (one with a plant structure) names its shunt; the runner's
+    refresh of a cached plant then goes through the shunt, with no list of kinds anywhere."""
+    model = E.EVENT_MODELS[kind]
+    if issubclass(model, E._ShuntEvent):
+        assert model.shunt is not E._ShuntEvent.shunt and model.shunt_key is not E._ShuntEvent.shunt_key, kind
+    else:
+        assert model.shunt_key is E._Event.shunt_key and model.refresh is E._Event.refresh, kind
+
+
 @pytest.mark.parametrize("kind", sorted(E.DISTRIBUTION_MODELS))
 def test_every_distribution_kind_samples(kind):
     assert callable(getattr(E.DISTRIBUTION_MODELS[kind], "sample"))

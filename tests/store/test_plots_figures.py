@@ -63,7 +63,8 @@ def test_response_figure_one_axis_per_event_shared_limits_target_band_zoom(tmp_p
     assert axes[0].get_ylim() == axes[1].get_ylim()  # shared y limits
     assert axes[0].get_ylabel() == "IBR1 i_d (pu)"  # the tracked variable, found from the recorded signals
     labels = [h.get_label() for h in axes[-1].get_legend().legend_handles]
-    assert labels[:3] == ["baseline", "rl-spaace", "target x_sp"] and labels[3].startswith("settle band")
+    # the registry's display names (rlspaace.sim.controllers), in its order
+    assert labels[:3] == ["baseline", "RL-SPAACE", "target x_sp"] and labels[3].startswith("settle band")
     for ax, ev in zip(axes, ("increase", "decrease")):
         mine = [r for r in rows if r["event"] == ev]
         band = [p for p in ax.patches if p.get_label().startswith("settle band")]

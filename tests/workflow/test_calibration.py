@@ -1,4 +1,4 @@
-"""The calibrated plants keep the baseline near the paper's "none" column (DESIGN.md 6)."""
+"""The calibrated plants keep the baseline near the paper's "none" column (../shared/DESIGN.md 6)."""
 
 from pathlib import Path
 

@@ -1,5 +1,5 @@
 """Robustness as flags: --seed, --seeds K (side by side, spread, outliers by name),
-evaluate --random N [--seed S], the training summary, and tuned SPAACE as a controller.
+evaluate --random N [--events-seed S], the training summary, and tuned SPAACE as a controller.
 Tiny budgets: these check the plumbing and the arithmetic, not the learning."""
 
 import json
@@ -73,8 +73,15 @@ def test_random_evaluation_is_reproducible_and_apart_from_training(tmp_path):
     r = CliRunner().invoke(app, ["train", str(EXAMPLE), "--results-dir", str(tmp_path), "--max-episodes", "1"])
     assert r.exit_code == 0, r.output
     r = CliRunner().invoke(app, ["evaluate", str(EXAMPLE), "--results-dir", str(tmp_path), "--random", "2",
-                                 "--seed", str(s.seed)])
+                                 "--events-seed", str(s.seed)])
     assert r.exit_code == 2 and "training seed" in r.output and "Traceback" not in r.output
+    # the old spelling still works, with a deprecation warning; both at once is refused
+    r = CliRunner().invoke(app, ["evaluate", str(EXAMPLE), "--results-dir", str(tmp_path), "--random", "2",
+                                 "--seed", str(s.seed)])
+    assert r.exit_code == 2 and "training seed" in r.output and "--seed is deprecated" in r.stderr
+    r = CliRunner().invoke(app, ["evaluate", str(EXAMPLE), "--results-dir", str(tmp_path), "--random", "2",
+                                 "--seed", "7", "--events-seed", "7"])
+    assert r.exit_code == 2 and "give one of them" in r.stderr
 
 
 def test_training_summary_from_the_file_and_verbose_lines(tmp_path):
@@ -113,14 +120,14 @@ def test_spaace_tuned_per_paradigm_and_not_tuned_says_how(tmp_path):
 
 
 def test_compiling_once_is_said_on_a_cold_cache(tmp_path, monkeypatch):
-    import rlspaace
+    from rlspaace import runtime
     from rlspaace.cli import commands as cli
 
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cold"))
-    assert rlspaace.numba_cache_cold()
+    assert runtime.numba_cache_cold()
     (tmp_path / "cold" / "x").mkdir(parents=True)
     (tmp_path / "cold" / "x" / "k.nbi").write_bytes(b"")
-    assert not rlspaace.numba_cache_cold()
+    assert not runtime.numba_cache_cold()
     (tmp_path / "cold" / "x" / "k.nbi").unlink()
     monkeypatch.setattr(cli, "_NOTED", [])
     r = CliRunner().invoke(app, ["steady-state", str(EXAMPLE)])

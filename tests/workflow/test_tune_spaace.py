@@ -4,6 +4,7 @@ import json
 from pathlib import Path
 
 from rlspaace import workflows
+from rlspaace.workflows import tuning
 from rlspaace.sim import library as api
 from rlspaace.scenario.load import load_scenario
 
@@ -15,7 +16,7 @@ def test_tuning_picks_the_grid_minimum_and_beats_the_case_file_setting(tmp_path)
     out = workflows.tune_spaace(s, results_dir=tmp_path, n_events=2)
     saved = json.loads(Path(out["file"]).read_text())
     grid = saved["grid"]
-    assert len(grid) == len(workflows.SPAACE_GRID_M) * len(workflows.SPAACE_GRID_T_PRED_S)
+    assert len(grid) == len(tuning.GRID_M) * len(tuning.GRID_T_PRED_S)
     best = min(grid, key=lambda r: (round(r["mean_peak_pct"], 6), r["mean_s_e"]))
     assert out["best"] == saved["best"] == {k: v for k, v in best.items() if k != "by_paradigm"}
     # per paradigm present in the training distribution (case 3: load steps only)
