@@ -189,7 +189,8 @@ def decision_figures(path: Path, matrices: list[store.DecisionMatrix],
         fig, ax = plt.subplots(figsize=(6.5, 3.6))
         cmap = plt.get_cmap("viridis", len(m))
         extent = None
-        if d.e_range is not None and d.de_dt_range_per_s is not None and all(map(_finite, d.e_range + d.de_dt_range_per_s)):
+        ranges_known = d.e_range is not None and d.de_dt_range_per_s is not None
+        if ranges_known and all(map(_finite, d.e_range + d.de_dt_range_per_s)):
             extent = (d.de_dt_range_per_s[0], d.de_dt_range_per_s[1], d.e_range[0], d.e_range[1])
         im = ax.imshow(np.ma.masked_less(d.matrix, 0), aspect="auto", origin="lower", cmap=cmap, vmin=-0.5,
                        vmax=len(m) - 0.5, extent=extent, interpolation="nearest")
@@ -291,11 +292,17 @@ def plot_file(path: Path, out_dir: Path, *, fmt: str = "png", span_s: float | No
 def plot_sweep(path: Path, out: Path, *, param: str, metric: str = "peak_excursion_pct") -> Path:
     """`metric` of a sweep file against swept `param`: one panel per (inverter, event), one
     line per controller (mean over seeds) with the seeds' min-max as a band."""
-    data = store.read_sweep(path)
-    rows = data["rows"]
+    rows = store.read_sweep(path)["rows"]
     col = f"param:{param}"
     if not rows or col not in rows[0] or metric not in rows[0]:
         raise ValueError(f"{path}: no column {col!r} or {metric!r} in the sweep table")
+    out = Path(out)
+    return _save(sweep_figure(rows, param=param, metric=metric), out, out.suffix.lstrip(".") or "png")
+
+
+def sweep_figure(rows: list[dict], *, param: str, metric: str):
+    """The Figure of plot_sweep from the sweep table's rows."""
+    col = f"param:{param}"
     panels = sorted({(r["inverter"], r["event"]) for r in rows})
     fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels) + 1.4, 3.6), squeeze=False)
     for ax, (inv, ev) in zip(axes[0], panels):
@@ -317,5 +324,4 @@ def plot_sweep(path: Path, out: Path, *, param: str, metric: str = "peak_excursi
         ax.grid(True, alpha=0.3)
     # one legend, outside the data (as the response figures): the panels share controllers and styles
     axes[0, -1].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, borderaxespad=0.0)
-    out = Path(out)
-    return _save(fig, out, out.suffix.lstrip(".") or "png")
+    return fig

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from rlspaace.emt.plant import InverterControl, PlantInverter, Plant
 from rlspaace.emt.assemble import InverterSite, assemble
+from rlspaace.emt.plant import InverterControl, Plant, PlantInverter
 from rlspaace.rl.tables import AgentTables
 from rlspaace.rl.trainer import TrainerSettings
 from rlspaace.scenario.schema import PARADIGMS, Scenario
@@ -101,11 +101,17 @@ def controller_rows(s: Scenario, name: str, spaace_override: dict | None = None)
     return np.array(rows)
 
 
-def new_tables(s: Scenario) -> AgentTables:
+def table_shape(s: Scenario) -> tuple[int, int, int]:
+    """(agents, states, actions) of the scenario's RL-SPAACE tables: one agent per supervised
+    inverter, n_e_bins * n_de_bins states, the largest action count of any paradigm."""
     sup = s.supervised_inverters
     rls = [s.rl_spaace_of(inv.name) for inv in sup] or [s.controllers.rl_spaace]
     n_a = max(len(getattr(rl.paradigms, p).actions_m) for rl in rls for p in PARADIGMS)
-    return AgentTables.allocate(max(1, len(sup)), rls[0].n_e_bins * rls[0].n_de_bins, n_a)
+    return max(1, len(sup)), rls[0].n_e_bins * rls[0].n_de_bins, n_a
+
+
+def new_tables(s: Scenario) -> AgentTables:
+    return AgentTables.allocate(*table_shape(s))
 
 
 def trainer_settings(s: Scenario, max_episodes: int | None = None) -> TrainerSettings:

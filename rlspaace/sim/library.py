@@ -8,16 +8,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-
 from rlspaace import store
-from rlspaace.sim import table_fit
-from rlspaace.sim.build import controller_rows, new_tables, trainer_settings
 from rlspaace.errors import UserError
 from rlspaace.rl.tables import AgentTables
 from rlspaace.rl.trainer import TrainerSettings
 from rlspaace.rl.trainer import train as rtdp_train
-from rlspaace.sim.runner import Runner, TrainingEpisodes
 from rlspaace.scenario.schema import Scenario
+from rlspaace.sim import table_fit
+from rlspaace.sim.build import controller_rows, new_tables, trainer_settings
+from rlspaace.sim.runner import Runner, TrainingEpisodes
 
 
 def run_scenario(s: Scenario, controller: str, tables: AgentTables | None = None,

@@ -14,13 +14,13 @@ from collections import OrderedDict
 
 import numpy as np
 
-from rlspaace.sim.build import build_plant, controller_rows
+from rlspaace.analysis.metrics import event_metrics
 from rlspaace.engine.simulate import Simulation
 from rlspaace.errors import DivergenceError
-from rlspaace.analysis.metrics import event_metrics
 from rlspaace.rl.trainer import EpisodeStats, TransientsEnded
 from rlspaace.scenario.runs import EpisodeSampler, Run
 from rlspaace.scenario.schema import Scenario
+from rlspaace.sim.build import build_plant, controller_rows
 
 #: built plants kept per runner: every structure of a fixed distribution fits (buses x fault
 #: kinds x load signs); a drawn starting set point (staircases) is a new plant each episode,

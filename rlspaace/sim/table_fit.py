@@ -14,8 +14,8 @@ Two rules, checked before any run uses stored tables:
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from rlspaace import store
 from rlspaace.errors import UserError

@@ -22,11 +22,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rlspaace import store
-from rlspaace.sim.build import trainer_settings
+from rlspaace.sim.build import table_shape, trainer_settings
 from rlspaace.engine.simulate import check_record_memory
 from rlspaace.errors import UserError
 from rlspaace.rl.tables import AGENT_SIZE_LIMIT_BYTES
-from rlspaace.scenario.schema import MAX_SEED, PARADIGMS, Scenario
+from rlspaace.scenario.schema import MAX_SEED, Scenario
 from rlspaace.slots import N_PARADIGMS
 
 #: bytes per (state, action) of the dense tables: q, n_sa, r_sum, head (8 bytes each)
@@ -56,16 +56,12 @@ class TrainingEstimate:
 
 def estimate_training(s: Scenario, max_episodes: int | None = None, settings=None) -> TrainingEstimate:
     """Sizes of the tables rlspaace.sim.build.new_tables allocates (without allocating them)."""
-    sup = s.supervised_inverters
-    rls = [s.rl_spaace_of(inv.name) for inv in sup] or [s.controllers.rl_spaace]
-    n_s = rls[0].n_e_bins * rls[0].n_de_bins
-    n_a = max(len(getattr(rl.paradigms, p).actions_m) for rl in rls for p in PARADIGMS)
+    n_agents, n_s, n_a = table_shape(s)
     # q has one extra (terminal) state row; the others S rows
     dense = N_PARADIGMS * (8 * (n_s + 1) * n_a + 3 * 8 * n_s * n_a)
     settings = trainer_settings(s, max_episodes) if settings is None else settings
     entries = min(settings.n_episodes * settings.max_decisions_per_episode, N_PARADIGMS * n_s * n_a * n_s)
-    return TrainingEstimate(dense_bytes=dense, pool_max_bytes=_POOL_BYTES_PER_ENTRY * entries,
-                            n_agents=max(1, len(sup)))
+    return TrainingEstimate(dense_bytes=dense, pool_max_bytes=_POOL_BYTES_PER_ENTRY * entries, n_agents=n_agents)
 
 
 def _probe_writable(folder: Path, need_bytes: int) -> None:

@@ -128,3 +128,29 @@ def test_png_and_pdf_formats_and_unique_names(tmp_path):
         assert round(im.info["dpi"][0]) == plots.DPI
     with pytest.raises(UserError, match="--format 'svg'"):
         plots.plot_file(path, tmp_path / "fig", fmt="svg")
+
+
+def test_sweep_figure_takes_the_registry_styles_and_keeps_the_legend_off_the_data():
+    from matplotlib.colors import to_rgba
+
+    from rlspaace.sim import controllers as registry
+
+    col = "param:simulation.comm_interval_s"
+    rows = [{"controller": c, "inverter": "IBR1", "event": ev, col: x, "peak_excursion_pct": 10.0 * k + x * 1e4 + s}
+            for k, c in enumerate(("rl-spaace", "baseline", "spaace")) for ev in ("increase", "decrease")
+            for x in (1e-5, 1e-4) for s in (0, 1)]
+    fig = plots.sweep_figure(rows, param="simulation.comm_interval_s", metric="peak_excursion_pct")
+    axes = fig.axes
+    assert len(axes) == 2 and all(ax.get_ylabel() == "peak %" for ax in axes)  # the table's header, not the key
+    lines = {ln.get_label(): ln for ln in axes[0].get_lines()}
+    assert list(lines) == ["baseline", "SPAACE", "RL-SPAACE"]  # the registry's order and display names
+    for name in ("baseline", "spaace", "rl-spaace"):
+        st = registry.style(name)
+        ln = lines[registry.display_name(name)]
+        assert to_rgba(ln.get_color()) == to_rgba(st.color) and ln.get_linestyle() == st.linestyle
+    legend = axes[-1].get_legend()
+    assert legend is not None and all(ax.get_legend() is None for ax in axes[:-1])
+    fig.canvas.draw()  # the legend sits right of the last panel, outside every axis
+    box = legend.get_window_extent()
+    assert all(box.x0 >= ax.get_window_extent().x1 for ax in axes)
+    plots.plt.close(fig)
