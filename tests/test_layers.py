@@ -316,3 +316,17 @@ def test_no_private_name_is_imported_across_packages(tmp_path):
     assert private_imports(PKG) == []
     root = _planted(tmp_path, {"studies/seeds.py": "from rlspaace.workflows import _deep_traces"})
     assert private_imports(root) == ["rlspaace.studies.seeds imports rlspaace.workflows._deep_traces"]
+
+
+def test_the_files_docs_and_comments_point_to_exist():
+    """Every rlspaace/....py path named in the README, docs/ and the package's own text
+    exists, and DESIGN.md is named where it is (beside the repository, ../shared/)."""
+    root = PKG.parent
+    texts = [root / "README.md", *sorted((root / "docs").glob("*.md")), *sorted(PKG.rglob("*.py"))]
+    missing, design = [], []
+    for path in texts:
+        text = path.read_text()
+        missing += [f"{path.relative_to(root)}: {m}" for m in sorted(set(re.findall(r"\brlspaace/[\w/]+\.py\b", text)))
+                    if not (root / m).exists()]
+        design += [f"{path.relative_to(root)}" for m in re.finditer(r"(?<![\w/.])DESIGN\.md", text)]
+    assert missing == [] and design == [], (missing, design)
