@@ -39,7 +39,8 @@ P_KP_VQ = 17
 P_KI_VQ = 18
 P_OMEGA_DEV_MAX = 19  # PLL frequency excursion limit (rad/s)
 P_FF_TAU_S = 20     # time constant of the first-order low-pass on the feed-forward voltage (s), 0 = none
-N_PAR = 21
+P_FF_ALPHA = 21     # its exact discrete gain for one step: 1 - exp(-dt / tau) (0 without the filter)
+N_PAR = 22
 
 # -- state slots ----------------------------------------------------------------------------
 S_THETA = 0      # angle of the dq frame for the NEXT converter voltage (rad)
@@ -65,7 +66,11 @@ S_IDREF_USED = 19  # current references after the limit (pu)
 S_IQREF_USED = 20
 S_VFF_D = 21     # low-pass filtered feed-forward voltage (pu)
 S_VFF_Q = 22
-N_STATE = 23
+S_TRIG_THETA = 23  # the angle whose cos / sin the next two slots hold (valid when S_TRIG_VALID = 1)
+S_TRIG_COS = 24    # (the next step starts at the angle this step ends with: one sincos per step)
+S_TRIG_SIN = 25
+S_TRIG_VALID = 26
+N_STATE = 27
 
 TWO_PI_3 = 2.0 * math.pi / 3.0
 COS_120 = -0.5
@@ -83,10 +88,9 @@ def abc_to_dq_cs(a, b, c, ct, st):
 
 
 @njit(cache=True)
-def dq_to_abc(d, q, theta, out):
-    """Inverse Park: phases b, c by rotating phase a's angle by -120 and +120 degrees."""
-    ct = math.cos(theta)
-    st = math.sin(theta)
+def dq_to_abc_cs(d, q, ct, st, out):
+    """Inverse Park, cos / sin of the frame angle given: phases b, c by rotating phase a's
+    angle by -120 and +120 degrees."""
     out[0] = d * ct - q * st
     cb = ct * COS_120 + st * SIN_120  # cos(theta - 120)
     sb = st * COS_120 - ct * SIN_120  # sin(theta - 120)
@@ -119,10 +123,9 @@ def _current_loop(par, st, v_d, v_q, i_d, i_q, id_ref, iq_ref, omega, dt_s):
     e_d = par[P_KP_I] * err_d + st[S_X_ID]
     e_q = par[P_KP_I] * err_q + st[S_X_IQ]
     if par[P_FEEDFORWARD] != 0.0:
-        tau = par[P_FF_TAU_S]
-        if tau > 0.0:
+        if par[P_FF_TAU_S] > 0.0:
             # exact discretisation of 1/(1 + s tau) for a input held over the step
-            a = 1.0 - math.exp(-dt_s / tau)
+            a = par[P_FF_ALPHA]
             st[S_VFF_D] += a * (v_d - st[S_VFF_D])
             st[S_VFF_Q] += a * (v_q - st[S_VFF_Q])
         else:
@@ -154,8 +157,12 @@ def control_step(par, st, v_abc, i_abc, dt_s, e_out):
     vb = par[P_V_BASE_PEAK_V]
     ib = par[P_I_BASE_PEAK_A]
     theta = st[S_THETA]
-    ct = math.cos(theta)
-    sn = math.sin(theta)
+    if st[S_TRIG_VALID] == 1.0 and st[S_TRIG_THETA] == theta:
+        ct = st[S_TRIG_COS]
+        sn = st[S_TRIG_SIN]
+    else:
+        ct = math.cos(theta)
+        sn = math.sin(theta)
     v_d, v_q = abc_to_dq_cs(v_abc[0], v_abc[1], v_abc[2], ct, sn)
     i_d, i_q = abc_to_dq_cs(i_abc[0], i_abc[1], i_abc[2], ct, sn)
     v_d /= vb
@@ -202,5 +209,11 @@ def control_step(par, st, v_abc, i_abc, dt_s, e_out):
     elif theta_next < -math.pi:
         theta_next += 2.0 * math.pi
     st[S_THETA] = theta_next
-    dq_to_abc(e_d * vb, e_q * vb, theta_next, e_out)
+    c_next = math.cos(theta_next)
+    s_next = math.sin(theta_next)
+    st[S_TRIG_THETA] = theta_next
+    st[S_TRIG_COS] = c_next
+    st[S_TRIG_SIN] = s_next
+    st[S_TRIG_VALID] = 1.0
+    dq_to_abc_cs(e_d * vb, e_q * vb, c_next, s_next, e_out)
 

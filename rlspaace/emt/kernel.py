@@ -125,163 +125,230 @@ def damped_step(net, st, t_s, dt_s):
     network_step(net, st, t_s)
 
 
-@njit(cache=True)
-def network_step(net, st, t_s):
-    """Advance the network one step to t_s: st.v, st.i_el, next st.h_el and st.rhs.
-
-    Hot loops index arrays directly (no per-element views: a view costs reference-count
-    traffic) and treat uncoupled (diagonal) elements with three scalar laws.
-    """
-    n = net.n_nodes
-    v = st.v
-    rhs = st.rhs
-    y = net.y
-    hv = net.hv
-    hi = net.hi
-    na = net.na
-    nb = net.nb
-    e_src = st.e_src
-    h = st.h_el
-    cur = st.i_el
-    # sources at t_n: grid EMFs from their phasors, converter EMFs already set by control
-    src_el = net.src_el
+@njit(inline="always")
+def _sources(t_s, omega0, src_el, src_amp, src_phase, y, nb, e_src, rhs):
+    """Source EMFs at t_s (grid EMFs from their phasors; converter EMFs were set by control)
+    and their Norton injections Y e_src into rhs."""
     for s in range(src_el.shape[0]):
         e = src_el[s]
-        amp = net.src_amp[s]
+        e3 = 3 * e
+        e9 = 9 * e
+        amp = src_amp[s]
         if amp != 0.0:
-            ph = net.omega0 * t_s + net.src_phase[s]
+            ph = omega0 * t_s + src_phase[s]
             ca = amp * math.cos(ph)
             sa = amp * math.sin(ph)
-            e_src[e, 0] = ca
-            e_src[e, 1] = ca * ic.COS_120 + sa * ic.SIN_120  # cos(ph - 120)
-            e_src[e, 2] = ca * ic.COS_120 - sa * ic.SIN_120  # cos(ph + 120)
-        es0 = e_src[e, 0]
-        es1 = e_src[e, 1]
-        es2 = e_src[e, 2]
+            e_src[e3] = ca
+            e_src[e3 + 1] = ca * ic.COS_120 + sa * ic.SIN_120  # cos(ph - 120)
+            e_src[e3 + 2] = ca * ic.COS_120 - sa * ic.SIN_120  # cos(ph + 120)
+        es0 = e_src[e3]
+        es1 = e_src[e3 + 1]
+        es2 = e_src[e3 + 2]
         b = nb[e]
-        rhs[b] += y[e, 0, 0] * es0 + y[e, 0, 1] * es1 + y[e, 0, 2] * es2
-        rhs[b + 1] += y[e, 1, 0] * es0 + y[e, 1, 1] * es1 + y[e, 1, 2] * es2
-        rhs[b + 2] += y[e, 2, 0] * es0 + y[e, 2, 1] * es1 + y[e, 2, 2] * es2
-    solve(net.l_ptr, net.l_col, st.l_val, net.u_ptr, net.u_col, st.u_val, st.d_inv, rhs, v)
-    v[n] = 0.0
-    v[n + 1] = 0.0
-    v[n + 2] = 0.0
-    rhs[:] = 0.0
-    # coupled RL (lines): h' = Hv u + Hi i
-    lst = net.rl_full
+        rhs[b] += y[e9] * es0 + y[e9 + 1] * es1 + y[e9 + 2] * es2
+        rhs[b + 1] += y[e9 + 3] * es0 + y[e9 + 4] * es1 + y[e9 + 5] * es2
+        rhs[b + 2] += y[e9 + 6] * es0 + y[e9 + 7] * es1 + y[e9 + 8] * es2
+
+
+@njit(inline="always")
+def _rl_full(lst, na, nb, y, hv, hi, v, e_src, h, cur, rhs):
+    """Coupled RL (lines): i = Y u + h, h' = Hv u + Hi i, -K^T h' into rhs."""
     for q in range(lst.shape[0]):
         e = lst[q]
+        e3 = 3 * e
+        e9 = 9 * e
         a = na[e]
         b = nb[e]
-        u0 = v[a] - v[b] + e_src[e, 0]
-        u1 = v[a + 1] - v[b + 1] + e_src[e, 1]
-        u2 = v[a + 2] - v[b + 2] + e_src[e, 2]
-        i0 = y[e, 0, 0] * u0 + y[e, 0, 1] * u1 + y[e, 0, 2] * u2 + h[e, 0]
-        i1 = y[e, 1, 0] * u0 + y[e, 1, 1] * u1 + y[e, 1, 2] * u2 + h[e, 1]
-        i2 = y[e, 2, 0] * u0 + y[e, 2, 1] * u1 + y[e, 2, 2] * u2 + h[e, 2]
-        cur[e, 0] = i0
-        cur[e, 1] = i1
-        cur[e, 2] = i2
-        g0 = (hv[e, 0, 0] * u0 + hv[e, 0, 1] * u1 + hv[e, 0, 2] * u2
-              + hi[e, 0, 0] * i0 + hi[e, 0, 1] * i1 + hi[e, 0, 2] * i2)
-        g1 = (hv[e, 1, 0] * u0 + hv[e, 1, 1] * u1 + hv[e, 1, 2] * u2
-              + hi[e, 1, 0] * i0 + hi[e, 1, 1] * i1 + hi[e, 1, 2] * i2)
-        g2 = (hv[e, 2, 0] * u0 + hv[e, 2, 1] * u1 + hv[e, 2, 2] * u2
-              + hi[e, 2, 0] * i0 + hi[e, 2, 1] * i1 + hi[e, 2, 2] * i2)
-        h[e, 0] = g0
-        h[e, 1] = g1
-        h[e, 2] = g2
+        u0 = v[a] - v[b] + e_src[e3]
+        u1 = v[a + 1] - v[b + 1] + e_src[e3 + 1]
+        u2 = v[a + 2] - v[b + 2] + e_src[e3 + 2]
+        i0 = y[e9] * u0 + y[e9 + 1] * u1 + y[e9 + 2] * u2 + h[e3]
+        i1 = y[e9 + 3] * u0 + y[e9 + 4] * u1 + y[e9 + 5] * u2 + h[e3 + 1]
+        i2 = y[e9 + 6] * u0 + y[e9 + 7] * u1 + y[e9 + 8] * u2 + h[e3 + 2]
+        cur[e3] = i0
+        cur[e3 + 1] = i1
+        cur[e3 + 2] = i2
+        g0 = (hv[e9] * u0 + hv[e9 + 1] * u1 + hv[e9 + 2] * u2
+              + hi[e9] * i0 + hi[e9 + 1] * i1 + hi[e9 + 2] * i2)
+        g1 = (hv[e9 + 3] * u0 + hv[e9 + 4] * u1 + hv[e9 + 5] * u2
+              + hi[e9 + 3] * i0 + hi[e9 + 4] * i1 + hi[e9 + 5] * i2)
+        g2 = (hv[e9 + 6] * u0 + hv[e9 + 7] * u1 + hv[e9 + 8] * u2
+              + hi[e9 + 6] * i0 + hi[e9 + 7] * i1 + hi[e9 + 8] * i2)
+        h[e3] = g0
+        h[e3 + 1] = g1
+        h[e3 + 2] = g2
         rhs[a] -= g0
         rhs[a + 1] -= g1
         rhs[a + 2] -= g2
         rhs[b] += g0
         rhs[b + 1] += g1
         rhs[b + 2] += g2
-    # uncoupled RL (loads, sources, filter inductors): three scalar laws
-    lst = net.rl_diag
+
+
+@njit(inline="always")
+def _rl_diag(lst, gnd, na, nb, y, hv, hi, v, e_src, h, cur, rhs):
+    """Uncoupled RL (loads, sources, filter inductors): three scalar laws."""
     for q in range(lst.shape[0]):
         e = lst[q]
+        e3 = 3 * e
+        e9 = 9 * e
         a = na[e]
         b = nb[e]
+        if b == gnd:  # v[gnd] = 0 exactly, and the ground rows of rhs are never read
+            for p in range(3):
+                u = v[a + p] + e_src[e3 + p]
+                i = y[e9 + 4 * p] * u + h[e3 + p]
+                cur[e3 + p] = i
+                g = hv[e9 + 4 * p] * u + hi[e9 + 4 * p] * i
+                h[e3 + p] = g
+                rhs[a + p] -= g
+            continue
         for p in range(3):
-            u = v[a + p] - v[b + p] + e_src[e, p]
-            i = y[e, p, p] * u + h[e, p]
-            cur[e, p] = i
-            g = hv[e, p, p] * u + hi[e, p, p] * i
-            h[e, p] = g
+            u = v[a + p] - v[b + p] + e_src[e3 + p]
+            i = y[e9 + 4 * p] * u + h[e3 + p]
+            cur[e3 + p] = i
+            g = hv[e9 + 4 * p] * u + hi[e9 + 4 * p] * i
+            h[e3 + p] = g
             rhs[a + p] -= g
             rhs[b + p] += g
-    # coupled shunt C: h' = -(Y u + i) = h - 2 i
-    lst = net.c_full
+
+
+@njit(inline="always")
+def _c_full(lst, na, nb, y, v, h, cur, rhs):
+    """Coupled shunt C: i = Y u + h, h' = -(Y u + i) = h - 2 i."""
     for q in range(lst.shape[0]):
         e = lst[q]
+        e3 = 3 * e
+        e9 = 9 * e
         a = na[e]
         b = nb[e]
         u0 = v[a] - v[b]
         u1 = v[a + 1] - v[b + 1]
         u2 = v[a + 2] - v[b + 2]
-        i0 = y[e, 0, 0] * u0 + y[e, 0, 1] * u1 + y[e, 0, 2] * u2 + h[e, 0]
-        i1 = y[e, 1, 0] * u0 + y[e, 1, 1] * u1 + y[e, 1, 2] * u2 + h[e, 1]
-        i2 = y[e, 2, 0] * u0 + y[e, 2, 1] * u1 + y[e, 2, 2] * u2 + h[e, 2]
-        cur[e, 0] = i0
-        cur[e, 1] = i1
-        cur[e, 2] = i2
-        g0 = h[e, 0] - 2.0 * i0
-        g1 = h[e, 1] - 2.0 * i1
-        g2 = h[e, 2] - 2.0 * i2
-        h[e, 0] = g0
-        h[e, 1] = g1
-        h[e, 2] = g2
+        i0 = y[e9] * u0 + y[e9 + 1] * u1 + y[e9 + 2] * u2 + h[e3]
+        i1 = y[e9 + 3] * u0 + y[e9 + 4] * u1 + y[e9 + 5] * u2 + h[e3 + 1]
+        i2 = y[e9 + 6] * u0 + y[e9 + 7] * u1 + y[e9 + 8] * u2 + h[e3 + 2]
+        cur[e3] = i0
+        cur[e3 + 1] = i1
+        cur[e3 + 2] = i2
+        g0 = h[e3] - 2.0 * i0
+        g1 = h[e3 + 1] - 2.0 * i1
+        g2 = h[e3 + 2] - 2.0 * i2
+        h[e3] = g0
+        h[e3 + 1] = g1
+        h[e3 + 2] = g2
         rhs[a] -= g0
         rhs[a + 1] -= g1
         rhs[a + 2] -= g2
         rhs[b] += g0
         rhs[b + 1] += g1
         rhs[b + 2] += g2
-    # uncoupled shunt C
-    lst = net.c_diag
+
+
+@njit(inline="always")
+def _c_diag(lst, gnd, na, nb, y, v, h, cur, rhs):
+    """Uncoupled shunt C: three scalar laws."""
     for q in range(lst.shape[0]):
         e = lst[q]
+        e3 = 3 * e
+        e9 = 9 * e
         a = na[e]
         b = nb[e]
+        if b == gnd:  # as in _rl_diag
+            for p in range(3):
+                i = y[e9 + 4 * p] * v[a + p] + h[e3 + p]
+                cur[e3 + p] = i
+                g = h[e3 + p] - 2.0 * i
+                h[e3 + p] = g
+                rhs[a + p] -= g
+            continue
         for p in range(3):
-            i = y[e, p, p] * (v[a + p] - v[b + p]) + h[e, p]
-            cur[e, p] = i
-            g = h[e, p] - 2.0 * i
-            h[e, p] = g
+            i = y[e9 + 4 * p] * (v[a + p] - v[b + p]) + h[e3 + p]
+            cur[e3 + p] = i
+            g = h[e3 + p] - 2.0 * i
+            h[e3 + p] = g
             rhs[a + p] -= g
             rhs[b + p] += g
-    # general incidence (transformers), RL law
-    lst = net.gen_el
-    nodes = net.nodes
-    kk = net.incidence
+
+
+@njit(inline="always")
+def _general(lst, nodes, kk, y, hv, hi, v, e_src, h, cur, rhs):
+    """General incidence (Dyn transformers), RL law: u = K v + e_src."""
     for q in range(lst.shape[0]):
         e = lst[q]
-        u0 = e_src[e, 0]
-        u1 = e_src[e, 1]
-        u2 = e_src[e, 2]
+        e3 = 3 * e
+        e9 = 9 * e
+        e6 = 6 * e
+        e18 = 18 * e
+        u0 = e_src[e3]
+        u1 = e_src[e3 + 1]
+        u2 = e_src[e3 + 2]
         for r in range(6):
-            vr = v[nodes[e, r]]
-            u0 += kk[e, 0, r] * vr
-            u1 += kk[e, 1, r] * vr
-            u2 += kk[e, 2, r] * vr
-        i0 = y[e, 0, 0] * u0 + y[e, 0, 1] * u1 + y[e, 0, 2] * u2 + h[e, 0]
-        i1 = y[e, 1, 0] * u0 + y[e, 1, 1] * u1 + y[e, 1, 2] * u2 + h[e, 1]
-        i2 = y[e, 2, 0] * u0 + y[e, 2, 1] * u1 + y[e, 2, 2] * u2 + h[e, 2]
-        cur[e, 0] = i0
-        cur[e, 1] = i1
-        cur[e, 2] = i2
-        g0 = (hv[e, 0, 0] * u0 + hv[e, 0, 1] * u1 + hv[e, 0, 2] * u2
-              + hi[e, 0, 0] * i0 + hi[e, 0, 1] * i1 + hi[e, 0, 2] * i2)
-        g1 = (hv[e, 1, 0] * u0 + hv[e, 1, 1] * u1 + hv[e, 1, 2] * u2
-              + hi[e, 1, 0] * i0 + hi[e, 1, 1] * i1 + hi[e, 1, 2] * i2)
-        g2 = (hv[e, 2, 0] * u0 + hv[e, 2, 1] * u1 + hv[e, 2, 2] * u2
-              + hi[e, 2, 0] * i0 + hi[e, 2, 1] * i1 + hi[e, 2, 2] * i2)
-        h[e, 0] = g0
-        h[e, 1] = g1
-        h[e, 2] = g2
+            vr = v[nodes[e6 + r]]
+            u0 += kk[e18 + r] * vr
+            u1 += kk[e18 + 6 + r] * vr
+            u2 += kk[e18 + 12 + r] * vr
+        i0 = y[e9] * u0 + y[e9 + 1] * u1 + y[e9 + 2] * u2 + h[e3]
+        i1 = y[e9 + 3] * u0 + y[e9 + 4] * u1 + y[e9 + 5] * u2 + h[e3 + 1]
+        i2 = y[e9 + 6] * u0 + y[e9 + 7] * u1 + y[e9 + 8] * u2 + h[e3 + 2]
+        cur[e3] = i0
+        cur[e3 + 1] = i1
+        cur[e3 + 2] = i2
+        g0 = (hv[e9] * u0 + hv[e9 + 1] * u1 + hv[e9 + 2] * u2
+              + hi[e9] * i0 + hi[e9 + 1] * i1 + hi[e9 + 2] * i2)
+        g1 = (hv[e9 + 3] * u0 + hv[e9 + 4] * u1 + hv[e9 + 5] * u2
+              + hi[e9 + 3] * i0 + hi[e9 + 4] * i1 + hi[e9 + 5] * i2)
+        g2 = (hv[e9 + 6] * u0 + hv[e9 + 7] * u1 + hv[e9 + 8] * u2
+              + hi[e9 + 6] * i0 + hi[e9 + 7] * i1 + hi[e9 + 8] * i2)
+        h[e3] = g0
+        h[e3 + 1] = g1
+        h[e3 + 2] = g2
         for r in range(6):
-            rhs[nodes[e, r]] -= kk[e, 0, r] * g0 + kk[e, 1, r] * g1 + kk[e, 2, r] * g2
+            rhs[nodes[e6 + r]] -= kk[e18 + r] * g0 + kk[e18 + 6 + r] * g1 + kk[e18 + 12 + r] * g2
+
+
+@njit(inline="always")
+def flat(a):
+    """A 1-D view of the C-contiguous array a (the step kernels index flat arrays)."""
+    return a.reshape(a.size)
+
+
+@njit(inline="always")
+def step_arrays(t_s, n, omega0, y, hv, hi, na, nb, nodes, kk, src_el, src_amp, src_phase,
+                rl_full, rl_diag, c_full, c_diag, gen_el, l_ptr, l_col, u_ptr, u_col,
+                v, rhs, e_src, h, cur, l_val, u_val, d_inv):
+    """network_step on the Net / State arrays themselves (same names, kk = incidence,
+    h = h_el, cur = i_el), every multi-index array as its flat view (element e's 3 x 3
+    blocks at 9 e, its phases at 3 e, its nodes at 6 e, its incidence at 18 e).
+
+    For a loop that unpacks its tuples once per call: a tuple field read costs a
+    reference-count pair, and every distinct array dimension a stride to keep live, which
+    in a loop of some 30 arrays spills to the stack.
+    """
+    _sources(t_s, omega0, src_el, src_amp, src_phase, y, nb, e_src, rhs)
+    solve(l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, rhs, v)  # leaves rhs[:n] = 0
+    for k in range(n, n + 3):  # ground: held at 0 V, its rhs rows unused
+        v[k] = 0.0
+        rhs[k] = 0.0
+    _rl_full(rl_full, na, nb, y, hv, hi, v, e_src, h, cur, rhs)
+    _rl_diag(rl_diag, n, na, nb, y, hv, hi, v, e_src, h, cur, rhs)
+    _c_full(c_full, na, nb, y, v, h, cur, rhs)
+    _c_diag(c_diag, n, na, nb, y, v, h, cur, rhs)
+    _general(gen_el, nodes, kk, y, hv, hi, v, e_src, h, cur, rhs)
+
+
+@njit(cache=True)
+def network_step(net, st, t_s):
+    """Advance the network one step to t_s: st.v, st.i_el, next st.h_el and st.rhs.
+
+    Sources at t_s, one block forward/back substitution, then every element's current and
+    next history by its update rule (uncoupled elements as three scalar laws).
+    """
+    step_arrays(t_s, net.n_nodes, net.omega0, flat(net.y), flat(net.hv), flat(net.hi), net.na, net.nb,
+                flat(net.nodes), flat(net.incidence), net.src_el, net.src_amp, net.src_phase, net.rl_full,
+                net.rl_diag, net.c_full, net.c_diag, net.gen_el, net.l_ptr, net.l_col, net.u_ptr, net.u_col,
+                st.v, st.rhs, flat(st.e_src), flat(st.h_el), flat(st.i_el), flat(st.l_val), flat(st.u_val),
+                flat(st.d_inv))
 
 
 @njit(cache=True)

@@ -61,7 +61,7 @@ class PlantInverter:
     control: InverterControl
 
 
-def _param_vector(site: InverterSite, c: InverterControl, omega0: float) -> np.ndarray:
+def _param_vector(site: InverterSite, c: InverterControl, omega0: float, dt_s: float) -> np.ndarray:
     p = np.zeros(ic.N_PAR)
     v_ll = site.v_lv_kv * 1e3
     p[ic.P_MODE] = ic.MODE_GRID_FOLLOWING if c.mode == "grid_following" else ic.MODE_GRID_FORMING
@@ -85,6 +85,8 @@ def _param_vector(site: InverterSite, c: InverterControl, omega0: float) -> np.n
     p[ic.P_KI_VQ] = c.voltage_ki_q_pu_per_s
     p[ic.P_OMEGA_DEV_MAX] = c.pll_max_deviation_rad_s
     p[ic.P_FF_TAU_S] = c.feedforward_filter_tau_s
+    # computed here once (Python's math.exp is the same libm exp the kernel would call)
+    p[ic.P_FF_ALPHA] = 1.0 - math.exp(-dt_s / c.feedforward_filter_tau_s) if c.feedforward_filter_tau_s > 0 else 0.0
     return p
 
 
@@ -180,7 +182,7 @@ class Plant:
             src_el=as_i(src_el), src_amp=np.array(src_amp), src_phase=np.array(src_phase),
             omega0=self.omega0,
         )
-        self.inv_par = np.array([_param_vector(s.site, s.control, self.omega0) for s in inverters]).reshape(-1, ic.N_PAR)
+        self.inv_par = np.array([_param_vector(s.site, s.control, self.omega0, self.dt_s) for s in inverters]).reshape(-1, ic.N_PAR)
         self.inv_conv = np.array([asm.converter_element[s.site.name] for s in inverters], dtype=np.int64)
         self.inv_cap = np.array([new_of_old[asm.inverter_cap_nodes[s.site.name][0]] for s in inverters],
                                 dtype=np.int64)

@@ -157,39 +157,50 @@ def factor(g, l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, work, pivot_tol):
     return -1
 
 
-@njit(cache=True)
+@njit(inline="always")
 def solve(l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, b, x):
-    """x = G^-1 b with the stored block factors (b is left unchanged)."""
-    nb = d_inv.shape[0]
+    """x = G^-1 b with the stored block factors (flat views of l_val, u_val, d_inv: block
+    q at 9 q, row-major); b is consumed (zero on return).
+
+    The network step refills b from zero right after the solve: zeroing each block as it
+    is read keeps those stores off the step's critical path (a separate zeroing pass
+    after the solve cost ~10 % of a step)."""
+    nb = d_inv.shape[0] // 9
     for ib in range(nb):
         i0 = 3 * ib
         s0 = b[i0]
         s1 = b[i0 + 1]
         s2 = b[i0 + 2]
+        b[i0] = 0.0
+        b[i0 + 1] = 0.0
+        b[i0 + 2] = 0.0
         for q in range(l_ptr[ib], l_ptr[ib + 1]):
             j0 = 3 * l_col[q]
+            q9 = 9 * q
             x0 = x[j0]
             x1 = x[j0 + 1]
             x2 = x[j0 + 2]
-            s0 -= l_val[q, 0, 0] * x0 + l_val[q, 0, 1] * x1 + l_val[q, 0, 2] * x2
-            s1 -= l_val[q, 1, 0] * x0 + l_val[q, 1, 1] * x1 + l_val[q, 1, 2] * x2
-            s2 -= l_val[q, 2, 0] * x0 + l_val[q, 2, 1] * x1 + l_val[q, 2, 2] * x2
+            s0 -= l_val[q9] * x0 + l_val[q9 + 1] * x1 + l_val[q9 + 2] * x2
+            s1 -= l_val[q9 + 3] * x0 + l_val[q9 + 4] * x1 + l_val[q9 + 5] * x2
+            s2 -= l_val[q9 + 6] * x0 + l_val[q9 + 7] * x1 + l_val[q9 + 8] * x2
         x[i0] = s0
         x[i0 + 1] = s1
         x[i0 + 2] = s2
     for ib in range(nb - 1, -1, -1):
         i0 = 3 * ib
+        i9 = 9 * ib
         s0 = x[i0]
         s1 = x[i0 + 1]
         s2 = x[i0 + 2]
         for q in range(u_ptr[ib], u_ptr[ib + 1]):
             j0 = 3 * u_col[q]
+            q9 = 9 * q
             x0 = x[j0]
             x1 = x[j0 + 1]
             x2 = x[j0 + 2]
-            s0 -= u_val[q, 0, 0] * x0 + u_val[q, 0, 1] * x1 + u_val[q, 0, 2] * x2
-            s1 -= u_val[q, 1, 0] * x0 + u_val[q, 1, 1] * x1 + u_val[q, 1, 2] * x2
-            s2 -= u_val[q, 2, 0] * x0 + u_val[q, 2, 1] * x1 + u_val[q, 2, 2] * x2
-        x[i0] = d_inv[ib, 0, 0] * s0 + d_inv[ib, 0, 1] * s1 + d_inv[ib, 0, 2] * s2
-        x[i0 + 1] = d_inv[ib, 1, 0] * s0 + d_inv[ib, 1, 1] * s1 + d_inv[ib, 1, 2] * s2
-        x[i0 + 2] = d_inv[ib, 2, 0] * s0 + d_inv[ib, 2, 1] * s1 + d_inv[ib, 2, 2] * s2
+            s0 -= u_val[q9] * x0 + u_val[q9 + 1] * x1 + u_val[q9 + 2] * x2
+            s1 -= u_val[q9 + 3] * x0 + u_val[q9 + 4] * x1 + u_val[q9 + 5] * x2
+            s2 -= u_val[q9 + 6] * x0 + u_val[q9 + 7] * x1 + u_val[q9 + 8] * x2
+        x[i0] = d_inv[i9] * s0 + d_inv[i9 + 1] * s1 + d_inv[i9 + 2] * s2
+        x[i0 + 1] = d_inv[i9 + 3] * s0 + d_inv[i9 + 4] * s1 + d_inv[i9 + 5] * s2
+        x[i0 + 2] = d_inv[i9 + 6] * s0 + d_inv[i9 + 7] * s1 + d_inv[i9 + 8] * s2

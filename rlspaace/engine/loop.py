@@ -19,7 +19,7 @@ from numba import njit
 
 from rlspaace.control.supplementary import decide, external_act
 from rlspaace.emt import inverter_control as ic
-from rlspaace.emt.kernel import first_out_of_bound, damped_step, network_step, stamp
+from rlspaace.emt.kernel import damped_step, first_out_of_bound, flat, stamp, step_arrays
 
 #: Per-inverter plant data: par/conv/cap as Plant.inv_*, pcc int64[n_inv, 3] kernel nodes of
 #: the MV bus (phases a, b, c), pcc_v_base_v float64[n_inv] that bus's peak phase base (V).
@@ -171,6 +171,126 @@ def act_external(par, st, m, inv_st, issued, ring, n_dec, k, var, delay):
     return x
 
 
+@njit(inline="always")
+def _apply_events(step, ev_step, ev_kind, ev_i0, ev_i1, ev_val, ev_next, xsp, var, inv_st, group_closed):
+    """Apply every event due at `step`; True if a switch changed (re-stamp and damp)."""
+    refactor = False
+    n_ev = ev_step.shape[0]
+    while ev_next[0] < n_ev and ev_step[ev_next[0]] <= step:
+        j = ev_next[0]
+        if ev_kind[j] == EV_SETPOINT:
+            k = ev_i0[j]
+            vj = ev_i1[j]
+            xsp[k, vj] = ev_val[j]
+            if vj != var[k]:
+                _set_ref(inv_st[k], vj, ev_val[j])
+        else:
+            group_closed[ev_i0[j]] = ev_val[j] != 0.0
+            refactor = True
+        ev_next[0] += 1
+    return refactor
+
+
+@njit(inline="always")
+def _primary(k, dt_s, par, conv, cap, pcc, pcc_v_base_v, v, cur, e_src, inv_st, acc, v_buf, i_buf, e_buf):
+    """Inverter k's measurements (cur, e_src flat) at t_n (record-interval extremes into acc) and its
+    primary control, whose EMF the network applies at t_{n+1}."""
+    c0 = cap[k]
+    el = conv[k]
+    i_peak = 0.0
+    for p in range(3):
+        v_buf[p] = v[c0 + p]
+        i_buf[p] = cur[3 * el + p]
+        i_peak = max(i_peak, abs(i_buf[p]))
+    i_peak /= par[k, ic.P_I_BASE_PEAK_A]
+    if i_peak > acc[k, ACC_I_MAX] or not (i_peak == i_peak):
+        acc[k, ACC_I_MAX] = i_peak
+    v_pcc = space_vector_magnitude(v[pcc[k, 0]], v[pcc[k, 1]], v[pcc[k, 2]]) / pcc_v_base_v[k]
+    acc[k, ACC_V_MIN] = min(acc[k, ACC_V_MIN], v_pcc)
+    acc[k, ACC_V_MAX] = max(acc[k, ACC_V_MAX], v_pcc)
+    ic.control_step(par[k], inv_st[k], v_buf, i_buf, dt_s, e_buf)
+    for p in range(3):
+        e_src[3 * el + p] = e_buf[p]
+
+
+@njit(inline="always")
+def _supervise(k, t_s, sup, tab, inv_st, rng, learn, epsilon, watch_old):
+    """Inverter k's decision: decide() on the set point and the measured variable, x'_sp on
+    the command channel; True if it changed a watched st slot."""
+    var = sup.var[k]
+    watch = sup.watch
+    for w in range(watch.shape[0]):
+        watch_old[w] = sup.st[k, watch[w]]
+    x_now = _meas(inv_st[k], var)
+    sup.issued[k] = decide(sup.par[k], sup.st[k], tab.q, tab.n_sa, tab.r_sum, tab.head,
+                           tab.succ_state, tab.succ_count, tab.succ_next, tab.pool_used,
+                           sup.xsp[k, var], x_now, t_s, rng, learn, epsilon)
+    _set_ref(inv_st[k], var, transmit(sup.ring, sup.n_dec, k, sup.delay[k], sup.issued[k]))
+    woke = False
+    for w in range(watch.shape[0]):
+        if sup.st[k, watch[w]] != watch_old[w]:
+            woke = True
+    return woke
+
+
+@njit(inline="always")
+def _record_row(t_s, inv, sup, rec, st, acc):
+    """One record row at t_s, if the recorder has room (a lean run has none)."""
+    r = rec.next[0]
+    if r >= rec.t.shape[0]:
+        return
+    rec.t[r] = t_s
+    for k in range(inv.par.shape[0]):
+        s = st.inv_st[k]
+        var = sup.var[k]
+        rec.inv[r, k, R_X_SP] = sup.xsp[k, var]
+        rec.inv[r, k, R_X_ISSUED] = sup.issued[k]
+        rec.inv[r, k, R_X] = _meas(s, var)
+        rec.inv[r, k, R_ID] = s[ic.S_ID]
+        rec.inv[r, k, R_IQ] = s[ic.S_IQ]
+        rec.inv[r, k, R_VD] = s[ic.S_VD]
+        rec.inv[r, k, R_VQ] = s[ic.S_VQ]
+        rec.inv[r, k, R_P] = s[ic.S_P]
+        rec.inv[r, k, R_Q] = s[ic.S_Q]
+        rec.inv[r, k, R_OMEGA] = s[ic.S_OMEGA]
+        rec.inv[r, k, R_M] = s[ic.S_M]
+        rec.inv[r, k, R_SAT] = s[ic.S_SAT]
+        rec.inv[r, k, R_X_REF] = _ref(s, var)
+        rec.inv[r, k, R_I_ABC_MAX] = acc[k, ACC_I_MAX]
+        rec.inv[r, k, R_V_PCC] = space_vector_magnitude(st.v[inv.pcc[k, 0]], st.v[inv.pcc[k, 1]],
+                                                        st.v[inv.pcc[k, 2]]) / inv.pcc_v_base_v[k]
+        rec.inv[r, k, R_V_PCC_MIN] = acc[k, ACC_V_MIN]
+        rec.inv[r, k, R_V_PCC_MAX] = acc[k, ACC_V_MAX]
+        for p in range(3):  # instantaneous phase waveforms (COMTRADE, oscillography)
+            rec.inv[r, k, R_V_PCC_A + p] = st.v[inv.pcc[k, p]] / inv.pcc_v_base_v[k]
+            rec.inv[r, k, R_I_A + p] = st.i_el[inv.conv[k], p] / inv.par[k, ic.P_I_BASE_PEAK_A]
+    if rec.v.shape[1] > 0:
+        rec.v[r, :] = st.v[:rec.v.shape[1]]
+    rec.next[0] = r + 1
+
+
+@njit(inline="always")
+def _diverged(step, n, v, v_bound, inv_st, i_bound_pu, diag):
+    """True (diag filled) if a node voltage or an inverter current is NaN or out of bound."""
+    bad = first_out_of_bound(v[:n], v_bound)
+    if bad >= 0:
+        diag[0] = step
+        diag[1] = 0
+        diag[2] = bad
+        diag[3] = v[bad]
+        return True
+    for k in range(inv_st.shape[0]):
+        s = inv_st[k]
+        im = math.sqrt(s[ic.S_ID] ** 2 + s[ic.S_IQ] ** 2)
+        if not (im <= i_bound_pu):
+            diag[0] = step
+            diag[1] = 1
+            diag[2] = k
+            diag[3] = im
+            return True
+    return False
+
+
 @njit(cache=True)
 def run(net, st, inv, sup, tab, ev, rec, rng, learn, epsilon, step0, n_steps, dt_s, damp_first,
         v_bound, i_bound_pu, diag):
@@ -190,29 +310,39 @@ def run(net, st, inv, sup, tab, ev, rec, rng, learn, epsilon, step0, n_steps, dt
     st.step[0] is the next step to run; a call may end early with STATUS_WATCH. ev.next,
     rec.next, rec.acc, sup.ring and sup.n_dec are updated in place (resumable runs).
     """
-    n_inv = inv.par.shape[0]
-    n_ev = ev.step.shape[0]
-    n_watch = sup.watch.shape[0]
+    # every array of the per-step path, unpacked once: a tuple field read inside the loop
+    # costs a reference-count pair (two atomic operations), some 40 of them per step
+    # (multi-index arrays as flat views: see kernel.step_arrays)
+    n = net.n_nodes
+    omega0 = net.omega0
+    y, hv, hi, na, nb = flat(net.y), flat(net.hv), flat(net.hi), net.na, net.nb
+    nodes, kk = flat(net.nodes), flat(net.incidence)
+    src_el, src_amp, src_phase = net.src_el, net.src_amp, net.src_phase
+    rl_full, rl_diag, c_full, c_diag, gen_el = net.rl_full, net.rl_diag, net.c_full, net.c_diag, net.gen_el
+    l_ptr, l_col, u_ptr, u_col = net.l_ptr, net.l_col, net.u_ptr, net.u_col
+    v, rhs, e_src, h, cur = st.v, st.rhs, flat(st.e_src), flat(st.h_el), flat(st.i_el)
+    l_val, u_val, d_inv = flat(st.l_val), flat(st.u_val), flat(st.d_inv)
+    inv_st, group_closed = st.inv_st, st.group_closed
+    par, conv, cap, pcc, pcc_v_base_v = inv.par, inv.conv, inv.cap, inv.pcc, inv.pcc_v_base_v
+    every, xsp, var = sup.every, sup.xsp, sup.var
+    ev_step, ev_kind, ev_i0, ev_i1, ev_val, ev_next = ev.step, ev.kind, ev.i0, ev.i1, ev.val, ev.next
+    rec_every = rec.every
+    acc = rec.acc
+    n_inv = par.shape[0]
     e_buf = np.zeros(3)
     v_buf = np.zeros(3)
     i_buf = np.zeros(3)
-    watch_old = np.zeros(max(n_watch, 1))
-    acc = rec.acc
+    watch_old = np.zeros(max(sup.watch.shape[0], 1))
+    # steps to the next decision / record instant (step % every == 0), counted down: two
+    # integer divisions per step cost more than the rest of the bookkeeping
+    to_dec = np.empty(n_inv, dtype=np.int64)
+    for k in range(n_inv):
+        to_dec[k] = (every[k] - step0 % every[k]) % every[k]
+    to_rec = (rec_every - step0 % rec_every) % rec_every
     for step in range(step0, step0 + n_steps):
         t_s = step * dt_s
-        refactor = False
-        while ev.next[0] < n_ev and ev.step[ev.next[0]] <= step:
-            j = ev.next[0]
-            if ev.kind[j] == EV_SETPOINT:
-                k = ev.i0[j]
-                var = ev.i1[j]
-                sup.xsp[k, var] = ev.val[j]
-                if var != sup.var[k]:
-                    _set_ref(st.inv_st[k], var, ev.val[j])
-            else:
-                st.group_closed[ev.i0[j]] = ev.val[j] != 0.0
-                refactor = True
-            ev.next[0] += 1
+        refactor = _apply_events(step, ev_step, ev_kind, ev_i0, ev_i1, ev_val, ev_next, xsp, var, inv_st,
+                                 group_closed)
         if refactor:
             bad = stamp(net, st)
             if bad >= 0:
@@ -223,86 +353,23 @@ def run(net, st, inv, sup, tab, ev, rec, rng, learn, epsilon, step0, n_steps, dt
         if refactor or (damp_first and step == step0):
             damped_step(net, st, t_s, dt_s)
         else:
-            network_step(net, st, t_s)
+            step_arrays(t_s, n, omega0, y, hv, hi, na, nb, nodes, kk, src_el, src_amp, src_phase,
+                        rl_full, rl_diag, c_full, c_diag, gen_el, l_ptr, l_col, u_ptr, u_col,
+                        v, rhs, e_src, h, cur, l_val, u_val, d_inv)
         woke = False
         for k in range(n_inv):
-            cap = inv.cap[k]
-            el = inv.conv[k]
-            i_peak = 0.0
-            for p in range(3):
-                v_buf[p] = st.v[cap + p]
-                i_buf[p] = st.i_el[el, p]
-                i_peak = max(i_peak, abs(i_buf[p]))
-            i_peak /= inv.par[k, ic.P_I_BASE_PEAK_A]
-            if i_peak > acc[k, ACC_I_MAX] or not (i_peak == i_peak):
-                acc[k, ACC_I_MAX] = i_peak
-            v_pcc = space_vector_magnitude(st.v[inv.pcc[k, 0]], st.v[inv.pcc[k, 1]],
-                                           st.v[inv.pcc[k, 2]]) / inv.pcc_v_base_v[k]
-            acc[k, ACC_V_MIN] = min(acc[k, ACC_V_MIN], v_pcc)
-            acc[k, ACC_V_MAX] = max(acc[k, ACC_V_MAX], v_pcc)
-            ic.control_step(inv.par[k], st.inv_st[k], v_buf, i_buf, dt_s, e_buf)
-            for p in range(3):
-                st.e_src[el, p] = e_buf[p]
-            var = sup.var[k]
-            if step % sup.every[k] == 0:
-                for w in range(n_watch):
-                    watch_old[w] = sup.st[k, sup.watch[w]]
-                x_now = _meas(st.inv_st[k], var)
-                sup.issued[k] = decide(sup.par[k], sup.st[k], tab.q, tab.n_sa, tab.r_sum, tab.head,
-                                       tab.succ_state, tab.succ_count, tab.succ_next, tab.pool_used,
-                                       sup.xsp[k, var], x_now, t_s, rng, learn, epsilon)
-                _set_ref(st.inv_st[k], var, transmit(sup.ring, sup.n_dec, k, sup.delay[k], sup.issued[k]))
-                for w in range(n_watch):
-                    if sup.st[k, sup.watch[w]] != watch_old[w]:
-                        woke = True
-        if step % rec.every == 0:
-            r = rec.next[0]
-            if r < rec.t.shape[0]:
-                rec.t[r] = t_s
-                for k in range(n_inv):
-                    s = st.inv_st[k]
-                    var = sup.var[k]
-                    rec.inv[r, k, R_X_SP] = sup.xsp[k, var]
-                    rec.inv[r, k, R_X_ISSUED] = sup.issued[k]
-                    rec.inv[r, k, R_X] = _meas(s, var)
-                    rec.inv[r, k, R_ID] = s[ic.S_ID]
-                    rec.inv[r, k, R_IQ] = s[ic.S_IQ]
-                    rec.inv[r, k, R_VD] = s[ic.S_VD]
-                    rec.inv[r, k, R_VQ] = s[ic.S_VQ]
-                    rec.inv[r, k, R_P] = s[ic.S_P]
-                    rec.inv[r, k, R_Q] = s[ic.S_Q]
-                    rec.inv[r, k, R_OMEGA] = s[ic.S_OMEGA]
-                    rec.inv[r, k, R_M] = s[ic.S_M]
-                    rec.inv[r, k, R_SAT] = s[ic.S_SAT]
-                    rec.inv[r, k, R_X_REF] = _ref(s, var)
-                    rec.inv[r, k, R_I_ABC_MAX] = acc[k, ACC_I_MAX]
-                    rec.inv[r, k, R_V_PCC] = space_vector_magnitude(st.v[inv.pcc[k, 0]], st.v[inv.pcc[k, 1]],
-                                                          st.v[inv.pcc[k, 2]]) / inv.pcc_v_base_v[k]
-                    rec.inv[r, k, R_V_PCC_MIN] = acc[k, ACC_V_MIN]
-                    rec.inv[r, k, R_V_PCC_MAX] = acc[k, ACC_V_MAX]
-                    for p in range(3):  # instantaneous phase waveforms (COMTRADE, oscillography)
-                        rec.inv[r, k, R_V_PCC_A + p] = st.v[inv.pcc[k, p]] / inv.pcc_v_base_v[k]
-                        rec.inv[r, k, R_I_A + p] = st.i_el[inv.conv[k], p] / inv.par[k, ic.P_I_BASE_PEAK_A]
-                if rec.v.shape[1] > 0:
-                    rec.v[r, :] = st.v[:rec.v.shape[1]]
-                rec.next[0] = r + 1
+            _primary(k, dt_s, par, conv, cap, pcc, pcc_v_base_v, v, cur, e_src, inv_st, acc, v_buf, i_buf, e_buf)
+            if to_dec[k] == 0:
+                to_dec[k] = every[k]
+                woke |= _supervise(k, t_s, sup, tab, inv_st, rng, learn, epsilon, watch_old)
+            to_dec[k] -= 1
+        if to_rec == 0:
+            to_rec = rec_every
+            _record_row(t_s, inv, sup, rec, st, acc)
             reset_acc(acc)
-            bad = first_out_of_bound(st.v[:net.n_nodes], v_bound)
-            if bad >= 0:
-                diag[0] = step
-                diag[1] = 0
-                diag[2] = bad
-                diag[3] = st.v[bad]
+            if _diverged(step, n, v, v_bound, inv_st, i_bound_pu, diag):
                 return STATUS_DIVERGED
-            for k in range(n_inv):
-                s = st.inv_st[k]
-                im = math.sqrt(s[ic.S_ID] ** 2 + s[ic.S_IQ] ** 2)
-                if not (im <= i_bound_pu):
-                    diag[0] = step
-                    diag[1] = 1
-                    diag[2] = k
-                    diag[3] = im
-                    return STATUS_DIVERGED
+        to_rec -= 1
         if woke:
             st.step[0] = step + 1
             return STATUS_WATCH
