@@ -10,6 +10,9 @@ import json
 import os
 import subprocess
 import sys
+import time
+
+from pathlib import Path
 
 import numpy as np
 
@@ -61,21 +64,33 @@ CASES = {
 }
 
 
+def time_plant(plant: Plant, events=(), n_steps: int = 20000, repeats: int = 7) -> tuple[list[float], list[float]]:
+    """Wall and process CPU times of `repeats` runs of `n_steps` steps (baseline control,
+    no recording of node voltages), after one short run that compiles or loads the kernels.
+    (CPU time leaves out the time the process waited for a core: on a loaded machine it
+    is the engine's own cost.)"""
+    sim = Simulation(plant, events, comm_interval_s=1e-4, record_interval_s=1e-4, record_nodes=False)
+    sim.run(10 * DT_S)
+    walls, cpus = [], []
+    for _ in range(repeats):
+        sim.reset()
+        c = time.process_time()
+        walls.append(sim.run(n_steps * DT_S).wall_s)
+        cpus.append(time.process_time() - c)
+    return walls, cpus
+
+
 def time_case(name: str, n_steps: int = 20000, repeats: int = 7) -> dict:
     """us per step: best and median of `repeats` runs (the machine is shared: the best is
     the engine's own cost, the median what a user sees on a busy day)."""
     make, events, _ = CASES[name]
     plant = make()
-    sim = Simulation(plant, events(), comm_interval_s=1e-4, record_interval_s=1e-4, record_nodes=False)
-    sim.run(10 * DT_S)  # compile / load from cache
-    walls = []
-    t_end = n_steps * DT_S
-    for _ in range(repeats):
-        sim.reset()
-        walls.append(sim.run(t_end).wall_s)
+    walls, cpus = time_plant(plant, events(), n_steps, repeats)
     best = min(walls)
+    t_end = n_steps * DT_S
     return {"name": name, "us_per_step": best / n_steps * 1e6, "rtf": t_end / best,
-            "us_per_step_median": float(np.median(walls)) / n_steps * 1e6, "n_steps": n_steps,
+            "us_per_step_median": float(np.median(walls)) / n_steps * 1e6,
+            "us_per_step_cpu": min(cpus) / n_steps * 1e6, "n_steps": n_steps,
             "repeats": repeats, "n_nodes": plant.net.n_nodes, "n_elements": len(plant.el.names)}
 
 
@@ -91,7 +106,6 @@ def cold_start_s(name: str) -> float:
 
 def bench_scenario_path(name: str):
     """A shipped case file (scenarios/ beside the package: a source checkout or editable install)."""
-    from pathlib import Path
 
     from rlspaace.errors import UserError
 
@@ -102,8 +116,9 @@ def bench_scenario_path(name: str):
     return path
 
 
-def training_rate(n_episodes: int = 200) -> dict:
-    """Decisions per second while training Case 1, and the RL bookkeeping overhead."""
+def training_rate(n_episodes: int = 200, blocks: int = 4) -> dict:
+    """Decisions per second while training Case 1 (one process), with its spread over
+    `blocks` consecutive blocks of episodes, and the RL bookkeeping overhead."""
     from rlspaace.sim.build import controller_rows, new_tables
     from rlspaace.sim.runner import TrainingEpisodes
     from rlspaace.scenario.load import load_scenario
@@ -119,11 +134,14 @@ def training_rate(n_episodes: int = 200) -> dict:
     # learning episodes, run to the full episode length so both sides time the same steps
     t_rl = 0.0
     decisions = 0
-    for ev in evs:
+    per_episode = int(round(runner.t_end_s / s.simulation.comm_interval_s))
+    block_walls = [0.0] * blocks  # the spread: consecutive blocks of episodes
+    for j, ev in enumerate(evs):
         tables.ensure_capacity(2000)
         sim = runner.simulation(ev, runner.rows, tables)
         tr = sim.run(runner.t_end_s, rng=rng, learn=True, epsilon=0.2)
         t_rl += tr.wall_s
+        block_walls[j * blocks // n_episodes] += tr.wall_s
         sim.finish()
         decisions += int(sim.sup_st[:, ST_DECISIONS].sum())
     base_rows = controller_rows(s, "baseline")
@@ -132,8 +150,11 @@ def training_rate(n_episodes: int = 200) -> dict:
         sim = runner.simulation(ev, base_rows, tables)
         tr = sim.run(runner.t_end_s)
         t_base += tr.wall_s
-    n_comm = n_episodes * int(round(runner.t_end_s / s.simulation.comm_interval_s))
-    return {"name": "training-case1", "decisions_per_s": n_comm / t_rl, "rl_decisions": decisions,
+    n_comm = n_episodes * per_episode
+    counts = np.bincount([j * blocks // n_episodes for j in range(n_episodes)], minlength=blocks)
+    rates = [per_episode * int(c) / w for c, w in zip(counts, block_walls) if c]
+    return {"name": "training-case1", "decisions_per_s": n_comm / t_rl,
+            "decisions_per_s_spread": [min(rates), max(rates)], "rl_decisions": decisions,
             "episodes": n_episodes, "bookkeeping_overhead_pct": 100.0 * (t_rl - t_base) / t_base,
             "episode_wall_ms": 1e3 * t_rl / n_episodes}
 
@@ -141,7 +162,6 @@ def training_rate(n_episodes: int = 200) -> dict:
 def env_rate(n_envs: int = 8, n_steps: int = 500, seed: int = 0, rounds: int = 5) -> dict:
     """Environment steps per second of gymnasium.vector.SyncVectorEnv over `n_envs` copies
     of rlspaace/Setpoint-v0 on Case 1 with random actions (resets included)."""
-    import time
 
     import gymnasium
 
@@ -163,13 +183,13 @@ def env_rate(n_envs: int = 8, n_steps: int = 500, seed: int = 0, rounds: int = 5
     n = n_envs * n_steps
     # best: the engine's own cost; median: what a shared machine gives (as time_case)
     return {"name": "env-sync-vector-case1", "env_steps_per_s": n / min(walls),
-            "env_steps_per_s_median": n / float(np.median(walls)), "n_envs": n_envs, "steps_per_env": n_steps,
+            "env_steps_per_s_median": n / float(np.median(walls)),
+            "env_steps_per_s_spread": [n / max(walls), n / min(walls)], "n_envs": n_envs, "steps_per_env": n_steps,
             "rounds": rounds, "us_per_env_step": min(walls) / n * 1e6}
 
 
 def dpsim_reference() -> dict:
     """DPsim 1.4 on the single-inverter circuit (bench/dpsim_single_inverter.py), if installed."""
-    from pathlib import Path
 
     script = Path(__file__).resolve().parents[2] / "bench" / "dpsim_single_inverter.py"
     if not script.exists():
@@ -181,27 +201,106 @@ def dpsim_reference() -> dict:
         return {"name": "dpsim-single-inverter", "skipped": f"failed: {out.stderr.strip()[-300:]}"}
 
 
-def run_all(n_steps: int = 20000, rounds: int = 3) -> list[dict]:
-    """Every benchmark in one run. The DPsim reference and our single-inverter case are
-    timed in alternation, `rounds` times, so both see the same machine (its speed drifts
-    by up to 2x over minutes here); the speed-up is the ratio of the two medians."""
-    ours, theirs = [], []
+def spread(x: list[float]) -> list[float]:
+    """[min, max] of a list of figures."""
+    return [float(min(x)), float(max(x))]
+
+
+def alternated(n_steps: int = 20000, pairs: int = 5) -> list[dict]:
+    """DPsim and rlspaace's engine cases timed in alternation, `pairs` rounds in one run.
+
+    Each round runs DPsim on the single-inverter circuit (its own best of 3 builds) and
+    then each of rlspaace's cases (best of 3 runs), so every figure of a round sees the same
+    machine (its speed drifts by up to 2x over minutes here). The speed-up is the median of
+    the rounds' own ratios, with their spread [min, max]; without DPsim (`pip install
+    dpsim`, the bench extra) its row says why and no ratio is printed.
+    """
+    ours = {name: [] for name in CASES}
+    theirs = []
     dps = {"name": "dpsim-single-inverter", "skipped": "not run"}
-    for _ in range(rounds):
+    for _ in range(pairs):
         dps = dpsim_reference()
         if "us_per_step" in dps:
-            theirs.append(dps["us_per_step"])
-        ours.append(time_case("single-inverter", n_steps, repeats=3)["us_per_step"])
+            theirs.append(dps)
+        for name in CASES:
+            ours[name].append(time_case(name, n_steps, repeats=3))
     rows = []
     for name in CASES:
-        r = time_case(name, n_steps)
+        r = dict(ours[name][0])
+        us = [x["us_per_step"] for x in ours[name]]
+        cpu = [x["us_per_step_cpu"] for x in ours[name]]
+        r.update(us_per_step=float(np.median(us)), us_per_step_spread=spread(us), rounds=pairs,
+                 rtf=1.0 / float(np.median(us)) * DT_S * 1e6, us_per_step_cpu=float(np.median(cpu)),
+                 us_per_step_cpu_spread=spread(cpu))
+        r.pop("us_per_step_median", None)
+        if name == "single-inverter" and len(theirs) == pairs:
+            ratios = [a["us_per_step"] / b for a, b in zip(theirs, us)]
+            r.update(speedup_vs_dpsim=float(np.median(ratios)), speedup_vs_dpsim_spread=spread(ratios))
+            if all(a.get("cpu_per_wall") for a in theirs):  # both sides' CPU time per step
+                ratios = [a["us_per_step"] * a["cpu_per_wall"] / b for a, b in zip(theirs, cpu)]
+                r.update(speedup_vs_dpsim_cpu=float(np.median(ratios)), speedup_vs_dpsim_cpu_spread=spread(ratios))
         r["cold_start_s"] = cold_start_s(name)
         rows.append(r)
     if theirs:
-        dps["us_per_step_rounds"] = theirs
-        rows[0]["us_per_step_rounds"] = ours
-        rows[0]["speedup_vs_dpsim"] = float(np.median(theirs) / np.median(ours))
-    rows.append(dps)
+        us = [a["us_per_step"] for a in theirs]
+        dps = {**dps, "us_per_step": float(np.median(us)), "us_per_step_spread": spread(us), "rounds": len(us)}
+    rows.insert(1, dps)
+    return rows
+
+
+def eu_plant(n_inverters: int) -> Plant:
+    """CIGRE MV EU with `n_inverters` averaged grid-following inverters (0.4 MVA, i_d 0.5 pu),
+    placed round-robin on MV buses 1-14, each behind its own closed switch."""
+    from rlspaace.network.cigre_mv_eu import cigre_mv_eu
+
+    net = cigre_mv_eu()
+    sites = [InverterSite(f"IBR{k + 1}", 1 + k % 14, 0.4, f"SW{k + 1}", l1_pu=0.2) for k in range(n_inverters)]
+    asm = assemble(net, {"S4": True, **{x.switch: True for x in sites}}, sites)
+    ctl = InverterControl(current_kp_pu=0.1, current_ki_pu_per_s=100.0, i_d_pu=0.5)
+    return Plant(asm, [PlantInverter(x, ctl) for x in sites], DT_S, net.f_hz)
+
+
+def feeder_plant(n_buses: int) -> Plant:
+    """A radial 12.47 kV cable feeder: the grid at bus 0, then `n_buses` buses 1 km apart
+    with a 0.02 MW / 0.005 Mvar load each, and one inverter (1 MVA) at bus 1."""
+    from rlspaace.network.data import Load
+
+    buses = tuple(Bus(i, f"bus{i}", 12.47) for i in range(n_buses + 1))
+    lines = tuple(Line(f"line{i}", i, i + 1, 1.0, CABLE) for i in range(n_buses))
+    loads = tuple(Load(i, 0.02, 0.005, 12.47) for i in range(1, n_buses + 1))
+    net = NetworkData(name=f"feeder-{n_buses}", f_hz=60.0, buses=buses, lines=lines, transformers=(), loads=loads,
+                      grid=GridSource(bus=0, v_kv=12.47, v_pu=1.0, sc_mva=500.0, r_over_x=0.1))
+    site = InverterSite("IBR", 1, 1.0, "S1", l1_pu=0.2)
+    asm = assemble(net, {"S1": True, "S4": True}, [site])
+    ctl = InverterControl(current_kp_pu=0.1, current_ki_pu_per_s=100.0, i_d_pu=0.5)
+    return Plant(asm, [PlantInverter(site, ctl)], DT_S, 60.0)
+
+
+def scaling(n_steps: int = 10000, repeats: int = 5, inverters=(1, 3, 10, 30),
+            feeder_buses=(2, 8, 32, 128)) -> list[dict]:
+    """us per step against the work: inverters on the EU network, then network size (a
+    radial feeder with one inverter). Best of `repeats`; us per node and per inverter
+    show how the cost grows."""
+    rows = []
+    for what, sizes, make in (("eu-inverters", inverters, eu_plant), ("feeder-buses", feeder_buses, feeder_plant)):
+        for k in sizes:
+            plant = make(k)
+            walls, cpus = time_plant(plant, (), n_steps, repeats)
+            us = min(walls) / n_steps * 1e6
+            rows.append({"name": f"scaling-{what}-{k}", "us_per_step": us,
+                         "us_per_step_median": float(np.median(walls)) / n_steps * 1e6,
+                         "us_per_step_cpu": min(cpus) / n_steps * 1e6,
+                         "n_inverters": len(plant.inverters), "n_nodes": plant.net.n_nodes,
+                         "n_elements": len(plant.el.names), "lu_blocks": len(plant.net.l_col) + len(plant.net.u_col),
+                         "ns_per_node_cpu": 1e3 * min(cpus) / n_steps * 1e6 / plant.net.n_nodes})
+    return rows
+
+
+def run_all(n_steps: int = 20000, pairs: int = 5) -> list[dict]:
+    """Every benchmark in one run: the alternated engine cases and DPsim, the scaling,
+    training, the env, and parallel training."""
+    rows = alternated(n_steps, pairs)
+    rows += scaling()
     rows.append(training_rate())
     rows.append(env_rate())
     rows.append(parallel_training(ceiling=False))  # the scenario's rounds (4)
@@ -271,7 +370,6 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
     also measures parallel_ceiling, and `efficiency_2w` is speed-up / ceiling. The cluster
     start and a warm-up run are not timed."""
     import time as _time
-    from pathlib import Path as _Path
 
     from rlspaace.rl.trainer import local_rounds
     from rlspaace.sim import library as api
@@ -280,7 +378,7 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
     from rlspaace.sim.runner import TrainingEpisodes
     from rlspaace.scenario.load import load_scenario
 
-    s = load_scenario(_Path(__file__).resolve().parents[2] / "scenarios" / f"{case}.yaml")
+    s = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / f"{case}.yaml")
     given = {k: v for k, v in (("round_episodes", round_episodes), ("backup_sweeps", backup_sweeps)) if v is not None}
     if given:
         s = s.model_copy(update={"training": s.training.model_copy(update=given)})
