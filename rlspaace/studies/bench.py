@@ -188,6 +188,45 @@ def env_rate(n_envs: int = 8, n_steps: int = 500, seed: int = 0, rounds: int = 5
             "rounds": rounds, "us_per_env_step": min(walls) / n * 1e6}
 
 
+def batch_env_rate(n_envs: int = 64, n_steps: int = 200, seed: int = 0, rounds: int = 5) -> dict:
+    """Environment steps per second of rlspaace/Setpoint-v0's batched vector env
+    (rlspaace.env.batch: N plants per compiled call) against gymnasium.vector.SyncVectorEnv
+    of the same N, Case 1, the same random actions (resets included), timed in alternated
+    rounds; the ratio is batched over sync, per round."""
+    import time
+
+    import gymnasium
+
+    import rlspaace.env  # noqa: F401  (registers the environment)
+
+    path = str(bench_scenario_path("case1.yaml"))
+    batch = gymnasium.make_vec("rlspaace/Setpoint-v0", num_envs=n_envs, vectorization_mode="vector_entry_point",
+                               scenario=path, inverter="IBR1")
+    sync = gymnasium.make_vec("rlspaace/Setpoint-v0", num_envs=n_envs, vectorization_mode="sync",
+                              scenario=path, inverter="IBR1")
+    actions = np.random.default_rng(seed).integers(0, batch.single_action_space.n, size=(n_steps, n_envs))
+    walls: dict[str, list[float]] = {"batch": [], "sync": []}
+    for venv in (batch, sync):
+        venv.reset(seed=seed)
+        venv.step(actions[0])  # compile / load from cache
+    for _ in range(rounds):
+        for name, venv in (("batch", batch), ("sync", sync)):
+            t0 = time.perf_counter()
+            for a in actions:
+                venv.step(a)
+            walls[name].append(time.perf_counter() - t0)
+    batch.close()
+    sync.close()
+    n = n_envs * n_steps
+    ratios = [s_ / b for b, s_ in zip(walls["batch"], walls["sync"])]
+    return {"name": f"env-batch-vector-case1-n{n_envs}", "env_steps_per_s": n / min(walls["batch"]),
+            "env_steps_per_s_median": n / float(np.median(walls["batch"])),
+            "sync_env_steps_per_s": n / min(walls["sync"]),
+            "speedup_vs_sync_median": float(np.median(ratios)), "speedup_vs_sync_min": float(min(ratios)),
+            "n_envs": n_envs, "steps_per_env": n_steps, "rounds": rounds,
+            "us_per_env_step": min(walls["batch"]) / n * 1e6}
+
+
 def dpsim_reference() -> dict:
     """DPsim 1.4 on the single-inverter circuit (bench/dpsim_single_inverter.py), if installed."""
 
@@ -303,6 +342,7 @@ def run_all(n_steps: int = 20000, pairs: int = 5) -> list[dict]:
     rows += scaling()
     rows.append(training_rate())
     rows.append(env_rate())
+    rows.append(batch_env_rate())
     rows.append(parallel_training(ceiling=False))  # the scenario's rounds (4)
     # larger rounds: what a study on 2+ workers would choose (Case 1 learns as well with
     # them, docs/scaling.md); the ceiling once, with the largest

@@ -1,0 +1,81 @@
+"""The batched vector env (rlspaace.env.batch): N plants in one compiled call give, step for
+step and bit for bit, the trajectories of gymnasium's SyncVectorEnv of N SetpointEnv with
+the same seeds and actions, resets included, in both autoreset modes; it is what
+gymnasium.make_vec returns for rlspaace/Setpoint-v0."""
+
+import pathlib
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import rlspaace.env  # noqa: F401
+from rlspaace.env.batch import SetpointBatchEnv
+from rlspaace.env.setpoint import SetpointEnv
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+CASE1 = str(ROOT / "scenarios" / "case1.yaml")
+CASE3 = str(ROOT / "scenarios" / "case3.yaml")
+
+
+def _actions(space, n_steps, seed):
+    space.seed(seed)
+    return [space.sample() for _ in range(n_steps)]
+
+
+@pytest.mark.parametrize("scenario, action, n_steps", [(CASE1, "discrete", 1500), (CASE3, "continuous", 400)])
+def test_equals_sync_vector_env_of_single_envs(scenario, action, n_steps):
+    n = 3
+    batch = SetpointBatchEnv(scenario, num_envs=n, action=action)
+    sync = gym.vector.SyncVectorEnv([lambda: SetpointEnv(scenario, action=action) for _ in range(n)])
+    ob, _ = batch.reset(seed=7)
+    os_, _ = sync.reset(seed=7)
+    np.testing.assert_array_equal(ob, os_)
+    ends = 0
+    for t, a in enumerate(_actions(sync.action_space, n_steps, 3)):
+        got, want = batch.step(a), sync.step(a)
+        for name, x, y in zip(("obs", "reward", "terminated", "truncated"), got[:4], want[:4]):
+            assert x.dtype == y.dtype and np.array_equal(x, y), (t, name, x, y)
+        ends += int(got[2].sum() + got[3].sum())
+    assert ends >= (3 if scenario == CASE1 else 0)  # the Case 1 run crosses several autoresets
+
+
+def test_same_step_autoreset_returns_the_final_observation():
+    n = 2
+    batch = SetpointBatchEnv(CASE1, num_envs=n, autoreset_mode="same_step")
+    sync = gym.vector.SyncVectorEnv([lambda: SetpointEnv(CASE1) for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    batch.reset(seed=4)
+    sync.reset(seed=4)
+    finals = 0
+    for t, a in enumerate(_actions(sync.action_space, 1500, 9)):
+        got, want = batch.step(a), sync.step(a)
+        for x, y in zip(got[:4], want[:4]):
+            assert np.array_equal(x, y), t
+        if "_final_obs" in want[4]:
+            mask = want[4]["_final_obs"]
+            np.testing.assert_array_equal(got[4]["_final_obs"], mask)
+            for i in np.flatnonzero(mask):
+                np.testing.assert_array_equal(got[4]["final_obs"][i], want[4]["final_obs"][i])
+                finals += 1
+        else:
+            assert "_final_obs" not in got[4]
+    assert finals >= 2
+
+
+def test_make_vec_gives_the_batched_env_and_the_vector_checks_hold():
+    venv = gym.make_vec("rlspaace/Setpoint-v0", num_envs=4, scenario=CASE1)
+    assert isinstance(venv, SetpointBatchEnv)
+    obs, _ = venv.reset(seed=0)
+    assert obs.shape == (4, 5) and venv.observation_space.contains(obs)
+    obs, r, term, trunc, _ = venv.step(venv.action_space.sample())
+    assert venv.observation_space.contains(obs) and r.shape == term.shape == trunc.shape == (4,)
+    assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+
+
+def test_bad_arguments_are_user_errors():
+    from rlspaace.errors import UserError
+
+    with pytest.raises(UserError, match="num_envs"):
+        SetpointBatchEnv(CASE1, num_envs=0)
+    with pytest.raises(UserError, match="autoreset_mode"):
+        SetpointBatchEnv(CASE1, num_envs=1, autoreset_mode="sometimes")
