@@ -248,8 +248,8 @@ def train(
                                         "under results/<name>/seeds/<seed>/ and report their spread and outliers"),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per episode instead of a progress bar"),
     agent: str = typer.Option("rl-spaace", "--agent",
-                              help="rl-spaace (tabular RTDP), or dqn / ppo (the \\[deep] extra)"),
-    timesteps: Optional[int] = typer.Option(None, "--timesteps", min=1, help="dqn/ppo: environment steps to train"),
+                              help="rl-spaace (tabular RTDP), or dqn / ppo / sac (the \\[deep] extra)"),
+    timesteps: Optional[int] = typer.Option(None, "--timesteps", min=1, help="dqn/ppo/sac: environment steps to train"),
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="play each round's episodes on a local "
                                           "Dask cluster of this many processes (same tables for any number)"),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a running Dask scheduler "
@@ -371,7 +371,8 @@ def simulate(
 @app.command()
 @_handles_user_errors
 def plot(
-    results_file: Optional[Path] = typer.Argument(None, help="HDF5 result file (default: last trained)"),
+    results_file: Optional[Path] = typer.Argument(None, help="HDF5 result file (default: last trained), or a "
+                                                 "directory: the learning curves of the deep-RL policies below it"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="directory for the figures"),
     results_dir: Path = ResultsDir,
     fmt: str = typer.Option("png", "--format", help="png (300 dpi) or pdf (vector)"),
@@ -385,7 +386,8 @@ def plot(
         results_file = workflows.last_results_file(results_dir)
     if not results_file.exists():
         raise UserError(f"{results_file}: no such result file")
-    for p in workflows.plot(results_file, out_dir=out_dir or results_file.parent / "figures", fmt=fmt.lower(),
+    default_out = results_file / "figures" if results_file.is_dir() else results_file.parent / "figures"
+    for p in workflows.plot(results_file, out_dir=out_dir or default_out, fmt=fmt.lower(),
                 span_s=None if span_ms is None else span_ms * 1e-3):
         typer.echo(str(p))
 
@@ -429,6 +431,31 @@ def tune_spaace(
                      lambda bar: workflows.tune_spaace(s, results_dir=results_dir, progress=bar.step))
     typer.echo(json.dumps(best, indent=2, default=str) if as_json else format_summary(best["summary"]))
     typer.echo(f"wrote {best['file']}", err=True)
+
+
+@tune_app.command("deep")
+@_handles_user_errors
+def tune_deep(
+    scenario: Path = typer.Argument(..., help="scenario YAML file"),
+    agent: str = typer.Option(..., "--agent", help="dqn or ppo"),
+    trials: int = typer.Option(4, "--trials", min=1, help="optuna trials"),
+    timesteps: int = typer.Option(10_000, "--timesteps", min=1, help="env steps per trial"),
+    output: Optional[Path] = typer.Option(None, "--output", "-o", help="write the record (JSON) to this file"),
+) -> None:
+    """Search a deep agent's hyperparameters with optuna on runs drawn from the training
+    distribution (never the evaluation events); prints every trial and the best."""
+    from rlspaace import workflows
+
+    s = _load(scenario)
+    _note_compiling()
+    rec = workflows.tune_deep(s, agent=agent.strip().lower(), n_trials=trials, timesteps=timesteps,
+                              progress=_progress)
+    text = json.dumps(rec, indent=2, default=str)
+    if output is not None:
+        output.write_text(text + "\n")
+        typer.echo(f"wrote {output}", err=True)
+    else:
+        typer.echo(text)
 
 
 @app.command()

@@ -1,11 +1,12 @@
-"""rlspaace/SetpointBatch-v0: N plants of SetpointEnv stepped together in one compiled call.
+"""make_vec("rlspaace/Setpoint-v0", num_envs=N): N plants of SetpointEnv stepped together in one
+compiled call.
 
 A gymnasium VectorEnv with gymnasium's default autoreset (AutoresetMode.NEXT_STEP): the
 step after a sub-environment terminated or truncated resets it, ignores its action and
 returns its first observation with reward 0. With autoreset_mode="same_step" the ending
 step itself resets it, returns the new first observation and puts the last one in
-infos["final_obs"] (mask infos["_final_obs"]), as stable-baselines3's VecEnv expects. reset(seed=s) seeds sub-environment i with
-s + i, as gymnasium.vector.SyncVectorEnv does, so its trajectories equal a SyncVectorEnv
+infos["final_obs"] (mask infos["_final_obs"]), as stable-baselines3's VecEnv expects.
+reset(seed=s) seeds sub-environment i with s + i, as gymnasium.vector.SyncVectorEnv does, so its trajectories equal a SyncVectorEnv
 of N SetpointEnv with the same seeds and actions (tests/env). Each sub-environment keeps
 its own SetpointEnv (plant cache, sampler, np_random) for resets; the steps run in
 rlspaace.env.batch_kernel.step_batch.
@@ -98,7 +99,7 @@ class SetpointBatchEnv(VectorEnv):
         self._obs[i] = obs
 
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
-        super().reset(seed=seed)
+        super().reset(seed=seed if seed is None or isinstance(seed, (int, np.integer)) else None)
         if seed is None:
             seeds = [None] * self.num_envs
         elif isinstance(seed, (int, np.integer)):

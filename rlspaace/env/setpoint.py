@@ -44,6 +44,15 @@ OBS_NAMES = ("e_norm", "de_norm_per_s", "x_pu", "x_sp_pu", "paradigm")
 _LOW, _HIGH = tuple(float(v) for v in OBS_LOW), tuple(float(v) for v in OBS_HIGH)
 
 
+def observation(st) -> np.ndarray:
+    """The observation (float64, clipped to the Box) of one inverter's controller row `st`."""
+    active = st[ST_ACTIVE] != 0.0 or st[ST_STATE] >= 0.0
+    o = (float(st[ST_E_NORM]) if active else 0.0, float(st[ST_DE_NORM_PER_S]) if active else 0.0,
+         float(st[ST_X_PREV]), float(st[ST_X_SP_PREV]), float(st[ST_PARADIGM]) if active else -1.0)
+    # scalar clipping: np.clip on five values costs more than the rest of this function
+    return np.array([min(max(v, lo), hi) for v, lo, hi in zip(o, _LOW, _HIGH)])
+
+
 def _scenario(scenario) -> Scenario:
     if isinstance(scenario, Scenario):
         return scenario
@@ -106,15 +115,14 @@ class SetpointEnv(gym.Env):
 
     def _obs64(self) -> np.ndarray:
         """The observation in float64 (clipped to the Box)."""
-        st = self.sim.sup_st[self.k]
-        active = st[ST_ACTIVE] != 0.0 or st[ST_STATE] >= 0.0
-        o = (float(st[ST_E_NORM]) if active else 0.0, float(st[ST_DE_NORM_PER_S]) if active else 0.0,
-             float(st[ST_X_PREV]), float(st[ST_X_SP_PREV]), float(st[ST_PARADIGM]) if active else -1.0)
-        # scalar clipping: np.clip on five values costs more than the rest of this method
-        return np.array([min(max(v, lo), hi) for v, lo, hi in zip(o, _LOW, _HIGH)])
+        return observation(self.sim.sup_st[self.k])
 
     def _m_of(self, action) -> float:
-        p = int(self.sim.sup_st[self.k, ST_PARADIGM])
+        return self._m_of_state(self.sim.sup_st[self.k], action)
+
+    def _m_of_state(self, st, action) -> float:
+        """m of `action` in the paradigm of controller row `st` (eq. 1's m)."""
+        p = int(st[ST_PARADIGM])
         m = self.m_values[p]
         if self.action_kind == "discrete":
             return float(m[min(int(action), len(m) - 1)])

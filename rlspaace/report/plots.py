@@ -325,3 +325,75 @@ def sweep_figure(rows: list[dict], *, param: str, metric: str):
     # one legend, outside the data (as the response figures): the panels share controllers and styles
     axes[0, -1].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, borderaxespad=0.0)
     return fig
+
+
+_DEEP_STYLE = {"dqn": "tab:purple", "ppo": "tab:orange", "sac": "tab:cyan"}
+
+
+def deep_curve_figures(runs: list[dict], refs: dict[tuple[str, str], dict[str, float]]) -> list[tuple[str, object]]:
+    """(file stem, Figure) per scenario: the evaluation peak of each deep agent's greedy policy
+    against env steps and against training wall time, one panel pair per event, every seed
+    drawn (thin) with the seeds' mean (thick); refs[(scenario, event)] = {controller: peak}
+    as horizontal lines (RL-SPAACE, SPAACE, baseline)."""
+    out = []
+    for scen in sorted({Path(r["path"]).parent.name for r in runs}):
+        mine = [r for r in runs if Path(r["path"]).parent.name == scen and r["curve"]]
+        events = []
+        for r in mine:
+            for e in r["curve"][0]["events"]:
+                if e["event"] not in events:
+                    events.append(e["event"])
+        if not events:
+            continue
+        fig, axes = plt.subplots(len(events), 2, figsize=(10, 3.0 * len(events)), squeeze=False)
+        for row, ev in enumerate(events):
+            for col, xkey in enumerate(("env_steps", "train_wall_s")):
+                ax = axes[row, col]
+                for agent in sorted({r["agent"] for r in mine}):
+                    colour = _DEEP_STYLE.get(agent, "tab:brown")
+                    ys, xs = [], []
+                    for r in (r for r in mine if r["agent"] == agent):
+                        x = np.array([float(p[xkey]) for p in r["curve"]])
+                        y = np.array([next((float(e["peak_excursion_pct"]) for e in p["events"]
+                                            if e["event"] == ev), np.nan) for p in r["curve"]])
+                        ax.plot(x, y, color=colour, lw=0.6, alpha=0.5)
+                        xs.append(x)
+                        ys.append(y)
+                    n = min(len(y) for y in ys)
+                    label = f"{agent.upper()} ({len(ys)} seed{'s' if len(ys) > 1 else ''}, mean)"
+                    ax.plot(np.mean([x[:n] for x in xs], axis=0), np.mean([y[:n] for y in ys], axis=0), color=colour,
+                            lw=1.8, marker="o", ms=3, label=label)
+                for c, peak in sorted(refs.get((scen, ev), {}).items(), key=lambda kv: _rank(kv[0])):
+                    st = _plot_style(c)
+                    ax.axhline(peak, color=st["color"], ls=st["ls"], lw=1.2, label=f"{c} ({peak:.1f} %)")
+                ax.set_xlabel("environment steps" if xkey == "env_steps" else "training wall time (s)")
+                ax.set_ylabel(f"{ev}: peak (%)")
+                ax.grid(True, alpha=0.3)
+                if row == 0 and col == 0:
+                    ax.legend(loc="best", fontsize=7)
+        fig.suptitle(f"{scen}: greedy deep-RL policies on the evaluation events during training", fontsize=9)
+        out.append((f"{scen}_deep_curves", fig))
+    return out
+
+
+def plot_deep_curves(root: Path, out_dir: Path, *, fmt: str = "png") -> list[Path]:
+    """The learning curves of every deep-RL policy below `root` (rlspaace.store.read_deep_runs),
+    with the peaks of `evaluate`'s result files below `root` as references."""
+    if fmt not in FORMATS:
+        raise UserError(f"--format {fmt!r}: expected one of {', '.join(FORMATS)}")
+    try:
+        runs = store.read_deep_runs(root)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    if not runs:
+        raise UserError(f"{root}: no deep-RL policy provenance (policy-<agent>.json) below this directory "
+                        "(train one with `rlspaace train --agent dqn|ppo|sac`)")
+    refs: dict[tuple[str, str], dict[str, float]] = {}
+    for ev_file in sorted(Path(root).rglob("evaluation.h5")):
+        scen = ev_file.parent.name
+        for r in store.read_metrics(ev_file):
+            if r.get("controller") in ("rl-spaace", "spaace", "baseline") and _finite(r.get("peak_excursion_pct")):
+                refs.setdefault((scen, r["event"]), {})[r["controller"]] = float(r["peak_excursion_pct"])
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return [_save(fig, out_dir / f"{stem}.{fmt}", fmt) for stem, fig in deep_curve_figures(runs, refs)]

@@ -17,7 +17,8 @@ from rlspaace.store.sweep import read_sweep, write_sweep
 from rlspaace.store.h5 import (DIGEST_ATTR, FILTERS, FORMAT_VERSION, KINDS, atomic_h5, attributes_digest,
                                open_result, read_provenance, verify, write_attrs, write_dataset,
                                write_provenance)
-from rlspaace.store.paths import (DEEP_AGENTS, deep_policy_file, deep_provenance_file)
+from rlspaace.store.paths import (DEEP_AGENTS, deep_normaliser_file, deep_policy_file, deep_provenance_file,
+                                  read_deep_runs)
 from rlspaace.store.paths import (LAST_SCENARIO_FILE, LOCK_FILE, LastScenario, evaluation_file, figures_dir,
                                   lock_holder, read_last_scenario, results_lock, results_path, scenario_dir,
                                   simulation_file, training_file, tuning_file, write_last_scenario)
@@ -43,7 +44,7 @@ __all__ = [
     "append_results", "list_runs", "read_metrics", "read_metrics_from", "read_run", "read_runs",
     "save_results", "write_metrics", "write_run", "DecisionMatrix",
     "agent_records", "list_agents", "read_agent", "read_agent_metas", "read_decision_matrices", "read_tables",
-    "read_hyperparameters", "DEEP_AGENTS", "deep_policy_file", "deep_provenance_file",
+    "read_hyperparameters", "DEEP_AGENTS", "read_deep_runs", "deep_normaliser_file", "deep_policy_file", "deep_provenance_file",
     "read_training_curve", "write_agent", "write_training",
     "seed_dir", "seed_evaluation_file", "seed_training_file", "NotTuned", "read_tuning", "write_tuning",
     "copy_result",

@@ -73,7 +73,7 @@ def simulation_file(results_dir: str | Path, scenario_name: str, controller: str
 
 
 #: the deep-RL agents `rlspaace train --agent` knows (rlspaace.workflows.deep)
-DEEP_AGENTS = ("dqn", "ppo")
+DEEP_AGENTS = ("dqn", "ppo", "sac")
 
 
 def deep_policy_file(results_dir: str | Path, scenario_name: str, agent: str) -> Path:
@@ -86,6 +86,32 @@ def deep_policy_file(results_dir: str | Path, scenario_name: str, agent: str) ->
 def deep_provenance_file(results_dir: str | Path, scenario_name: str, agent: str) -> Path:
     """``results/<scenario>/policy-<agent>.json``: provenance and training figures of that policy."""
     return deep_policy_file(results_dir, scenario_name, agent).with_suffix(".json")
+
+
+def deep_normaliser_file(results_dir: str | Path, scenario_name: str, agent: str) -> Path:
+    """``results/<scenario>/policy-<agent>-vecnormalize.pkl``: the policy's observation statistics."""
+    p = deep_policy_file(results_dir, scenario_name, agent)
+    return p.with_name(f"{p.stem}-vecnormalize.pkl")
+
+
+def read_deep_runs(root: str | Path) -> list[dict]:
+    """The provenance of every deep-RL policy below `root` (``**/policy-<agent>.json``), each
+    with its learning curve as a list and its file as ``path``; sorted by path."""
+    import json
+
+    out = []
+    for p in sorted(Path(root).rglob("policy-*.json")):
+        try:
+            d = json.loads(p.read_text())
+        except ValueError as exc:
+            raise ValueError(f"{p}: not a policy provenance file ({exc})") from None
+        if "agent" not in d:
+            continue
+        curve = d.get("curve", [])
+        d["curve"] = json.loads(curve) if isinstance(curve, str) else curve
+        d["path"] = str(p)
+        out.append(d)
+    return out
 
 
 def tuning_file(results_dir: str | Path, scenario_name: str) -> Path:

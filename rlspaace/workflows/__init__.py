@@ -50,7 +50,7 @@ def train(s: Scenario, *, results_dir: Path, agent: str = "rl-spaace", max_episo
           timesteps: int | None = None, progress=None, workers: int | None = None, scheduler: str | None = None,
           resume: bool = False) -> Path:
     """`rlspaace train`: RL-SPAACE's Algorithm 1 with checkpoints, --resume and Dask rounds
-    (rlspaace.workflows.training), or with `agent` dqn / ppo an SB3 agent on
+    (rlspaace.workflows.training), or with `agent` dqn / ppo / sac an SB3 agent on
     rlspaace/Setpoint-v0 (rlspaace.workflows.deep); the training file."""
     agent = agent.strip().lower()
     if agent in DEEP_AGENTS:
@@ -65,7 +65,7 @@ def train(s: Scenario, *, results_dir: Path, agent: str = "rl-spaace", max_episo
     if agent != "rl-spaace" and agent not in entry_of("rl-spaace").aliases:
         raise UserError(f"unknown agent {agent!r} (agents: {', '.join(AGENTS)})")
     if timesteps is not None:
-        raise UserError("--timesteps is an option of --agent dqn|ppo; RL-SPAACE trains --max-episodes episodes")
+        raise UserError("--timesteps is an option of --agent dqn|ppo|sac; RL-SPAACE trains --max-episodes episodes")
     return training.train(s, results_dir=results_dir, max_episodes=max_episodes, progress=progress,
                           workers=workers, scheduler=scheduler, resume=resume)
 
@@ -229,9 +229,12 @@ def tune_spaace(s: Scenario, *, results_dir: Path, progress=None, n_events: int 
 
 
 def plot(results_file: Path, *, out_dir: Path, fmt: str = "png", span_s: float | None = None) -> list[Path]:
-    """Every figure of a result file (rlspaace.report.plots), as PNG at 300 dpi or PDF."""
+    """Every figure of a result file (rlspaace.report.plots), as PNG at 300 dpi or PDF; for a
+    directory, the learning curves of the deep-RL policies below it."""
     from rlspaace.report import plots
 
+    if Path(results_file).is_dir():
+        return plots.plot_deep_curves(Path(results_file), Path(out_dir), fmt=fmt)
     return plots.plot_file(Path(results_file), Path(out_dir), fmt=fmt, span_s=span_s)
 
 
@@ -240,3 +243,11 @@ def migrate(path: Path, *, in_place: bool) -> tuple[str, list[str]]:
     from rlspaace.scenario.migrate import migrate_file
 
     return migrate_file(Path(path), in_place=in_place)
+
+
+def tune_deep(s: Scenario, *, agent: str, n_trials: int, timesteps: int, progress=None) -> dict:
+    """`rlspaace tune deep`: optuna over a deep agent's hyperparameters (rlspaace.workflows.deep)."""
+    from rlspaace.workflows import deep
+
+    deep._model_class(agent)
+    return deep.tune_agent(s, agent, n_trials=n_trials, timesteps=timesteps, progress=progress)
