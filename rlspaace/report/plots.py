@@ -351,18 +351,21 @@ def deep_curve_figures(runs: list[dict], refs: dict[tuple[str, str], dict[str, f
                 ax = axes[row, col]
                 for agent in sorted({r["agent"] for r in mine}):
                     colour = _DEEP_STYLE.get(agent, "tab:brown")
-                    ys, xs = [], []
+                    seeds = []  # per seed: env steps -> (x, peak)
                     for r in (r for r in mine if r["agent"] == agent):
-                        x = np.array([float(p[xkey]) for p in r["curve"]])
-                        y = np.array([next((float(e["peak_excursion_pct"]) for e in p["events"]
-                                            if e["event"] == ev), np.nan) for p in r["curve"]])
-                        ax.plot(x, y, color=colour, lw=0.6, alpha=0.5)
-                        xs.append(x)
-                        ys.append(y)
-                    n = min(len(y) for y in ys)
-                    label = f"{agent.upper()} ({len(ys)} seed{'s' if len(ys) > 1 else ''}, mean)"
-                    ax.plot(np.mean([x[:n] for x in xs], axis=0), np.mean([y[:n] for y in ys], axis=0), color=colour,
-                            lw=1.8, marker="o", ms=3, label=label)
+                        pts = {int(p["env_steps"]): (float(p[xkey]), next(
+                            (float(e["peak_excursion_pct"]) for e in p["events"] if e["event"] == ev), np.nan))
+                            for p in r["curve"]}
+                        xy = np.array([pts[k] for k in sorted(pts)])
+                        ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=0.6, alpha=0.5)
+                        seeds.append(pts)
+                    # the mean only at the env steps every seed was scored at (runs of different
+                    # budgets share the eval grid, not their last point)
+                    common = sorted(set.intersection(*(set(p) for p in seeds)))
+                    label = f"{agent.upper()} ({len(seeds)} seed{'s' if len(seeds) > 1 else ''}, mean)"
+                    if common:
+                        mean = np.array([[np.mean([p[k][j] for p in seeds]) for j in (0, 1)] for k in common])
+                        ax.plot(mean[:, 0], mean[:, 1], color=colour, lw=1.8, marker="o", ms=3, label=label)
                 for c, peak in sorted(refs.get((scen, ev), {}).items(), key=lambda kv: _rank(kv[0])):
                     st = _plot_style(c)
                     ax.axhline(peak, color=st["color"], ls=st["ls"], lw=1.2, label=f"{c} ({peak:.1f} %)")
