@@ -18,6 +18,10 @@ Pure numpy, no plant knowledge. Conventions (all metrics use the *secondary* set
 * ``rebound_pct``: the largest ``|x - target|`` after the first entry into the settle band
   (after having been outside it), if the response leaves the band again; else 0; NaN if it
   never enters.
+* ``late_rebound_pct``: the largest ``|x - target|`` after the response first *settled*, i.e.
+  stayed within the settle band for ``REBOUND_HOLD_S``: a passage through the band on the way
+  to the first overshoot or undershoot does not count. 0 if it never leaves the band again
+  after that; NaN if it never stays in the band that long.
 * ``settling_time_s``: time from the event until ``|x - target|`` stays within
   ``settle_band`` times ``|step|`` (steps) or ``|target|`` (disturbances) to the end of the
   window. NaN if the last sample is outside the band (not settled in the window).
@@ -77,6 +81,8 @@ class EventMetrics:
     undershoot_step_pct: float = NAN
     rebound_pct: float = NAN
     rebound_step_pct: float = NAN
+    late_rebound_pct: float = NAN
+    late_rebound_step_pct: float = NAN
     s_e_per_s: float = NAN
     actuator_moves: float = NAN  # a whole number, NaN without x'_sp
     actuator_travel_pu: float = NAN
@@ -95,6 +101,7 @@ FIELD_UNITS = {  # unit of every EventMetrics field (docs/metrics.md lists the s
     "rise_time_s": "s", "iae": "pu*s", "limit_violation_count": "1", "limit_violation_time_s": "s",
     "n_samples": "1", "t_cross_s": "s", "overshoot_pct": "%", "undershoot_pct": "%",
     "overshoot_step_pct": "%", "undershoot_step_pct": "%", "rebound_pct": "%", "rebound_step_pct": "%",
+    "late_rebound_pct": "%", "late_rebound_step_pct": "%",
     "s_e_per_s": "pu*sqrt(s)", "actuator_moves": "1", "actuator_travel_pu": "pu",
     "saturation_time_frac": "1", "max_current_pu": "pu", "pcc_voltage_min_pu": "pu",
     "pcc_voltage_max_pu": "pu",
@@ -159,6 +166,27 @@ def _rebound(xw, target: float, band: float) -> float:
     k_in = first_out + int(inside_after[0])
     later = outside[k_in:]
     return float(np.max(dev[k_in:])) if later.any() else 0.0
+
+
+#: how long the response must stay inside the settle band before a later exit is a late rebound
+REBOUND_HOLD_S = 1e-3
+
+
+def _late_rebound(tw, xw, target: float, band: float, hold_s: float = REBOUND_HOLD_S) -> float:
+    """Largest |x - target| after the first stay of `hold_s` inside the band (pu); 0 if it never
+    leaves the band after that, NaN if no stay is that long (never settled)."""
+    dev = np.abs(xw - target)
+    inside = dev <= band
+    start = None
+    for k in range(inside.size):
+        if not inside[k]:
+            start = None
+        elif start is None:
+            start = k
+        if start is not None and tw[k] - tw[start] >= hold_s - 1e-12:
+            rest = dev[k:]
+            return float(np.max(rest)) if np.any(rest > band) else 0.0
+    return NAN
 
 
 def _comm_picks(tw, t_event_s: float, window_s: float, comm_interval_s: float | None) -> np.ndarray:
@@ -256,6 +284,7 @@ def event_metrics(
     dt_w = np.diff(tw, append=tw[-1] + (tw[-1] - tw[-2]))
     t_cross, over, under = _after_crossing(tw, xw, target, paradigm, t_event_s)
     rebound = _rebound(xw, target, band)
+    late = _late_rebound(tw, xw, target, band)
     moves, travel = NAN, NAN
     if opt["x_sp_issued"] is not None:
         moves, travel = _actuator(t, x_sp, opt["x_sp_issued"], k0, int(idx[-1]) + 1, comm_interval_s)
@@ -284,6 +313,8 @@ def event_metrics(
         undershoot_step_pct=_pct(under, step_ref),
         rebound_pct=_pct(rebound, paper_ref),
         rebound_step_pct=_pct(rebound, step_ref),
+        late_rebound_pct=_pct(late, paper_ref),
+        late_rebound_step_pct=_pct(late, step_ref),
         s_e_per_s=float(np.sqrt(_trapezoid(e_k * e_k, tw[pick]))) if pick.size > 1 else NAN,
         actuator_moves=moves,
         actuator_travel_pu=travel,

@@ -24,6 +24,7 @@ from rlspaace.sim.build import controller_rows
 from rlspaace.sim.controllers import CONTROLLERS, controller
 from rlspaace.errors import ClusterError, UserError
 from rlspaace.sim.runner import TrainingEpisodes, comparable_peak
+from rlspaace.workflows.training import validation_attrs
 from rlspaace.scenario.schema import Scenario
 
 #: generator of `evaluate --random` by default: training seed + this (training uses the seed itself)
@@ -43,9 +44,11 @@ def train_to(s: Scenario, out: Path, *, max_episodes: int | None = None, progres
     tables, result, settings = api.train_tables(s, max_episodes=max_episodes, progress=progress)
     tables.check_size()
     prov = provenance.from_scenario(s, command=f"train --seed {s.seed}", wall_time_start_s=t0,
-                                    extra={"episodes": result.episodes, "converged": int(result.converged)})
+                                    extra={"episodes": result.episodes, "converged": int(result.converged),
+                                           "stop_rule": result.stop_rule})
     hyper = {"trainer": json.dumps(asdict(settings)), "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
-             "converged": int(result.converged), "episodes": result.episodes}
+             "converged": int(result.converged), "episodes": result.episodes,
+             **validation_attrs(result.stop_rule, result.kept_episode, result.validations, result.floor_failures)}
     with store.results_lock(out.parent, f"rlspaace train --seed {s.seed}"):
         store.write_training(out, provenance=prov, hyperparameters=hyper, tables=tables, agents=table_fit.scenario_agent_metas(s),
                              curve=result.curve)
@@ -111,7 +114,7 @@ def seed_spread(s: Scenario, rows: list[dict]) -> dict:
     """Per evaluation event (inverter, event): each seed's peak, rebound and S_e, their mean,
     std and median, and the outlier seeds with the reason (a peak above
     OUTLIER_PEAK_FACTOR x the median seed's; a rebound beyond the limit band after having
-    entered the settle band; never entered it)."""
+    settled, `late_rebound_pct`; never settled)."""
     events = list(dict.fromkeys((r["inverter"], r["event"], r["t_event_s"]) for r in rows))
     out = []
     for inv, ev, t in events:
@@ -125,17 +128,18 @@ def seed_spread(s: Scenario, rows: list[dict]) -> dict:
             reasons = []
             if median > 0 and r["peak_excursion_pct"] > OUTLIER_PEAK_FACTOR * median:
                 reasons.append(f"peak {r['peak_excursion_pct']:.1f} % > {OUTLIER_PEAK_FACTOR:g} x median {median:.1f} %")
-            rb = r.get("rebound_pct")
+            # a rebound counts only after the response settled (metrics.REBOUND_HOLD_S in the
+            # band): a decrease passes through the band on its way to the first undershoot
+            rb = r.get("late_rebound_pct", r.get("rebound_pct"))
             if rb is not None and np.isfinite(rb) and rb > limit_pct:
-                reasons.append(f"rebound {rb:.1f} % after first entering the settle band (beyond the limit band, "
-                               f"{limit_pct:g} %)")
+                reasons.append(f"rebound {rb:.1f} % after settling (beyond the limit band, {limit_pct:g} %)")
             elif rb is not None and not np.isfinite(rb):
-                reasons.append("never entered the settle band")
+                reasons.append("never settled in the settle band")
             if reasons:
                 flags.append({"seed": r["seed"], "reasons": reasons})
         out.append({"inverter": inv, "event": ev, "t_event_s": t, "seeds": [r["seed"] for r in mine],
                     "peak_pct": peaks.tolist(), "s_e": [r["s_e"] for r in mine],
-                    "rebound_pct": [r.get("rebound_pct") for r in mine],
+                    "rebound_pct": [r.get("late_rebound_pct", r.get("rebound_pct")) for r in mine],
                     "mean_peak_pct": float(peaks.mean()), "std_peak_pct": float(peaks.std()),
                     "median_peak_pct": median, "outliers": flags})
     return {"events": out, "outlier_seeds": sorted({f["seed"] for e in out for f in e["outliers"]})}
@@ -255,8 +259,13 @@ def training_summary(s: Scenario, training_file: Path, *, n_events: int = SUMMAR
     tail = changes[-max(1, changes.size // 10):]
     tables = store.read_tables(training_file)
     visited = int(np.count_nonzero(tables.n_sa.sum(axis=-1)))
+    hyper = store.read_hyperparameters(training_file)
     out = {"file": str(training_file), "seed": int(prov["seed"]), "wall_time_s": float(prov["wall_time_s"]),
            "episodes": int(changes.size), "converged": bool(int(prov.get("converged", 0))),
+           "stop_rule": str(prov.get("stop_rule", "episode budget")),
+           "kept_episode": int(hyper.get("kept_episode", -1)),
+           "validations": json.loads(hyper.get("validation", "[]")),
+           "floor_failures": json.loads(hyper.get("floor_failures", "[]")),
            "drift_episodes": int(tail.size), "drift_mean_states": float(tail.mean()),
            "drift_max_states": int(tail.max()), "visited_states": visited}
     if n_events > 0:
@@ -270,10 +279,24 @@ def training_summary(s: Scenario, training_file: Path, *, n_events: int = SUMMAR
 
 
 def format_training_summary(d: dict) -> str:
-    lines = [f"training summary (seed {d['seed']}): {d['episodes']} episodes in {d['wall_time_s']:.1f} s, "
-             + ("converged" if d["converged"] else "NOT converged (episode budget reached)"),
-             f"  decision-matrix drift over the last {d['drift_episodes']} episodes: {d['drift_mean_states']:.1f} "
-             f"states per episode (max {d['drift_max_states']}) of {d['visited_states']} visited"]
+    rule = d.get("stop_rule", "episode budget")
+    if d["converged"]:
+        verdict = f"converged ({rule})"
+    elif d.get("floor_failures"):
+        verdict = f"NOT converged: the kept policy is worse than the baseline on validation events (stopped by {rule})"
+    else:
+        verdict = "NOT converged (episode budget reached)"
+    lines = [f"training summary (seed {d['seed']}): {d['episodes']} episodes in {d['wall_time_s']:.1f} s, " + verdict]
+    vals = d.get("validations") or []
+    if vals and d.get("kept_episode", -1) >= 0:
+        kept = next((v for v in vals if v["episodes"] == d["kept_episode"] and v["kept"]), vals[-1])
+        lines.append(f"  kept the policy after {d['kept_episode']} episodes: mean validation peak "
+                     f"{kept['mean_peak_pct']:.1f} % (worst {kept['worst_peak_pct']:.1f} %), best of {len(vals)} "
+                     "validations on the fixed validation set")
+    for name in d.get("floor_failures") or []:
+        lines.append(f"  WARNING: the kept policy is worse than the baseline on {name}")
+    lines.append(f"  decision-matrix drift over the last {d['drift_episodes']} episodes: {d['drift_mean_states']:.1f} "
+                 f"states per episode (max {d['drift_max_states']}) of {d['visited_states']} visited")
     if "train_dist_mean_peak_pct" in d:
         lines.append(f"  greedy policy on {d['train_dist_events']} training-distribution events: mean peak "
                      f"{d['train_dist_mean_peak_pct']:.1f} % (of the step; of the pre-event value for disturbances)")

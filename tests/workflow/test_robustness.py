@@ -134,3 +134,42 @@ def test_compiling_once_is_said_on_a_cold_cache(tmp_path, monkeypatch):
     assert r.exit_code == 0 and r.output.count("compiling (once)") == 1
     r = CliRunner().invoke(app, ["steady-state", str(EXAMPLE)])
     assert "compiling (once)" not in r.output  # once per process
+
+
+def _decrease_row(seed, undershoot_pu, late_pu=0.0):
+    """Metric row of a 1.0 -> 0.2 pu decrease at 100 us sampling that falls through the settle
+    band to 0.2 - undershoot_pu within 4 ms, recovers within 2 ms, stays 3 ms in the band and
+    then (late_pu > 0) leaves it again by late_pu."""
+    from rlspaace.metrics import event_metrics
+
+    t = np.arange(0.0, 0.03, 1e-4)
+    x_sp = np.where(t >= 0.01 - 1e-12, 0.2, 1.0)
+    tau = t - 0.01
+    x = np.where(tau < 0, 1.0, 0.2)
+    fall = (tau >= 0) & (tau < 4e-3)
+    x = np.where(fall, 1.0 - (0.8 + undershoot_pu) * tau / 4e-3, x)
+    back = (tau >= 4e-3) & (tau < 6e-3)
+    x = np.where(back, 0.2 - undershoot_pu * (1 - (tau - 4e-3) / 2e-3), x)
+    bump = (tau >= 9e-3) & (tau < 11e-3)
+    x = np.where(bump, 0.2 - late_pu, x)
+    m = event_metrics(t, x, x_sp, t_event_s=0.01, window_s=0.02, paradigm="decrease", comm_interval_s=1e-4)
+    return {"seed": seed, "controller": "rl-spaace", "inverter": "IBR1", "event": "decrease", "t_event_s": 0.01,
+            **m.as_dict()}
+
+
+def test_outlier_rule_flags_a_real_failure_and_not_a_pass_through_the_band():
+    """Issue 18: train --seeds 5 on Case 1 flagged all five seeds, because a decrease's first
+    undershoot (30 % of the 0.2 pu target, reached on the way through the settle band) counted
+    as a rebound beyond the 20 % limit band. A rebound counts only after the response has
+    settled (stayed 1 ms in the band); seed 104's real failure (274 %) is still flagged."""
+    s = load_scenario(CASE1)
+    good = [_decrease_row(k, 0.06) for k in (101, 102, 103, 105)]  # 30 % undershoot, then settled
+    bad = _decrease_row(104, 0.548)  # 274 % undershoot
+    late = _decrease_row(106, 0.06, late_pu=0.05)  # settled, then 25 % out again
+    assert all(r["rebound_pct"] > 20 for r in good)  # what the old rule read as a rebound
+    assert all(r["late_rebound_pct"] == 0.0 for r in good) and late["late_rebound_pct"] == pytest.approx(25.0)
+    spread = R.seed_spread(s, good + [bad, late])
+    assert spread["outlier_seeds"] == [104, 106]
+    (e,) = spread["events"]
+    flags = {f["seed"]: f["reasons"] for f in e["outliers"]}
+    assert "x median" in flags[104][0] and "after settling" in flags[106][0]
