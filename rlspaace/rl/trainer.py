@@ -48,6 +48,7 @@ from rlspaace.slots import (
     paradigm_slot,
 )
 from rlspaace.rl.merge import EpisodeDelta, backup_pairs, copy_tables, merge_delta, same_shapes, unique_pairs
+from rlspaace.rl.planning import plan
 from rlspaace.rl.tables import AgentTables
 
 def transients_ended(sup_par: np.ndarray, sup_st: np.ndarray, since_s: float = -np.inf) -> bool:
@@ -81,7 +82,12 @@ class TransientsEnded:
         return last is not None and sim.step_done > last and transients_ended(sim.sup_par, sim.sup_st, since_s)
 
 
-CURVE_FIELDS = ("episode", "epsilon", "ret", "dm_changes", "decisions", "violations", "settled")
+CURVE_FIELDS = ("episode", "epsilon", "ret", "dm_changes", "decisions", "violations", "settled", "plan_sweeps")
+
+#: TrainingResult.stop_rule values
+STOP_DECISIONS = "decision matrices unchanged"
+STOP_PLATEAU = "validation plateau"
+STOP_BUDGET = "episode budget"
 
 
 @dataclass(frozen=True)
@@ -113,6 +119,21 @@ class EpisodeStats:
         )
 
 
+#: what the trainer does after merging a round (TrainerSettings.planning)
+PLANNING_MODES = ("converge", "visited")
+
+
+@dataclass(frozen=True)
+class RoundUpdate:
+    """How a round's merge updates Q: the part of the settings that workers holding resident
+    tables replay (rlspaace.parallel), so it has a single definition."""
+
+    planning: str = "converge"
+    backup_sweeps: int = 1
+    plan_residual: float = 1e-4
+    plan_max_sweeps: int = 10_000
+
+
 @dataclass(frozen=True)
 class TrainerSettings:
     """Hyperparameters of the loop; stored with the run (asdict)."""
@@ -127,7 +148,13 @@ class TrainerSettings:
     min_episodes: int = 0  # never declare convergence before this many episodes
     change_tolerance: int = 0  # a round is "unchanged" if at most this many states changed
     round_episodes: int = 4  # episodes per round, all played on the round's start tables (schema default)
-    backup_sweeps: int = 1  # backups of the round's visited pairs after its merge (schema default)
+    backup_sweeps: int = 1  # planning "visited": backups of the round's visited pairs after its merge
+    planning: str = "converge"  # after a round: "converge" (plan on the model, rl.planning) or "visited"
+    plan_residual: float = 1e-4  # "converge": stop when no state value moves by more than this in a sweep
+    plan_max_sweeps: int = 10_000  # "converge": sweep cap per (agent, paradigm) and round
+    validation_every_episodes: int = 100  # validate the greedy policy at the first round boundary after every this many
+    validation_patience: int = 5  # converged when this many validations in a row did not improve the kept policy
+    validation_min_gain_pct: float = 0.1  # an improvement lowers the mean validation peak by more than this (points)
 
     def validate(self) -> None:
         bad = []
@@ -147,12 +174,27 @@ class TrainerSettings:
             bad.append("round_episodes >= 1")
         if self.backup_sweeps < 1:
             bad.append("backup_sweeps >= 1")
+        if self.planning not in PLANNING_MODES:
+            bad.append(f"planning in {PLANNING_MODES}")
+        if not self.plan_residual > 0:
+            bad.append("plan_residual > 0")
+        if self.plan_max_sweeps < 1:
+            bad.append("plan_max_sweeps >= 1")
+        if self.validation_every_episodes < 1:
+            bad.append("validation_every_episodes >= 1")
+        if self.validation_patience < 1:
+            bad.append("validation_patience >= 1")
+        if self.validation_min_gain_pct < 0:
+            bad.append("validation_min_gain_pct >= 0")
         if self.change_tolerance < 0:
             bad.append("change_tolerance >= 0")
         if self.decay_episodes is not None and self.decay_episodes < 1:
             bad.append("decay_episodes >= 1 or None")
         if bad:
             raise ValueError("invalid trainer settings, need: " + "; ".join(bad))
+
+    def round_update(self) -> RoundUpdate:
+        return RoundUpdate(self.planning, self.backup_sweeps, self.plan_residual, self.plan_max_sweeps)
 
     def epsilon(self, episode: int) -> float:
         """Exploration rate of episode `episode` (0-based): start at 0, end from decay on."""
@@ -165,13 +207,21 @@ class TrainerSettings:
 
 @dataclass
 class TrainingResult:
-    """Training curve (one entry per episode), convergence verdict, settings."""
+    """Training curve (one entry per episode), convergence verdict, settings.
+
+    `converged` is True only when a stop rule other than the budget ended the run and, with
+    validation, the kept policy is no worse than the baseline on every validation event."""
 
     curve: dict  # CURVE_FIELDS -> 1-D numpy array
     converged: bool
     episodes: int
     settings: dict
     decision_matrices: np.ndarray = field(repr=False)  # int64[G, 3, S] at the end
+    stop_rule: str = STOP_BUDGET
+    kept_tables: AgentTables | None = field(default=None, repr=False)  # the validated policy kept (None: no validation)
+    kept_episode: int = -1  # episodes played when the kept policy was validated
+    validations: list = field(default_factory=list)  # one dict per validation (TrainingState.validations)
+    floor_failures: list = field(default_factory=list)  # validation events where the kept policy is worse than baseline
 
 
 @dataclass
@@ -184,10 +234,52 @@ class TrainingState:
     dm_prev: np.ndarray  # int64[G, 3, S], decision matrices after the last round
     unchanged: int  # episodes since the decision matrices last changed (beyond the tolerance)
     converged: bool = False
+    stop_rule: str = ""  # set when a rule ended the run (STOP_*)
+    kept: AgentTables | None = None  # copy of the tables of the best validated policy
+    kept_episode: int = -1
+    kept_score: float = np.inf  # its mean validation peak, %
+    kept_failures: int = -1  # its validation events worse than the baseline (-1: none validated yet)
+    since_kept: int = 0  # validations since the kept policy last improved
+    validations: list = field(default_factory=list)  # {"episodes", "mean_peak_pct", "failures", "kept"}
 
     @classmethod
     def fresh(cls, tables: AgentTables) -> "TrainingState":
         return cls(0, {k: [] for k in CURVE_FIELDS}, tables.decision_matrices(), 0, False)
+
+    def validation_record(self) -> dict:
+        """The validation bookkeeping as JSON-able values (checkpoints; kept tables apart)."""
+        return {"stop_rule": self.stop_rule, "kept_episode": self.kept_episode,
+                "kept_score": None if not np.isfinite(self.kept_score) else float(self.kept_score),
+                "kept_failures": self.kept_failures, "since_kept": self.since_kept, "validations": self.validations}
+
+    def restore_validation(self, rec: dict, kept: AgentTables | None) -> None:
+        self.stop_rule = rec.get("stop_rule", "")
+        self.kept_episode = int(rec.get("kept_episode", -1))
+        score = rec.get("kept_score")
+        self.kept_score = np.inf if score is None else float(score)
+        self.kept_failures = int(rec.get("kept_failures", -1))
+        self.since_kept = int(rec.get("since_kept", 0))
+        self.validations = list(rec.get("validations", []))
+        self.kept = kept
+
+
+def validate_round(st: TrainingState, tables: AgentTables, validator: Callable, min_gain_pct: float) -> None:
+    """Score the greedy policy of `tables` on the validation events and keep a copy if it is
+    better than the kept one: fewer events worse than the baseline, or as many and a mean
+    peak lower by more than `min_gain_pct` points (ties keep the earlier policy)."""
+    peaks, ok = validator(tables)
+    peaks, ok = np.asarray(peaks, dtype=float), np.asarray(ok, dtype=bool)
+    failures = int(np.count_nonzero(~ok))
+    score = float(np.mean(peaks))
+    better = (st.kept_failures < 0 or failures < st.kept_failures
+              or (failures == st.kept_failures and score < st.kept_score - min_gain_pct))
+    if better:
+        st.kept = copy_tables(tables, st.kept)
+        st.kept_episode, st.kept_score, st.kept_failures, st.since_kept = st.next_episode, score, failures, 0
+    else:
+        st.since_kept += 1
+    st.validations.append({"episodes": st.next_episode, "mean_peak_pct": score, "failures": failures,
+                           "worst_peak_pct": float(np.max(peaks)), "kept": bool(better)})
 
 
 def episode_rng(seed: int, episode: int) -> np.random.Generator:
@@ -230,16 +322,21 @@ def backup_spec(par: np.ndarray, n_agents: int) -> tuple[np.ndarray, np.ndarray]
 
 
 def merge_round(tables: AgentTables, deltas: list, n_actions: np.ndarray, gamma: np.ndarray,
-                sweeps: int = 1) -> None:
-    """End of a round: add the episodes' `deltas` in episode order, then back up every pair
-    the round visited, `sweeps` times over (eq. 3, ascending (agent, paradigm, s, a) each
-    time). The one definition of a round's update: the driver and the workers holding
-    resident tables both call it."""
+                update: RoundUpdate = RoundUpdate()) -> np.ndarray | None:
+    """End of a round: add the episodes' `deltas` in episode order, then update Q: planning
+    "converge" solves eq. 3 on the whole model to `update.plan_residual` (rl.planning: every
+    known pair, deterministic order) and returns its per-(agent, paradigm) report; "visited"
+    backs up every pair the round visited, `update.backup_sweeps` times over (ascending
+    (agent, paradigm, s, a) each time). The one definition of a round's update: the driver
+    and the workers holding resident tables both call it."""
     for delta in deltas:
         merge_delta(tables, delta)
+    if update.planning == "converge":
+        return plan(tables, n_actions, gamma, update.plan_residual, update.plan_max_sweeps)
     pairs = unique_pairs([d.pair for d in deltas], tables.n_sa.shape)
-    for _ in range(sweeps):
+    for _ in range(update.backup_sweeps):
         backup_pairs(tables, pairs, n_actions, gamma)
+    return None
 
 
 def local_rounds(run_episode: Callable, sample_event: Callable, seed: int, max_decisions: int) -> Callable:
@@ -270,15 +367,23 @@ def train(
     map_round: Callable | None = None,
     state: TrainingState | None = None,
     after_round: Callable | None = None,
+    validator: Callable | None = None,
 ) -> TrainingResult:
-    """Algorithm 1 in rounds, until the decision matrices stop changing or the budget ends.
+    """Algorithm 1 in rounds, until a stop rule holds or the budget ends.
 
     Each round of `settings.round_episodes` episodes plays every episode on the tables of
     the round's start (`map_round(tables, [(episode, epsilon), ...])` returns
     [(EpisodeStats, EpisodeDelta)] in that order, however it spreads them), merges their
-    statistics in episode order, backs up every pair the round visited once (eq. 3, pairs
-    in ascending (agent, paradigm, s, a) order) and judges convergence. The result depends
-    on `seed` and the settings only, not on how the episodes were spread.
+    statistics in episode order and updates Q (merge_round: by default planning on the
+    whole model to a stated residual). The result depends on `seed` and the settings only,
+    not on how the episodes were spread.
+
+    With a `validator(tables) -> (peak % per event, no worse than baseline per event)` the
+    greedy policy is scored at the first round boundary after every
+    `validation_every_episodes` episodes, when a stop rule holds and at the end of the
+    budget; the best one is kept (validate_round) and returned as `kept_tables`. Stop rules,
+    first that holds: the decision matrices unchanged for `patience` episodes; no better
+    policy in `validation_patience` validations (both only from `min_episodes` on).
 
     `par` are the controller rows (gamma and action counts of each agent); `state` resumes
     from a checkpoint (`tables` then being its tables); `after_round(state, tables)` is
@@ -288,9 +393,11 @@ def train(
     settings.validate()
     map_round = map_round or local_rounds(run_episode, sample_event, seed, settings.max_decisions_per_episode)
     n_actions, gamma = backup_spec(par, tables.n_agents)
+    update = settings.round_update()
     st = state or TrainingState.fresh(tables)
+    every = settings.validation_every_episodes
 
-    while not st.converged and st.next_episode < settings.n_episodes:
+    while not st.stop_rule and st.next_episode < settings.n_episodes:
         first = st.next_episode
         jobs = [(ep, settings.epsilon(ep)) for ep in range(first, min(first + settings.round_episodes,
                                                                         settings.n_episodes))]
@@ -302,7 +409,8 @@ def train(
                     f"episode {ep}: controller error codes {stats.errors} (see rlspaace.slots ERR_*); "
                     "a pool overflow means max_decisions_per_episode is too small"
                 )
-        merge_round(tables, [d for _, d in outcomes], n_actions, gamma, settings.backup_sweeps)
+        report = merge_round(tables, [d for _, d in outcomes], n_actions, gamma, update)
+        sweeps = int(report[..., 0].max()) if report is not None and report.size else settings.backup_sweeps
 
         dm = tables.decision_matrices()
         changes = int(np.count_nonzero(dm != st.dm_prev))
@@ -310,20 +418,39 @@ def train(
         st.unchanged = st.unchanged + len(jobs) if changes <= settings.change_tolerance else 0
         for (ep, eps), (stats, _) in zip(jobs, outcomes):
             row = {"episode": ep, "epsilon": eps, "ret": stats.ret, "dm_changes": changes,
-                   "decisions": stats.decisions, "violations": stats.violations, "settled": stats.settled}
+                   "decisions": stats.decisions, "violations": stats.violations, "settled": stats.settled,
+                   "plan_sweeps": sweeps}
             for k in CURVE_FIELDS:
                 st.curve[k].append(row[k])
             if progress is not None:
                 progress(ep, settings.n_episodes, row)
         st.next_episode = jobs[-1][0] + 1
-        st.converged = st.unchanged >= settings.patience and st.next_episode >= settings.min_episodes
+        late = st.next_episode >= settings.min_episodes
+        dm_rule = st.unchanged >= settings.patience and late
+        if validator is not None and (dm_rule or st.next_episode // every > first // every
+                                      or st.next_episode >= settings.n_episodes):
+            validate_round(st, tables, validator, settings.validation_min_gain_pct)
+        if dm_rule:
+            st.stop_rule = STOP_DECISIONS
+        elif validator is not None and st.since_kept >= settings.validation_patience and late:
+            st.stop_rule = STOP_PLATEAU
+        st.converged = bool(st.stop_rule) and (validator is None or st.kept_failures == 0)
         if after_round is not None:
             after_round(st, tables)
 
+    failures = []
+    if validator is not None and st.kept_failures > 0:
+        peaks, ok = validator(st.kept)
+        failures = [name for name, good in zip(validator.names, ok) if not good]
     return TrainingResult(
         curve={k: np.asarray(v) for k, v in st.curve.items()},
         converged=st.converged,
         episodes=len(st.curve["episode"]),
         settings=asdict(settings),
         decision_matrices=st.dm_prev,
+        stop_rule=st.stop_rule or STOP_BUDGET,
+        kept_tables=st.kept,
+        kept_episode=st.kept_episode,
+        validations=list(st.validations),
+        floor_failures=failures,
     )

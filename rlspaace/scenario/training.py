@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field, StrictInt, model_validator
 
 from rlspaace.scenario.base import Model, nested_error
@@ -44,6 +46,44 @@ class TrainingSpec(Model):
         description="eq. 3 backups of every pair a round visited, repeated this many times in ascending order after "
                     "the round's statistics are merged (more carry values further along the visited states per "
                     "round; with rounds of 16, 5 sweeps kept Case 5 at 4-5 % where 1 gave 8-42 %, docs/scaling.md)",
+    )
+    planning: Literal["converge", "visited"] = Field(
+        "converge",
+        description="Q update after each round's merge: 'converge' solves eq. 3 on the whole learned model (every "
+                    "known pair, Gauss-Seidel sweeps in state order) until no state value moves by more than "
+                    "plan_residual, so the tables do not depend on how many episodes a round held; 'visited' backs "
+                    "up only the round's visited pairs, backup_sweeps times (the trainer before issue 18)",
+    )
+    plan_residual: float = Field(
+        1e-4, gt=0, le=1.0,
+        description="planning 'converge': stop sweeping when no state value changed by more than this (reward "
+                    "units); every pair's Bellman residual is then at most gamma times it",
+    )
+    plan_max_sweeps: StrictInt = Field(
+        10_000, ge=1, le=10_000_000,
+        description="planning 'converge': sweep cap per agent, paradigm and round (the training curve's "
+                    "plan_sweeps shows how many ran)",
+    )
+    validation_events: StrictInt = Field(
+        8, ge=0, le=10_000,
+        description="events of the fixed validation set (drawn from the training distribution with generator "
+                    "seed + 3000017, never the evaluation events) on which the greedy policy is scored during "
+                    "training; the best policy is kept, and a kept policy worse than the baseline on any of them "
+                    "is reported by name and never called converged. 0: no validation, the last tables are kept",
+    )
+    validation_every_episodes: StrictInt = Field(
+        100, ge=1, le=10_000_000,
+        description="validate at the first round boundary after every this many episodes (and when a stop rule "
+                    "holds or the budget ends)",
+    )
+    validation_patience: StrictInt = Field(
+        5, ge=1, le=100_000,
+        description="stop rule 'validation plateau': this many validations in a row without a better policy",
+    )
+    validation_min_gain_pct: float = Field(
+        0.1, ge=0, le=100.0,
+        description="a policy is better when it beats the baseline on more validation events, or on as many "
+                    "and lowers the mean validation peak by more than this many points",
     )
     checkpoint_every_episodes: StrictInt = Field(
         200, ge=1,

@@ -126,5 +126,8 @@ def trainer_settings(s: Scenario, max_episodes: int | None = None) -> TrainerSet
         n_episodes=max_episodes or tr.max_episodes, max_decisions_per_episode=n_dec + 16,
         epsilon_start=rl.epsilon_start, epsilon_end=rl.epsilon_end, decay_episodes=rl.epsilon_decay_episodes,
         patience=tr.patience_episodes, change_tolerance=tr.convergence_tolerance_states,
-        round_episodes=tr.round_episodes, backup_sweeps=tr.backup_sweeps,
+        round_episodes=tr.round_episodes, backup_sweeps=tr.backup_sweeps, planning=tr.planning,
+        plan_residual=tr.plan_residual, plan_max_sweeps=tr.plan_max_sweeps,
+        validation_every_episodes=tr.validation_every_episodes, validation_patience=tr.validation_patience,
+        validation_min_gain_pct=tr.validation_min_gain_pct,
     )

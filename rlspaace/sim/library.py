@@ -16,7 +16,7 @@ from rlspaace.rl.trainer import train as rtdp_train
 from rlspaace.scenario.schema import Scenario
 from rlspaace.sim import table_fit
 from rlspaace.sim.build import controller_rows, new_tables, trainer_settings
-from rlspaace.sim.runner import Runner, TrainingEpisodes
+from rlspaace.sim.runner import Runner, TrainingEpisodes, Validation
 
 
 def run_scenario(s: Scenario, controller: str, tables: AgentTables | None = None,
@@ -47,6 +47,8 @@ def train_tables(s: Scenario, *, max_episodes: int | None = None, progress=None,
                  tables: AgentTables | None = None, state=None, after_round=None,
                  settings: TrainerSettings | None = None):
     """Algorithm 1 on the scenario's training distribution: (tables, TrainingResult, settings).
+    The tables are the kept (best validated) policy's when the scenario validates
+    (`training.validation_events` > 0), else the last round's.
 
     `map_round` spreads each round's episodes (rlspaace.workflows.parallel; default: this process);
     `tables` and `state` resume a checkpoint; `after_round(state, tables)` runs after each
@@ -60,9 +62,10 @@ def train_tables(s: Scenario, *, max_episodes: int | None = None, progress=None,
         if progress is not None:
             progress({"episode": episode + 1, "of": n_episodes, **{k: row[k] for k in row if k != "episode"}})
 
+    validator = Validation(episodes, s.seed, s.training.validation_events) if s.training.validation_events else None
     result = rtdp_train(tables, episodes.run_episode, episodes.sample, s.seed, settings, report, par=episodes.rows,
-                        map_round=map_round, state=state, after_round=after_round)
-    return tables, result, settings
+                        map_round=map_round, state=state, after_round=after_round, validator=validator)
+    return (tables if result.kept_tables is None else result.kept_tables), result, settings
 
 
 def load_tables(s: Scenario, results_dir: Path, *, allow_stale: bool = False, warn=None) -> AgentTables:

@@ -137,3 +137,46 @@ class TrainingEpisodes(Runner):
         for r in out:
             r["peak"] = comparable_peak(r)
         return out
+
+
+#: generator of the validation events: training seed + this (the summary's and
+#: `evaluate --random`'s offsets are rlspaace.robustness's; training uses the seed itself)
+VALIDATION_SEED_OFFSET = 3_000_017
+
+
+class Validation:
+    """The fixed validation set of a training run (rlspaace.rl.trainer's `validator`): `n`
+    runs of the training distribution drawn with generator seed + VALIDATION_SEED_OFFSET,
+    and each event's baseline peak and settling, the safety floor.
+
+    Called with tables: (comparable peak % per event row, whether that row is no worse than
+    the baseline: peak and S_e at most the baseline's, and a set point step reaches its
+    target at least once, so a policy that parks the response short of it never passes)."""
+
+    def __init__(self, episodes: TrainingEpisodes, seed: int, n: int):
+        self.episodes = episodes
+        rng = np.random.default_rng(int(seed) + VALIDATION_SEED_OFFSET)
+        self.runs = [episodes.sample(rng) for _ in range(int(n))]
+        base = controller_rows(episodes.s, "baseline")
+        rows = [(k, r) for k, run in enumerate(self.runs) for r in episodes.event_metrics(run, None, base)]
+        self.floor_peak = np.array([r["peak"] for _, r in rows])
+        self.floor_s_e = np.array([r["s_e"] for _, r in rows])
+        self.names = [f"validation event {k} ({_run_text(self.runs[k])}; {r['inverter']} {r['event']}: baseline "
+                      f"peak {r['peak']:.1f} %, S_e {r['s_e']:.3g})" for k, r in rows]
+
+    def __call__(self, tables) -> tuple[np.ndarray, np.ndarray]:
+        rows = [r for run in self.runs for r in self.episodes.event_metrics(run, tables, self.episodes.rows)]
+        peak = np.array([r["peak"] for r in rows])
+        s_e = np.array([r["s_e"] for r in rows])
+        reached = np.array([r["paradigm"] == "disturbance" or np.isfinite(r["t_cross_s"]) for r in rows])
+        ok = (peak <= self.floor_peak) & (s_e <= self.floor_s_e) & reached
+        return peak, ok
+
+
+def _run_text(run: Run) -> str:
+    """A sampled run in a few words: its distribution and its events' parameters."""
+    evs = "; ".join(", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                              for k, v in ev.model_dump(mode="json").items() if v is not None and k != "label")
+                    for ev in run.events)
+    init = ", ".join(f"{k}={v:.4g}" for k, v in dict(run.initial_pu).items())
+    return f"{run.label}" + (f", initial {init}" if init else "") + (f": {evs}" if evs else "")

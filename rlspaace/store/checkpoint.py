@@ -35,6 +35,7 @@ class Checkpoint:
     unchanged_episodes: int
     converged: bool
     resume_key: dict
+    extra: dict = None  # the /checkpoint attributes beyond the required ones (text values as str)
 
 
 def read_checkpoint(path: str | Path) -> Checkpoint:
@@ -56,4 +57,4 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
         raise ResultFileError(p, f"training curve length differs from next_episode {n}")
     return Checkpoint(tables=read_tables(p), curve=curve, next_episode=n,
                       unchanged_episodes=int(a["unchanged_episodes"]), converged=bool(int(a["converged"])),
-                      resume_key=key)
+                      resume_key=key, extra={k: attr(v) for k, v in a.items() if k not in _KEYS})

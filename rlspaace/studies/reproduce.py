@@ -108,7 +108,8 @@ def run_case(scenarios_dir: Path, results_dir: Path, case: str, progress, max_ep
         out = W.train(s, results_dir=results_dir, max_episodes=max_episodes)
         tables = api.load_tables(s, results_dir)
         prov = store.read_provenance(out)
-        train_info = (f"{prov.get('episodes')} episodes, converged {bool(prov.get('converged'))}; "
+        train_info = (f"{prov.get('episodes')} episodes, converged {bool(prov.get('converged'))} (stopped by: "
+                      f"{prov.get('stop_rule', 'episode budget')}); "
                       + _decision_matrix_drift(out))
     tuned = None
     if s.controllers.spaace is not None and case != "case1b":

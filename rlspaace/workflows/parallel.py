@@ -69,8 +69,10 @@ class ResidentTables:
 
     def __init__(self, s, seed: int, max_decisions: int):
         self.s, self.seed, self.max_decisions = s, int(seed), int(max_decisions)
-        # the trainer's backup_sweeps comes from the same field (rlspaace.sim.build.trainer_settings)
-        self.sweeps = int(s.training.backup_sweeps)
+        # the trainer's round update from the same fields (rlspaace.sim.build.trainer_settings)
+        from rlspaace.sim.build import trainer_settings
+
+        self.update = trainer_settings(s).round_update()
         self.tables = None
         self.scratch = None
 
@@ -88,7 +90,7 @@ class ResidentTables:
             if self.tables is None:
                 raise RuntimeError("resident tables: a round update arrived before the tables")
             n_actions, gamma = backup_spec(ep.rows, self.tables.n_agents)
-            merge_round(self.tables, deltas, n_actions, gamma, self.sweeps)
+            merge_round(self.tables, deltas, n_actions, gamma, self.update)
         got = digest(self.tables)
         if got != tuple(expect):
             raise RuntimeError(f"resident tables differ from the driver's: {got} against {tuple(expect)}")

@@ -30,7 +30,7 @@ from rlspaace.workflows import parallel, preflight
 from rlspaace.store import provenance
 from rlspaace.sim import table_fit
 from rlspaace.errors import ClusterError, Interrupted, UserError
-from rlspaace.rl.trainer import TrainingState
+from rlspaace.rl.trainer import STOP_BUDGET, TrainingState
 
 
 class StopRequest:
@@ -63,16 +63,31 @@ def resume_key(s, settings) -> dict:
     return {"scenario": parallel.scenario_key(s), "seed": int(s.seed), "trainer": asdict(settings)}
 
 
-def _hyper(s, settings, state: TrainingState) -> dict:
+def _hyper(s, settings, state: TrainingState, floor_failures=()) -> dict:
     return {"trainer": json.dumps(asdict(settings)), "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
-            "converged": int(state.converged), "episodes": len(state.curve["episode"])}
+            "converged": int(state.converged), "episodes": len(state.curve["episode"]),
+            **validation_attrs(state.stop_rule, state.kept_episode, state.validations, floor_failures)}
 
 
-def _write(path: Path, s, settings, tables, state: TrainingState, t0: float, command: str, checkpoint=None):
+def validation_attrs(stop_rule: str, kept_episode: int, validations: list, floor_failures=()) -> dict:
+    """What a training file records about how the run ended and which policy it kept."""
+    return {"stop_rule": stop_rule or STOP_BUDGET, "kept_episode": int(kept_episode),
+            "validation": json.dumps(validations), "floor_failures": json.dumps(list(floor_failures))}
+
+
+def kept_file(ckpt: Path) -> Path:
+    """The kept (best validated) tables beside a checkpoint: a training file of its own."""
+    return ckpt.with_name(ckpt.stem + ".kept.h5")
+
+
+def _write(path: Path, s, settings, tables, state: TrainingState, t0: float, command: str, checkpoint=None,
+           floor_failures=()):
     prov = provenance.from_scenario(s, command=command, wall_time_start_s=t0,
-                                    extra={"episodes": len(state.curve["episode"]), "converged": int(state.converged)})
+                                    extra={"episodes": len(state.curve["episode"]), "converged": int(state.converged),
+                                           "stop_rule": state.stop_rule or STOP_BUDGET})
     tables.check_size()
-    store.write_training(path, provenance=prov, hyperparameters=_hyper(s, settings, state), tables=tables,
+    store.write_training(path, provenance=prov, hyperparameters=_hyper(s, settings, state, floor_failures),
+                         tables=tables,
                          agents=table_fit.scenario_agent_metas(s), curve=state.curve, checkpoint=checkpoint)
 
 
@@ -99,13 +114,30 @@ def train(s, *, results_dir: Path, max_episodes: int | None = None, progress=Non
             tables = cp.tables
             state = TrainingState(cp.next_episode, cp.curve, tables.decision_matrices(), cp.unchanged_episodes,
                                   cp.converged)
+            rec = json.loads((cp.extra or {}).get("validation_state", "{}"))
+            kept = None
+            if rec.get("kept_episode", -1) >= 0:
+                kf = kept_file(ckpt)
+                if not kf.exists() or int(store.read_provenance(kf).get("kept_episode", -2)) != rec["kept_episode"]:
+                    raise UserError(f"{ckpt}: its kept tables {kf} are missing or of another episode; train again "
+                                    "without --resume")
+                kept = store.read_tables(kf)
+            state.restore_validation(rec, kept)
         stop = StopRequest()
         written = {"episode": state.next_episode if state else 0}
 
         def checkpoint(st: TrainingState, tab) -> None:
+            if st.kept is not None and written.get("kept") != st.kept_episode:
+                # the kept tables first: a checkpoint never names kept tables that are not on disk
+                kprov = provenance.from_scenario(s, command=f"{command} (kept tables)", wall_time_start_s=t0,
+                                                 extra={"kept_episode": int(st.kept_episode)})
+                store.write_training(kept_file(ckpt), provenance=kprov, hyperparameters=_hyper(s, settings, st),
+                                     tables=st.kept, agents=table_fit.scenario_agent_metas(s), curve=st.curve)
+                written["kept"] = st.kept_episode
             _write(ckpt, s, settings, tab, st, t0, f"{command} (checkpoint)",
                    checkpoint={"next_episode": st.next_episode, "unchanged_episodes": st.unchanged,
-                               "converged": int(st.converged), "resume_key": json.dumps(key)})
+                               "converged": int(st.converged), "resume_key": json.dumps(key),
+                               "validation_state": json.dumps(st.validation_record())})
             written["episode"] = st.next_episode
 
         def after_round(st: TrainingState, tab) -> None:
@@ -136,11 +168,14 @@ def train(s, *, results_dir: Path, max_episodes: int | None = None, progress=Non
                                f"`rlspaace train {s.source_path or s.name} --resume` to continue (same seed, same "
                                "result)") from None
         final = TrainingState(result.episodes, {k: list(v) for k, v in result.curve.items()},
-                              result.decision_matrices, 0, result.converged)
+                              result.decision_matrices, 0, result.converged, stop_rule=result.stop_rule,
+                              kept_episode=result.kept_episode, validations=result.validations,
+                              kept=result.kept_tables)
         if written["episode"] != final.next_episode:
             checkpoint(final, tables)  # the tables survive a failing final write
-        _write(out, s, settings, tables, final, t0, command)
+        _write(out, s, settings, tables, final, t0, command, floor_failures=result.floor_failures)
         ckpt.unlink(missing_ok=True)
+        kept_file(ckpt).unlink(missing_ok=True)
         if s.source_path:
             store.write_last_scenario(results_dir, scenario_path=s.source_path, scenario_name=s.name,
                                       scenario_sha256=s.source_sha256, results_file=out)

@@ -107,7 +107,8 @@ def test_no_convergence_within_budget_and_errors_raise():
         return EpisodeStats.from_state(L.new_state())
 
     res = train(tables, changing, lambda rng: None, 0,
-                TrainerSettings(n_episodes=12, patience=3, max_decisions_per_episode=1, round_episodes=1),
+                TrainerSettings(n_episodes=12, patience=3, max_decisions_per_episode=1, round_episodes=1,
+                                planning="visited"),  # no RL rows: nothing to plan, the backups do it
                 par=np.zeros((1, L.N_PAR)))
     assert not res.converged and res.episodes == 12
 

@@ -195,13 +195,16 @@ def test_a_seed_task_lost_with_its_worker_is_a_cluster_error_naming_the_finished
         robustness.train_seeds(scenario, [7, 8], results_dir=tmp_path, client=Client())
 
 
-def test_backup_sweeps_change_the_tables_and_stay_exact_on_workers(client, scenario, reference):
-    """backup_sweeps > 1 is replayed by the workers' resident tables: same bits with 2
-    workers as in one process, and other tables than one sweep."""
+@pytest.mark.parametrize("update", [{"planning": "visited", "backup_sweeps": 3}, {"plan_residual": 1e-2}],
+                         ids=["visited-3-sweeps", "coarser-residual"])
+def test_round_update_settings_change_the_tables_and_stay_exact_on_workers(client, scenario, reference, update):
+    """The round's Q update (planning mode, backup_sweeps, plan_residual) is replayed by the
+    workers' resident tables: same bits with 2 workers as in one process, and other tables
+    than the default's."""
     tables, _, _ = reference
-    swept = scenario.model_copy(update={"training": scenario.training.model_copy(update={"backup_sweeps": 3})})
+    swept = scenario.model_copy(update={"training": scenario.training.model_copy(update=update)})
     local, _, settings = api.train_tables(swept, max_episodes=N_EPISODES)
-    assert settings.backup_sweeps == 3 and not arrays_equal(local, tables)
+    assert all(getattr(settings, k) == v for k, v in update.items()) and not arrays_equal(local, tables)
     mr = parallel.DaskRounds(client, swept, swept.seed, settings.max_decisions_per_episode)
     mr.n_workers = 2
     got, _, _ = api.train_tables(swept, max_episodes=N_EPISODES, map_round=mr)
