@@ -140,7 +140,7 @@ def _decrease_row(seed, undershoot_pu, late_pu=0.0):
     """Metric row of a 1.0 -> 0.2 pu decrease at 100 us sampling that falls through the settle
     band to 0.2 - undershoot_pu within 4 ms, recovers within 2 ms, stays 3 ms in the band and
     then (late_pu > 0) leaves it again by late_pu."""
-    from rlspaace.metrics import event_metrics
+    from rlspaace.analysis.metrics import event_metrics
 
     t = np.arange(0.0, 0.03, 1e-4)
     x_sp = np.where(t >= 0.01 - 1e-12, 0.2, 1.0)
