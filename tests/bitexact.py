@@ -5,8 +5,9 @@ tests/data/bitexact_case1.json; tests/test_bitexact.py recomputes it and compare
 file was written by the code before the layering restructure (issue 9), so a match means
 the restructure changed no bit of any result. The training entries (tables, curve_ret and
 the rl-spaace trace) were rewritten when training moved to exact rounds (issue 11: episode
-streams keyed by episode index, statistics merged per round); baseline and spaace entries
-are still the pre-restructure ones.
+streams keyed by episode index, statistics merged per round) and again when the rounds
+started planning on the learned model (issue 18, training.planning "converge"; 2026-12-18,
+under PINNED_ENV); baseline and spaace entries are still the pre-restructure ones.
 
 Bits depend on the machine through OpenBLAS, which picks its kernels by CPU at run time
 (the steady-state solve and the element inverses go through LAPACK): on 2026-12-17 an AMD
