@@ -31,12 +31,11 @@ class TrainingSpec(Model):
         description="an episode counts as unchanged when at most this many states changed their greedy action "
                     "(0: the strict reading; with epsilon > 0 exploration keeps adding states)",
     )
-    # 4, not 16: every episode of a round learns from the round's start tables, and with 16
-    # Case 5's grid-forming agent (1000 decisions an episode) fell from 4-5 % to 25 % peak
-    # (seeds 8-42 %); rounds of 1 and 4 both gave 5-6 % and Case 1 10-12 % (measured with
-    # seeds 5 and 1). Larger rounds spread over more workers; choose them per study.
+    # 64 (issue 18): with planning on the learned model and the kept validated policy, rounds of
+    # 4, 16 and 64 learn alike (docs/results.md), and 64 is what two workers gain from
+    # (docs/scaling.md); before planning, rounds of 16 broke Case 5 and 64 broke Case 1 seeds.
     round_episodes: StrictInt = Field(
-        4, ge=1, le=100_000,
+        64, ge=1, le=100_000,
         description="episodes per training round: a round's episodes all start from the tables of the round's "
                     "start, their statistics are merged and Q is backed up before the next round (the unit of "
                     "parallel training: up to this many workers help; the result does not depend on their number)",

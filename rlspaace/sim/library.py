@@ -45,7 +45,7 @@ def with_seed(s: Scenario, seed: int) -> Scenario:
 
 def train_tables(s: Scenario, *, max_episodes: int | None = None, progress=None, map_round=None,
                  tables: AgentTables | None = None, state=None, after_round=None,
-                 settings: TrainerSettings | None = None):
+                 settings: TrainerSettings | None = None, map_validation=None):
     """Algorithm 1 on the scenario's training distribution: (tables, TrainingResult, settings).
     The tables are the kept (best validated) policy's when the scenario validates
     (`training.validation_events` > 0), else the last round's.
@@ -53,7 +53,8 @@ def train_tables(s: Scenario, *, max_episodes: int | None = None, progress=None,
     `map_round` spreads each round's episodes (rlspaace.workflows.parallel; default: this process);
     `tables` and `state` resume a checkpoint; `after_round(state, tables)` runs after each
     round (rlspaace.rl.trainer.train); `settings` are rlspaace.sim.build.trainer_settings(s,
-    max_episodes) unless the caller computed them already."""
+    max_episodes) unless the caller computed them already; `map_validation(tables)` gives the
+    validation runs' metric rows (Validation.map_runs; default: this process)."""
     episodes = TrainingEpisodes(s)
     tables = new_tables(s) if tables is None else tables
     settings = trainer_settings(s, max_episodes) if settings is None else settings
@@ -62,7 +63,8 @@ def train_tables(s: Scenario, *, max_episodes: int | None = None, progress=None,
         if progress is not None:
             progress({"episode": episode + 1, "of": n_episodes, **{k: row[k] for k in row if k != "episode"}})
 
-    validator = Validation(episodes, s.seed, s.training.validation_events) if s.training.validation_events else None
+    validator = (Validation(episodes, s.seed, s.training.validation_events, map_validation)
+                 if s.training.validation_events else None)
     result = rtdp_train(tables, episodes.run_episode, episodes.sample, s.seed, settings, report, par=episodes.rows,
                         map_round=map_round, state=state, after_round=after_round, validator=validator)
     return (tables if result.kept_tables is None else result.kept_tables), result, settings

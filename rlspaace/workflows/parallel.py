@@ -35,6 +35,7 @@ from rlspaace.rl.trainer import backup_spec, merge_round, play_episode
 
 #: worker side: scenario digest -> TrainingEpisodes (built once per worker, not per task)
 _EPISODES: dict = {}
+_RUNS: dict = {}  # this worker's validation runs, by ("validation", seed, n)
 #: dask config of the local cluster (set the same on the workers of a remote one)
 PROFILER_OFF = {"distributed.worker.profile.enabled": False}
 
@@ -161,6 +162,39 @@ class DaskRounds:
         update_next = pack_deltas([d for _, d in out])
         self._last = (tables, expect[1] + sum(d.decisions for _, d in out), update_next)
         return out
+
+
+def validation_rows(s, seed: int, n: int, k: int, tables) -> list[dict]:
+    """Worker task: the metric rows of validation run `k` of `n` (training seed `seed`) with
+    the greedy policy of `tables` (rlspaace.sim.runner.Validation)."""
+    from rlspaace.sim.runner import validation_runs
+
+    ep = training_episodes(s)
+    key = ("validation", scenario_key(s), int(seed), int(n))
+    if key not in _RUNS:
+        _RUNS.clear()
+        _RUNS[key] = validation_runs(ep, seed, n)
+    # a copy: arrays unpickled by Dask may be unaligned views (see ResidentTables.play)
+    return ep.event_metrics(_RUNS[key][k], copy_tables(tables), ep.rows)
+
+
+class DaskValidation:
+    """Validation.map_runs on a cluster: the tables sent once to every worker, one task per
+    run. The rows are those of one process (the same deterministic runs)."""
+
+    def __init__(self, client, s, seed: int, n: int):
+        self.client, self.s, self.seed, self.n = client, s, int(seed), int(n)
+
+    def __call__(self, tables) -> list[list[dict]]:
+        try:
+            ref = self.client.scatter(tables, broadcast=True)
+            futures = [self.client.submit(validation_rows, self.s, self.seed, self.n, k, ref, pure=False)
+                       for k in range(self.n)]
+            return [f.result() for f in futures]
+        except Exception as exc:
+            if not lost_cluster(exc):
+                raise
+            raise ClusterError(f"the Dask cluster failed during a validation ({type(exc).__name__}: {exc})") from exc
 
 
 #: episodes per worker and round below which parallel training is not expected to gain

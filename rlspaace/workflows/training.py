@@ -157,9 +157,13 @@ def train(s, *, results_dir: Path, max_episodes: int | None = None, progress=Non
 
         try:
             with stop.installed(), _map_round(s, settings, workers, scheduler, client) as map_round:
+                # validation runs go to the same workers as the episodes (one task per run)
+                map_validation = (parallel.DaskValidation(map_round.client, s, s.seed, s.training.validation_events)
+                                  if map_round is not None and s.training.validation_events else None)
                 tables, result, _ = api.train_tables(s, max_episodes=max_episodes, progress=progress,
                                                      map_round=map_round, tables=tables, state=state,
-                                                     after_round=after_round_kept, settings=settings)
+                                                     after_round=after_round_kept, settings=settings,
+                                                     map_validation=map_validation)
         except ClusterError as exc:
             if not last:
                 raise ClusterError(f"{exc}; no round had finished, nothing to keep") from None

@@ -368,3 +368,18 @@ def test_train_refuses_a_folder_locked_by_another_process(tmp_path, scenario):
     finally:
         holder.kill()
         holder.wait(timeout=30)
+
+
+def test_validation_on_the_workers_keeps_the_same_policy(client, scenario):
+    """The kept policy and every validation score are the same whether the validation runs
+    are played in this process or as tasks on the workers (parallel.DaskValidation)."""
+    often = scenario.model_copy(update={"training": scenario.training.model_copy(
+        update={"validation_every_episodes": 8, "validation_events": 3})})
+    local, res_local, settings = api.train_tables(often, max_episodes=N_EPISODES)
+    assert len(res_local.validations) == 3
+    mr = parallel.DaskRounds(client, often, often.seed, settings.max_decisions_per_episode)
+    mr.n_workers = 2
+    got, res, _ = api.train_tables(often, max_episodes=N_EPISODES, map_round=mr,
+                                   map_validation=parallel.DaskValidation(client, often, often.seed, 3))
+    assert arrays_equal(got, local) and res.validations == res_local.validations
+    assert res.kept_episode == res_local.kept_episode >= 8
