@@ -147,7 +147,7 @@ class TrainerSettings:
     patience: int = 50  # converged when the decision matrices are unchanged this many episodes (whole rounds)
     min_episodes: int = 0  # never declare convergence before this many episodes
     change_tolerance: int = 0  # a round is "unchanged" if at most this many states changed
-    round_episodes: int = 64  # episodes per round, all played on the round's start tables (schema default)
+    round_episodes: int = 16  # episodes per round, all played on the round's start tables (schema default)
     backup_sweeps: int = 1  # planning "visited": backups of the round's visited pairs after its merge
     planning: str = "converge"  # after a round: "converge" (plan on the model, rl.planning) or "visited"
     plan_residual: float = 1e-4  # "converge": stop when no state value moves by more than this in a sweep

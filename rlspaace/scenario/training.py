@@ -31,11 +31,12 @@ class TrainingSpec(Model):
         description="an episode counts as unchanged when at most this many states changed their greedy action "
                     "(0: the strict reading; with epsilon > 0 exploration keeps adding states)",
     )
-    # 64 (issue 18): with planning on the learned model and the kept validated policy, rounds of
-    # 4, 16 and 64 learn alike (docs/results.md), and 64 is what two workers gain from
-    # (docs/scaling.md); before planning, rounds of 16 broke Case 5 and 64 broke Case 1 seeds.
+    # 16 (issue 18): with planning on the learned model and the kept validated policy, rounds of
+    # 16 and 64 no longer break Case 5 or Case 1 seeds; 16 gave the tightest Case 1 decrease
+    # (seeds 101-105: 21.4-23.2 %, against 17-38 % at 64), and two workers gain from it
+    # (docs/results.md, docs/scaling.md).
     round_episodes: StrictInt = Field(
-        64, ge=1, le=100_000,
+        16, ge=1, le=100_000,
         description="episodes per training round: a round's episodes all start from the tables of the round's "
                     "start, their statistics are merged and Q is backed up before the next round (the unit of "
                     "parallel training: up to this many workers help; the result does not depend on their number)",
@@ -83,6 +84,13 @@ class TrainingSpec(Model):
         0.1, ge=0, le=100.0,
         description="a policy is better when it beats the baseline on more validation events, or on as many "
                     "and lowers the mean validation peak by more than this many points",
+    )
+    validation_s_e_ratio: float = Field(
+        2.0, gt=0, le=1000.0,
+        description="safety floor: a validation event counts as worse than the baseline when its peak exceeds the "
+                    "baseline's, its S_e exceeds this multiple of the baseline's, or a set point step never reaches "
+                    "its target (1.0 would refuse every Case 3 policy: they lower the peak at 1.2-1.5x the S_e; a "
+                    "Case 5 policy kept without this bound had 3x)",
     )
     checkpoint_every_episodes: StrictInt = Field(
         200, ge=1,

@@ -63,8 +63,8 @@ def train_tables(s: Scenario, *, max_episodes: int | None = None, progress=None,
         if progress is not None:
             progress({"episode": episode + 1, "of": n_episodes, **{k: row[k] for k in row if k != "episode"}})
 
-    validator = (Validation(episodes, s.seed, s.training.validation_events, map_validation)
-                 if s.training.validation_events else None)
+    validator = (Validation(episodes, s.seed, s.training.validation_events, map_validation,
+                            s.training.validation_s_e_ratio) if s.training.validation_events else None)
     result = rtdp_train(tables, episodes.run_episode, episodes.sample, s.seed, settings, report, par=episodes.rows,
                         map_round=map_round, state=state, after_round=after_round, validator=validator)
     return (tables if result.kept_tables is None else result.kept_tables), result, settings

@@ -151,12 +151,14 @@ class Validation:
     and each event's baseline peak and settling, the safety floor.
 
     Called with tables: (comparable peak % per event row, whether that row is no worse than
-    the baseline: a peak at most the baseline's, and for a set point step the target reached
-    at least once, so a policy that parks the response short of it never passes). S_e is
-    not part of the floor: in Case 3 every policy learned lowers the peak at a higher S_e
-    than the baseline's on the training distribution (docs/results.md)."""
+    the baseline: a peak at most the baseline's, S_e at most `s_e_ratio` times the
+    baseline's, and for a set point step the target reached at least once, so a policy that
+    parks the response short of it never passes). The S_e bound is loose on purpose: in
+    Case 3 every policy learned lowers the peak at 1.2-1.5x the baseline's S_e on the
+    training distribution (docs/results.md)."""
 
-    def __init__(self, episodes: TrainingEpisodes, seed: int, n: int, map_runs: Callable | None = None):
+    def __init__(self, episodes: TrainingEpisodes, seed: int, n: int, map_runs: Callable | None = None,
+                 s_e_ratio: float = 2.0):
         self.episodes = episodes
         self.runs = validation_runs(episodes, seed, n)
         # map_runs(tables) -> the metric rows of every run, in run order (None: in this
@@ -165,6 +167,7 @@ class Validation:
         base = controller_rows(episodes.s, "baseline")
         rows = [(k, r) for k, run in enumerate(self.runs) for r in episodes.event_metrics(run, None, base)]
         self.floor_peak = np.array([r["peak"] for _, r in rows])
+        self.floor_s_e = s_e_ratio * np.array([r["s_e"] for _, r in rows])
         self.names = [f"validation event {k} ({_run_text(self.runs[k])}; {r['inverter']} {r['event']}: baseline "
                       f"peak {r['peak']:.1f} %)" for k, r in rows]
 
@@ -177,8 +180,9 @@ class Validation:
     def __call__(self, tables) -> tuple[np.ndarray, np.ndarray]:
         rows = [r for per_run in self.rows(tables) for r in per_run]
         peak = np.array([r["peak"] for r in rows])
+        s_e = np.array([r["s_e"] for r in rows])
         reached = np.array([r["paradigm"] == "disturbance" or np.isfinite(r["t_cross_s"]) for r in rows])
-        ok = (peak <= self.floor_peak) & reached
+        ok = (peak <= self.floor_peak) & (s_e <= self.floor_s_e) & reached
         return peak, ok
 
 

@@ -343,12 +343,10 @@ def run_all(n_steps: int = 20000, pairs: int = 5) -> list[dict]:
     rows.append(training_rate())
     rows.append(env_rate())
     rows.append(batch_env_rate())
-    rows.append(parallel_training(ceiling=False))  # the scenario's rounds (4)
-    # larger rounds: what a study on 2+ workers would choose (Case 1 learns as well with
-    # them, docs/scaling.md); the ceiling once, with the largest
-    rows.append(parallel_training(round_episodes=16, ceiling=False))
-    rows.append(parallel_training(round_episodes=16, backup_sweeps=5, ceiling=False))  # docs/scaling.md
-    rows.append(parallel_training(round_episodes=64))
+    # the scenario's rounds (16 since issue 18, with the ceiling), then the other sizes
+    rows.append(parallel_training())
+    rows.append(parallel_training(round_episodes=64, ceiling=False))
+    rows.append(parallel_training(round_episodes=4, ceiling=False))
     return rows
 
 
@@ -430,7 +428,7 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
     ep = TrainingEpisodes(s)
     local = local_rounds(ep.run_episode, ep.sample, s.seed, settings.max_decisions_per_episode)
 
-    def timed(map_round):
+    def timed(map_round, map_validation=None):
         spent = {"rounds": 0, "play_s": 0.0}
 
         def wrapped(tables, jobs):
@@ -441,7 +439,8 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
             return res
 
         t = _time.perf_counter()
-        tables, result, _ = api.train_tables(s, max_episodes=n_episodes, map_round=wrapped)
+        tables, result, _ = api.train_tables(s, max_episodes=n_episodes, map_round=wrapped,
+                                             map_validation=map_validation)
         wall = _time.perf_counter() - t
         return tables.to_dict(), result.episodes / wall, (wall - spent["play_s"]) / max(spent["rounds"], 1)
 
@@ -450,12 +449,15 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
     same = True
     with parallel.cluster(workers=2) as client:
         dask_rounds = parallel.DaskRounds(client, s, s.seed, settings.max_decisions_per_episode)
-        for mr in (local, dask_rounds):  # warm-up: plants, kernels, actors
-            api.train_tables(s, max_episodes=settings.round_episodes, map_round=mr)
+        # as `train --workers 2` does: the validation runs as tasks on the workers
+        dask_val = (parallel.DaskValidation(client, s, s.seed, s.training.validation_events)
+                    if s.training.validation_events else None)
+        for mr, mv in ((local, None), (dask_rounds, dask_val)):  # warm-up: plants, kernels, actors, validation
+            api.train_tables(s, max_episodes=settings.round_episodes, map_round=mr, map_validation=mv)
         ref = None
         for _ in range(repeats):
-            for n, mr in ((1, local), (2, dask_rounds)):
-                d, rate, drv = timed(mr)
+            for n, mr, mv in ((1, local, None), (2, dask_rounds, dask_val)):
+                d, rate, drv = timed(mr, mv)
                 ref = d if ref is None else ref
                 same = same and all(np.array_equal(ref[k], d[k]) for k in ref)
                 rates[n].append(rate)
