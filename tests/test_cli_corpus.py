@@ -7,6 +7,7 @@ holds the same tables, bit for bit).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import subprocess
@@ -113,6 +114,22 @@ BAD_SCENARIOS = {
     "negative-dt": ([("dt_s: 1.0e-5", "dt_s: -1.0e-5")], "dt_s"),
     "unknown-key": ([("  load_scale: 1.0", "  load_scal: 1.0")], "load_scale"),
     "yaml-syntax": ([("events:\n", "events: [\n")], ""),
+    # issue 21: bounds the engine has, as validation rules with their field paths
+    "actions-17": ([("actions_m: [0.0, 0.2375, 0.475, 0.7125, 0.95]",
+                     "actions_m: [" + ", ".join(f"{0.05 * i:.2f}" for i in range(17)) + "]")],
+                   "controllers.rl_spaace.paradigms.increase.actions_m"),
+    "events-300": ([("events:\n", "events:\n" + "".join(
+        f"  - {{kind: load_energisation, label: l{i}, t_s: 0.21, bus: 5, p_mw: 0.1}}\n" for i in range(300)))],
+                   "at most 256"),
+    "duplicate-label": ([("label: decrease", "label: increase")], "events[1].label"),
+    "setpoint-100pu": ([("variable: i_d, value_pu: 1.0", "variable: i_d, value_pu: 100.0")], "current_limit_pu"),
+    "setpoint--1e6pu": ([("variable: i_d, value_pu: 0.2", "variable: i_d, value_pu: -1.0e6")], "events[1].value_pu"),
+    "setpoint-with-iq-beyond-limit": ([("      i_q_pu: 0.0", "      i_q_pu: 1.0")], "|i| = 1.41421 pu"),
+    "initial-beyond-limit": ([("      i_d_pu: 0.0", "      i_d_pu: 2.0")], "initial current set point"),
+    "current_ti-1e-12": ([("current_ti_s: 1.0e-3", "current_ti_s: 1.0e-12")],
+                         "inverters[0].grid_following.current_ti_s"),
+    "distribution-beyond-limit": ([("to_min_pu: 0.1, to_max_pu: 1.1", "to_min_pu: 0.1, to_max_pu: 5.0")],
+                                  "training.distributions[0].to_max_pu"),
 }
 
 
@@ -132,6 +149,43 @@ def test_unreadable_scenario_file(trained, tmp_path, content):
     f = tmp_path / "odd.yaml"
     f.write_bytes(content)
     check(invoke("evaluate", f, "--results-dir", trained["results"]), 2, "error:")
+    intact(trained)
+
+
+# -- inputs that would exhaust the machine: bounded before parsing (issue 21) -------------------
+def _alias_bomb(levels: int = 9) -> str:
+    lines = ['a0: &a0 ["x", "x", "x", "x", "x", "x", "x", "x", "x"]']
+    lines += [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 9)}]" for i in range(1, levels)]
+    return "\n".join(lines) + "\n"
+
+
+def _fifo(tmp_path):
+    f = tmp_path / "fifo.yaml"
+    os.mkfifo(f)
+    return f
+
+
+BOUNDED = {
+    "alias-bomb": (lambda d: (d / "bomb.yaml", _alias_bomb()), "YAML nodes"),
+    "alias-bomb-in-a-scenario": (lambda d: (d / "bomb2.yaml", CASE1_TEXT.replace(
+        "description: IBR1", "x-bomb: &top ~\ndescription: IBR1") + _alias_bomb().replace("a0:", "extra_a0:")), "50000"),
+    "50MB-comment": (lambda d: (d / "big.yaml", CASE1_TEXT + "#" + "x" * (50 << 20) + "\n"), "bytes"),
+    "dev-zero": (lambda d: (Path("/dev/zero"), None), "not a regular file"),
+    "fifo": (lambda d: (_fifo(d), None), "not a regular file"),
+}
+
+
+@pytest.mark.parametrize("command", ["validate", "migrate", "train"])
+@pytest.mark.parametrize("case", sorted(BOUNDED))
+def test_scenario_reading_is_bounded(trained, tmp_path, case, command):
+    make, word = BOUNDED[case]
+    f, text = make(tmp_path)
+    if text is not None:
+        f.write_text(text)
+    args = [command, f] + (["--results-dir", trained["results"], "--max-episodes", 1] if command == "train" else [])
+    t0 = time.monotonic()
+    check(invoke(*args), 2, "error:", word)
+    assert time.monotonic() - t0 < 5.0
     intact(trained)
 
 
@@ -359,3 +413,159 @@ def test_second_concurrent_run_of_the_same_name_is_refused(trained, tmp_path):
         holder.wait()
     intact(trained)
 
+
+
+# -- every output through the one write layer, every read through the verifying reader (issue 21) --
+def test_simulate_onto_a_training_file_is_refused(trained):
+    r = invoke("simulate", trained["scenario"], "-o", trained["file"], "--results-dir", trained["results"])
+    check(r, 2, "holds a training result", "will not replace it")
+    intact(trained)
+
+
+def test_simulate_onto_a_file_that_is_not_a_result_is_refused(trained, tmp_path):
+    keep = tmp_path / "notes.txt"
+    keep.write_text("my notes")
+    check(invoke("simulate", trained["scenario"], "-o", keep, "--results-dir", trained["results"]), 2,
+          "not an rlspaace result file")
+    assert keep.read_text() == "my notes"
+    intact(trained)
+
+
+@pytest.mark.parametrize("command", [("export", "--format", "json"), ("export", "--format", "c"), ("plot",),
+                                     ("evaluate",)], ids=["export-json", "export-c", "plot", "evaluate"])
+def test_a_flipped_bit_in_q_is_refused_by_every_reader(trained, tmp_path, command):
+    results = _broken_copy(trained, tmp_path, "bitflip-q")
+    f = store.training_file(results, "case1")
+    out = tmp_path / "out"
+    args = (["evaluate", trained["scenario"], "--results-dir", results] if command[0] == "evaluate"
+            else [*command, f, "--out", out])
+    check(invoke(*args), 2, "error:", "training.h5")
+    assert not out.exists() or not any(p for p in out.rglob("*") if p.is_file())
+    intact(trained)
+
+
+def test_export_c_into_a_folder_with_non_ascii_characters(trained, tmp_path):
+    out = tmp_path / "Übergabe-名前"
+    check(invoke("export", trained["file"], "--format", "c", "--out", out), 0)
+    (header,) = out.glob("*.h")
+    assert "rlspaace" in header.read_text(encoding="utf-8")
+    intact(trained)
+
+
+def _blocker(tmp_path):
+    b = tmp_path / "a-file"
+    b.write_text("x")
+    return b
+
+
+OUTPUT_UNDER_A_FILE = {
+    "simulate": lambda t, b: ("simulate", t["scenario"], "-o", b / "sim.h5", "--results-dir", t["results"]),
+    "evaluate": lambda t, b: ("evaluate", t["scenario"], "--results-dir", b / "results"),
+    "plot": lambda t, b: ("plot", t["file"], "--out", b / "figs"),
+    "export-c": lambda t, b: ("export", t["file"], "--format", "c", "--out", b / "exp"),
+    "export-json": lambda t, b: ("export", t["file"], "--format", "json", "--out", b / "exp"),
+    "schema": lambda t, b: ("schema", "-o", b / "schema.json"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(OUTPUT_UNDER_A_FILE))
+def test_output_location_under_a_file(trained, tmp_path, case):
+    blocker = _blocker(tmp_path)
+    check(invoke(*OUTPUT_UNDER_A_FILE[case](trained, blocker)), 2, "error:", str(blocker))
+    assert blocker.read_text() == "x"
+    intact(trained)
+
+
+def test_export_onto_a_directory_where_the_file_goes(trained, tmp_path):
+    out = tmp_path / "exp"
+    (out / "case1_policy.h").mkdir(parents=True)
+    check(invoke("export", trained["file"], "--format", "c", "--out", out), 2, "is a directory")
+    intact(trained)
+
+
+def _chattr(path, flag):
+    return subprocess.run(["chattr", flag, str(path)], capture_output=True).returncode == 0
+
+
+@pytest.fixture
+def immutable_results(trained, tmp_path):
+    """A copy of the trained results whose scenario folder is immutable (chattr +i, root only)."""
+    results = tmp_path / "results"
+    shutil.copytree(trained["results"], results)
+    folder = store.scenario_dir(results, "case1")
+    if not _chattr(folder, "+i"):
+        pytest.skip("chattr +i is not available here (needs root and a file system with attributes)")
+    try:
+        yield results
+    finally:
+        _chattr(folder, "-i")
+
+
+@pytest.mark.parametrize("command", ["evaluate", "simulate", "plot"])
+def test_immutable_results_folder(trained, immutable_results, command):
+    results = immutable_results
+    args = {"evaluate": ("evaluate", trained["scenario"], "--results-dir", results),
+            "simulate": ("simulate", trained["scenario"], "--results-dir", results),
+            "plot": ("plot", store.training_file(results, "case1"))}[command]
+    check(invoke(*args), 2, "error:", "not permitted")
+    assert store.verify(store.training_file(results, "case1"), "training") > 0
+    intact(trained)
+
+
+def test_migrate_in_place_on_an_immutable_file(trained, tmp_path):
+    f = tmp_path / "old.yaml"
+    f.write_text(CASE1_TEXT.replace("format_version: 2\n", "format_version: 1\n")
+                 .replace("pre_event_s: 0.001", "settle_time_s: 0.001"))
+    before = f.read_bytes()
+    if not _chattr(f, "+i"):
+        pytest.skip("chattr +i is not available here")
+    try:
+        check(invoke("migrate", f, "--in-place"), 2, "error:", str(f))
+    finally:
+        _chattr(f, "-i")
+    assert f.read_bytes() == before
+    intact(trained)
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 2 MiB tmpfs (root only), filled up but for a few kB."""
+    mnt = tmp_path / "full"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("cannot mount a small tmpfs here (needs root)")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def _fill(folder: Path, leave_bytes: int = 0) -> None:
+    free = shutil.disk_usage(folder).free - leave_bytes
+    with open(folder / "filler", "wb") as fh:
+        with pytest.raises(OSError) if leave_bytes == 0 else contextlib.nullcontext():
+            fh.write(b"\0" * max(free, 0) + (b"\0" * 65536 if leave_bytes == 0 else b""))
+
+
+FULL_DISK = {
+    "evaluate": lambda t, d: ("evaluate", t["scenario"], "--results-dir", d / "results"),
+    "simulate": lambda t, d: ("simulate", t["scenario"], "--results-dir", d / "results"),
+    "plot": lambda t, d: ("plot", t["file"], "--out", d / "figs"),
+    "export-c": lambda t, d: ("export", t["file"], "--format", "c", "--out", d / "exp"),
+    "export-comtrade": lambda t, d: ("export", t["sim"], "--format", "comtrade", "--out", d / "exp"),
+    "schema": lambda t, d: ("schema", "-o", d / "schema.json"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(FULL_DISK))
+def test_full_disk(trained, tmp_path, full_disk, case):
+    t = dict(trained)
+    t["sim"] = tmp_path / "sim.h5"
+    if case == "export-comtrade":
+        check(invoke("simulate", trained["scenario"], "-o", t["sim"], "--results-dir", tmp_path / "r"), 0)
+    if case == "evaluate":
+        shutil.copytree(trained["results"], full_disk / "results")
+    _fill(full_disk)
+    check(invoke(*FULL_DISK[case](t, full_disk)), 2, "error:", "the disk is full")
+    assert not [p for p in full_disk.rglob("*.tmp")]
+    intact(trained)

@@ -232,7 +232,9 @@ def schema(
     if output is None:
         typer.echo(text)
     else:
-        output.write_text(text + "\n", encoding="utf-8")
+        from rlspaace.store import write_text
+
+        write_text(output, text + "\n")
         typer.echo(f"wrote {output}", err=True)
 
 

@@ -33,19 +33,16 @@ def export(result: Path, fmt: str, *, out_dir: Path | None = None, run: str | No
     source = {"file": result.name, "sha256": provenance.sha256_file(result)}
     stem = f"{store.read_provenance(result, 'training').get('scenario_path', result.stem)}"
     stem = Path(str(stem)).stem + "_policy"
-    out_dir.mkdir(parents=True, exist_ok=True)
+    store.make_folder(out_dir)
     if fmt == "c":
         from rlspaace.export.c_header import header_text
 
         path = out_dir / f"{stem}.h"
-        with store.atomic_path(path) as tmp:
-            tmp.write_text(header_text(policies, source), encoding="ascii")
+        store.write_text(path, header_text(policies, source))
         return [path]
     from rlspaace.export.json_policy import POLICY_SCHEMA, policy_document
 
     path, schema = out_dir / f"{stem}.json", out_dir / "rlspaace-policy.schema.json"
-    with store.atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(policy_document(policies, source)) + "\n")
-    with store.atomic_path(schema) as tmp:
-        tmp.write_text(json.dumps(POLICY_SCHEMA, indent=2) + "\n")
+    store.write_text(path, json.dumps(policy_document(policies, source)) + "\n")
+    store.write_text(schema, json.dumps(POLICY_SCHEMA, indent=2) + "\n")
     return [path, schema]

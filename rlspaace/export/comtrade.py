@@ -134,8 +134,7 @@ def export_comtrade(result: Path, out_dir: Path, *, run: str | None = None, revi
         channels.append(Channel(key.replace("/", "_"), unit, values, a, b, raw))
     t_event = min((ev.t_s for ev in s.events), default=float(t[0]))
     stem = f"{s.name}_{name}"
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = store.make_folder(out_dir)
     cfg, dat = out_dir / f"{stem}.cfg", out_dir / f"{stem}.dat"
     n = t.size
     stamps = np.rint((t - t[0]) * 1e6).astype(np.int64)
@@ -147,17 +146,15 @@ def export_comtrade(result: Path, out_dir: Path, *, run: str | None = None, revi
               _timestamp(t_event), "BINARY" if binary else "ASCII", "1"]
     if revision == "2013":
         lines += ["+0h00,+0h00", "0,0"]
-    with store.atomic_path(cfg) as tmp:
-        tmp.write_text("\r\n".join(lines) + "\r\n", encoding="ascii")
-    with store.atomic_path(dat) as tmp:
-        if binary:
-            fmt = struct.Struct(f"<II{len(channels)}h")
-            buf = bytearray()
-            for j in range(n):
-                buf += fmt.pack(j + 1, int(stamps[j]), *(int(c.raw[j]) for c in channels))
-            tmp.write_bytes(bytes(buf))
-        else:
-            rows = (",".join([str(j + 1), str(int(stamps[j]))] + [str(int(c.raw[j])) for c in channels])
-                    for j in range(n))
-            tmp.write_text("\r\n".join(rows) + "\r\n", encoding="ascii")
+    store.write_text(cfg, "\r\n".join(lines) + "\r\n")
+    if binary:
+        fmt = struct.Struct(f"<II{len(channels)}h")
+        buf = bytearray()
+        for j in range(n):
+            buf += fmt.pack(j + 1, int(stamps[j]), *(int(c.raw[j]) for c in channels))
+        store.write_bytes(dat, bytes(buf))
+    else:
+        rows = (",".join([str(j + 1), str(int(stamps[j]))] + [str(int(c.raw[j])) for c in channels])
+                for j in range(n))
+        store.write_text(dat, "\r\n".join(rows) + "\r\n")
     return cfg, dat

@@ -284,8 +284,7 @@ def plot_file(path: Path, out_dir: Path, *, fmt: str = "png", span_s: float | No
     if span_s is not None and not span_s > 0:
         raise UserError(f"--span-ms: expected a positive span, got {span_s * 1e3:g} ms")
     figs = figures(Path(path), span_s)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = store.make_folder(out_dir)
     return [_save(fig, out_dir / f"{stem}.{fmt}", fmt) for stem, fig in figs]
 
 

@@ -9,6 +9,13 @@ from pydantic import BaseModel, ConfigDict
 from rlspaace.errors import ScenarioError
 
 
+#: bounds on the sizes of a scenario's lists (checked at validation; the shipped cases use
+#: at most 3 inverters, 2 events and 3 distributions)
+MAX_INVERTERS = 32
+MAX_EVENTS = 256
+MAX_DISTRIBUTIONS = 64
+
+
 class ScenarioConsistencyError(ScenarioError):
     """Cross-field validation failed; ``issues`` holds ``(field_path, message)`` pairs."""
 

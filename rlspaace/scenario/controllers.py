@@ -11,6 +11,7 @@ from typing import Literal
 from pydantic import Field, StrictInt, model_validator
 
 from rlspaace.scenario.base import Model, linspace, nested_error
+from rlspaace.slots import MAX_ACTIONS
 
 PARADIGMS = ("increase", "decrease", "disturbance")
 
@@ -45,7 +46,10 @@ def linspace(a: float, b: float, n: int) -> list[float]:
 class ParadigmSettings(Model):
     """Action set and state discretisation of one paradigm's Q-table."""
 
-    actions_m: list[float] = Field(min_length=1, description="discrete values of m (eq. 1)")
+    actions_m: list[float] = Field(
+        min_length=1, max_length=MAX_ACTIONS,
+        description=f"discrete values of m (eq. 1), 1 to {MAX_ACTIONS} (the controller's slots per paradigm)",
+    )
     e_range: tuple[float, float] = Field(strict=False, description="range of the (normalised) error covered by the e bins")
     de_dt_range_per_s: tuple[float, float] = Field(
         strict=False,

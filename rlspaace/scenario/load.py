@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import difflib
 import hashlib
+import os
 import re
 import json
+import stat
 import types
 import typing
 from pathlib import Path
@@ -24,7 +26,14 @@ from pydantic import BaseModel, ValidationError
 from rlspaace.errors import ScenarioError
 from rlspaace.scenario.schema import Scenario, ScenarioConsistencyError
 
-__all__ = ["load_scenario", "parse_scenario", "scenario_json_schema"]
+__all__ = ["load_scenario", "parse_scenario", "scenario_json_schema", "read_scenario_text",
+           "MAX_SCENARIO_BYTES", "MAX_YAML_NODES"]
+
+#: largest scenario file read, bytes (the shipped cases are below 6 kB); checked before reading
+MAX_SCENARIO_BYTES = 1 << 20
+#: most YAML nodes a scenario may hold, counting every alias as the copy it expands to
+#: (checked on the node graph, before any value is built: a 1 kB alias bomb expands to 10^9)
+MAX_YAML_NODES = 50_000
 
 
 # --------------------------------------------------------------------------------------
@@ -68,10 +77,41 @@ _StrictLoader.add_implicit_resolver(
 )
 
 
+def yaml_node_count(root: yaml.Node, limit: int) -> int:
+    """Node count of ``root`` with every alias expanded (memoised on the shared nodes), or
+    ``limit + 1`` as soon as it is exceeded."""
+    sizes: dict[int, int] = {}
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        if id(node) in sizes:
+            continue
+        if isinstance(node, yaml.SequenceNode):
+            children = node.value
+        elif isinstance(node, yaml.MappingNode):
+            children = [n for pair in node.value for n in pair]
+        else:
+            children = []
+        if not done:
+            stack.append((node, True))
+            stack.extend((c, False) for c in children if id(c) not in sizes)
+            continue
+        size = 1 + sum(sizes.get(id(c), 0) for c in children)
+        if size > limit:
+            return limit + 1
+        sizes[id(node)] = size
+    return sizes.get(id(root), 0)
+
+
 def _parse_yaml(text: str, where: str) -> tuple[Any, yaml.Node | None]:
+    loader = _StrictLoader(text)
     try:
-        data = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - SafeLoader subclass
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        node = loader.get_single_node()
+        if node is not None and yaml_node_count(node, MAX_YAML_NODES) > MAX_YAML_NODES:
+            raise ScenarioError(
+                f"{where}: more than {MAX_YAML_NODES} YAML nodes (counting each alias as the copy it expands to); "
+                "a scenario is far smaller: is this a YAML alias bomb?")
+        data = loader.construct_document(node) if node is not None else None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         problem = exc.problem or str(exc)
@@ -83,6 +123,10 @@ def _parse_yaml(text: str, where: str) -> tuple[Any, yaml.Node | None]:
         raise ScenarioError(f"{where}: YAML syntax error: {problem}") from None
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{where}: YAML error: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{where}: YAML nested too deeply to be a scenario") from None
+    finally:
+        loader.dispose()
     if not isinstance(data, dict):
         kind = "empty" if data is None else type(data).__name__
         raise ScenarioError(f"{where}: a scenario must be a YAML mapping of keys to values, received {kind}")
@@ -282,6 +326,9 @@ def _raise_validation(where: str, lines: list[tuple[int | None, str]]) -> typing
 
 def parse_scenario(text: str, where: str = "<scenario>") -> Scenario:
     """Validate scenario YAML text; ``where`` names the source in messages."""
+    size = len(text.encode("utf-8", "surrogatepass"))
+    if size > MAX_SCENARIO_BYTES:
+        raise ScenarioError(f"{where}: {size} bytes, above the scenario file limit of {MAX_SCENARIO_BYTES} bytes")
     data, node = _parse_yaml(text, where)
     try:
         scenario = Scenario.model_validate(data)
@@ -296,11 +343,14 @@ def parse_scenario(text: str, where: str = "<scenario>") -> Scenario:
     return scenario
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Load and validate a scenario file. Raises :class:`ScenarioError` naming the file."""
+def read_scenario_text(path: str | Path) -> tuple[str, bytes]:
+    """The text (and raw bytes) of a scenario file, read with bounds: a regular file (a FIFO
+    or a device such as /dev/zero is refused before it is read) of at most
+    :data:`MAX_SCENARIO_BYTES`, UTF-8. Raises :class:`ScenarioError` naming the file."""
     p = Path(path)
     try:
-        raw = p.read_bytes()
+        # O_NONBLOCK: opening a FIFO must not wait for a writer (it is refused below)
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except FileNotFoundError:
         raise ScenarioError(f"{p}: no such scenario file") from None
     except IsADirectoryError:
@@ -308,10 +358,40 @@ def load_scenario(path: str | Path) -> Scenario:
     except OSError as exc:
         raise ScenarioError(f"{p}: cannot read: {exc.strerror or exc}") from None
     try:
-        text = raw.decode("utf-8")
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise ScenarioError(f"{p}: is a directory, expected a scenario YAML file")
+        if not stat.S_ISREG(st.st_mode):
+            raise ScenarioError(f"{p}: not a regular file (a pipe, socket or device); a scenario must be a "
+                                "YAML file on disk")
+        if st.st_size > MAX_SCENARIO_BYTES:
+            raise ScenarioError(f"{p}: {st.st_size} bytes, above the scenario file limit of "
+                                f"{MAX_SCENARIO_BYTES} bytes ({MAX_SCENARIO_BYTES >> 10} KiB)")
+        chunks, total = [], 0
+        while True:  # the file may grow after fstat: never read past the limit
+            chunk = os.read(fd, MAX_SCENARIO_BYTES + 1 - total)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+            if total > MAX_SCENARIO_BYTES:
+                raise ScenarioError(f"{p}: more than the scenario file limit of {MAX_SCENARIO_BYTES} bytes")
+        raw = b"".join(chunks)
+    except OSError as exc:
+        raise ScenarioError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
+    try:
+        return raw.decode("utf-8"), raw
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{p}: not UTF-8 text (byte {exc.start})") from None
-    scenario = parse_scenario(text, str(p))
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate a scenario file (bounded: :func:`read_scenario_text`). Raises
+    :class:`ScenarioError` naming the file."""
+    text, raw = read_scenario_text(path)
+    scenario = parse_scenario(text, str(Path(path)))
     scenario._source_sha256 = hashlib.sha256(raw).hexdigest()
     return scenario
 

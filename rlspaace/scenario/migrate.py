@@ -100,18 +100,21 @@ def migrate_text(text: str, where: str = "<scenario>") -> tuple[str, list[str]]:
 
 def migrate_file(path: Path, *, in_place: bool = False) -> tuple[str, list[str]]:
     """Migrate `path`; with in_place the file is rewritten (atomically)."""
-    from rlspaace.scenario.load import load_scenario, parse_scenario
+    from rlspaace.scenario.load import MAX_YAML_NODES, yaml_node_count, load_scenario, parse_scenario, read_scenario_text
+    from rlspaace.store.atomic import write_text
 
     p = Path(path)
+    text, _ = read_scenario_text(p)  # bounded: size, regular file
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{p}: cannot read: {exc.strerror or exc}") from None
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError:
+        root = None  # migrate_text reports it
+    if root is not None and yaml_node_count(root, MAX_YAML_NODES) > MAX_YAML_NODES:
+        raise ScenarioError(f"{p}: more than {MAX_YAML_NODES} YAML nodes (counting each alias as the copy it "
+                            "expands to); a scenario is far smaller: is this a YAML alias bomb?")
     new, notes = migrate_text(text, str(p))
     parse_scenario(new, f"{p} (migrated)")  # refuse to write a file that does not validate
     if in_place and notes:
-        tmp = p.with_name(f".{p.name}.migrate.tmp")
-        tmp.write_text(new, encoding="utf-8")
-        tmp.replace(p)
+        write_text(p, new)
         load_scenario(p)
     return new, notes

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from pydantic import Field, PrivateAttr, StrictInt, model_validator
 
-from rlspaace.scenario.base import Model, ScenarioConsistencyError, multiple_of, nested_error, unknown
+from rlspaace.scenario.base import MAX_EVENTS, MAX_INVERTERS, Model, ScenarioConsistencyError, multiple_of, nested_error, unknown
 from rlspaace.scenario.controllers import (
     PARADIGMS, ControllerSettings, ParadigmSettings, Paradigms, RlSpaaceSettings, SpaaceSettings,
 )
@@ -99,8 +99,11 @@ class Scenario(Model):
     seed: StrictInt = Field(ge=0, le=MAX_SEED, description="seed of the one numpy Generator used for all randomness")
     system: SystemSpec = Field(default_factory=SystemSpec, description="test system, switch states, grid and loads")
     simulation: SimulationSpec = Field(description="time step, run length, communication and recording intervals")
-    inverters: list[InverterSpec] = Field(min_length=1, description="inverters in the study and their primary control")
-    events: list[Event] = Field(default_factory=list, description="evaluation events, in any order")
+    inverters: list[InverterSpec] = Field(
+        min_length=1, max_length=MAX_INVERTERS,
+        description=f"inverters in the study and their primary control (at most {MAX_INVERTERS})")
+    events: list[Event] = Field(
+        default_factory=list, max_length=MAX_EVENTS, description=f"evaluation events, in any order (at most {MAX_EVENTS})")
     controllers: ControllerSettings = Field(
         default_factory=ControllerSettings, description="supplementary controller settings (defaults for every inverter)"
     )
@@ -148,6 +151,8 @@ class Scenario(Model):
         issues += self._event_issues(net, mv, by_name)
         issues += self._controller_and_training_issues(net, mv, by_name)
         issues.extend(self._sampling_issues())
+        issues.extend(self._label_issues())
+        issues.extend(self._reach_issues())
         if self.name in RESERVED_NAMES:
             issues.append(("name", f"{self.name!r} is reserved by the results folder (reserved: {list(RESERVED_NAMES)})"))
         if issues:
@@ -315,6 +320,91 @@ class Scenario(Model):
                 issues.append(("training.post_event_s", (
                     f"post_event_s = {tr.post_event_s!r} is shorter than two communication intervals ({need:g} s): "
                     "an episode would end before its controller decides twice")))
+        return issues
+
+    def _label_issues(self) -> list[tuple[str, str]]:
+        """Result rows are keyed by (inverter, event name): two events of one name scored for
+        the same inverter would be compared with each other's rows."""
+        issues: list[tuple[str, str]] = []
+        run = self.evaluation_run()
+        index = {id(ev): i for i, ev in enumerate(self.events)}
+        for inv in self.supervised_inverters:
+            first: dict[str, int] = {}
+            for ev in self.events:
+                if ev.paradigm(run, inv.name, inv.tracked_variable) is None:
+                    continue
+                i, name = index[id(ev)], ev.display_name
+                if name in first:
+                    issues.append((f"events[{i}].label", (
+                        f"event name {name!r} is also the name of events[{first[name]}], and both are scored for "
+                        f"{inv.name}; result tables key rows by (inverter, event name), so give each event its own label")))
+                first.setdefault(name, i)
+        return issues
+
+    def _reach_issues(self) -> list[tuple[str, str]]:
+        """Set points the primary control cannot reach: a grid-following current set point
+        beyond the current limit (with the other axis's set point at that time), and PI
+        integral time constants shorter than one EMT step (not integrable at dt_s)."""
+        issues: list[tuple[str, str]] = []
+        dt = self.simulation.dt_s
+        index = {inv.name: i for i, inv in enumerate(self.inverters)}
+        for i, inv in enumerate(self.inverters):
+            ctl = inv.control
+            for ti in ("current_ti_s", "voltage_ti_d_s", "voltage_ti_q_s"):
+                value = getattr(ctl, ti, None)
+                if value is not None and value < dt:
+                    issues.append((f"inverters[{i}].{inv.mode}.{ti}", (
+                        f"{ti} = {value!r} is shorter than one EMT step simulation.dt_s = {dt!r}: the integrator "
+                        "cannot follow it (use a time constant of at least dt_s)")))
+            for ki, kp in (("current_ki_pu_per_s", "current_kp_pu"),):
+                if getattr(ctl, ki.replace("_pu_per_s", "_given_pu_per_s"), None) is not None:
+                    if getattr(ctl, ki) * dt > max(getattr(ctl, kp), 1.0):
+                        issues.append((f"inverters[{i}].{inv.mode}.{ki}", (
+                            f"{ki} = {getattr(ctl, ki)!r} integrates more than max(kp, 1) per EMT step "
+                            f"dt_s = {dt!r}: an integral time constant below one step")))
+            if inv.mode == "grid_following":
+                mag = (ctl.i_d_pu ** 2 + ctl.i_q_pu ** 2) ** 0.5
+                if mag > ctl.current_limit_pu * (1 + 1e-9):
+                    issues.append((f"inverters[{i}].grid_following.i_d_pu", (
+                        f"{inv.name}'s initial current set point (i_d {ctl.i_d_pu:g}, i_q {ctl.i_q_pu:g} pu) is "
+                        f"|i| = {mag:g} pu, beyond its current_limit_pu = {ctl.current_limit_pu:g}: the plant "
+                        "cannot reach it")))
+        now = {inv.name: {"i_d": inv.control.i_d_pu, "i_q": inv.control.i_q_pu}
+               for inv in self.inverters if inv.mode == "grid_following"}
+        for i, ev in sorted(enumerate(self.events), key=lambda p: p[1].t_s):
+            name = getattr(ev, "inverter", None)
+            if name not in now or getattr(ev, "variable", None) not in ("i_d", "i_q"):
+                continue
+            inv = self.inverters[index[name]]
+            limit = inv.control.current_limit_pu
+            other = "i_q" if ev.variable == "i_d" else "i_d"
+            mag = (ev.value_pu ** 2 + now[name][other] ** 2) ** 0.5
+            if mag > limit * (1 + 1e-9):
+                issues.append((f"events[{i}].value_pu", (
+                    f"{ev.display_name}: {name}.{ev.variable} = {ev.value_pu:g} pu with {other} {now[name][other]:g} pu "
+                    f"is |i| = {mag:g} pu, beyond {name}'s current_limit_pu = {limit:g}: the plant cannot reach "
+                    "this set point")))
+            now[name][ev.variable] = ev.value_pu
+        for j, d in enumerate(self.training.distributions):
+            fields = [f for f in ("from_pu", "from_max_pu", "to_min_pu", "to_max_pu", "operating_point_pu")
+                      if getattr(d, f, None) is not None]
+            names = getattr(d, "inverters", None) or [inv.name for inv in self.supervised_inverters]
+            for name in names:
+                if name not in now or name not in index:
+                    continue
+                inv = self.inverters[index[name]]
+                if inv.tracked_variable not in ("i_d", "i_q"):
+                    continue
+                limit = inv.control.current_limit_pu
+                other = inv.control.i_q_pu if inv.tracked_variable == "i_d" else inv.control.i_d_pu
+                for f in fields:
+                    v = getattr(d, f)
+                    mag = (v ** 2 + other ** 2) ** 0.5
+                    if mag > limit * (1 + 1e-9):
+                        issues.append((f"training.distributions[{j}].{f}", (
+                            f"{f} = {v:g} pu for {name}.{inv.tracked_variable} is |i| = {mag:g} pu, beyond "
+                            f"{name}'s current_limit_pu = {limit:g}: training would step to a set point the "
+                            "plant cannot reach")))
         return issues
 
     # -- conveniences for the engine and the CLI --------------------------------------

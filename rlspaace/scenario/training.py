@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field, StrictInt, model_validator
 
-from rlspaace.scenario.base import Model, nested_error
+from rlspaace.scenario.base import MAX_DISTRIBUTIONS, Model, nested_error
 from rlspaace.scenario.events import IncreaseDistribution, DecreaseDistribution, TrainingDistribution
 
 #: keys of format 1 and what replaced them (rlspaace migrate rewrites them)
@@ -19,7 +19,7 @@ def _default_distributions() -> list:
 
 class TrainingSpec(Model):
     distributions: list[TrainingDistribution] = Field(
-        default_factory=_default_distributions, min_length=1,
+        default_factory=_default_distributions, min_length=1, max_length=MAX_DISTRIBUTIONS,
         description="what a training episode does; each episode draws one (by weight) from the seeded generator",
     )
     max_episodes: StrictInt = Field(2000, ge=1, le=10_000_000, description="episode budget")

@@ -1,7 +1,8 @@
 """HDF5 result files, the ``results/last_scenario`` pointer and the results-folder lock.
 
 Layout: docs/results_layout.md. Modules: ``records`` (in-memory records), ``atomic``
-(atomic replacement, stale temporary files, umask), ``h5`` (checksummed datasets,
+(the one write layer: atomic replacement, the refusals naming path and reason, UTF-8 text,
+stale temporary files, umask), ``h5`` (checksummed datasets,
 provenance, the safe reader :func:`open_result`), ``results`` (runs and metrics),
 ``training`` (agent tables: the one format and its exact reconstruction), ``paths``
 (result paths, last_scenario, :func:`results_lock`).
@@ -10,12 +11,13 @@ Every reader raises :class:`ResultFileError` (a UserError: exit 2) naming the fi
 the problem; :class:`ResultsLocked` refuses a second writer of one scenario folder.
 """
 
-from rlspaace.store.atomic import STALE_TMP_AGE_S, atomic_path, remove_stale_tmp
+from rlspaace.store.atomic import (STALE_TMP_AGE_S, atomic_path, make_folder, remove_stale_tmp, write_bytes,
+                                   write_refusal, write_text)
 from rlspaace.store.checkpoint import CHECKPOINT_FILE, Checkpoint, checkpoint_file, read_checkpoint
 from rlspaace.store.errors import ResultFileError, ResultsLocked
 from rlspaace.store.sweep import read_sweep, write_sweep
 from rlspaace.store.h5 import (DIGEST_ATTR, FILTERS, FORMAT_VERSION, KINDS, atomic_h5, attributes_digest,
-                               open_result, read_provenance, verify, write_attrs, write_dataset,
+                               open_result, read_provenance, refuse_foreign, verify, write_attrs, write_dataset,
                                write_provenance)
 from rlspaace.store.paths import (DEEP_AGENTS, deep_normaliser_file, deep_policy_file, deep_provenance_file,
                                   read_deep_runs)
@@ -35,8 +37,8 @@ from rlspaace.store.seeds import copy_result
 
 __all__ = [
     "read_sweep", "write_sweep", "CHECKPOINT_FILE", "Checkpoint", "checkpoint_file", "read_checkpoint",
-    "STALE_TMP_AGE_S", "atomic_path", "remove_stale_tmp", "ResultFileError", "ResultsLocked", "DIGEST_ATTR",
-    "FILTERS", "FORMAT_VERSION", "KINDS", "atomic_h5", "attributes_digest", "open_result", "read_provenance",
+    "STALE_TMP_AGE_S", "atomic_path", "remove_stale_tmp", "make_folder", "write_bytes", "write_refusal", "write_text", "ResultFileError", "ResultsLocked", "DIGEST_ATTR",
+    "FILTERS", "FORMAT_VERSION", "KINDS", "atomic_h5", "attributes_digest", "open_result", "refuse_foreign", "read_provenance",
     "verify", "write_attrs", "write_dataset", "write_provenance", "LAST_SCENARIO_FILE", "LOCK_FILE",
     "LastScenario", "evaluation_file", "figures_dir", "lock_holder", "read_last_scenario", "results_lock",
     "results_path", "scenario_dir", "simulation_file", "training_file", "tuning_file", "write_last_scenario",

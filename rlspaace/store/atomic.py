@@ -14,6 +14,7 @@ once its mtime is more than :data:`STALE_TMP_AGE_S` old.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import re
 import secrets
@@ -27,6 +28,62 @@ from rlspaace.store.errors import ResultFileError
 STALE_TMP_AGE_S = 600.0
 _TMP_RE = re.compile(r"^\..+\.(?P<pid>\d+)@(?P<host>[A-Za-z0-9_-]+)\.[0-9a-f]+\.tmp$")
 _LEGACY_TMP_RE = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp$")  # tempfile.mkstemp names of earlier versions
+
+
+#: errno -> the reason a write failed, in the words of every refusal
+_WRITE_REASONS = {
+    errno.ENOSPC: "the disk is full",
+    errno.EDQUOT: "the disk quota is exceeded",
+    errno.EFBIG: "the file is too large for this file system",
+    errno.EROFS: "the file system is read-only",
+    errno.EACCES: "permission denied (a read-only folder or file?)",
+    errno.EPERM: "not permitted (an immutable folder or file?)",
+    errno.ENOTDIR: "a part of the path is a file, not a folder",
+    errno.EEXIST: "a part of the path is a file, not a folder",
+    errno.EISDIR: "it is a directory, but a file is to be written there",
+    errno.ENOENT: "a folder on the path does not exist",
+    errno.ENAMETOOLONG: "the name is too long",
+    errno.EIO: "an input/output error of the disk",
+}
+#: errors that mean the location cannot take the data (converted even inside a writer's block)
+_WRITE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO)
+
+
+def os_errno(exc: OSError) -> int | None:
+    """The errno of an OSError, also when h5py gives it only in its message ("errno = 28")."""
+    if exc.errno is not None:
+        return exc.errno
+    m = re.search(r"errno = (\d+)", str(exc))
+    return int(m.group(1)) if m else None
+
+
+def write_reason(exc: OSError) -> str:
+    """Plain words for why a write failed."""
+    code = os_errno(exc)
+    words = _WRITE_REASONS.get(code) if code is not None else None
+    detail = exc.strerror or (os.strerror(code) if code is not None else str(exc))
+    return f"{words} ({detail})" if words else detail
+
+
+def write_refusal(path: str | Path, exc: OSError) -> ResultFileError:
+    """The one refusal of the write layer: names the path and the reason (exit 2)."""
+    return ResultFileError(path, f"cannot be written: {write_reason(exc)}",
+                           "choose another location or free the disk, then run the command again")
+
+
+def make_folder(folder: str | Path) -> Path:
+    """Create ``folder`` (and its parents) or refuse naming it and the reason."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise ResultFileError(folder, "cannot be made a folder for results: a file of that name is in the way",
+                              "choose another location or move that file") from None
+    except OSError as exc:
+        raise ResultFileError(folder, f"cannot be made a folder for results: {write_reason(exc)}") from None
+    if not folder.is_dir():
+        raise ResultFileError(folder, "cannot be made a folder for results: a file of that name is in the way")
+    return folder
 
 
 def host_tag() -> str:
@@ -115,10 +172,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     OSError; errors of the caller's block pass through unchanged.
     """
     dest = Path(path)
-    try:
-        dest.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ResultFileError(dest.parent, f"cannot be made a folder for results ({exc.strerror or exc})") from None
+    make_folder(dest.parent)
     if dest.is_dir():
         raise ResultFileError(dest, "is a directory, but a file is to be written there",
                               "move or remove that directory")
@@ -126,9 +180,14 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         remove_stale_tmp(dest.parent)
         tmp = _new_tmp(dest)
     except OSError as exc:
-        raise ResultFileError(dest, f"cannot be written ({exc.strerror or exc})") from None
+        raise write_refusal(dest, exc) from None
     try:
-        yield tmp
+        try:
+            yield tmp
+        except OSError as exc:
+            if os_errno(exc) in _WRITE_ERRNOS:  # the disk filled (or failed) under the writer
+                raise write_refusal(dest, exc) from None
+            raise
         try:
             fd = os.open(tmp, os.O_RDONLY)
             try:
@@ -139,9 +198,27 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
             os.chmod(tmp, 0o666 & ~current_umask())
             os.replace(tmp, dest)
         except OSError as exc:
-            raise ResultFileError(dest, f"cannot be written ({exc.strerror or exc})") from None
+            raise write_refusal(dest, exc) from None
         _fsync_dir(dest.parent)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         raise
+
+
+def write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (the write layer's refusals: :func:`atomic_path`)."""
+    with atomic_path(path) as tmp:
+        fd = os.open(tmp, os.O_WRONLY | os.O_TRUNC)
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+        finally:
+            os.close(fd)
+    return Path(path)
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` as UTF-8 (never the locale's encoding) to ``path`` atomically."""
+    return write_bytes(path, text.encode("utf-8"))

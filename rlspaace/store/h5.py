@@ -124,8 +124,9 @@ def atomic_h5(path: str | Path, *, start_from_existing: bool = False) -> Iterato
     """
     import shutil
 
+    dest = Path(path)
+    refuse_foreign(dest)
     with atomic_path(path) as tmp:
-        dest = Path(path)
         if start_from_existing and dest.exists():
             shutil.copyfile(dest, tmp)
             mode = "r+"
@@ -134,6 +135,45 @@ def atomic_h5(path: str | Path, *, start_from_existing: bool = False) -> Iterato
         with h5py.File(tmp, mode) as f:
             yield f
             f.attrs[DIGEST_ATTR] = attributes_digest(f)
+            refuse_foreign(dest, attr(f.attrs.get("kind", "")) or None)
+
+
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def existing_kind(path: str | Path) -> str | None:
+    """The ``kind`` of the result file at ``path``: None if there is no file or it is an
+    unreadable HDF5 file (a broken result may be replaced), "" for a readable one without a
+    kind, "not-a-result" for a file that is not HDF5 at all."""
+    p = Path(path)
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(len(HDF5_SIGNATURE))
+    except (FileNotFoundError, IsADirectoryError, NotADirectoryError):
+        return None
+    except OSError:
+        return None
+    if not head:
+        return None  # an empty file holds nothing to lose
+    if head != HDF5_SIGNATURE:
+        return "not-a-result"
+    try:
+        with h5py.File(p, "r") as f:
+            return str(attr(f.attrs.get("kind", "")))
+    except Exception:  # noqa: BLE001 - a corrupt result file: replaceable
+        return None
+
+
+def refuse_foreign(path: str | Path, kind: str | None = None) -> None:
+    """Refuse (exit 2) to replace a file that is not a result, or (``kind`` given) a result of
+    another kind: `simulate -o results/case1/training.h5` must not destroy the trained agent."""
+    old = existing_kind(path)
+    if old == "not-a-result":
+        raise ResultFileError(path, "exists and is not an rlspaace result file (HDF5); it will not be replaced",
+                              "choose another output path or remove that file")
+    if kind is not None and old and old != kind:
+        raise ResultFileError(path, f"holds a {old} result; this command writes a {kind} result and will not "
+                              "replace it", "choose another output path (-o) or remove that file")
 
 
 # -- reading ---------------------------------------------------------------------------------
@@ -207,6 +247,7 @@ def open_result(path: str | Path, kind: str | Iterable[str] | None = None) -> It
     with f:
         try:
             _check_header(p, f, want)
+            _verify_all(p, f)
             yield f
         except _H5_ERRORS as exc:  # raised by h5py on damaged structure or data
             if isinstance(exc, DivergenceError):
@@ -255,13 +296,43 @@ def read_array(p: Path, obj: h5py.HLObject, name: str, *, finite: bool = False) 
     return arr
 
 
+#: files whose every chunk was read and checked in this process: (path, inode, size, mtime) -> datasets
+_VERIFIED: dict[tuple, int] = {}
+
+
+def _verify_all(p: Path, f: h5py.File) -> int:
+    """Read every chunk of every dataset once per process and file version, so each chunk's
+    fletcher32 checksum is checked whatever the caller then reads (an export that reads only
+    the decision matrices still refuses a flipped bit in Q). Chunk by chunk: bounded memory
+    for a streamed run of any length."""
+    st = p.stat()
+    key = (str(p.resolve()), st.st_ino, st.st_size, st.st_mtime_ns)
+    if key in _VERIFIED:
+        return _VERIFIED[key]
+    datasets: list[h5py.Dataset] = []
+    f.visititems(lambda n, o: datasets.append(o) if isinstance(o, h5py.Dataset) else None)
+    for ds in datasets:
+        if ds.chunks is None or ds.size == 0:
+            ds[()]
+        else:
+            for sl in ds.iter_chunks():
+                ds[sl]
+    _VERIFIED[key] = len(datasets)
+    return len(datasets)
+
+
 def verify(path: str | Path, kind: str | Iterable[str] | None = None) -> int:
     """Read every dataset of a result file (checking every chunk's checksum); returns their count."""
     with open_result(path, kind) as f:
         names: list[str] = []
         f.visititems(lambda n, o: names.append(n) if isinstance(o, h5py.Dataset) else None)
         for n in names:
-            f[n][()]
+            ds = f[n]
+            if ds.chunks is None or ds.size == 0:
+                ds[()]
+            else:
+                for sl in ds.iter_chunks():
+                    ds[sl]
         return len(names)
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Iterator
 
 from rlspaace.errors import UserError
-from rlspaace.store.atomic import atomic_path, host_tag, pid_alive
+from rlspaace.store.atomic import atomic_path, host_tag, make_folder, pid_alive, write_refusal
 from rlspaace.store.errors import ResultFileError, ResultsLocked
 from rlspaace.store.h5 import open_result
 
@@ -249,9 +249,13 @@ def _acquire_flock(folder: Path, lock: Path, command: str) -> int | None:
         if not same:  # the previous holder removed the file while we opened it: start again
             os.close(fd)
             continue
-        os.ftruncate(fd, 0)  # a record left by a dead holder (the kernel dropped its lock)
-        os.pwrite(fd, _record(command), 0)
-        os.fsync(fd)
+        try:
+            os.ftruncate(fd, 0)  # a record left by a dead holder (the kernel dropped its lock)
+            os.pwrite(fd, _record(command), 0)
+            os.fsync(fd)
+        except OSError:
+            os.close(fd)  # a full disk: release the lock just taken
+            raise
         return fd
     raise ResultsLocked(f"{folder}: could not take {lock} (it keeps being replaced)")
 
@@ -282,8 +286,7 @@ def results_lock(scenario_dir: str | Path, command: str) -> Iterator[Path]:
     holder is gone is taken over: on this host the kernel drops the flock with its process
     (file systems without flock: the recorded pid is not alive). Re-entrant in one process.
     """
-    folder = Path(scenario_dir)
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = make_folder(scenario_dir)
     lock = folder / LOCK_FILE
     if lock.is_dir():
         raise ResultFileError(lock, "is a directory, but the results lock must be a file",
@@ -296,9 +299,12 @@ def results_lock(scenario_dir: str | Path, command: str) -> Iterator[Path]:
         finally:
             _HELD[key][1] -= 1
         return
-    fd = _acquire_flock(folder, lock, command)
-    if fd is None:
-        fd = _acquire_exclusive(folder, lock, command)
+    try:
+        fd = _acquire_flock(folder, lock, command)
+        if fd is None:
+            fd = _acquire_exclusive(folder, lock, command)
+    except OSError as exc:  # read-only, immutable or full: the folder cannot take results
+        raise write_refusal(lock, exc) from None
     _HELD[key] = [fd, 1]
     try:
         yield lock

@@ -142,8 +142,7 @@ def _write_report(results_dir: Path, t_start: float, sections: list, summary: li
             "Peak % is the paper's convention (overshoot or undershoot relative to |x_sp|; for a disturbance the "
             "largest excursion from the pre-event value relative to it). S_e is sampled at each case's "
             "communication interval, so compare ratios, not absolute values, with the paper.", ""]
-    with store.atomic_path(report) as tmp:
-        tmp.write_text("\n".join(head + sections) + "\n")
+    store.write_text(report, "\n".join(head + sections) + "\n")
     return report
 
 

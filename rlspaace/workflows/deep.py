@@ -219,7 +219,7 @@ def train_agent(s: Scenario, agent: str, *, results_dir: Path, timesteps: int | 
     model, venv, curve, wall, episodes = _learn(s, agent, n, hp, eval_every=eval_every, n_envs=n_envs,
                                                 on_point=on_point)
     out = store.deep_policy_file(results_dir, s.name, agent)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    store.make_folder(out.parent)
     with store.results_lock(out.parent, f"rlspaace train --agent {agent}"):
         with store.atomic_path(out) as tmp:
             model.save(str(tmp))  # SB3 appends .zip to a path without it
@@ -240,8 +240,8 @@ def train_agent(s: Scenario, agent: str, *, results_dir: Path, timesteps: int | 
                                                "train_wall_s": wall, "episodes": episodes, "curve": curve,
                                                "stable_baselines3": sb3.__version__,
                                                "torch": torch.__version__, "policy_file": out.name})
-        with store.atomic_path(store.deep_provenance_file(results_dir, s.name, agent)) as tmp:
-            tmp.write_text(json.dumps(prov, indent=2, sort_keys=True, default=str) + "\n")
+        store.write_text(store.deep_provenance_file(results_dir, s.name, agent),
+                         json.dumps(prov, indent=2, sort_keys=True, default=str) + "\n")
     if progress is not None:
         progress({"agent": agent, "timesteps": n, "train_wall_s": round(wall, 2)})
     return out
