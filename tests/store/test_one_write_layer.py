@@ -19,8 +19,8 @@ PATTERN = re.compile(r"(?<![\w])(?:os\.|io\.)?open\(|(?<!store)\.(?:write_text|w
 ALLOWED = {
     ("__init__.py", ".read_bytes("): "hashes the package's own sources for the numba cache key",
     ("scenario/load.py", "os.open("): "the bounded scenario reader (an input, not a result)",
-    ("preflight.py", ".mkdir("): "training's pre-flight probes the folder before any write",
-    ("preflight.py", "tempfile."): "training's pre-flight probes the folder before any write",
+    ("workflows/preflight.py", ".mkdir("): "training's pre-flight probes the folder before any write",
+    ("workflows/preflight.py", "tempfile."): "training's pre-flight probes the folder before any write",
 }
 
 
