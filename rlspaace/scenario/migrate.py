@@ -98,10 +98,10 @@ def migrate_text(text: str, where: str = "<scenario>") -> tuple[str, list[str]]:
     return out, notes
 
 
-def migrate_file(path: Path, *, in_place: bool = False) -> tuple[str, list[str]]:
-    """Migrate `path`; with in_place the file is rewritten (atomically)."""
-    from rlspaace.scenario.load import MAX_YAML_NODES, yaml_node_count, load_scenario, parse_scenario, read_scenario_text
-    from rlspaace.store.atomic import write_text
+def migrate_file(path: Path) -> tuple[str, list[str]]:
+    """Format-2 text of the scenario file `path` (validated) and a line per change; the
+    caller writes it (rlspaace.workflows.migrate, through the store's write layer)."""
+    from rlspaace.scenario.load import MAX_YAML_NODES, parse_scenario, read_scenario_text, yaml_node_count
 
     p = Path(path)
     text, _ = read_scenario_text(p)  # bounded: size, regular file
@@ -114,7 +114,4 @@ def migrate_file(path: Path, *, in_place: bool = False) -> tuple[str, list[str]]
                             "expands to); a scenario is far smaller: is this a YAML alias bomb?")
     new, notes = migrate_text(text, str(p))
     parse_scenario(new, f"{p} (migrated)")  # refuse to write a file that does not validate
-    if in_place and notes:
-        write_text(p, new)
-        load_scenario(p)
     return new, notes

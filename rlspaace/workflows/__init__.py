@@ -242,7 +242,11 @@ def migrate(path: Path, *, in_place: bool) -> tuple[str, list[str]]:
     """Format-2 text of a scenario file (rewritten in place if asked) and the changes made."""
     from rlspaace.scenario.migrate import migrate_file
 
-    return migrate_file(Path(path), in_place=in_place)
+    new, notes = migrate_file(Path(path))
+    if in_place and notes:
+        store.write_text(path, new)  # atomic: an immutable or full location is exit 2, the file intact
+        load_scenario(path)
+    return new, notes
 
 
 def tune_deep(s: Scenario, *, agent: str, n_trials: int, timesteps: int, progress=None) -> dict:
