@@ -17,7 +17,7 @@ PATTERN = re.compile(r"(?<![\w])(?:os\.|io\.)?open\(|(?<!store)\.(?:write_text|w
 
 #: (module path relative to the package, the matched text) -> why it is not a result file
 ALLOWED = {
-    ("__init__.py", ".read_bytes("): "hashes the package's own sources for the numba cache key",
+    ("runtime.py", ".read_bytes("): "hashes the package's own sources for the numba cache key",
     ("scenario/load.py", "os.open("): "the bounded scenario reader (an input, not a result)",
     ("workflows/preflight.py", ".mkdir("): "training's pre-flight probes the folder before any write",
     ("workflows/preflight.py", "tempfile."): "training's pre-flight probes the folder before any write",
