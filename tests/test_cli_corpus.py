@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -569,3 +570,49 @@ def test_full_disk(trained, tmp_path, full_disk, case):
     check(invoke(*FULL_DISK[case](t, full_disk)), 2, "error:", "the disk is full")
     assert not [p for p in full_disk.rglob("*.tmp")]
     intact(trained)
+
+
+# -- numbers at exit 0 that must not be wrong (issue 21) ---------------------------------------------
+def _no_unflagged_large_pct(output: str):
+    for tok in re.findall(r"(?<![\w.])-?\d+(?:\.\d+)?(?:e[+-]?\d+)?[*!]*", output):
+        if abs(float(tok.rstrip("*!"))) > 1e4:
+            assert tok.endswith("!"), f"{tok} printed without a flag:\n{output}"
+
+
+def test_a_load_while_the_set_point_is_zero_is_relative_to_the_rating(trained, tmp_path):
+    # the probe: 2 MW at bus 1 while IBR1 holds i_d = 0 printed a peak of 1.37e15 %
+    f = variant(tmp_path / "load.yaml",
+                ("  - {kind: setpoint_step, label: increase, t_s: 0.2, inverter: IBR1, variable: i_d, value_pu: 1.0}\n"
+                 "  - {kind: setpoint_step, label: decrease, t_s: 0.25, inverter: IBR1, variable: i_d, value_pu: 0.2}\n",
+                 "  - {kind: load_energisation, label: load, t_s: 0.2, bus: 1, p_mw: 2.0}\n"))
+    r = invoke("simulate", f, "--results-dir", tmp_path / "r")
+    check(r, 0, "relative to the inverter's rating")
+    _no_unflagged_large_pct(r.output)
+    rows = store.read_metrics(tmp_path / "r" / "case1" / "simulate-baseline.h5")
+    (row,) = [r for r in rows if r["event"] == "load"]
+    assert row["pct_reference"] == "rating" and row["peak_excursion_pct"] < 1e3
+    intact(trained)
+
+
+# -- workers and scheduler refused before any process starts (issue 21) -----------------------------
+@pytest.mark.parametrize("args,words", [
+    (("--workers", "64"), ("--workers 64", "core")),
+    (("--scheduler", "not an address"), ("--scheduler", "tcp://host:8786")),
+    (("--scheduler", "tcp://localhost:99999"), ("port 1-65535",)),
+], ids=["workers-64", "scheduler-garbage", "scheduler-port"])
+def test_workers_and_scheduler_are_checked_up_front(trained, tmp_path, args, words):
+    t0 = time.monotonic()
+    r = invoke("train", trained["scenario"], "--results-dir", tmp_path / "r", "--max-episodes", 2, *args)
+    check(r, 2, "error:", *words)
+    assert time.monotonic() - t0 < 20.0 and "episode 1" not in r.output
+    intact(trained)
+
+
+def test_workers_beyond_memory_are_refused(monkeypatch):
+    from rlspaace.workflows import parallel
+
+    monkeypatch.setattr(parallel, "usable_cores", lambda: 64)
+    monkeypatch.setattr(parallel, "_available_memory_bytes", lambda: 3 * parallel.WORKER_MEMORY_BYTES)
+    parallel.check_workers(3)
+    with pytest.raises(parallel.UserError, match="use at most 3"):
+        parallel.check_workers(4)

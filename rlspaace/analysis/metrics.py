@@ -10,6 +10,14 @@ Pure numpy, no plant knowledge. Conventions (all metrics use the *secondary* set
 * Paper convention: excursions relative to ``|target|`` for steps (the paper's 265 % for
   1.0 -> 0.2 pu is relative to 0.2) and to ``|x_pre|`` for disturbances. Step convention
   (the ``*_step_pct`` fields): relative to ``|step|``; NaN for a disturbance.
+* Vanishing reference: a reference below :data:`REFERENCE_FLOOR_PU` is replaced by the
+  inverter's rating (1 pu), and ``pct_reference`` / ``step_pct_reference`` say which one
+  was used ("target", "x_pre", "step" or "rating"): a load energised while i_d holds 0 pu
+  measured |x_pre| = 1.5e-15 and gave 1.4e15 %. The settle and limit bands of a
+  disturbance use the same reference.
+* Not reached: a step whose response neither reaches its target nor enters the settle band
+  in the window has ``reached`` 0 and no peak, overshoot, undershoot or rebound (NaN; the
+  table prints "not reached"), never a "peak 0.0 %".
 * ``peak_excursion_pct``: increase ``max x - target``, decrease ``target - min x``,
   disturbance the largest ``|x - x_pre|``; an excursion that does not happen is 0.
 * ``overshoot_pct`` / ``undershoot_pct``: the largest ``x - target`` / ``target - x`` from
@@ -45,6 +53,7 @@ Pure numpy, no plant knowledge. Conventions (all metrics use the *secondary* set
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -52,6 +61,10 @@ import numpy as np
 PARADIGMS = ("increase", "decrease", "disturbance")
 MOVE_TOL_PU = 1e-9  # |change of x'_sp - x_sp| above which a decision counts as a move (float noise is ~1e-16)
 _GRID_TOL = 1e-6  # a sample is a decision instant if t / comm_interval_s is this close to an integer
+#: smallest reference of a relative metric, pu of the inverter's rating: below it the rating
+#: (1 pu) is the reference (5 % of rating: below the smallest set point change a study commands)
+REFERENCE_FLOOR_PU = 0.05
+RATING_PU = 1.0
 
 NAN = float("nan")
 
@@ -90,6 +103,10 @@ class EventMetrics:
     max_current_pu: float = NAN
     pcc_voltage_min_pu: float = NAN
     pcc_voltage_max_pu: float = NAN
+    # issue 21: which reference the relative fields used, and whether a step got to its target
+    pct_reference: str = ""
+    step_pct_reference: str = ""
+    reached: int = 1
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -104,7 +121,7 @@ FIELD_UNITS = {  # unit of every EventMetrics field (docs/metrics.md lists the s
     "late_rebound_pct": "%", "late_rebound_step_pct": "%",
     "s_e_per_s": "pu*sqrt(s)", "actuator_moves": "1", "actuator_travel_pu": "pu",
     "saturation_time_frac": "1", "max_current_pu": "pu", "pcc_voltage_min_pu": "pu",
-    "pcc_voltage_max_pu": "pu",
+    "pcc_voltage_max_pu": "pu", "pct_reference": "", "step_pct_reference": "", "reached": "1",
 }
 
 
@@ -137,6 +154,12 @@ def _safe_ratio(num: float, den: float) -> float:
 def _pct(num: float, den: float) -> float:
     """100 num / den; NaN stays NaN, a zero reference gives NaN."""
     return 100.0 * _safe_ratio(num, den)
+
+
+def _reference(value: float, name: str) -> tuple[float, str]:
+    """|value| and ``name``, or the rating and "rating" when |value| is below the floor."""
+    ref = abs(value)
+    return (ref, name) if ref >= REFERENCE_FLOOR_PU else (RATING_PU, "rating")
 
 
 def _after_crossing(tw, xw, target: float, paradigm: str, t_event_s: float) -> tuple[float, float, float]:
@@ -274,9 +297,11 @@ def event_metrics(
 
     kp, excursion = _peak(paradigm, xw, target, x_pre)
     disturbance = paradigm == "disturbance"
-    paper_ref = abs(x_pre) if disturbance else abs(target)  # the paper's reference for every *_pct
-    step_ref = NAN if disturbance else abs(step)  # NaN makes every *_step_pct NaN for a disturbance
-    band = settle_band * (abs(target) if disturbance else abs(step))
+    # the paper's reference for every *_pct (the rating when it vanishes)
+    paper_ref, paper_name = _reference(x_pre, "x_pre") if disturbance else _reference(target, "target")
+    # NaN makes every *_step_pct NaN for a disturbance
+    step_ref, step_name = (NAN, "") if disturbance else _reference(step, "step")
+    band = settle_band * (_reference(target, "target")[0] if disturbance else abs(step))
     # s_e at the communication interval; its time integral (trapezoidal) does not depend on the interval
     pick = _comm_picks(tw, t_event_s, window_s, comm_interval_s)
     e_k = e[pick]
@@ -285,6 +310,9 @@ def event_metrics(
     t_cross, over, under = _after_crossing(tw, xw, target, paradigm, t_event_s)
     rebound = _rebound(xw, target, band)
     late = _late_rebound(tw, xw, target, band)
+    reached = disturbance or math.isfinite(t_cross) or bool(np.any(np.abs(xw - target) <= band))
+    if not reached:  # no peak for a response that never got there
+        excursion = over = under = rebound = late = NAN
     moves, travel = NAN, NAN
     if opt["x_sp_issued"] is not None:
         moves, travel = _actuator(t, x_sp, opt["x_sp_issued"], k0, int(idx[-1]) + 1, comm_interval_s)
@@ -322,6 +350,9 @@ def event_metrics(
         max_current_pu=float(np.max(opt["i_max_pu"][idx])) if opt["i_max_pu"] is not None else NAN,
         pcc_voltage_min_pu=float(min(np.min(a) for a in lows)) if lows else NAN,
         pcc_voltage_max_pu=float(max(np.max(a) for a in highs)) if highs else NAN,
+        pct_reference=paper_name,
+        step_pct_reference=step_name,
+        reached=int(reached),
     )
 
 
@@ -386,7 +417,7 @@ def _rise(paradigm: str, tw: np.ndarray, xw: np.ndarray, x_sp_before: float, ste
 def _violations(paradigm: str, xw: np.ndarray, spw: np.ndarray, target: float, x_pre: float,
                 limit_band: float) -> np.ndarray:
     """Samples beyond the limit band past the target (both sides for a disturbance)."""
-    lim = limit_band * abs(target) if paradigm != "disturbance" or target != 0 else limit_band * abs(x_pre)
+    lim = limit_band * (_reference(target, "target")[0] if paradigm == "disturbance" else abs(target))
     if paradigm == "increase":
         return xw - spw > lim
     if paradigm == "decrease":

@@ -302,6 +302,10 @@ def plot_sweep(path: Path, out: Path, *, param: str, metric: str = "peak_excursi
 def sweep_figure(rows: list[dict], *, param: str, metric: str):
     """The Figure of plot_sweep from the sweep table's rows."""
     col = f"param:{param}"
+    values = sorted({r[col] for r in rows}, key=lambda v: (isinstance(v, str), v))
+    numeric = all(isinstance(v, (int, float, np.number)) and np.isfinite(v) for v in values)
+    # a string axis (`--param name=a,b`): the values in order, evenly spaced
+    pos = {v: (float(v) if numeric else float(k)) for k, v in enumerate(values)}
     panels = sorted({(r["inverter"], r["event"]) for r in rows})
     fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels) + 1.4, 3.6), squeeze=False)
     for ax, (inv, ev) in zip(axes[0], panels):
@@ -309,14 +313,18 @@ def sweep_figure(rows: list[dict], *, param: str, metric: str):
             sel = [r for r in rows if r["inverter"] == inv and r["event"] == ev and r["controller"] == c]
             if not sel:
                 continue
-            xs = sorted({r[col] for r in sel})
+            xs = [x for x in values if any(r[col] == x for r in sel)]
             vals = [np.array([r[metric] for r in sel if r[col] == x], dtype=float) for x in xs]
             mean = np.array([v.mean() for v in vals])
             style = _plot_style(c)
-            line, = ax.plot(xs, mean, marker="o", **style)
-            ax.fill_between(xs, [v.min() for v in vals], [v.max() for v in vals], color=line.get_color(), alpha=0.2,
+            at = [pos[x] for x in xs]
+            line, = ax.plot(at, mean, marker="o", **style)
+            ax.fill_between(at, [v.min() for v in vals], [v.max() for v in vals], color=line.get_color(), alpha=0.2,
                             lw=0, zorder=style["zorder"] - 0.5)
-        ax.set_xscale("log" if min(r[col] for r in rows) > 0 else "linear")
+        if numeric:
+            ax.set_xscale("log" if min(values) > 0 else "linear")
+        else:
+            ax.set_xticks([pos[v] for v in values], [str(v) for v in values])
         ax.set_xlabel(param)
         ax.set_ylabel(_HEADERS.get(metric, metric))
         ax.set_title(f"{inv}: {ev}", fontsize=9)

@@ -54,6 +54,14 @@ BLOCKS = (
     )),
 )
 COLUMNS = tuple(c for _, cols in BLOCKS for c in cols)
+#: cells that are "not reached" for a step whose response never got to its target (no peak)
+NOT_REACHED_KEYS = ("peak_excursion_pct", "overshoot_pct", "undershoot_pct", "rebound_pct",
+                    "peak_excursion_step_pct", "overshoot_step_pct", "undershoot_step_pct", "rebound_step_pct")
+#: the paper-convention and step-convention % cells, marked "*" when their reference is the rating
+PAPER_PCT_KEYS = ("peak_excursion_pct", "overshoot_pct", "undershoot_pct", "rebound_pct")
+STEP_PCT_KEYS = ("peak_excursion_step_pct", "overshoot_step_pct", "undershoot_step_pct", "rebound_step_pct")
+#: a % printed above this is flagged "!" with a note (a reference that should have been caught)
+LARGE_PCT = 1e4
 
 
 def _event_time(row: Mapping) -> float:
@@ -105,9 +113,23 @@ def _cell(value: Any, scale: float, fmt: str) -> str:
     return fmt.format(float(value) * scale)
 
 
+def _row_cell(r: Mapping, key: str, scale: float, fmt: str) -> str:
+    """A cell with the row's flags: "not reached", "*" (relative to the rating), "!" (above 1e4 %)."""
+    if key in NOT_REACHED_KEYS and r.get("reached") == 0:
+        return "not reached"
+    text = _cell(r.get(key), scale, fmt)
+    if key in PAPER_PCT_KEYS + STEP_PCT_KEYS and _finite(r.get(key)):
+        ref = r.get("pct_reference") if key in PAPER_PCT_KEYS else r.get("step_pct_reference")
+        if ref == "rating":
+            text += "*"
+        if abs(float(r[key])) > LARGE_PCT:
+            text += "!"
+    return text
+
+
 def _block(rows: list[dict], cols) -> list[str]:
     headers = list(ROW_HEADERS) + [c[1] for c in cols]
-    body = [[str(r[k]) for k in ROW_HEADERS] + [_cell(r.get(k), s, f) for k, _, s, f in cols] for r in rows]
+    body = [[str(r[k]) for k in ROW_HEADERS] + [_row_cell(r, k, s, f) for k, _, s, f in cols] for r in rows]
     widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(headers)]
     align = ["<"] * len(ROW_HEADERS) + [">"] * len(cols)
 
@@ -130,6 +152,14 @@ def _notes(rows: list[dict]) -> list[str]:
         return any(key in r and not _finite(r[key]) for r in rows)
 
     notes = []
+    if any(r.get("reached") == 0 for r in rows):
+        notes.append("not reached: the response neither reached its target nor entered the settle band in the "
+                     "window; it has no peak")
+    if any(r.get("pct_reference") == "rating" or r.get("step_pct_reference") == "rating" for r in rows):
+        notes.append("* relative to the inverter's rating (1 pu): the reference |target|, |x_pre| or |step| is "
+                     "below 0.05 pu")
+    if any(_finite(r.get(k)) and abs(float(r[k])) > LARGE_PCT for r in rows for k in PAPER_PCT_KEYS + STEP_PCT_KEYS):
+        notes.append(f"! above {LARGE_PCT:g} %: a very small reference; read the excursion in pu (peak_value)")
     if any_nan("settling_time_s"):
         notes.append("settling n/a: not within the 2 % band at the end of the window")
     if any_nan("rebound_pct"):

@@ -3,7 +3,11 @@
 A parameter is a dotted path into the scenario file (`simulation.comm_interval_s`,
 `inverters.0.grid_following.current_kp_pu`; integers index lists) with a list of values.
 Every point of the grid (the product of all parameters) and every seed is the scenario
-file with those values set, re-validated as a whole, named `<name>-p<point>-s<seed>`.
+file with those values set, re-validated as a whole, named `<name>-p<key>-s<seed>` where
+`<key>` is a digest of the point's values: a point is identified by its values, never by
+its index, so `--resume` with changed values runs the new points and keeps the finished
+ones (the file's table grows by the new points). `--param seed=...` sets the seed of the
+point (`--seeds K` then trains seed, seed+1, ...).
 A point trains RL-SPAACE (if asked for) into `<out>/points/` and evaluates the named
 controllers on the scenario's events. `<out>/sweep.h5` (store.write_sweep) holds the
 metric table (point x seed x controller x inverter x event) and each point's scenario
@@ -12,7 +16,9 @@ text; it is rewritten atomically after every finished point, so `--resume` skips
 
 from __future__ import annotations
 
+import hashlib
 import itertools
+import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -71,13 +77,34 @@ def _set(doc: dict, path: str, value) -> None:
             node = node[k]
 
 
+def point_key(assignment: dict) -> str:
+    """The identity of a point: its values (canonical JSON; numbers as floats, as the table
+    stores them), whatever its index in a grid."""
+    return json.dumps({p: float(v) if isinstance(v, (int, float)) else str(v) for p, v in assignment.items()},
+                      sort_keys=True)
+
+
+def point_tag(assignment: dict) -> str:
+    """8 hex digits of the point's key (part of its run names)."""
+    return hashlib.sha256(point_key(assignment).encode()).hexdigest()[:8]
+
+
+def point_seed(base_seed: int, assignment: dict, k: int) -> int:
+    """The k-th seed of a point: from `--param seed=...` if swept, else the scenario's."""
+    seed = assignment.get("seed", base_seed)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise UserError(f"--param seed={seed!r}: a seed is an integer >= 0")
+    return seed + k
+
+
 def point_scenario(base_text: str, where: str, name: str, seed: int, assignment: dict):
     """The validated scenario of one point (a ScenarioError names the bad path and value)."""
     from rlspaace.scenario.load import parse_scenario
 
     doc = yaml.safe_load(base_text)
     for path, value in assignment.items():
-        _set(doc, path, value)
+        if path != "seed":  # the point's seed is `seed` (point_seed)
+            _set(doc, path, value)
     doc["name"], doc["seed"] = name, seed
     text = yaml.safe_dump(doc, sort_keys=False)
     label = ", ".join(f"{p}={v!r}" for p, v in assignment.items())
@@ -109,7 +136,7 @@ def run_point(s, controllers: list[str], results_dir: Path, max_episodes: int | 
 def sweep(base, *, params: list[Param], out_dir: Path, controllers: list[str], seeds: int = 1,
           max_episodes: int | None = None, workers: int | None = None, scheduler: str | None = None,
           resume: bool = False, metric: str = "peak_excursion_pct", progress=None) -> dict:
-    """Run the grid (module docstring); {"file", "figure", "points", "done", "skipped"}."""
+    """Run the grid (module docstring); {"file", "figure", "runs", "skipped", "kept"}."""
     from rlspaace import store
     from rlspaace.report import plots
     from rlspaace.store import provenance
@@ -118,25 +145,29 @@ def sweep(base, *, params: list[Param], out_dir: Path, controllers: list[str], s
         raise UserError("a sweep needs a scenario loaded from a file (its text is the base of every point)")
     if seeds < 1:
         raise UserError(f"--seeds must be >= 1, got {seeds}")
+    check_metric(metric)
     t0 = time.time()
     out_dir = Path(out_dir)
     path = out_dir / "sweep.h5"
     points = grid(params)
+    n_asked = len(points)
+    done: set = set()
+    rows: list = []
+    texts: dict = {}
+    if resume and path.exists():
+        points, done, rows, texts, params = _resumed(store.read_sweep(path), path, points, params)
+    elif path.exists() and not resume:
+        raise UserError(f"{path} exists: add --resume to continue that sweep, or choose another --out")
     jobs = []
     for i, assignment in enumerate(points):
         for k in range(seeds):
-            seed = base.seed + k
-            s = point_scenario(base.source_text, str(base.source_path), f"{base.name}-p{i}-s{seed}", seed, assignment)
+            seed = point_seed(base.seed, assignment, k)
+            name = f"{base.name}-p{point_tag(assignment)}-s{seed}"
+            s = point_scenario(base.source_text, str(base.source_path), name, seed, assignment)
             jobs.append((i, seed, assignment, s))
-    done: set = set()
-    rows: list = []
-    if resume and path.exists():
-        old = store.read_sweep(path)
-        done, rows = old["finished"], old["rows"]
-    elif path.exists() and not resume:
-        raise UserError(f"{path} exists: add --resume to continue that sweep, or choose another --out")
     todo = [j for j in jobs if (j[0], j[1]) not in done]
-    texts = {i: s.source_text for i, _, _, s in reversed(jobs)}  # each point's first seed
+    for i, _, _, s in reversed(jobs):  # each point's first seed
+        texts.setdefault(i, s.source_text)
     prov = provenance.from_scenario(base, command="sweep", wall_time_start_s=t0)
 
     def finish(job, point_rows):
@@ -160,7 +191,48 @@ def sweep(base, *, params: list[Param], out_dir: Path, controllers: list[str], s
         if not path.exists():  # everything was done already and nothing rewrote the file
             raise UserError(f"{path}: nothing to do")
         fig = plots.plot_sweep(path, out_dir / f"sweep-{metric}.png", param=params[0].path, metric=metric)
-    return {"file": str(path), "figure": str(fig), "runs": len(jobs), "skipped": len(jobs) - len(todo)}
+    asked = [j for j in jobs if j[0] < n_asked]
+    return {"file": str(path), "figure": str(fig), "runs": len(asked),
+            "skipped": sum(1 for j in asked if j not in todo),
+            "kept": len(jobs) - len(asked)}  # finished before, not in this grid: still in the table
+
+
+def check_metric(metric: str) -> None:
+    """A numeric metric column of the sweep table, or a UserError listing them (before any run)."""
+    from rlspaace.analysis.metrics import FIELD_UNITS
+
+    numeric = sorted(k for k, unit in FIELD_UNITS.items() if unit and k not in ("paradigm",))
+    if metric not in numeric:
+        raise UserError(f"--metric {metric!r} is not a numeric metric of the sweep table; expected one of {numeric}")
+
+
+def _resumed(old: dict, path: Path, points: list[dict], params: list[Param]):
+    """Match a sweep file's finished runs to this grid by their values: (points, done, rows,
+    texts, params) where points are this grid's, then the file's points not in it (kept)."""
+    old_params = [Param(p, tuple(v)) for p, v in old["params"].items()]
+    if [p.path for p in old_params] != [p.path for p in params]:
+        raise UserError(f"{path} sweeps {[p.path for p in old_params]}, this command {[p.path for p in params]}: "
+                        "--resume continues a sweep of the same parameters; choose another --out")
+    # each finished point's values, from its rows (a point is its values, not its index)
+    old_points: dict[int, dict] = {}
+    for r in old["rows"]:
+        old_points.setdefault(int(r["point"]), {p.path: r[f"param:{p.path}"] for p in params})
+    index = {point_key(a): i for i, a in enumerate(points)}
+    points = list(points)
+    remap = {}
+    for i, a in sorted(old_points.items()):
+        key = point_key(a)
+        if key not in index:  # finished before, not asked for now: kept in the table
+            index[key] = len(points)
+            points.append(a)
+        remap[i] = index[key]
+    done = {(remap[i], seed) for i, seed in old["finished"] if i in remap}
+    rows = [{**r, "point": remap[int(r["point"])]} for r in old["rows"] if int(r["point"]) in remap]
+    texts = {remap[i]: t for i, t in old["point_texts"].items() if i in remap}
+    merged = []
+    for p, o in zip(params, old_params):
+        merged.append(Param(p.path, tuple(dict.fromkeys(list(p.values) + list(o.values)))))
+    return points, done, rows, texts, merged
 
 
 def _run(todo, finish, controllers, points_dir, max_episodes, workers, scheduler) -> None:

@@ -24,6 +24,9 @@ environment by a LocalCluster), never compiled per task.
 from __future__ import annotations
 
 import contextlib
+import os
+import re
+from pathlib import Path
 import hashlib
 from typing import Iterator
 
@@ -36,6 +39,10 @@ from rlspaace.rl.trainer import backup_spec, merge_round, play_episode
 #: worker side: scenario digest -> TrainingEpisodes (built once per worker, not per task)
 _EPISODES: dict = {}
 _RUNS: dict = {}  # this worker's validation runs, by ("validation", seed, n)
+#: memory of one local worker process with the kernels loaded and a scenario's tables (a
+#: bound for the up-front check, not a measurement of every scenario)
+WORKER_MEMORY_BYTES = 400 << 20
+
 #: dask config of the local cluster (set the same on the workers of a remote one)
 PROFILER_OFF = {"distributed.worker.profile.enabled": False}
 
@@ -240,16 +247,16 @@ def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterato
     `workers` processes (one thread each). UserError if the scheduler cannot be reached."""
     distributed = _distributed()
     if scheduler is not None:
+        check_scheduler_address(scheduler)
         try:
             client = distributed.Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
             raise UserError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler there ({exc})") from None
         with client:
             yield client
         return
     n = int(workers or 1)
-    if n < 1:
-        raise UserError(f"--workers must be >= 1, got {n}")
+    check_workers(n)
     # worker processes inherit os.environ, where rlspaace.runtime put NUMBA_CACHE_DIR.
     # Dask's sampling profiler is off: its thread competes for the GIL with the compiled
     # loop (which holds it) at every return to Python, and halved the workers' speed here.
@@ -258,6 +265,51 @@ def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterato
     with dask.config.set(PROFILER_OFF), distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                   silence_logs=40) as lc, distributed.Client(lc) as client:
         yield client
+
+
+_ADDRESS = re.compile(r"^(?:(?:tcp|tls|inproc|ucx|ws|wss)://)?(?:\[[0-9A-Fa-f:]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
+
+
+def check_scheduler_address(address: str) -> None:
+    """`[tcp://]host:port` (port 1-65535), or a UserError saying what was expected."""
+    m = _ADDRESS.match(address.strip())
+    if m is None or not 1 <= int(m.group(1)) <= 65535:
+        raise UserError(f"--scheduler {address!r}: expected a Dask scheduler address like tcp://host:8786 "
+                        "(protocol optional, a host name or IP and a port 1-65535)")
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def check_workers(n: int) -> None:
+    """Refuse before any process starts: fewer than 1 worker, more than the usable cores
+    (`--workers 64` on 2 cores started 64 processes and was killed after 190 s), or more
+    workers than the available memory holds at WORKER_MEMORY_BYTES each."""
+    if n < 1:
+        raise UserError(f"--workers must be >= 1, got {n}")
+    cores = usable_cores()
+    if n > cores:
+        raise UserError(f"--workers {n}: this machine lets rlspaace use {cores} core(s); at most {cores} workers "
+                        "run side by side (each is one single-threaded process). Use --workers "
+                        f"{cores}, or --scheduler to use a cluster")
+    available = _available_memory_bytes()
+    if available is not None and n * WORKER_MEMORY_BYTES > available:
+        raise UserError(f"--workers {n}: each worker process needs about {WORKER_MEMORY_BYTES >> 20} MiB and "
+                        f"{available >> 20} MiB are available; use at most {max(1, available // WORKER_MEMORY_BYTES)}")
+
+
+def _available_memory_bytes() -> int | None:
+    """MemAvailable of /proc/meminfo (None where there is none)."""
+    with contextlib.suppress(OSError, ValueError):
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    return None
 
 
 def wants_cluster(workers: int | None, scheduler: str | None) -> bool:

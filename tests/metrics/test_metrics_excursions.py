@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from rlspaace.report.tables import format_table
 from rlspaace.analysis.metrics import EventMetrics, event_metrics
 
 H = 1e-3
@@ -87,7 +88,38 @@ def test_never_enters_the_band():
     m = _metrics(x, _steps(0.0, 1.0, len(x)), "increase")
     assert math.isnan(m.rebound_pct) and math.isnan(m.rebound_step_pct)
     assert math.isnan(m.settling_time_s) and math.isnan(m.t_cross_s)
-    assert m.overshoot_pct == 0.0 and m.undershoot_pct == 0.0
+    # issue 21: a response that never got there has no peak (it used to show "peak 0.0 %")
+    assert m.reached == 0
+    for f in ("peak_excursion_pct", "peak_excursion_step_pct", "overshoot_pct", "undershoot_pct"):
+        assert math.isnan(getattr(m, f)), f
+    row = {"controller": "baseline", "inverter": "IBR1", "event": "up", **m.as_dict()}
+    text = format_table([row])
+    assert "not reached" in text and "neither reached its target" in text
+
+
+def test_a_vanishing_reference_falls_back_to_the_rating():
+    # a 2 MW load while i_d holds 0: x_pre measured -1.5e-15 pu, the excursion 0.3 pu
+    x = [-1.5e-15, -1.5e-15, 0.3, 0.1, 0.0, 0.0, 0.0]
+    m = _metrics(x, [0.0] * len(x), "disturbance")
+    assert m.pct_reference == "rating" and m.peak_excursion_pct == pytest.approx(30.0)
+    assert m.settling_time_s == pytest.approx(2 * H)  # band 2 % of the rating, not of 0 pu
+    assert m.limit_violation_count == 1  # 0.3 pu beyond 0.2 x 1 pu
+    row = {"controller": "baseline", "inverter": "IBR1", "event": "load", **m.as_dict()}
+    text = format_table([row])
+    assert "30.0*" in text and "relative to the inverter's rating" in text
+    # a step down to 0 pu: the target vanishes, the step does not
+    x = [1.0, 1.0, 0.5, -0.1, 0.0, 0.0, 0.0]
+    m = _metrics(x, _steps(1.0, 0.0, len(x)), "decrease")
+    assert m.pct_reference == "rating" and m.step_pct_reference == "step"
+    assert m.peak_excursion_pct == pytest.approx(10.0) and m.peak_excursion_step_pct == pytest.approx(10.0)
+
+
+def test_every_printed_pct_above_1e4_carries_a_flag():
+    x = [0.06, 0.06, 0.06 + 7.0, 0.06, 0.06, 0.06, 0.06]  # 7 pu excursion on a 0.06 pu reference
+    m = _metrics(x, [0.06] * len(x), "disturbance")
+    assert m.pct_reference == "x_pre" and m.peak_excursion_pct > 1e4
+    text = format_table([{"controller": "baseline", "inverter": "IBR1", "event": "e", **m.as_dict()}])
+    assert "!" in text and "above 10000 %" in text
 
 
 def test_disturbance_relative_to_the_pre_event_value():

@@ -21,6 +21,7 @@ ALLOWED = {
     ("scenario/load.py", "os.open("): "the bounded scenario reader (an input, not a result)",
     ("workflows/preflight.py", ".mkdir("): "training's pre-flight probes the folder before any write",
     ("workflows/preflight.py", "tempfile."): "training's pre-flight probes the folder before any write",
+    ("workflows/parallel.py", ".read_text("): "/proc/meminfo, for the workers' memory estimate",
 }
 
 

@@ -4,6 +4,7 @@ values, and a sweep stopped halfway resumes without redoing finished points."""
 from pathlib import Path
 
 import pytest
+import yaml
 
 from rlspaace import store
 from rlspaace.studies import sweep as S
@@ -43,7 +44,7 @@ def test_sweep_interrupted_halfway_resumes_only_the_rest(tmp_path):
         S.sweep(base, params=params, out_dir=tmp_path, controllers=["baseline", "spaace"])
     res = S.sweep(base, params=params, out_dir=tmp_path, controllers=["baseline", "spaace"], resume=True,
                   progress=seen.append)
-    assert res["skipped"] == 1 and [x["point"] for x in seen[1:]] == [1]
+    assert res["skipped"] == 1 and res["kept"] == 0 and [x["point"] for x in seen[1:]] == [1]
     full = store.read_sweep(tmp_path / "sweep.h5")
     assert full["finished"] == {(0, base.seed), (1, base.seed)}
     rows = full["rows"]
@@ -55,3 +56,53 @@ def test_sweep_interrupted_halfway_resumes_only_the_rest(tmp_path):
     peak = {(r["point"], r["controller"], r["event"]): r["peak_excursion_pct"] for r in rows}
     assert peak[(0, "spaace", "increase")] != peak[(1, "spaace", "increase")]
     assert Path(res["figure"]).stat().st_size > 0
+
+
+# -- issue 21 -------------------------------------------------------------------------------------
+def test_resume_with_changed_values_runs_the_new_points_and_keeps_the_old(tmp_path):
+    # the probe: 1e-4,2e-4 then 1e-4,3e-4 --resume said "skipped 2" and 3e-4 never ran
+    base = load_scenario(CASE1)
+    S.sweep(base, params=[S.parse_param("simulation.comm_interval_s=5e-5,1e-4")], out_dir=tmp_path,
+            controllers=["baseline"])
+    seen = []
+    res = S.sweep(base, params=[S.parse_param("simulation.comm_interval_s=5e-5,2e-4")], out_dir=tmp_path,
+                  controllers=["baseline"], resume=True, progress=seen.append)
+    assert res["skipped"] == 1 and res["kept"] == 1 and [x["simulation.comm_interval_s"] for x in seen] == [2e-4]
+    full = store.read_sweep(tmp_path / "sweep.h5")
+    by_point = {}
+    for r in full["rows"]:
+        by_point.setdefault(int(r["point"]), set()).add(r["param:simulation.comm_interval_s"])
+    assert sorted(v for vals in by_point.values() for v in vals) == [5e-5, 1e-4, 2e-4]
+    assert all(len(v) == 1 for v in by_point.values())  # one value per point index
+    for i, vals in by_point.items():  # each point's text is its own value's
+        assert {yaml.safe_load(full["point_texts"][i])["simulation"]["comm_interval_s"]} == vals
+    with pytest.raises(UserError, match="same parameters"):
+        S.sweep(base, params=[S.parse_param("simulation.dt_s=1e-5")], out_dir=tmp_path, controllers=["baseline"],
+                resume=True)
+
+
+def test_a_swept_seed_is_the_seed_of_the_point(tmp_path):
+    base = load_scenario(CASE1)
+    S.sweep(base, params=[S.parse_param("seed=1,2")], out_dir=tmp_path, controllers=["baseline"])
+    full = store.read_sweep(tmp_path / "sweep.h5")
+    seeds = {int(r["point"]): int(r["seed"]) for r in full["rows"]}
+    assert {seeds[i]: float(r["param:seed"]) for i in seeds for r in full["rows"] if int(r["point"]) == i} == {
+        1: 1.0, 2: 2.0}
+    assert {i: "seed: 2" in t for i, t in full["point_texts"].items()} == {0: False, 1: True}
+    with pytest.raises(UserError, match="seed"):
+        S.point_seed(1, {"seed": -3}, 0)
+
+
+def test_a_string_axis_is_plotted(tmp_path):
+    base = load_scenario(CASE1)
+    res = S.sweep(base, params=[S.parse_param("controllers.rl_spaace.limit_reference=setpoint,setpoint_or_step")],
+                  out_dir=tmp_path, controllers=["baseline"])
+    assert Path(res["figure"]).stat().st_size > 0
+
+
+def test_an_unknown_metric_is_refused_before_any_run(tmp_path):
+    base = load_scenario(CASE1)
+    with pytest.raises(UserError, match="not a numeric metric"):
+        S.sweep(base, params=[S.parse_param("simulation.comm_interval_s=1e-4")], out_dir=tmp_path,
+                controllers=["baseline"], metric="peak_percent")
+    assert not (tmp_path / "sweep.h5").exists()
