@@ -242,9 +242,11 @@ def _distributed():
 
 
 @contextlib.contextmanager
-def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterator:
+def cluster(workers: int | None = None, scheduler: str | None = None, *, oversubscribe: bool = False) -> Iterator:
     """A dask.distributed Client: on `scheduler` if given, else on a LocalCluster of
-    `workers` processes (one thread each). UserError if the scheduler cannot be reached."""
+    `workers` processes (one thread each). UserError if the scheduler cannot be reached, or
+    (check_workers) for more workers than the cores unless `oversubscribe` (tests of
+    determinism across worker counts)."""
     distributed = _distributed()
     if scheduler is not None:
         check_scheduler_address(scheduler)
@@ -256,7 +258,7 @@ def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterato
             yield client
         return
     n = int(workers or 1)
-    check_workers(n)
+    check_workers(n, oversubscribe=oversubscribe)
     # worker processes inherit os.environ, where rlspaace.runtime put NUMBA_CACHE_DIR.
     # Dask's sampling profiler is off: its thread competes for the GIL with the compiled
     # loop (which holds it) at every return to Python, and halved the workers' speed here.
@@ -286,14 +288,14 @@ def usable_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def check_workers(n: int) -> None:
+def check_workers(n: int, *, oversubscribe: bool = False) -> None:
     """Refuse before any process starts: fewer than 1 worker, more than the usable cores
     (`--workers 64` on 2 cores started 64 processes and was killed after 190 s), or more
     workers than the available memory holds at WORKER_MEMORY_BYTES each."""
     if n < 1:
         raise UserError(f"--workers must be >= 1, got {n}")
     cores = usable_cores()
-    if n > cores:
+    if n > cores and not oversubscribe:
         raise UserError(f"--workers {n}: this machine lets rlspaace use {cores} core(s); at most {cores} workers "
                         "run side by side (each is one single-threaded process). Use --workers "
                         f"{cores}, or --scheduler to use a cluster")

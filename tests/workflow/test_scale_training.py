@@ -47,7 +47,8 @@ def arrays_equal(a, b) -> bool:
 @pytest.fixture(scope="module")
 def client():
     pytest.importorskip("distributed")
-    with parallel.cluster(workers=3) as c:  # processes, one thread each
+    # processes, one thread each; 3 on a 2-core machine on purpose (same bits with any count)
+    with parallel.cluster(workers=3, oversubscribe=True) as c:
         yield c
 
 
