@@ -454,7 +454,9 @@ def tune_deep(
                               progress=_progress)
     text = json.dumps(rec, indent=2, default=str)
     if output is not None:
-        output.write_text(text + "\n")
+        from rlspaace.store import write_text
+
+        write_text(output, text + "\n")
         typer.echo(f"wrote {output}", err=True)
     else:
         typer.echo(text)

@@ -404,6 +404,5 @@ def plot_deep_curves(root: Path, out_dir: Path, *, fmt: str = "png") -> list[Pat
         for r in store.read_metrics(ev_file):
             if r.get("controller") in ("rl-spaace", "spaace", "baseline") and _finite(r.get("peak_excursion_pct")):
                 refs.setdefault((scen, r["event"]), {})[r["controller"]] = float(r["peak_excursion_pct"])
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = store.make_folder(out_dir)
     return [_save(fig, out_dir / f"{stem}.{fmt}", fmt) for stem, fig in deep_curve_figures(runs, refs)]

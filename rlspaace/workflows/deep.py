@@ -228,8 +228,7 @@ def train_agent(s: Scenario, agent: str, *, results_dir: Path, timesteps: int | 
                 zipped.replace(tmp)
         venv.training = False
         inner, venv.venv = venv.venv, None  # the statistics alone: the plants stay here
-        with store.atomic_path(store.deep_normaliser_file(results_dir, s.name, agent)) as tmp:
-            tmp.write_bytes(pickle.dumps(venv))
+        store.write_bytes(store.deep_normaliser_file(results_dir, s.name, agent), pickle.dumps(venv))
         venv.venv = inner
         prov = provenance.from_scenario(s, command=f"train --agent {agent}", wall_time_start_s=t0,
                                         extra={"agent": agent, "inverter": inner.batch.envs[0].inverter,

@@ -22,6 +22,7 @@ ALLOWED = {
     ("workflows/preflight.py", ".mkdir("): "training's pre-flight probes the folder before any write",
     ("workflows/preflight.py", "tempfile."): "training's pre-flight probes the folder before any write",
     ("workflows/parallel.py", ".read_text("): "/proc/meminfo, for the workers' memory estimate",
+    ("workflows/deep.py", ".read_bytes("): "SB3's VecNormalize pickle beside a deep policy (not yet a store reader)",
 }
 
 
