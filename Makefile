@@ -21,7 +21,8 @@ run: $(STAMP)
 	$(BIN)/rlspaace evaluate
 	$(BIN)/rlspaace compare spaace baseline
 
-test: $(STAMP)
+# lint first: ruff is clean on the whole tree and stays so
+test: lint
 	$(BIN)/python -m pytest
 
 # ruff: lint rules and format check (pyproject [tool.ruff])

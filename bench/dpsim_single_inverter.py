@@ -119,8 +119,12 @@ def controller_init(v_pcc_rms_ll: complex) -> dict:
     rot = math.sqrt(1.5) * cmath.exp(-j * cmath.phase(v_lv))  # power-invariant dq, PLL-aligned
     i_dq = -i_lv * rot
     vs_dq = v_s * rot
-    states = {"phi_d_init": i_dq.real / KI_P, "phi_q_init": i_dq.imag / KI_P,
-              "gamma_d_init": vs_dq.real / KI_I, "gamma_q_init": vs_dq.imag / KI_I}
+    states = {
+        "phi_d_init": i_dq.real / KI_P,
+        "phi_q_init": i_dq.imag / KI_P,
+        "gamma_d_init": vs_dq.real / KI_I,
+        "gamma_q_init": vs_dq.imag / KI_I,
+    }
     shift = cmath.exp(-2j * math.pi / 3.0)
     vs_abc = [(v_s * shift**k).real for k in range(3)]  # instantaneous at t = 0
     return states, vs_abc
@@ -190,18 +194,32 @@ def build(dpsimpy, dt: float, t_final: float, ideal_slack: bool = False):
     src = ph3.PiLine("src_z", off)  # series R-L, no shunt: the grid's Thevenin impedance
     src.set_parameters(series_resistance=three(R_SRC), series_inductance=three(L_SRC))
     line = ph3.PiLine("line", off)
-    line.set_parameters(series_resistance=three(R_LINE), series_inductance=three(L_LINE),
-                        parallel_capacitance=three(C_LINE))
+    line.set_parameters(
+        series_resistance=three(R_LINE), series_inductance=three(L_LINE), parallel_capacitance=three(C_LINE)
+    )
 
     inv = ph3.AvVoltageSourceInverterDQ("inv", "inv", off, with_trafo=True)
     inv.set_parameters(sys_omega=OMEGA, sys_volt_nom=V_MV, p_ref=P_INV, q_ref=Q_INV)
-    inv.set_controller_parameters(Kp_pll=KP_PLL, Ki_pll=KI_PLL, Kp_power_ctrl=KP_P,
-                                  Ki_power_ctrl=KI_P, Kp_curr_ctrl=KP_I, Ki_curr_ctrl=KI_I,
-                                  omega_cutoff=OMEGA_CUT)
+    inv.set_controller_parameters(
+        Kp_pll=KP_PLL,
+        Ki_pll=KI_PLL,
+        Kp_power_ctrl=KP_P,
+        Ki_power_ctrl=KI_P,
+        Kp_curr_ctrl=KP_I,
+        Ki_curr_ctrl=KI_I,
+        omega_cutoff=OMEGA_CUT,
+    )
     inv.set_filter_parameters(Lf=LF, Cf=CF, Rf=RF, Rc=RC)
-    inv.set_transformer_parameters(nom_voltage_end_1=V_MV, nom_voltage_end_2=V_LV,
-                                   rated_power=S_INV, ratio_abs=V_MV / V_LV, ratio_phase=0.0,
-                                   resistance=0.0, inductance=L_TR, omega=OMEGA)
+    inv.set_transformer_parameters(
+        nom_voltage_end_1=V_MV,
+        nom_voltage_end_2=V_LV,
+        rated_power=S_INV,
+        ratio_abs=V_MV / V_LV,
+        ratio_phase=0.0,
+        resistance=0.0,
+        inductance=L_TR,
+        omega=OMEGA,
+    )
     inv.with_control(True)
 
     system = _topology(dpsimpy, (n0, n1, n2), slack, src, line, inv, ideal_slack)
@@ -239,8 +257,12 @@ def _state(h) -> dict:
     v = [float(x[0]) for x in h["inv"].attr("v_intf").get()]
     i = [float(x[0]) for x in h["slack"].attr("i_intf").get()]
     amp = lambda x: math.sqrt(sum(y * y for y in x) / 1.5)  # peak of a balanced set
-    return {"p_inv_mw": float(ps[0][0]) / 1e6, "q_inv_mvar": float(ps[1][0]) / 1e6,
-            "v_pcc_kv_ll_rms": amp(v) * math.sqrt(1.5) / 1e3, "i_slack_a_peak": amp(i)}
+    return {
+        "p_inv_mw": float(ps[0][0]) / 1e6,
+        "q_inv_mvar": float(ps[1][0]) / 1e6,
+        "v_pcc_kv_ll_rms": amp(v) * math.sqrt(1.5) / 1e3,
+        "i_slack_a_peak": amp(i),
+    }
 
 
 @contextlib.contextmanager
@@ -262,8 +284,9 @@ def main(argv=None) -> int:
     ap.add_argument("--dt", type=float, default=1e-5)
     ap.add_argument("--t-final", type=float, default=0.2)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--ideal-slack", action="store_true",
-                    help="no grid Thevenin impedance (rlspaace's single-inverter has one)")
+    ap.add_argument(
+        "--ideal-slack", action="store_true", help="no grid Thevenin impedance (rlspaace's single-inverter has one)"
+    )
     ap.add_argument("--check", action="store_true", help="add end-of-run state to the JSON")
     args = ap.parse_args(argv)
 
@@ -275,6 +298,7 @@ def main(argv=None) -> int:
         return 0
     try:
         from importlib.metadata import version
+
         dpsim_version = version("dpsim")
     except Exception:  # pragma: no cover - version metadata missing
         dpsim_version = getattr(dpsimpy, "__version__", "unknown")

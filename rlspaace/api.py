@@ -47,8 +47,9 @@ def train(s: Scenario, *, seed: int | None = None, max_episodes: int | None = No
     return tables
 
 
-def evaluate(s: Scenario, tables: AgentTables | None = None,
-             controllers: tuple[str, ...] = ("baseline", "spaace", "rl-spaace")) -> list[dict]:
+def evaluate(
+    s: Scenario, tables: AgentTables | None = None, controllers: tuple[str, ...] = ("baseline", "spaace", "rl-spaace")
+) -> list[dict]:
     """Metric rows (docs/metrics.md) of the scenario's events for each controller the
     scenario has settings for; rl-spaace runs `tables` and is left out without them."""
     runner = Runner(s)
@@ -68,8 +69,9 @@ def _runnable(s: Scenario, name: str, tables):
     if entry.needs_tuning:
         raise UserError(f"{entry.name} runs the record of `rlspaace tune spaace`: use `rlspaace compare {entry.name}`")
     if not entry.available(s):
-        raise UserError(f"scenario {s.name!r} has no {entry.display_name} settings "
-                        f"(controllers.{entry.settings} is null)")
+        raise UserError(
+            f"scenario {s.name!r} has no {entry.display_name} settings (controllers.{entry.settings} is null)"
+        )
     if entry.needs_tables and tables is None:
         raise UserError(f"{entry.name} needs trained tables: tables = rlspaace.train(scenario)")
     return entry

@@ -20,8 +20,7 @@ KIND_SPAACE = 1  # eq. 4, linear predictor
 KIND_RL_SPAACE = 2  # eq. 1, tabular model-based RTDP
 KIND_EXTERNAL = 3  # eq. 1 with m chosen outside the kernel (control.supplementary.external_act)
 
-KIND_NAMES = {"baseline": KIND_BASELINE, "spaace": KIND_SPAACE, "rl_spaace": KIND_RL_SPAACE,
-              "external": KIND_EXTERNAL}
+KIND_NAMES = {"baseline": KIND_BASELINE, "spaace": KIND_SPAACE, "rl_spaace": KIND_RL_SPAACE, "external": KIND_EXTERNAL}
 
 # --- paradigms (index of the Q-table inside an agent) --------------------------------------
 PARADIGM_NONE = -1  # controller inactive
@@ -181,28 +180,35 @@ def make_par(
     Ranges are of e_norm = e/scale (1) and of d(e_norm)/dt (1/s).
     """
     kind = _kind_number(kind)
-    spaace = {"spaace_m": spaace_m, "spaace_t_pred_s": spaace_t_pred_s, "spaace_relative": spaace_relative,
-              "spaace_x_min": spaace_x_min, "spaace_x_max": spaace_x_max}
+    spaace = {
+        "spaace_m": spaace_m,
+        "spaace_t_pred_s": spaace_t_pred_s,
+        "spaace_relative": spaace_relative,
+        "spaace_x_min": spaace_x_min,
+        "spaace_x_max": spaace_x_max,
+    }
     missing = [k for k, v in spaace.items() if v is None]
     if kind == KIND_SPAACE and missing:
         raise ValueError("a SPAACE controller needs " + ", ".join(missing) + " (received None)")
     if missing:  # unused by this kind: stored as zeros
         spaace_m, spaace_t_pred_s, spaace_relative, spaace_x_min, spaace_x_max = 0.0, 0.0, False, 0.0, 0.0
     _check_channel(comm_interval_s, delay_intervals)
-    _check_settings({
-        "spaace_t_pred_s >= 0": spaace_t_pred_s >= 0,
-        "spaace_x_min <= spaace_x_max": spaace_x_min <= spaace_x_max,
-        "sp_change_tol > 0": sp_change_tol > 0,
-        "0 <= settle_band < trigger_band": 0 <= settle_band < trigger_band,
-        "settle_band < limit_band": settle_band < limit_band,
-        "settle_count >= 1": settle_count >= 1,
-        "scale_floor > 0": scale_floor > 0,
-        "0 <= gamma < 1": 0 <= gamma < 1,
-        "lam >= 0": lam >= 0,
-        "n_e >= 1 and n_de >= 1": n_e >= 1 and n_de >= 1,
-        "agent >= 0": agent >= 0,
-        "dist_scale_mode in (0, 1)": dist_scale_mode in (DIST_SCALE_SETPOINT, DIST_SCALE_FIXED),
-    })
+    _check_settings(
+        {
+            "spaace_t_pred_s >= 0": spaace_t_pred_s >= 0,
+            "spaace_x_min <= spaace_x_max": spaace_x_min <= spaace_x_max,
+            "sp_change_tol > 0": sp_change_tol > 0,
+            "0 <= settle_band < trigger_band": 0 <= settle_band < trigger_band,
+            "settle_band < limit_band": settle_band < limit_band,
+            "settle_count >= 1": settle_count >= 1,
+            "scale_floor > 0": scale_floor > 0,
+            "0 <= gamma < 1": 0 <= gamma < 1,
+            "lam >= 0": lam >= 0,
+            "n_e >= 1 and n_de >= 1": n_e >= 1 and n_de >= 1,
+            "agent >= 0": agent >= 0,
+            "dist_scale_mode in (0, 1)": dist_scale_mode in (DIST_SCALE_SETPOINT, DIST_SCALE_FIXED),
+        }
+    )
     if not (len(e_range) == len(de_range_per_s) == len(m_values) == len(action_of_scale) == N_PARADIGMS):
         raise ValueError("e_range, de_range_per_s, m_values and action_of_scale need one entry per paradigm")
 

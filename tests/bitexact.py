@@ -58,27 +58,33 @@ def _trace_hashes(trace) -> dict:
 
 def compute() -> dict:
     """Fingerprint: traces of baseline, spaace, rl-spaace (30-episode tables) and the tables."""
-    from rlspaace.sim.build import trainer_settings
-    from rlspaace.sim.build import controller_rows, new_tables
     from rlspaace.engine.simulate import Simulation
     from rlspaace.rl.trainer import train
-    from rlspaace.sim.runner import Runner, TrainingEpisodes
     from rlspaace.scenario.load import load_scenario
+    from rlspaace.sim.build import controller_rows, new_tables, trainer_settings
+    from rlspaace.sim.runner import Runner, TrainingEpisodes
 
     s = load_scenario(SCENARIO)
     episodes = TrainingEpisodes(s)
     tables = new_tables(s)
     settings = trainer_settings(s, N_EPISODES)
     result = train(tables, episodes.run_episode, episodes.sample, s.seed, settings, par=episodes.rows)
-    out = {"episodes": int(result.episodes),
-           "curve_ret": _sha(np.asarray(result.curve["ret"], dtype=np.float64)),
-           "tables": {f: _sha(getattr(tables, f)) for f in TABLE_FIELDS}}
+    out = {
+        "episodes": int(result.episodes),
+        "curve_ret": _sha(np.asarray(result.curve["ret"], dtype=np.float64)),
+        "tables": {f: _sha(getattr(tables, f)) for f in TABLE_FIELDS},
+    }
     run = s.evaluation_run()
     plant, _ = Runner(s).plant(run)
     for c in ("baseline", "spaace", "rl-spaace"):
-        sim = Simulation(plant, run.terms().actions, record_interval_s=s.simulation.record_interval_effective_s,
-                         record_nodes=True, controllers=controller_rows(s, c),
-                         tables=tables if c == "rl-spaace" else None)
+        sim = Simulation(
+            plant,
+            run.terms().actions,
+            record_interval_s=s.simulation.record_interval_effective_s,
+            record_nodes=True,
+            controllers=controller_rows(s, c),
+            tables=tables if c == "rl-spaace" else None,
+        )
         tr = sim.run(s.simulation.t_end_s)
         sim.finish()
         out[c] = _trace_hashes(tr)
@@ -93,8 +99,7 @@ def compute_pinned() -> dict:
     import subprocess
 
     env = {**os.environ, **PINNED_ENV}
-    out = subprocess.run([sys.executable, "-m", "tests.bitexact"], cwd=ROOT, env=env, capture_output=True,
-                         text=True)
+    out = subprocess.run([sys.executable, "-m", "tests.bitexact"], cwd=ROOT, env=env, capture_output=True, text=True)
     if out.returncode != 0:
         raise RuntimeError(f"fingerprint interpreter failed:\n{out.stderr[-2000:]}")
     return json.loads(out.stdout)

@@ -14,8 +14,12 @@ from rlspaace.sim.controllers import rl_spaace_keywords, spaace_keywords
 def schema_keywords() -> dict:
     """make_par keywords of the schema's default RL-SPAACE and SPAACE settings (the scenario ->
     make_par mapping is rlspaace.sim.controllers', written once)."""
-    return dict(comm_interval_s=SimulationSpec.model_fields["comm_interval_s"].default, delay_intervals=0,
-                **spaace_keywords(SpaaceSettings()), **rl_spaace_keywords(RlSpaaceSettings()))
+    return dict(
+        comm_interval_s=SimulationSpec.model_fields["comm_interval_s"].default,
+        delay_intervals=0,
+        **spaace_keywords(SpaaceSettings()),
+        **rl_spaace_keywords(RlSpaaceSettings()),
+    )
 
 
 def row(kind, **overrides) -> np.ndarray:

@@ -48,23 +48,28 @@ def test_simulate_refuses_what_it_cannot_run():
 
 def test_import_rlspaace_does_no_work():
     """No environment variable set, no source hashed, no submodule loaded by `import rlspaace`."""
-    code = ("import os, sys, json; before = dict(os.environ); import rlspaace; "
-            "print(json.dumps({'env': sorted(set(os.environ.items()) ^ set(before.items())), "
-            "'mods': sorted(m for m in sys.modules if m.startswith('rlspaace')), "
-            "'numba': 'numba' in sys.modules, 'api': callable(rlspaace.train)}))")
+    code = (
+        "import os, sys, json; before = dict(os.environ); import rlspaace; "
+        "print(json.dumps({'env': sorted(set(os.environ.items()) ^ set(before.items())), "
+        "'mods': sorted(m for m in sys.modules if m.startswith('rlspaace')), "
+        "'numba': 'numba' in sys.modules, 'api': callable(rlspaace.train)}))"
+    )
     env = {k: v for k, v in __import__("os").environ.items() if k != "NUMBA_CACHE_DIR"}
-    out = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                                    env=env).stdout)
+    out = json.loads(
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env).stdout
+    )
     assert out["env"] == [] and out["numba"] is False
     assert out["mods"] == ["rlspaace", "rlspaace.runtime"]
     assert out["api"] is True  # the names resolve on first use
 
 
 def test_the_numba_cache_is_set_where_numba_first_compiles():
-    code = ("import os; import rlspaace; assert 'NUMBA_CACHE_DIR' not in os.environ; "
-            "import rlspaace.rl.model; from rlspaace import runtime; "
-            "assert os.environ['NUMBA_CACHE_DIR'] == runtime.numba_cache_dir(), os.environ['NUMBA_CACHE_DIR']; "
-            "import numba.core.config as c; assert c.CACHE_DIR == os.environ['NUMBA_CACHE_DIR']; print('ok')")
+    code = (
+        "import os; import rlspaace; assert 'NUMBA_CACHE_DIR' not in os.environ; "
+        "import rlspaace.rl.model; from rlspaace import runtime; "
+        "assert os.environ['NUMBA_CACHE_DIR'] == runtime.numba_cache_dir(), os.environ['NUMBA_CACHE_DIR']; "
+        "import numba.core.config as c; assert c.CACHE_DIR == os.environ['NUMBA_CACHE_DIR']; print('ok')"
+    )
     env = {k: v for k, v in __import__("os").environ.items() if k != "NUMBA_CACHE_DIR"}
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr

@@ -28,8 +28,9 @@ def _flat(d, prefix=""):
             yield f"{prefix}{k}", v
 
 
-@pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"),
-                    reason="the pinned OpenBLAS kernels (Nehalem) exist on x86-64 only")
+@pytest.mark.skipif(
+    platform.machine() not in ("x86_64", "AMD64"), reason="the pinned OpenBLAS kernels (Nehalem) exist on x86-64 only"
+)
 def test_case1_traces_and_tables_are_bit_identical_to_the_recorded_fingerprint():
     want = dict(_flat(json.loads(bitexact.DATA.read_text())))
     got = dict(_flat(bitexact.compute_pinned()))

@@ -43,8 +43,13 @@ def trained(tmp_path_factory):
     r = invoke("train", scen, "--results-dir", results, "--max-episodes", 1)
     assert r.exit_code == 0, r.output
     path = store.training_file(results, "case1")
-    return {"base": base, "scenario": scen, "results": results, "file": path,
-            "tables": store.read_tables(path, extra_capacity=0).to_dict()}
+    return {
+        "base": base,
+        "scenario": scen,
+        "results": results,
+        "file": path,
+        "tables": store.read_tables(path, extra_capacity=0).to_dict(),
+    }
 
 
 def variant(dest: Path, *pairs) -> Path:
@@ -90,47 +95,84 @@ BAD_SCENARIOS = {
     "t_end-1e6": ([("t_end_s: 0.3", "t_end_s: 1.0e6")], "t_end_s"),
     "post_event-1e4": ([("post_event_s: 0.06", "post_event_s: 1.0e4")], "post_event_s"),
     "post_event-below-two-decisions": ([("post_event_s: 0.06", "post_event_s: 1.0e-4")], "post_event_s"),
-    "metric_window-1e-9": ([("  comm_interval_s: 1.0e-4", "  comm_interval_s: 1.0e-4\n  metric_window_s: 1.0e-9")],
-                           "metric window"),
-    "record_interval-10s": ([("  comm_interval_s: 1.0e-4", "  comm_interval_s: 1.0e-4\n  record_interval_s: 10.0")],
-                            "record_interval_s"),
-    "record-not-on-decision-grid": ([("  comm_interval_s: 1.0e-4",
-                                      "  comm_interval_s: 1.0e-4\n  record_interval_s: 3.0e-5")], "integer multiple"),
-    "comm_interval-1s": ([("  comm_interval_s: 1.0e-4        # RL-SPAACE and SPAACE, 100 us", "  comm_interval_s: 1.0")],
-                         "comm_interval_s"),
+    "metric_window-1e-9": (
+        [("  comm_interval_s: 1.0e-4", "  comm_interval_s: 1.0e-4\n  metric_window_s: 1.0e-9")],
+        "metric window",
+    ),
+    "record_interval-10s": (
+        [("  comm_interval_s: 1.0e-4", "  comm_interval_s: 1.0e-4\n  record_interval_s: 10.0")],
+        "record_interval_s",
+    ),
+    "record-not-on-decision-grid": (
+        [("  comm_interval_s: 1.0e-4", "  comm_interval_s: 1.0e-4\n  record_interval_s: 3.0e-5")],
+        "integer multiple",
+    ),
+    "comm_interval-1s": (
+        [("  comm_interval_s: 1.0e-4        # RL-SPAACE and SPAACE, 100 us", "  comm_interval_s: 1.0")],
+        "comm_interval_s",
+    ),
     "comm-not-multiple-of-dt": ([("  comm_interval_s: 1.0e-4", "  comm_interval_s: 1.5e-5")], "integer multiple"),
     "event-after-end": ([("t_s: 0.25, inverter", "t_s: 0.4, inverter")], "t_end_s"),
-    "unknown-event-kind": ([("{kind: setpoint_step, label: decrease", "{kind: setpoint_jump, label: decrease")],
-                           "setpoint_jump"),
+    "unknown-event-kind": (
+        [("{kind: setpoint_step, label: decrease", "{kind: setpoint_jump, label: decrease")],
+        "setpoint_jump",
+    ),
     "unknown-inverter-in-event": ([("t_s: 0.25, inverter: IBR1", "t_s: 0.25, inverter: IBR9")], "IBR9"),
     "unknown-bus": ([("  - name: IBR1                   # bus 1, 6 MVA", "  - name: IBR1\n    bus: 99")], "99"),
     "unknown-network": ([("network: cigre_mv_na", "network: cigre_hv_xx")], "cigre_hv_xx"),
     "unknown-switch": ([("S4: closed}", "S4: closed, S9: open}")], "S9"),
-    "fault-resistance-1e-12": ([("events:\n", "events:\n  - {kind: fault, t_s: 0.28, bus: 5, resistance_ohm: 1.0e-12}\n")],
-                               "smallest fault resistance the EMT solver supports, 1e-06 ohm"),
-    "fault-distribution-resistance-1e-9": ([("    - {kind: setpoint_decrease, from_pu: 1.0, to_min_pu: 0.1, to_max_pu: 1.0}",
-                                             "    - {kind: setpoint_decrease, from_pu: 1.0, to_min_pu: 0.1, to_max_pu: 1.0}\n"
-                                             "    - {kind: fault, bus: 5, resistance_min_ohm: 1.0e-9}")],
-                                           "resistance_min_ohm"),
+    "fault-resistance-1e-12": (
+        [("events:\n", "events:\n  - {kind: fault, t_s: 0.28, bus: 5, resistance_ohm: 1.0e-12}\n")],
+        "smallest fault resistance the EMT solver supports, 1e-06 ohm",
+    ),
+    "fault-distribution-resistance-1e-9": (
+        [
+            (
+                "    - {kind: setpoint_decrease, from_pu: 1.0, to_min_pu: 0.1, to_max_pu: 1.0}",
+                "    - {kind: setpoint_decrease, from_pu: 1.0, to_min_pu: 0.1, to_max_pu: 1.0}\n"
+                "    - {kind: fault, bus: 5, resistance_min_ohm: 1.0e-9}",
+            )
+        ],
+        "resistance_min_ohm",
+    ),
     "negative-dt": ([("dt_s: 1.0e-5", "dt_s: -1.0e-5")], "dt_s"),
     "unknown-key": ([("  load_scale: 1.0", "  load_scal: 1.0")], "load_scale"),
     "yaml-syntax": ([("events:\n", "events: [\n")], ""),
     # issue 21: bounds the engine has, as validation rules with their field paths
-    "actions-17": ([("actions_m: [0.0, 0.2375, 0.475, 0.7125, 0.95]",
-                     "actions_m: [" + ", ".join(f"{0.05 * i:.2f}" for i in range(17)) + "]")],
-                   "controllers.rl_spaace.paradigms.increase.actions_m"),
-    "events-300": ([("events:\n", "events:\n" + "".join(
-        f"  - {{kind: load_energisation, label: l{i}, t_s: 0.21, bus: 5, p_mw: 0.1}}\n" for i in range(300)))],
-                   "at most 256"),
+    "actions-17": (
+        [
+            (
+                "actions_m: [0.0, 0.2375, 0.475, 0.7125, 0.95]",
+                "actions_m: [" + ", ".join(f"{0.05 * i:.2f}" for i in range(17)) + "]",
+            )
+        ],
+        "controllers.rl_spaace.paradigms.increase.actions_m",
+    ),
+    "events-300": (
+        [
+            (
+                "events:\n",
+                "events:\n"
+                + "".join(
+                    f"  - {{kind: load_energisation, label: l{i}, t_s: 0.21, bus: 5, p_mw: 0.1}}\n" for i in range(300)
+                ),
+            )
+        ],
+        "at most 256",
+    ),
     "duplicate-label": ([("label: decrease", "label: increase")], "events[1].label"),
     "setpoint-100pu": ([("variable: i_d, value_pu: 1.0", "variable: i_d, value_pu: 100.0")], "current_limit_pu"),
     "setpoint--1e6pu": ([("variable: i_d, value_pu: 0.2", "variable: i_d, value_pu: -1.0e6")], "events[1].value_pu"),
     "setpoint-with-iq-beyond-limit": ([("      i_q_pu: 0.0", "      i_q_pu: 1.0")], "|i| = 1.41421 pu"),
     "initial-beyond-limit": ([("      i_d_pu: 0.0", "      i_d_pu: 2.0")], "initial current set point"),
-    "current_ti-1e-12": ([("current_ti_s: 1.0e-3", "current_ti_s: 1.0e-12")],
-                         "inverters[0].grid_following.current_ti_s"),
-    "distribution-beyond-limit": ([("to_min_pu: 0.1, to_max_pu: 1.1", "to_min_pu: 0.1, to_max_pu: 5.0")],
-                                  "training.distributions[0].to_max_pu"),
+    "current_ti-1e-12": (
+        [("current_ti_s: 1.0e-3", "current_ti_s: 1.0e-12")],
+        "inverters[0].grid_following.current_ti_s",
+    ),
+    "distribution-beyond-limit": (
+        [("to_min_pu: 0.1, to_max_pu: 1.1", "to_min_pu: 0.1, to_max_pu: 5.0")],
+        "training.distributions[0].to_max_pu",
+    ),
 }
 
 
@@ -144,8 +186,11 @@ def test_bad_scenario_refused_by_train(trained, tmp_path, case):
     intact(trained)
 
 
-@pytest.mark.parametrize("content", [b"", b"\x00\xff\xfe garbage \x89HDF", b"- just\n- a list\n", b"name: [unclosed\n"],
-                         ids=["empty", "binary", "top-level-list", "unclosed-flow"])
+@pytest.mark.parametrize(
+    "content",
+    [b"", b"\x00\xff\xfe garbage \x89HDF", b"- just\n- a list\n", b"name: [unclosed\n"],
+    ids=["empty", "binary", "top-level-list", "unclosed-flow"],
+)
 def test_unreadable_scenario_file(trained, tmp_path, content):
     f = tmp_path / "odd.yaml"
     f.write_bytes(content)
@@ -168,8 +213,14 @@ def _fifo(tmp_path):
 
 BOUNDED = {
     "alias-bomb": (lambda d: (d / "bomb.yaml", _alias_bomb()), "YAML nodes"),
-    "alias-bomb-in-a-scenario": (lambda d: (d / "bomb2.yaml", CASE1_TEXT.replace(
-        "description: IBR1", "x-bomb: &top ~\ndescription: IBR1") + _alias_bomb().replace("a0:", "extra_a0:")), "50000"),
+    "alias-bomb-in-a-scenario": (
+        lambda d: (
+            d / "bomb2.yaml",
+            CASE1_TEXT.replace("description: IBR1", "x-bomb: &top ~\ndescription: IBR1")
+            + _alias_bomb().replace("a0:", "extra_a0:"),
+        ),
+        "50000",
+    ),
     "50MB-comment": (lambda d: (d / "big.yaml", CASE1_TEXT + "#" + "x" * (50 << 20) + "\n"), "bytes"),
     "dev-zero": (lambda d: (Path("/dev/zero"), None), "not a regular file"),
     "fifo": (lambda d: (_fifo(d), None), "not a regular file"),
@@ -206,11 +257,15 @@ MISFITS = {
     "de-bins": ([("  rl_spaace:\n", "  rl_spaace:\n    n_de_bins: 50\n")], "de/dt bins 100 in the file, 50"),
     "actions": ([("actions_m: [0.0, 0.2375, 0.475, 0.7125, 0.95]", "actions_m: [0.0, 0.5, 0.95]")], "actions"),
     "e-range": ([("e_range: [-0.7, 1.05]", "e_range: [-0.5, 1.05]")], "e range"),
-    "other-inverter": ([("- name: IBR1                   # bus 1, 6 MVA", "- name: IBR2"),
-                        ("S2: open", "S2: closed"), ("inverter: IBR1, variable: i_d, value_pu: 1.0",
-                                                     "inverter: IBR2, variable: i_d, value_pu: 1.0"),
-                        ("inverter: IBR1, variable: i_d, value_pu: 0.2", "inverter: IBR2, variable: i_d, value_pu: 0.2")],
-                       "no agent for IBR2"),
+    "other-inverter": (
+        [
+            ("- name: IBR1                   # bus 1, 6 MVA", "- name: IBR2"),
+            ("S2: open", "S2: closed"),
+            ("inverter: IBR1, variable: i_d, value_pu: 1.0", "inverter: IBR2, variable: i_d, value_pu: 1.0"),
+            ("inverter: IBR1, variable: i_d, value_pu: 0.2", "inverter: IBR2, variable: i_d, value_pu: 0.2"),
+        ],
+        "no agent for IBR2",
+    ),
 }
 
 
@@ -223,9 +278,11 @@ def test_training_file_that_does_not_fit_is_refused(trained, tmp_path, case):
     intact(trained)
 
 
-@pytest.mark.parametrize("pairs", [[("seed: 1", "seed: 2")],
-                                   [("description: IBR1", "description: another case under the same name, IBR1")]],
-                         ids=["other-seed", "other-case-same-name"])
+@pytest.mark.parametrize(
+    "pairs",
+    [[("seed: 1", "seed: 2")], [("description: IBR1", "description: another case under the same name, IBR1")]],
+    ids=["other-seed", "other-case-same-name"],
+)
 def test_stale_training_file_refused_without_allow_stale(trained, tmp_path, pairs):
     f = variant(tmp_path / "stale.yaml", *pairs)
     check(invoke("evaluate", f, "--results-dir", trained["results"]), 2, "another scenario text", "--allow-stale")
@@ -234,8 +291,17 @@ def test_stale_training_file_refused_without_allow_stale(trained, tmp_path, pair
 
 def test_stale_training_file_with_allow_stale_warns(trained, tmp_path):
     f = variant(tmp_path / "stale.yaml", ("seed: 1", "seed: 3"))
-    r = invoke("simulate", f, "-c", "rl-spaace", "--allow-stale", "--results-dir", trained["results"],
-               "-o", tmp_path / "sim.h5")
+    r = invoke(
+        "simulate",
+        f,
+        "-c",
+        "rl-spaace",
+        "--allow-stale",
+        "--results-dir",
+        trained["results"],
+        "-o",
+        tmp_path / "sim.h5",
+    )
     check(r, 0, "warning:", "another scenario text")
     assert store.verify(tmp_path / "sim.h5", "simulation") > 0
     intact(trained)
@@ -246,8 +312,13 @@ def test_last_scenario_changed_since_training(trained, tmp_path):
     shutil.copytree(trained["results"], results)
     changed = variant(tmp_path / "case1.yaml", ("seed: 1", "seed: 5"))
     last = store.read_last_scenario(trained["results"])
-    store.write_last_scenario(results, scenario_path=changed, scenario_name="case1",
-                              scenario_sha256=last.scenario_sha256, results_file=store.training_file(results, "case1"))
+    store.write_last_scenario(
+        results,
+        scenario_path=changed,
+        scenario_name="case1",
+        scenario_sha256=last.scenario_sha256,
+        results_file=store.training_file(results, "case1"),
+    )
     check(invoke("evaluate", "--results-dir", results), 2, "was trained on another scenario text", "--allow-stale")
     intact(trained)
 
@@ -343,9 +414,11 @@ def test_simulate_beyond_the_memory_limit(trained, tmp_path):
 def test_inverter_too_large_for_its_bus_names_it(trained, tmp_path):
     # 600 MVA at bus 1 (a 25 MVA substation): the steady-state fixed point diverges; the
     # message used to be a bare "did not converge" with nothing to act on
-    f = variant(tmp_path / "big.yaml", ("  - name: IBR1                   # bus 1, 6 MVA\n",
-                                        "  - name: IBR1\n    rating_mva: 600.0\n"),
-                ("      i_d_pu: 0.0", "      i_d_pu: 1.0"))
+    f = variant(
+        tmp_path / "big.yaml",
+        ("  - name: IBR1                   # bus 1, 6 MVA\n", "  - name: IBR1\n    rating_mva: 600.0\n"),
+        ("      i_d_pu: 0.0", "      i_d_pu: 1.0"),
+    )
     for cmd in (("steady-state", f), ("simulate", f, "--results-dir", tmp_path)):
         check(invoke(*cmd), 2, "did not converge", "IBR1 (bus 1, 600 MVA)", "lower their rating")
     intact(trained)
@@ -381,8 +454,11 @@ def test_simulate_output_is_a_directory(trained, tmp_path):
 
 
 def test_unknown_controller(trained):
-    check(invoke("simulate", trained["scenario"], "-c", "rl_spaaace", "--results-dir", trained["results"]), 2,
-          "did you mean")
+    check(
+        invoke("simulate", trained["scenario"], "-c", "rl_spaaace", "--results-dir", trained["results"]),
+        2,
+        "did you mean",
+    )
     intact(trained)
 
 
@@ -394,10 +470,17 @@ def test_zero_episodes_option(trained):
 def test_second_concurrent_run_of_the_same_name_is_refused(trained, tmp_path):
     folder = store.scenario_dir(trained["results"], "case1")
     ready = tmp_path / "ready"
-    holder = subprocess.Popen([sys.executable, "-c", (
-        "import sys, time, pathlib\nfrom rlspaace import store\n"
-        f"with store.results_lock({str(folder)!r}, 'rlspaace train (test holder)'):\n"
-        f"    pathlib.Path({str(ready)!r}).write_text('1')\n    time.sleep(60)\n")])
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            (
+                "import sys, time, pathlib\nfrom rlspaace import store\n"
+                f"with store.results_lock({str(folder)!r}, 'rlspaace train (test holder)'):\n"
+                f"    pathlib.Path({str(ready)!r}).write_text('1')\n    time.sleep(60)\n"
+            ),
+        ]
+    )
     try:
         for _ in range(200):
             if ready.exists():
@@ -415,7 +498,6 @@ def test_second_concurrent_run_of_the_same_name_is_refused(trained, tmp_path):
     intact(trained)
 
 
-
 # -- every output through the one write layer, every read through the verifying reader (issue 21) --
 def test_simulate_onto_a_training_file_is_refused(trained):
     r = invoke("simulate", trained["scenario"], "-o", trained["file"], "--results-dir", trained["results"])
@@ -426,20 +508,29 @@ def test_simulate_onto_a_training_file_is_refused(trained):
 def test_simulate_onto_a_file_that_is_not_a_result_is_refused(trained, tmp_path):
     keep = tmp_path / "notes.txt"
     keep.write_text("my notes")
-    check(invoke("simulate", trained["scenario"], "-o", keep, "--results-dir", trained["results"]), 2,
-          "not an rlspaace result file")
+    check(
+        invoke("simulate", trained["scenario"], "-o", keep, "--results-dir", trained["results"]),
+        2,
+        "not an rlspaace result file",
+    )
     assert keep.read_text() == "my notes"
     intact(trained)
 
 
-@pytest.mark.parametrize("command", [("export", "--format", "json"), ("export", "--format", "c"), ("plot",),
-                                     ("evaluate",)], ids=["export-json", "export-c", "plot", "evaluate"])
+@pytest.mark.parametrize(
+    "command",
+    [("export", "--format", "json"), ("export", "--format", "c"), ("plot",), ("evaluate",)],
+    ids=["export-json", "export-c", "plot", "evaluate"],
+)
 def test_a_flipped_bit_in_q_is_refused_by_every_reader(trained, tmp_path, command):
     results = _broken_copy(trained, tmp_path, "bitflip-q")
     f = store.training_file(results, "case1")
     out = tmp_path / "out"
-    args = (["evaluate", trained["scenario"], "--results-dir", results] if command[0] == "evaluate"
-            else [*command, f, "--out", out])
+    args = (
+        ["evaluate", trained["scenario"], "--results-dir", results]
+        if command[0] == "evaluate"
+        else [*command, f, "--out", out]
+    )
     check(invoke(*args), 2, "error:", "training.h5")
     assert not out.exists() or not any(p for p in out.rglob("*") if p.is_file())
     intact(trained)
@@ -505,9 +596,11 @@ def immutable_results(trained, tmp_path):
 @pytest.mark.parametrize("command", ["evaluate", "simulate", "plot"])
 def test_immutable_results_folder(trained, immutable_results, command):
     results = immutable_results
-    args = {"evaluate": ("evaluate", trained["scenario"], "--results-dir", results),
-            "simulate": ("simulate", trained["scenario"], "--results-dir", results),
-            "plot": ("plot", store.training_file(results, "case1"))}[command]
+    args = {
+        "evaluate": ("evaluate", trained["scenario"], "--results-dir", results),
+        "simulate": ("simulate", trained["scenario"], "--results-dir", results),
+        "plot": ("plot", store.training_file(results, "case1")),
+    }[command]
     check(invoke(*args), 2, "error:", "not permitted")
     assert store.verify(store.training_file(results, "case1"), "training") > 0
     intact(trained)
@@ -515,8 +608,11 @@ def test_immutable_results_folder(trained, immutable_results, command):
 
 def test_migrate_in_place_on_an_immutable_file(trained, tmp_path):
     f = tmp_path / "old.yaml"
-    f.write_text(CASE1_TEXT.replace("format_version: 2\n", "format_version: 1\n")
-                 .replace("pre_event_s: 0.001", "settle_time_s: 0.001"))
+    f.write_text(
+        CASE1_TEXT.replace("format_version: 2\n", "format_version: 1\n").replace(
+            "pre_event_s: 0.001", "settle_time_s: 0.001"
+        )
+    )
     before = f.read_bytes()
     if not _chattr(f, "+i"):
         pytest.skip("chattr +i is not available here")
@@ -581,10 +677,14 @@ def _no_unflagged_large_pct(output: str):
 
 def test_a_load_while_the_set_point_is_zero_is_relative_to_the_rating(trained, tmp_path):
     # the probe: 2 MW at bus 1 while IBR1 holds i_d = 0 printed a peak of 1.37e15 %
-    f = variant(tmp_path / "load.yaml",
-                ("  - {kind: setpoint_step, label: increase, t_s: 0.2, inverter: IBR1, variable: i_d, value_pu: 1.0}\n"
-                 "  - {kind: setpoint_step, label: decrease, t_s: 0.25, inverter: IBR1, variable: i_d, value_pu: 0.2}\n",
-                 "  - {kind: load_energisation, label: load, t_s: 0.2, bus: 1, p_mw: 2.0}\n"))
+    f = variant(
+        tmp_path / "load.yaml",
+        (
+            "  - {kind: setpoint_step, label: increase, t_s: 0.2, inverter: IBR1, variable: i_d, value_pu: 1.0}\n"
+            "  - {kind: setpoint_step, label: decrease, t_s: 0.25, inverter: IBR1, variable: i_d, value_pu: 0.2}\n",
+            "  - {kind: load_energisation, label: load, t_s: 0.2, bus: 1, p_mw: 2.0}\n",
+        ),
+    )
     r = invoke("simulate", f, "--results-dir", tmp_path / "r")
     check(r, 0, "relative to the inverter's rating")
     _no_unflagged_large_pct(r.output)
@@ -595,11 +695,15 @@ def test_a_load_while_the_set_point_is_zero_is_relative_to_the_rating(trained, t
 
 
 # -- workers and scheduler refused before any process starts (issue 21) -----------------------------
-@pytest.mark.parametrize("args,words", [
-    (("--workers", "64"), ("--workers 64", "core")),
-    (("--scheduler", "not an address"), ("--scheduler", "tcp://host:8786")),
-    (("--scheduler", "tcp://localhost:99999"), ("port 1-65535",)),
-], ids=["workers-64", "scheduler-garbage", "scheduler-port"])
+@pytest.mark.parametrize(
+    "args,words",
+    [
+        (("--workers", "64"), ("--workers 64", "core")),
+        (("--scheduler", "not an address"), ("--scheduler", "tcp://host:8786")),
+        (("--scheduler", "tcp://localhost:99999"), ("port 1-65535",)),
+    ],
+    ids=["workers-64", "scheduler-garbage", "scheduler-port"],
+)
 def test_workers_and_scheduler_are_checked_up_front(trained, tmp_path, args, words):
     t0 = time.monotonic()
     r = invoke("train", trained["scenario"], "--results-dir", tmp_path / "r", "--max-episodes", 2, *args)

@@ -10,20 +10,44 @@ from typer.testing import CliRunner
 
 from rlspaace import store, workflows
 from rlspaace.cli import commands as cli
-from rlspaace.store import provenance
 from rlspaace.report.tables import format_json, format_table
+from rlspaace.store import provenance
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE1 = ROOT / "scenarios" / "case1.yaml"
 runner = CliRunner()
 
 ROWS = [
-    {"controller": "baseline", "inverter": "IBR1", "event": "increase", "peak_excursion_pct": 65.7, "s_e": 9.01,
-     "settling_time_s": 0.0123, "rise_time_s": 4e-4, "limit_violation_count": 1},
-    {"controller": "rl-spaace", "inverter": "IBR1", "event": "increase", "peak_excursion_pct": 12.0, "s_e": 8.19,
-     "settling_time_s": float("nan"), "rise_time_s": 5e-4, "limit_violation_count": 0},
-    {"controller": "spaace", "inverter": "IBR1", "event": "decrease", "peak_excursion_pct": 248.0, "s_e": 7.23,
-     "settling_time_s": 0.02, "rise_time_s": float("nan"), "limit_violation_count": 3},
+    {
+        "controller": "baseline",
+        "inverter": "IBR1",
+        "event": "increase",
+        "peak_excursion_pct": 65.7,
+        "s_e": 9.01,
+        "settling_time_s": 0.0123,
+        "rise_time_s": 4e-4,
+        "limit_violation_count": 1,
+    },
+    {
+        "controller": "rl-spaace",
+        "inverter": "IBR1",
+        "event": "increase",
+        "peak_excursion_pct": 12.0,
+        "s_e": 8.19,
+        "settling_time_s": float("nan"),
+        "rise_time_s": 5e-4,
+        "limit_violation_count": 0,
+    },
+    {
+        "controller": "spaace",
+        "inverter": "IBR1",
+        "event": "decrease",
+        "peak_excursion_pct": 248.0,
+        "s_e": 7.23,
+        "settling_time_s": 0.02,
+        "rise_time_s": float("nan"),
+        "limit_violation_count": 3,
+    },
 ]
 
 
@@ -54,10 +78,14 @@ def fake_workflows(monkeypatch, tmp_path):
         out = Path(results_dir) / scenario.name / "training.h5"
         # a real (empty) training file: last_scenario may only name a complete one; the pointer
         # is the library's to write, as rlspaace.workflows.training does
-        out = store.save_results(out, provenance=provenance.from_scenario(scenario, command="train"),
-                                 kind="training")
-        store.write_last_scenario(results_dir, scenario_path=scenario.source_path, scenario_name=scenario.name,
-                                  scenario_sha256=scenario.source_sha256, results_file=out)
+        out = store.save_results(out, provenance=provenance.from_scenario(scenario, command="train"), kind="training")
+        store.write_last_scenario(
+            results_dir,
+            scenario_path=scenario.source_path,
+            scenario_name=scenario.name,
+            scenario_sha256=scenario.source_sha256,
+            results_file=out,
+        )
         return out
 
     def evaluate(scenario, *, results_dir, controllers, progress, **stale):
@@ -141,8 +169,11 @@ def test_workflow_train_then_evaluate_and_compare_without_arguments(fake_workflo
     r = _invoke("compare", "spaace", "baseline", "--results-dir", tmp_path)
     assert r.exit_code == 0, r.output
     assert "peak %" in r.stdout and "spaace" in r.stdout
-    assert calls == [("train", "case1", 3), ("evaluate", "case1", ("rl-spaace",)),
-                     ("evaluate", "case1", ("rl-spaace", "spaace", "baseline"))]
+    assert calls == [
+        ("train", "case1", 3),
+        ("evaluate", "case1", ("rl-spaace",)),
+        ("evaluate", "case1", ("rl-spaace", "spaace", "baseline")),
+    ]
 
 
 def test_compare_spaace_on_a_case_without_spaace(fake_workflows, tmp_path):
@@ -165,20 +196,34 @@ def test_a_bug_exits_1_with_traceback(fake_workflows, tmp_path):
 def test_exit_codes_in_a_real_process(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: [unclosed\n")
-    proc = subprocess.run([sys.executable, "-m", "rlspaace.cli.commands", "validate", str(bad)],
-                          capture_output=True, text=True, cwd=ROOT, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "rlspaace.cli.commands", "validate", str(bad)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=60,
+    )
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.startswith("error: ") and str(bad) in proc.stderr
     assert "line 1" in proc.stderr or "line 2" in proc.stderr
     assert "Traceback" not in proc.stderr
-    ok = subprocess.run([sys.executable, "-m", "rlspaace.cli.commands", "validate", str(CASE1)],
-                        capture_output=True, text=True, cwd=ROOT, timeout=60)
+    ok = subprocess.run(
+        [sys.executable, "-m", "rlspaace.cli.commands", "validate", str(CASE1)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=60,
+    )
     assert ok.returncode == 0
 
 
 def test_format_json_rows():
     rows = json.loads(format_json(ROWS))
-    assert [r["controller"] for r in rows] == ["spaace", "baseline", "rl-spaace"]  # no t_event_s: by inverter, event, then baseline, spaace, rl-spaace
+    assert [r["controller"] for r in rows] == [
+        "spaace",
+        "baseline",
+        "rl-spaace",
+    ]  # no t_event_s: by inverter, event, then baseline, spaace, rl-spaace
     for r in rows:
         assert {"controller", "inverter", "event", "peak_excursion_pct", "s_e", "settling_time_s"} <= set(r)
     assert rows[2]["settling_time_s"] is None  # NaN -> null (valid JSON)
@@ -205,8 +250,10 @@ def test_a_failed_cluster_is_exit_3_with_the_message_and_no_traceback(fake_workf
     mod, _ = fake_workflows
 
     def train(scenario, **kw):
-        raise ClusterError("the Dask cluster failed during the round of episodes 12-15 (worker lost); checkpoint "
-                           "x.h5 written after episode 12; run `rlspaace train case1.yaml --resume` to continue")
+        raise ClusterError(
+            "the Dask cluster failed during the round of episodes 12-15 (worker lost); checkpoint "
+            "x.h5 written after episode 12; run `rlspaace train case1.yaml --resume` to continue"
+        )
 
     mod.train = train
     r = _invoke("train", CASE1, "--results-dir", tmp_path, "--workers", 2)

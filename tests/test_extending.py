@@ -12,7 +12,7 @@ import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
-SCRIPT = r'''
+SCRIPT = r"""
 import importlib, json, sys, types
 from pathlib import Path
 
@@ -89,7 +89,7 @@ c, _ = Runner(s).run(s.evaluation_run(), rows_b)
 out["refresh_same"] = bool((a.inv == b.inv).all())
 out["sizes_differ"] = bool((a.inv != c.inv).any())
 print(json.dumps(out))
-'''
+"""
 
 
 def _blocks() -> tuple[str, str]:
@@ -103,8 +103,9 @@ def _blocks() -> tuple[str, str]:
 def test_the_worked_event_kind_and_controller_run(tmp_path):
     blocks = tmp_path / "blocks.json"
     blocks.write_text(json.dumps(_blocks()))
-    r = subprocess.run([sys.executable, "-c", SCRIPT, str(ROOT), str(blocks)], capture_output=True, text=True,
-                       cwd=ROOT, timeout=600)
+    r = subprocess.run(
+        [sys.executable, "-c", SCRIPT, str(ROOT), str(blocks)], capture_output=True, text=True, cwd=ROOT, timeout=600
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     out = json.loads(r.stdout.strip().splitlines()[-1])
     assert "capacitor_switching" in out["kinds"]

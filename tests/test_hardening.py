@@ -14,16 +14,16 @@ import numpy as np
 import pytest
 
 from rlspaace import store, workflows
-from rlspaace.sim import library as api
-from rlspaace.workflows import preflight
-from rlspaace.sim import table_fit
-from rlspaace.sim.build import new_tables
-from rlspaace.engine.simulate import MemoryLimitError, ControllerError, K, record_bytes
+from rlspaace.engine.simulate import ControllerError, K, MemoryLimitError, record_bytes
 from rlspaace.errors import DivergenceError
 from rlspaace.rl.tables import AgentTables
 from rlspaace.rl.trainer import play_episode
-from rlspaace.sim.runner import Runner, TrainingEpisodes
 from rlspaace.scenario import load_scenario
+from rlspaace.sim import library as api
+from rlspaace.sim import table_fit
+from rlspaace.sim.build import new_tables
+from rlspaace.sim.runner import Runner, TrainingEpisodes
+from rlspaace.workflows import preflight
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE1 = ROOT / "scenarios" / "case1.yaml"
@@ -141,9 +141,23 @@ def test_long_simulate_is_interruptible(case1, tmp_path, sig):
     f = _variant(tmp_path, "t_end_s: 0.3", "t_end_s: 200.0", "long.yaml")
     out = tmp_path / "out" / "sim.h5"
     env = dict(os.environ)
-    proc = subprocess.Popen([sys.executable, "-m", "rlspaace.cli.commands", "simulate", str(f), "-o", str(out),
-                             "--results-dir", str(tmp_path / "results")], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "rlspaace.cli.commands",
+            "simulate",
+            str(f),
+            "-o",
+            str(out),
+            "--results-dir",
+            str(tmp_path / "results"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     time.sleep(6.0)  # past start-up: imports, plant, steady state, kernels from the cache
     assert proc.poll() is None, proc.communicate()
     t0 = time.monotonic()

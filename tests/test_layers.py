@@ -213,15 +213,18 @@ def test_a_planted_upward_import_fails(tmp_path):
     # the RL core importing the engine (a lazy, function-level import, as the worst case)
     root = _planted(tmp_path, {"rl/model.py": "from rlspaace.engine.loop import run"})
     found = violations(root)
-    assert any(v.startswith("upward: rlspaace.rl.model (rlspaace.rl, level 1) imports rlspaace.engine.loop")
-               for v in found), found
+    assert any(
+        v.startswith("upward: rlspaace.rl.model (rlspaace.rl, level 1) imports rlspaace.engine.loop") for v in found
+    ), found
 
 
 def test_a_planted_same_level_import_fails(tmp_path):
     # two packages on one level may not import each other: one of them must sit lower
     root = _planted(tmp_path, {"store/h5.py": "from rlspaace.scenario import schema"})
-    assert any(v.startswith("upward: rlspaace.store.h5 (rlspaace.store, level 6) imports rlspaace.scenario")
-               for v in violations(root))
+    assert any(
+        v.startswith("upward: rlspaace.store.h5 (rlspaace.store, level 6) imports rlspaace.scenario")
+        for v in violations(root)
+    )
 
 
 def test_a_planted_package_cycle_fails(tmp_path):
@@ -235,8 +238,10 @@ def test_a_planted_package_cycle_fails(tmp_path):
 
 
 def test_a_planted_module_cycle_fails(tmp_path):
-    root = _planted(tmp_path, {"rl/discretise.py": "from rlspaace.rl import trainer",
-                               "rl/trainer.py": "from rlspaace.rl import discretise"})
+    root = _planted(
+        tmp_path,
+        {"rl/discretise.py": "from rlspaace.rl import trainer", "rl/trainer.py": "from rlspaace.rl import discretise"},
+    )
     assert "module cycle: ['rlspaace.rl.discretise', 'rlspaace.rl.trainer']" in violations(root)
 
 
@@ -254,9 +259,16 @@ def test_the_checker_reads_what_is_there():
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 
-@pytest.mark.parametrize("low, high", [("rlspaace.emt", "rlspaace.control"), ("rlspaace.emt", "rlspaace.rl"),
-                                       ("rlspaace.rl", "rlspaace.control"), ("rlspaace.emt", "rlspaace.engine"),
-                                       ("rlspaace.network", "rlspaace.emt")])
+@pytest.mark.parametrize(
+    "low, high",
+    [
+        ("rlspaace.emt", "rlspaace.control"),
+        ("rlspaace.emt", "rlspaace.rl"),
+        ("rlspaace.rl", "rlspaace.control"),
+        ("rlspaace.emt", "rlspaace.engine"),
+        ("rlspaace.network", "rlspaace.emt"),
+    ],
+)
 def test_named_layer_rules(low, high):
     offenders = [(m, d) for m, deps in GRAPH.items() if m.startswith(low) for d in deps if d.startswith(high)]
     assert offenders == []
@@ -283,7 +295,6 @@ def test_the_readme_layout_matches_the_tree():
                 assert (PKG.parent / head / name).exists(), f"README layout: {head}{name} does not exist"
 
 
-
 def test_modules_find_the_checkout_from_their_folder():
     """Paths from a module's own file to the checkout (scenarios/, bench/) survive the move
     into the layer folders (a regression of the house layout: they pointed into rlspaace/)."""
@@ -307,8 +318,11 @@ def private_imports(root: pathlib.Path) -> list[str]:
             if isinstance(node, ast.ImportFrom) and not node.level and (node.module or "").startswith("rlspaace"):
                 if package_of(node.module) == package_of(mod):
                     continue
-                out += [f"{mod} imports {node.module}.{a.name}" for a in node.names
-                        if a.name.startswith("_") and not a.name.startswith("__")]
+                out += [
+                    f"{mod} imports {node.module}.{a.name}"
+                    for a in node.names
+                    if a.name.startswith("_") and not a.name.startswith("__")
+                ]
     return out
 
 
@@ -326,7 +340,10 @@ def test_the_files_docs_and_comments_point_to_exist():
     missing, design = [], []
     for path in texts:
         text = path.read_text()
-        missing += [f"{path.relative_to(root)}: {m}" for m in sorted(set(re.findall(r"\brlspaace/[\w/]+\.py\b", text)))
-                    if not (root / m).exists()]
+        missing += [
+            f"{path.relative_to(root)}: {m}"
+            for m in sorted(set(re.findall(r"\brlspaace/[\w/]+\.py\b", text)))
+            if not (root / m).exists()
+        ]
         design += [f"{path.relative_to(root)}" for m in re.finditer(r"(?<![\w/.])DESIGN\.md", text)]
     assert missing == [] and design == [], (missing, design)

@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 
 from rlspaace import store
-from rlspaace.store import provenance
 from rlspaace.errors import UserError
-from rlspaace.store import AgentRecord, RunRecord, Signal, SparseTransitions
+from rlspaace.store import AgentRecord, RunRecord, Signal, SparseTransitions, provenance
 
 
 def _prov(text="name: t\n", seed=7):
-    return provenance.collect(scenario_text=text, seed=seed, command="rlspaace test", wall_time_start_s=100.0,
-                              wall_time_end_s=112.5)
+    return provenance.collect(
+        scenario_text=text, seed=seed, command="rlspaace test", wall_time_start_s=100.0, wall_time_end_s=112.5
+    )
 
 
 def _run(name="rl-spaace/increase", n=50):
@@ -40,10 +40,16 @@ def _run(name="rl-spaace/increase", n=50):
 def _agent(paradigm="increase", n_e=5, n_de=4, n_a=3, seed=0):
     rng = np.random.default_rng(seed)
     n_s = n_e * n_de
-    counts = {(int(s), int(a), int(s2)): int(c) for s, a, s2, c in rng.integers(0, [n_s, n_a, n_s, 9], size=(30, 4)) if c}
+    counts = {
+        (int(s), int(a), int(s2)): int(c) for s, a, s2, c in rng.integers(0, [n_s, n_a, n_s, 9], size=(30, 4)) if c
+    }
     return AgentRecord(
-        inverter="IBR1", paradigm=paradigm, q=rng.normal(size=(n_s, n_a)), actions_m=np.linspace(0, 0.95, n_a),
-        visits=rng.integers(0, 10, size=(n_s, n_a)), reward_sum=rng.normal(size=(n_s, n_a)),
+        inverter="IBR1",
+        paradigm=paradigm,
+        q=rng.normal(size=(n_s, n_a)),
+        actions_m=np.linspace(0, 0.95, n_a),
+        visits=rng.integers(0, 10, size=(n_s, n_a)),
+        reward_sum=rng.normal(size=(n_s, n_a)),
         transitions=SparseTransitions.from_dict(counts),
         decision_matrix=rng.integers(-1, n_a, size=(n_e, n_de)),
         decision_history={"episode": np.arange(4), "n_changed": np.array([9, 3, 1, 0])},
@@ -53,18 +59,39 @@ def _agent(paradigm="increase", n_e=5, n_de=4, n_a=3, seed=0):
 
 
 ROWS = [
-    {"controller": "rl-spaace", "inverter": "IBR1", "event": "increase", "peak_excursion_pct": 12.0, "s_e": 8.19,
-     "settling_time_s": 0.004, "limit_violation_count": 0},
-    {"controller": "baseline", "inverter": "IBR1", "event": "increase", "peak_excursion_pct": 65.7, "s_e": 9.01,
-     "settling_time_s": float("nan"), "limit_violation_count": 2},
+    {
+        "controller": "rl-spaace",
+        "inverter": "IBR1",
+        "event": "increase",
+        "peak_excursion_pct": 12.0,
+        "s_e": 8.19,
+        "settling_time_s": 0.004,
+        "limit_violation_count": 0,
+    },
+    {
+        "controller": "baseline",
+        "inverter": "IBR1",
+        "event": "increase",
+        "peak_excursion_pct": 65.7,
+        "s_e": 9.01,
+        "settling_time_s": float("nan"),
+        "limit_violation_count": 2,
+    },
 ]
 
 
 def test_round_trip(tmp_path):
     path = tmp_path / "sub" / "training.h5"
     run, agent = _run(), _agent()
-    store.save_results(path, provenance=_prov(), kind="training", runs=[run], agents=[agent], metrics=ROWS,
-                       hyperparameters={"gamma": 0.95, "actions": [0.0, 0.5]})
+    store.save_results(
+        path,
+        provenance=_prov(),
+        kind="training",
+        runs=[run],
+        agents=[agent],
+        metrics=ROWS,
+        hyperparameters={"gamma": 0.95, "actions": [0.0, 0.5]},
+    )
     back = store.read_run(path, run.name)
     np.testing.assert_array_equal(back.time_s, run.time_s)
     assert set(back.signals) == set(run.signals)
@@ -165,12 +192,22 @@ def test_last_scenario_pointer(tmp_path):
     scen = tmp_path / "case1.yaml"
     scen.write_text("x")
     with pytest.raises(UserError, match="no such result file"):  # the pointer names complete files only
-        store.write_last_scenario(tmp_path, scenario_path=scen, scenario_name="case1", scenario_sha256="ab" * 32,
-                                  results_file=store.training_file(tmp_path, "case1"))
+        store.write_last_scenario(
+            tmp_path,
+            scenario_path=scen,
+            scenario_name="case1",
+            scenario_sha256="ab" * 32,
+            results_file=store.training_file(tmp_path, "case1"),
+        )
     assert not (tmp_path / store.LAST_SCENARIO_FILE).exists()
     store.save_results(store.training_file(tmp_path, "case1"), provenance=_prov(), kind="training")
-    store.write_last_scenario(tmp_path, scenario_path=scen, scenario_name="case1", scenario_sha256="ab" * 32,
-                              results_file=store.training_file(tmp_path, "case1"))
+    store.write_last_scenario(
+        tmp_path,
+        scenario_path=scen,
+        scenario_name="case1",
+        scenario_sha256="ab" * 32,
+        results_file=store.training_file(tmp_path, "case1"),
+    )
     last = store.read_last_scenario(tmp_path)
     assert last.scenario_path == str(scen.resolve()) and last.scenario_name == "case1"
     assert last.results_file.endswith("case1/training.h5")

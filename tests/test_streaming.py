@@ -19,12 +19,12 @@ import pytest
 from typer.testing import CliRunner
 
 from rlspaace import store, workflows
-from rlspaace.sim import library as api
 from rlspaace.cli import commands as cli
-from rlspaace.workflows import streaming
 from rlspaace.engine.simulate import MEMORY_LIMIT_ENV, MemoryLimitError
-from rlspaace.sim.runner import Runner
 from rlspaace.scenario import load_scenario
+from rlspaace.sim import library as api
+from rlspaace.sim.runner import Runner
+from rlspaace.workflows import streaming
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE1 = ROOT / "scenarios" / "case1.yaml"
@@ -108,8 +108,12 @@ def test_streamed_simulate_and_evaluate_equal_the_in_memory_path_bit_for_bit(tmp
 
 def test_streamed_run_memory_stays_bounded(tmp_path, monkeypatch):
     # 20 s at dt 50 us recorded every 100 us: 200 001 samples x 18 x 8 B = 27.5 MiB in memory
-    f = _variant(tmp_path, "long.yaml", ("dt_s: 1.0e-5", "dt_s: 5.0e-5"),
-                 ("t_end_s: 0.3", "t_end_s: 20.0\n  metric_window_s: 0.05"))
+    f = _variant(
+        tmp_path,
+        "long.yaml",
+        ("dt_s: 1.0e-5", "dt_s: 5.0e-5"),
+        ("t_end_s: 0.3", "t_end_s: 20.0\n  metric_window_s: 0.05"),
+    )
     s = load_scenario(f)
     monkeypatch.setenv(MEMORY_LIMIT_ENV, "0.01")
     need = streaming.record_estimate_bytes(s)
@@ -137,9 +141,23 @@ def test_ctrl_c_during_a_streamed_simulate_leaves_no_result_file(tmp_path):
     f = _variant(tmp_path, "long.yaml", ("t_end_s: 0.3", "t_end_s: 200.0\n  metric_window_s: 0.05"))
     out = tmp_path / "out" / "sim.h5"
     env = dict(os.environ, **{MEMORY_LIMIT_ENV: "0.01"})
-    proc = subprocess.Popen([sys.executable, "-m", "rlspaace.cli.commands", "simulate", str(f), "-o", str(out),
-                             "--results-dir", str(tmp_path / "results")], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "rlspaace.cli.commands",
+            "simulate",
+            str(f),
+            "-o",
+            str(out),
+            "--results-dir",
+            str(tmp_path / "results"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     deadline = time.monotonic() + 60.0
     while not list(out.parent.glob(".sim.h5.*.tmp")) and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.2)
@@ -156,8 +174,9 @@ def test_ctrl_c_during_a_streamed_simulate_leaves_no_result_file(tmp_path):
 
 def test_cli_simulate_above_the_memory_limit_streams_and_prints_the_metrics(tmp_path):
     f = _variant(tmp_path, "case1.yaml")
-    r = CliRunner().invoke(cli.app, ["simulate", str(f), "--results-dir", str(tmp_path / "results")],
-                           env={MEMORY_LIMIT_ENV: TINY_LIMIT_GB})
+    r = CliRunner().invoke(
+        cli.app, ["simulate", str(f), "--results-dir", str(tmp_path / "results")], env={MEMORY_LIMIT_ENV: TINY_LIMIT_GB}
+    )
     assert r.exit_code == 0, r.output
     assert "Traceback" not in r.output and "peak" in r.output.lower()
     out = store.simulation_file(tmp_path / "results", "case1", "baseline")
@@ -167,8 +186,9 @@ def test_cli_simulate_above_the_memory_limit_streams_and_prints_the_metrics(tmp_
 def test_streamed_run_refused_when_the_disk_cannot_hold_it(tmp_path, monkeypatch):
     f = _variant(tmp_path, "case1.yaml")
     monkeypatch.setattr(streaming, "_free_bytes", lambda path: 2**20)  # 1 MiB free
-    r = CliRunner().invoke(cli.app, ["simulate", str(f), "--results-dir", str(tmp_path / "results")],
-                           env={MEMORY_LIMIT_ENV: TINY_LIMIT_GB})
+    r = CliRunner().invoke(
+        cli.app, ["simulate", str(f), "--results-dir", str(tmp_path / "results")], env={MEMORY_LIMIT_ENV: TINY_LIMIT_GB}
+    )
     assert r.exit_code == 2, r.output
     assert "free" in r.output and "GiB" in r.output and "Traceback" not in r.output
     assert not list((tmp_path / "results").rglob("*.h5"))
@@ -197,8 +217,11 @@ def test_a_write_failure_while_streaming_is_exit_2_and_leaves_nothing(tmp_path, 
 
     monkeypatch.setattr(streaming, "_chunk_columns", full_disk)
     out = tmp_path / "out" / "sim.h5"
-    r = CliRunner().invoke(cli.app, ["simulate", str(f), "-o", str(out), "--results-dir", str(tmp_path / "results")],
-                           env={MEMORY_LIMIT_ENV: TINY_LIMIT_GB})
+    r = CliRunner().invoke(
+        cli.app,
+        ["simulate", str(f), "-o", str(out), "--results-dir", str(tmp_path / "results")],
+        env={MEMORY_LIMIT_ENV: TINY_LIMIT_GB},
+    )
     assert r.exit_code == 2, r.output
     assert "No space left" in r.output and str(out) in r.output.replace("\n", "") and "Traceback" not in r.output
     assert len(calls) == 2 and not out.exists() and not list(out.parent.glob(".*.tmp"))

@@ -113,15 +113,40 @@ class EventMetrics:
 
 
 FIELD_UNITS = {  # unit of every EventMetrics field (docs/metrics.md lists the same)
-    "paradigm": "", "target": "pu", "step": "pu", "x_pre": "pu", "peak_value": "pu", "t_peak_s": "s",
-    "peak_excursion_pct": "%", "peak_excursion_step_pct": "%", "s_e": "pu", "settling_time_s": "s",
-    "rise_time_s": "s", "iae": "pu*s", "limit_violation_count": "1", "limit_violation_time_s": "s",
-    "n_samples": "1", "t_cross_s": "s", "overshoot_pct": "%", "undershoot_pct": "%",
-    "overshoot_step_pct": "%", "undershoot_step_pct": "%", "rebound_pct": "%", "rebound_step_pct": "%",
-    "late_rebound_pct": "%", "late_rebound_step_pct": "%",
-    "s_e_per_s": "pu*sqrt(s)", "actuator_moves": "1", "actuator_travel_pu": "pu",
-    "saturation_time_frac": "1", "max_current_pu": "pu", "pcc_voltage_min_pu": "pu",
-    "pcc_voltage_max_pu": "pu", "pct_reference": "", "step_pct_reference": "", "reached": "1",
+    "paradigm": "",
+    "target": "pu",
+    "step": "pu",
+    "x_pre": "pu",
+    "peak_value": "pu",
+    "t_peak_s": "s",
+    "peak_excursion_pct": "%",
+    "peak_excursion_step_pct": "%",
+    "s_e": "pu",
+    "settling_time_s": "s",
+    "rise_time_s": "s",
+    "iae": "pu*s",
+    "limit_violation_count": "1",
+    "limit_violation_time_s": "s",
+    "n_samples": "1",
+    "t_cross_s": "s",
+    "overshoot_pct": "%",
+    "undershoot_pct": "%",
+    "overshoot_step_pct": "%",
+    "undershoot_step_pct": "%",
+    "rebound_pct": "%",
+    "rebound_step_pct": "%",
+    "late_rebound_pct": "%",
+    "late_rebound_step_pct": "%",
+    "s_e_per_s": "pu*sqrt(s)",
+    "actuator_moves": "1",
+    "actuator_travel_pu": "pu",
+    "saturation_time_frac": "1",
+    "max_current_pu": "pu",
+    "pcc_voltage_min_pu": "pu",
+    "pcc_voltage_max_pu": "pu",
+    "pct_reference": "",
+    "step_pct_reference": "",
+    "reached": "1",
 }
 
 
@@ -233,8 +258,10 @@ def _actuator(t, x_sp, issued, k0: int, k_end: int, comm_interval_s: float | Non
     dec = np.flatnonzero(on_grid[:k_end])
     in_win = dec[dec >= k0]
     if in_win.size == 0:
-        raise ValueError(f"no sample of the window lies on the decision grid t = j * {comm_interval_s} s: "
-                         "record x'_sp at (a multiple of) the communication interval")
+        raise ValueError(
+            f"no sample of the window lies on the decision grid t = j * {comm_interval_s} s: "
+            "record x'_sp at (a multiple of) the communication interval"
+        )
     before = dec[dec < k0]
     use = np.concatenate((before[-1:], in_win))
     du = np.abs(np.diff(issued[use] - x_sp[use]))
@@ -282,9 +309,22 @@ def event_metrics(
     the previous sample -> pcc_voltage_min_pu, pcc_voltage_max_pu. ``target_pu``: the set
     point the response is judged against when it is not x_sp at the event (a ramp's end value).
     """
-    t, x, x_sp, opt = _checked(t_s, x, x_sp, paradigm, window_s, comm_interval_s, {
-        "x_sp_issued": x_sp_issued, "saturation": saturation, "i_max_pu": i_max_pu, "v_pcc_pu": v_pcc_pu,
-        "v_pcc_min_pu": v_pcc_min_pu, "v_pcc_max_pu": v_pcc_max_pu})
+    t, x, x_sp, opt = _checked(
+        t_s,
+        x,
+        x_sp,
+        paradigm,
+        window_s,
+        comm_interval_s,
+        {
+            "x_sp_issued": x_sp_issued,
+            "saturation": saturation,
+            "i_max_pu": i_max_pu,
+            "v_pcc_pu": v_pcc_pu,
+            "v_pcc_min_pu": v_pcc_min_pu,
+            "v_pcc_max_pu": v_pcc_max_pu,
+        },
+    )
     idx = _window(t, t_event_s, window_s)
     k0 = int(idx[0])
     pre = k0 - 1 if k0 > 0 else k0
@@ -414,8 +454,9 @@ def _rise(paradigm: str, tw: np.ndarray, xw: np.ndarray, x_sp_before: float, ste
     return t90 - t10
 
 
-def _violations(paradigm: str, xw: np.ndarray, spw: np.ndarray, target: float, x_pre: float,
-                limit_band: float) -> np.ndarray:
+def _violations(
+    paradigm: str, xw: np.ndarray, spw: np.ndarray, target: float, x_pre: float, limit_band: float
+) -> np.ndarray:
     """Samples beyond the limit band past the target (both sides for a disturbance)."""
     lim = limit_band * (_reference(target, "target")[0] if paradigm == "disturbance" else abs(target))
     if paradigm == "increase":

@@ -105,8 +105,15 @@ def operating_point(plant: Plant, group_closed: np.ndarray | None = None) -> Ope
     for b in sorted(asm.bus_nodes):
         v1 = positive_sequence(v[asm.bus_nodes[b]]) / (asm.bus_v_base_kv[b] * 1e3 * math.sqrt(2.0 / 3.0))
         bus_v1[b] = v1
-        buses.append(BusPoint(bus=int(b), name=f"bus{b}", v_base_kv=float(asm.bus_v_base_kv[b]),
-                              v_pu=float(abs(v1)), angle_deg=float(math.degrees(math.atan2(v1.imag, v1.real)))))
+        buses.append(
+            BusPoint(
+                bus=int(b),
+                name=f"bus{b}",
+                v_base_kv=float(asm.bus_v_base_kv[b]),
+                v_pu=float(abs(v1)),
+                angle_deg=float(math.degrees(math.atan2(v1.imag, v1.real))),
+            )
+        )
     invs = []
     for k, s in enumerate(plant.inverters):
         site, c = s.site, s.control
@@ -115,18 +122,29 @@ def operating_point(plant: Plant, group_closed: np.ndarray | None = None) -> Ope
         conv = int(plant.inv_conv[k])  # current from the converter EMF into the filter node
         s_conv = _power_pu(sp.e_el_v[conv], sp.i_el_a[conv], site.rating_mva)
         m = plant.modulation_index(k, sp.e_dq_pu[k])
-        invs.append(InverterPoint(
-            name=site.name, bus=int(site.bus), mode=c.mode, rating_mva=float(site.rating_mva),
-            p_pcc_pu=s_pcc.real, q_pcc_pu=s_pcc.imag, p_conv_pu=s_conv.real, q_conv_pu=s_conv.imag,
-            current_pu=float(abs(sp.i_dq_pu[k])), current_limit_pu=float(c.current_limit_pu),
-            modulation_index=float(m), modulation_limit=float(c.modulation_limit),
-            modulation_ratio=float(m / c.modulation_limit), v_pcc_pu=float(abs(bus_v1[site.bus])),
-            tracked=c.tracked, setpoint_pu=float(getattr(c, f"{c.tracked}_pu")),
-        ))
+        invs.append(
+            InverterPoint(
+                name=site.name,
+                bus=int(site.bus),
+                mode=c.mode,
+                rating_mva=float(site.rating_mva),
+                p_pcc_pu=s_pcc.real,
+                q_pcc_pu=s_pcc.imag,
+                p_conv_pu=s_conv.real,
+                q_conv_pu=s_conv.imag,
+                current_pu=float(abs(sp.i_dq_pu[k])),
+                current_limit_pu=float(c.current_limit_pu),
+                modulation_index=float(m),
+                modulation_limit=float(c.modulation_limit),
+                modulation_ratio=float(m / c.modulation_limit),
+                v_pcc_pu=float(abs(bus_v1[site.bus])),
+                tracked=c.tracked,
+                setpoint_pu=float(getattr(c, f"{c.tracked}_pu")),
+            )
+        )
     # 12 digits: omega0 = 2 pi f does not round-trip to the f_hz the plant was built with
     f_hz = float(f"{plant.omega0 / (2.0 * math.pi):.12g}")
-    return OperatingPoint(f_hz=f_hz, dt_s=plant.dt_s, buses=tuple(buses),
-                          inverters=tuple(invs))
+    return OperatingPoint(f_hz=f_hz, dt_s=plant.dt_s, buses=tuple(buses), inverters=tuple(invs))
 
 
 def feasibility(op: OperatingPoint, plant: Plant) -> list[Finding]:
@@ -137,8 +155,14 @@ def feasibility(op: OperatingPoint, plant: Plant) -> list[Finding]:
     out: list[Finding] = []
     lo, hi = PCC_BAND_PU
     for ip in op.inverters:
-        for chk in limit_checks(ip.name, ip.current_pu, ip.current_limit_pu, ip.modulation_index,
-                                ip.modulation_limit, controls[ip.name].v_dc_kv):
+        for chk in limit_checks(
+            ip.name,
+            ip.current_pu,
+            ip.current_limit_pu,
+            ip.modulation_index,
+            ip.modulation_limit,
+            controls[ip.name].v_dc_kv,
+        ):
             if chk.exceeded:
                 level = "infeasible"
             elif chk.value >= (1.0 - LIMIT_MARGIN) * chk.limit:
@@ -150,11 +174,22 @@ def feasibility(op: OperatingPoint, plant: Plant) -> list[Finding]:
             edge = hi if ip.v_pcc_pu > hi else lo
             side = "above" if edge == hi else "below"
             c = controls[ip.name]
-            why = (f" (it forms this voltage: v_d_pu {c.v_d_pu:g}, v_q_pu {c.v_q_pu:g})"
-                   if c.mode == "grid_forming" else "")
-            out.append(Finding("warning", ip.name, "pcc_voltage", ip.v_pcc_pu, edge,
-                               f"inverter {ip.name}: PCC voltage (bus {ip.bus}) at the start {ip.v_pcc_pu:.3f} pu, "
-                               f"{side} the {lo:g}-{hi:g} pu band{why}"))
+            why = (
+                f" (it forms this voltage: v_d_pu {c.v_d_pu:g}, v_q_pu {c.v_q_pu:g})"
+                if c.mode == "grid_forming"
+                else ""
+            )
+            out.append(
+                Finding(
+                    "warning",
+                    ip.name,
+                    "pcc_voltage",
+                    ip.v_pcc_pu,
+                    edge,
+                    f"inverter {ip.name}: PCC voltage (bus {ip.bus}) at the start {ip.v_pcc_pu:.3f} pu, "
+                    f"{side} the {lo:g}-{hi:g} pu band{why}",
+                )
+            )
     return sorted(out, key=lambda f: -LEVELS.index(f.level))
 
 
@@ -164,7 +199,7 @@ def check_start(plant: Plant) -> list[Finding]:
 
 
 def verdict(findings: list[Finding]) -> str:
-    """"infeasible", "warning" or "ok": the worst level among `findings`."""
+    """ "infeasible", "warning" or "ok": the worst level among `findings`."""
     levels = {f.level for f in findings}
     return next((lv for lv in reversed(LEVELS) if lv in levels), "ok")
 
@@ -172,12 +207,14 @@ def verdict(findings: list[Finding]) -> str:
 def as_dict(op: OperatingPoint, findings: list[Finding]) -> dict:
     """JSON-ready dict (plain floats, ints, strings) of the operating point and its verdict."""
     return {
-        "f_hz": float(op.f_hz), "dt_s": float(op.dt_s),
+        "f_hz": float(op.f_hz),
+        "dt_s": float(op.dt_s),
         "buses": [asdict(b) for b in op.buses],
         "inverters": [asdict(i) for i in op.inverters],
         "verdict": verdict(findings),
         "findings": [asdict(f) for f in findings],
-        "pcc_band_pu": list(PCC_BAND_PU), "limit_margin": LIMIT_MARGIN,
+        "pcc_band_pu": list(PCC_BAND_PU),
+        "limit_margin": LIMIT_MARGIN,
     }
 
 
@@ -191,24 +228,66 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 def format_text(op: OperatingPoint, findings: list[Finding]) -> str:
     """Aligned tables of the buses, the inverters and the verdict, for a terminal."""
-    lines = [f"Initial operating point (discrete steady state at t = 0, {op.f_hz:g} Hz, dt {op.dt_s:g} s)", "",
-             "Buses (positive sequence; angle relative to the grid EMF)"]
-    lines += _table(["bus", "base kV", "|V| pu", "angle deg"],
-                    [[b.name, f"{b.v_base_kv:.2f}", f"{b.v_pu:.4f}", f"{b.angle_deg:.3f}"] for b in op.buses])
+    lines = [
+        f"Initial operating point (discrete steady state at t = 0, {op.f_hz:g} Hz, dt {op.dt_s:g} s)",
+        "",
+        "Buses (positive sequence; angle relative to the grid EMF)",
+    ]
+    lines += _table(
+        ["bus", "base kV", "|V| pu", "angle deg"],
+        [[b.name, f"{b.v_base_kv:.2f}", f"{b.v_pu:.4f}", f"{b.angle_deg:.3f}"] for b in op.buses],
+    )
     lines += ["", "Inverters (pu of rating, generation positive; PCC = MV bus side, conv = converter EMF)"]
     if op.inverters:
         lines += _table(
-            ["inverter", "bus", "mode", "P pcc", "Q pcc", "P conv", "Q conv", "|i| pu", "i limit",
-             "m", "m limit", "m/limit", "V pcc pu", "set point"],
-            [[i.name, str(i.bus), i.mode, f"{i.p_pcc_pu:.4f}", f"{i.q_pcc_pu:.4f}", f"{i.p_conv_pu:.4f}",
-              f"{i.q_conv_pu:.4f}", f"{i.current_pu:.4f}", f"{i.current_limit_pu:g}", f"{i.modulation_index:.4f}",
-              f"{i.modulation_limit:g}", f"{i.modulation_ratio:.4f}", f"{i.v_pcc_pu:.4f}",
-              f"{i.tracked} = {i.setpoint_pu:g}"] for i in op.inverters])
+            [
+                "inverter",
+                "bus",
+                "mode",
+                "P pcc",
+                "Q pcc",
+                "P conv",
+                "Q conv",
+                "|i| pu",
+                "i limit",
+                "m",
+                "m limit",
+                "m/limit",
+                "V pcc pu",
+                "set point",
+            ],
+            [
+                [
+                    i.name,
+                    str(i.bus),
+                    i.mode,
+                    f"{i.p_pcc_pu:.4f}",
+                    f"{i.q_pcc_pu:.4f}",
+                    f"{i.p_conv_pu:.4f}",
+                    f"{i.q_conv_pu:.4f}",
+                    f"{i.current_pu:.4f}",
+                    f"{i.current_limit_pu:g}",
+                    f"{i.modulation_index:.4f}",
+                    f"{i.modulation_limit:g}",
+                    f"{i.modulation_ratio:.4f}",
+                    f"{i.v_pcc_pu:.4f}",
+                    f"{i.tracked} = {i.setpoint_pu:g}",
+                ]
+                for i in op.inverters
+            ],
+        )
     else:
         lines.append("(none)")
     v = verdict(findings)
-    lines += ["", f"Feasibility: {v}" + ("" if findings else
-                                         f" (no limit within {100 * LIMIT_MARGIN:g} %, every PCC within "
-                                         f"{PCC_BAND_PU[0]:g}-{PCC_BAND_PU[1]:g} pu)")]
+    lines += [
+        "",
+        f"Feasibility: {v}"
+        + (
+            ""
+            if findings
+            else f" (no limit within {100 * LIMIT_MARGIN:g} %, every PCC within "
+            f"{PCC_BAND_PU[0]:g}-{PCC_BAND_PU[1]:g} pu)"
+        ),
+    ]
     lines += [f"  {f.level.upper()}: {f.message}" for f in findings]
     return "\n".join(lines)

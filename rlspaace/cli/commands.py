@@ -86,8 +86,11 @@ def _note_compiling() -> None:
     called by the commands that run the numba kernels."""
     if not _NOTED and runtime.numba_cache_cold():
         _NOTED.append(True)
-        typer.echo(f"compiling (once): the EMT kernels are not cached yet for this version of the sources; "
-                   f"cache {os.environ.get('NUMBA_CACHE_DIR')}", err=True)
+        typer.echo(
+            f"compiling (once): the EMT kernels are not cached yet for this version of the sources; "
+            f"cache {os.environ.get('NUMBA_CACHE_DIR')}",
+            err=True,
+        )
 
 
 def _warn_start(s) -> None:
@@ -137,8 +140,12 @@ def _print_rows(rows: list[dict], as_json: bool) -> None:
 
 
 ResultsDir = typer.Option(Path(DEFAULT_RESULTS), "--results-dir", help="directory of result files")
-AllowStale = typer.Option(False, "--allow-stale", help="use a training file trained on another text of the "
-                          "scenario (another case or seed under the same name): a warning instead of exit 2")
+AllowStale = typer.Option(
+    False,
+    "--allow-stale",
+    help="use a training file trained on another text of the "
+    "scenario (another case or seed under the same name): a warning instead of exit 2",
+)
 
 
 def _warn(message: str) -> None:
@@ -146,11 +153,13 @@ def _warn(message: str) -> None:
 
 
 #: where every column of the metric tables is defined (shown in the commands' --help)
-COLUMNS_HELP = ("Columns (docs/metrics.md): peak % is the paper's peak overshoot/undershoot; over/under % the "
-                "worst excursion past the target after the first crossing; rebound % the worst excursion after "
-                "first entering the settle band; "
-                "S_e the paper's error sum; violations the separate excursions beyond the limit band past the "
-                "target; t_peak_s (JSON) is counted from the event.")
+COLUMNS_HELP = (
+    "Columns (docs/metrics.md): peak % is the paper's peak overshoot/undershoot; over/under % the "
+    "worst excursion past the target after the first crossing; rebound % the worst excursion after "
+    "first entering the settle band; "
+    "S_e the paper's error sum; violations the separate excursions beyond the limit band past the "
+    "target; t_peak_s (JSON) is counted from the event."
+)
 
 
 def _with_bar(label: str, verbose: bool, call: Callable):
@@ -170,10 +179,20 @@ def _after_training(s, out: Path, results_dir: Path, max_episodes, seeds, verbos
     if summary is not None:
         typer.echo(R.format_training_summary(summary), err=True)
     if seeds is not None and seeds > 1:
-        study = _with_bar(f"seeds {s.seed + 1}..{s.seed + seeds - 1}", verbose, lambda bar: R.seed_study(
-            s, seeds, results_dir=results_dir, trained_file=out, max_episodes=max_episodes,
-            progress=lambda seed, info: bar.episode({"seed": seed, **info}),
-            workers=scale.get("workers"), scheduler=scale.get("scheduler")))
+        study = _with_bar(
+            f"seeds {s.seed + 1}..{s.seed + seeds - 1}",
+            verbose,
+            lambda bar: R.seed_study(
+                s,
+                seeds,
+                results_dir=results_dir,
+                trained_file=out,
+                max_episodes=max_episodes,
+                progress=lambda seed, info: bar.episode({"seed": seed, **info}),
+                workers=scale.get("workers"),
+                scheduler=scale.get("scheduler"),
+            ),
+        )
         typer.echo(R.format_seed_spread(study["spread"]))
 
 
@@ -221,8 +240,9 @@ def validate(
 @_handles_user_errors
 def schema(
     output: Optional[Path] = typer.Option(None, "--output", "-o", help="write to this file instead of stdout"),
-    markdown: bool = typer.Option(False, "--markdown",
-                                  help="the Markdown reference of docs/scenario_format.md instead"),
+    markdown: bool = typer.Option(
+        False, "--markdown", help="the Markdown reference of docs/scenario_format.md instead"
+    ),
 ) -> None:
     """Print the JSON Schema of the scenario format (for editor completion), or its Markdown reference."""
     from rlspaace.scenario.load import scenario_json_schema_text
@@ -244,18 +264,32 @@ def train(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     results_dir: Path = ResultsDir,
     max_episodes: Optional[int] = typer.Option(None, "--max-episodes", min=1, help="override the episode budget"),
-    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="override the scenario's seed (recorded in the "
-                                       "training file's provenance)"),
-    seeds: Optional[int] = typer.Option(None, "--seeds", min=1, help="train K seeds (seed, seed+1, ...) side by side "
-                                        "under results/<name>/seeds/<seed>/ and report their spread and outliers"),
+    seed: Optional[int] = typer.Option(
+        None, "--seed", min=0, help="override the scenario's seed (recorded in the training file's provenance)"
+    ),
+    seeds: Optional[int] = typer.Option(
+        None,
+        "--seeds",
+        min=1,
+        help="train K seeds (seed, seed+1, ...) side by side "
+        "under results/<name>/seeds/<seed>/ and report their spread and outliers",
+    ),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per episode instead of a progress bar"),
-    agent: str = typer.Option("rl-spaace", "--agent",
-                              help="rl-spaace (tabular RTDP), or dqn / ppo / sac (the \\[deep] extra)"),
+    agent: str = typer.Option(
+        "rl-spaace", "--agent", help="rl-spaace (tabular RTDP), or dqn / ppo / sac (the \\[deep] extra)"
+    ),
     timesteps: Optional[int] = typer.Option(None, "--timesteps", min=1, help="dqn/ppo/sac: environment steps to train"),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="play each round's episodes on a local "
-                                          "Dask cluster of this many processes (same tables for any number)"),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a running Dask scheduler "
-                                            "(tcp://host:8786) to use instead of a local cluster"),
+    workers: Optional[int] = typer.Option(
+        None,
+        "--workers",
+        min=1,
+        help="play each round's episodes on a local Dask cluster of this many processes (same tables for any number)",
+    ),
+    scheduler: Optional[str] = typer.Option(
+        None,
+        "--scheduler",
+        help="address of a running Dask scheduler (tcp://host:8786) to use instead of a local cluster",
+    ),
     resume: bool = typer.Option(False, "--resume", help="continue from the run's last checkpoint"),
 ) -> None:
     """Learn RL-SPAACE policies for the scenario's supervised inverters; ends with a summary."""
@@ -269,18 +303,38 @@ def train(
         if seeds is not None:
             raise UserError(f"--seeds: an option of the tabular RL-SPAACE trainer, not of --agent {agent}")
         _warn_start(s)
-        out = workflows.train(s, results_dir=results_dir, agent=agent, max_episodes=max_episodes,
-                              timesteps=timesteps, progress=_progress, workers=workers, scheduler=scheduler,
-                              resume=resume)
+        out = workflows.train(
+            s,
+            results_dir=results_dir,
+            agent=agent,
+            max_episodes=max_episodes,
+            timesteps=timesteps,
+            progress=_progress,
+            workers=workers,
+            scheduler=scheduler,
+            resume=resume,
+        )
         typer.echo(f"trained: {out}")
         return
     _warn_start(s)
     scale = _scale_options(workers, scheduler, resume)
     for line in workflows.parallel_notes(s, workers):
         typer.echo(line, err=True)
-    out = Path(_with_bar("training", verbose, lambda bar: workflows.train(
-        s, results_dir=results_dir, agent=agent, max_episodes=max_episodes, timesteps=timesteps,
-        progress=bar.episode, **scale)))
+    out = Path(
+        _with_bar(
+            "training",
+            verbose,
+            lambda bar: workflows.train(
+                s,
+                results_dir=results_dir,
+                agent=agent,
+                max_episodes=max_episodes,
+                timesteps=timesteps,
+                progress=bar.episode,
+                **scale,
+            ),
+        )
+    )
     typer.echo(f"trained: {out}")  # the library wrote results/last_scenario (rlspaace.workflows.training)
     _after_training(s, out, results_dir, max_episodes, seeds, verbose, scale)
 
@@ -292,12 +346,21 @@ def evaluate(
     results_dir: Path = ResultsDir,
     as_json: bool = typer.Option(False, "--json", help="print a JSON list instead of a table"),
     allow_stale: bool = AllowStale,
-    random: Optional[int] = typer.Option(None, "--random", min=1, help="instead: every controller on N events drawn "
-                                         "from the training distribution (mean, std, max, worst event)"),
-    events_seed: Optional[int] = typer.Option(None, "--events-seed", min=0, help="generator of the --random "
-                                              "events (default: the training seed + 1000003; never the training seed)"),
-    old_seed: Optional[int] = typer.Option(None, "--seed", min=0, hidden=True,
-                                           help="deprecated spelling of --events-seed"),
+    random: Optional[int] = typer.Option(
+        None,
+        "--random",
+        min=1,
+        help="instead: every controller on N events drawn from the training distribution (mean, std, max, worst event)",
+    ),
+    events_seed: Optional[int] = typer.Option(
+        None,
+        "--events-seed",
+        min=0,
+        help="generator of the --random events (default: the training seed + 1000003; never the training seed)",
+    ),
+    old_seed: Optional[int] = typer.Option(
+        None, "--seed", min=0, hidden=True, help="deprecated spelling of --events-seed"
+    ),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="one line per run instead of a progress bar"),
 ) -> None:
     """Run the learned RL-SPAACE policy on the scenario's events and report metrics."""
@@ -307,8 +370,11 @@ def evaluate(
     if old_seed is not None:  # `train --seed` is the training seed; here it never was
         if events_seed is not None:
             raise UserError("--seed is the old spelling of --events-seed; give one of them")
-        typer.echo("warning: evaluate --seed is deprecated: it is the --random events' generator, now "
-                   "--events-seed (train --seed stays the training seed)", err=True)
+        typer.echo(
+            "warning: evaluate --seed is deprecated: it is the --random events' generator, now "
+            "--events-seed (train --seed stays the training seed)",
+            err=True,
+        )
         events_seed = old_seed
     random_seed = events_seed
     if random_seed is not None and random is None:
@@ -316,21 +382,27 @@ def evaluate(
     s = _resolve_scenario(scenario, results_dir)
     _warn_start(s)
     if random is not None:
-        res = _with_bar("random events", verbose, lambda bar: R.evaluate_random(
-            s, results_dir=results_dir, n=random, seed=random_seed, progress=bar.step,
-            **_stale_kwargs(allow_stale)))
+        res = _with_bar(
+            "random events",
+            verbose,
+            lambda bar: R.evaluate_random(
+                s, results_dir=results_dir, n=random, seed=random_seed, progress=bar.step, **_stale_kwargs(allow_stale)
+            ),
+        )
         typer.echo(json.dumps(res, indent=2, default=str) if as_json else R.format_random_evaluation(res))
         return
-    rows = workflows.evaluate(s, results_dir=results_dir, controllers=["rl-spaace"], progress=_progress,
-                              **_stale_kwargs(allow_stale))
+    rows = workflows.evaluate(
+        s, results_dir=results_dir, controllers=["rl-spaace"], progress=_progress, **_stale_kwargs(allow_stale)
+    )
     _print_rows(list(rows), as_json)
 
 
 @app.command(epilog=COLUMNS_HELP)
 @_handles_user_errors
 def compare(
-    controllers: list[str] = typer.Argument(..., help="controllers besides rl-spaace: baseline, spaace, spaace-tuned "
-                                            "(after `rlspaace tune spaace`)"),
+    controllers: list[str] = typer.Argument(
+        ..., help="controllers besides rl-spaace: baseline, spaace, spaace-tuned (after `rlspaace tune spaace`)"
+    ),
     scenario: Optional[Path] = typer.Option(None, "--scenario", "-s", help="scenario (default: trained last)"),
     only: bool = typer.Option(False, "--only", help="compare only the named controllers (no rl-spaace)"),
     results_dir: Path = ResultsDir,
@@ -343,8 +415,9 @@ def compare(
     names = [parse_controller(c) for c in controllers]  # a misspelt name before anything is loaded
     s = _resolve_scenario(scenario, results_dir)
     _warn_start(s)
-    rows = workflows.compare(s, names, results_dir=results_dir, only=only, progress=_progress,
-                             **_stale_kwargs(allow_stale))
+    rows = workflows.compare(
+        s, names, results_dir=results_dir, only=only, progress=_progress, **_stale_kwargs(allow_stale)
+    )
     _print_rows(list(rows), as_json)
 
 
@@ -364,8 +437,9 @@ def simulate(
     name = parse_controller(controller)
     s = _load(scenario)
     _warn_start(s)
-    out, rows = workflows.simulate(s, controller=name, results_dir=results_dir, output=output,
-                                   **_stale_kwargs(allow_stale))
+    out, rows = workflows.simulate(
+        s, controller=name, results_dir=results_dir, output=output, **_stale_kwargs(allow_stale)
+    )
     _print_rows(list(rows), as_json)
     typer.echo(f"wrote {out}", err=True)
 
@@ -373,13 +447,19 @@ def simulate(
 @app.command()
 @_handles_user_errors
 def plot(
-    results_file: Optional[Path] = typer.Argument(None, help="HDF5 result file (default: last trained), or a "
-                                                 "directory: the learning curves of the deep-RL policies below it"),
+    results_file: Optional[Path] = typer.Argument(
+        None,
+        help="HDF5 result file (default: last trained), or a "
+        "directory: the learning curves of the deep-RL policies below it",
+    ),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="directory for the figures"),
     results_dir: Path = ResultsDir,
     fmt: str = typer.Option("png", "--format", help="png (300 dpi) or pdf (vector)"),
-    span_ms: Optional[float] = typer.Option(None, "--span-ms", help="time shown after each event (default: until "
-                                            "the last controller settles, plus a margin)"),
+    span_ms: Optional[float] = typer.Option(
+        None,
+        "--span-ms",
+        help="time shown after each event (default: until the last controller settles, plus a margin)",
+    ),
 ) -> None:
     """Plot event responses (every controller overlaid), decision matrices and training curves."""
     from rlspaace import workflows
@@ -389,8 +469,12 @@ def plot(
     if not results_file.exists():
         raise UserError(f"{results_file}: no such result file")
     default_out = results_file / "figures" if results_file.is_dir() else results_file.parent / "figures"
-    for p in workflows.plot(results_file, out_dir=out_dir or default_out, fmt=fmt.lower(),
-                span_s=None if span_ms is None else span_ms * 1e-3):
+    for p in workflows.plot(
+        results_file,
+        out_dir=out_dir or default_out,
+        fmt=fmt.lower(),
+        span_s=None if span_ms is None else span_ms * 1e-3,
+    ):
         typer.echo(str(p))
 
 
@@ -429,8 +513,9 @@ def tune_spaace(
 
     s = _load(scenario)
     _note_compiling()
-    best = _with_bar("tuning SPAACE", verbose,
-                     lambda bar: workflows.tune_spaace(s, results_dir=results_dir, progress=bar.step))
+    best = _with_bar(
+        "tuning SPAACE", verbose, lambda bar: workflows.tune_spaace(s, results_dir=results_dir, progress=bar.step)
+    )
     typer.echo(json.dumps(best, indent=2, default=str) if as_json else format_summary(best["summary"]))
     typer.echo(f"wrote {best['file']}", err=True)
 
@@ -450,8 +535,7 @@ def tune_deep(
 
     s = _load(scenario)
     _note_compiling()
-    rec = workflows.tune_deep(s, agent=agent.strip().lower(), n_trials=trials, timesteps=timesteps,
-                              progress=_progress)
+    rec = workflows.tune_deep(s, agent=agent.strip().lower(), n_trials=trials, timesteps=timesteps, progress=_progress)
     text = json.dumps(rec, indent=2, default=str)
     if output is not None:
         from rlspaace.store import write_text
@@ -469,17 +553,28 @@ def reproduce(
     scenarios_dir: Path = typer.Option(Path("scenarios"), "--scenarios", help="directory of the case files"),
     max_episodes: Optional[int] = typer.Option(None, "--max-episodes", min=1, help="override every episode budget"),
     extra_seeds: Optional[int] = typer.Option(
-        None, "--extra-seeds", min=0, help="retrain RL-SPAACE with this many other seeds and report the spread "
-        "(default 2, rlspaace.studies.reproduce.N_EXTRA_SEEDS)"),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="run the cases side by side on a local "
-                                          "Dask cluster of this many processes"),
+        None,
+        "--extra-seeds",
+        min=0,
+        help="retrain RL-SPAACE with this many other seeds and report the spread "
+        "(default 2, rlspaace.studies.reproduce.N_EXTRA_SEEDS)",
+    ),
+    workers: Optional[int] = typer.Option(
+        None, "--workers", min=1, help="run the cases side by side on a local Dask cluster of this many processes"
+    ),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a running Dask scheduler"),
 ) -> None:
     """Train, tune, evaluate and report all five case studies (results/report.md)."""
     from rlspaace.studies import reproduce as reproduction
 
-    out = reproduction.reproduce_all(scenarios_dir=scenarios_dir, results_dir=results_dir, max_episodes=max_episodes,
-                                     progress=_progress, extra_seeds=extra_seeds, **_scale_options(workers, scheduler))
+    out = reproduction.reproduce_all(
+        scenarios_dir=scenarios_dir,
+        results_dir=results_dir,
+        max_episodes=max_episodes,
+        progress=_progress,
+        extra_seeds=extra_seeds,
+        **_scale_options(workers, scheduler),
+    )
     typer.echo(f"report: {out}")
 
 
@@ -487,11 +582,16 @@ def reproduce(
 @_handles_user_errors
 def sweep(
     scenario: Path = typer.Argument(..., help="scenario YAML file (the base of every point)"),
-    param: list[str] = typer.Option(..., "--param", help="PATH=V1,V2,...: a dotted path into the scenario "
-                                    "(simulation.comm_interval_s, inverters.0.grid_following.current_kp_pu)"),
+    param: list[str] = typer.Option(
+        ...,
+        "--param",
+        help="PATH=V1,V2,...: a dotted path into the scenario "
+        "(simulation.comm_interval_s, inverters.0.grid_following.current_kp_pu)",
+    ),
     seeds: int = typer.Option(1, "--seeds", min=1, help="seeds per point: the scenario's seed, seed + 1, ..."),
-    controllers: list[str] = typer.Option(["baseline", "spaace", "rl-spaace"], "--controllers", "-c",
-                                          help="controllers to evaluate at every point"),
+    controllers: list[str] = typer.Option(
+        ["baseline", "spaace", "rl-spaace"], "--controllers", "-c", help="controllers to evaluate at every point"
+    ),
     out: Optional[Path] = typer.Option(None, "--out", help="sweep folder (default results/sweep-<name>)"),
     max_episodes: Optional[int] = typer.Option(None, "--max-episodes", min=1, help="override the episode budget"),
     metric: str = typer.Option("peak_excursion_pct", "--metric", help="metric column to plot"),
@@ -506,9 +606,18 @@ def sweep(
     s = _load(scenario)
     params = [S.parse_param(p) for p in param]
     names = list(dict.fromkeys(parse_controller(c) for c in controllers))
-    res = S.sweep(s, params=params, out_dir=out or results_dir / f"sweep-{s.name}", controllers=names, seeds=seeds,
-                  max_episodes=max_episodes, metric=metric, progress=_progress, resume=resume,
-                  **_scale_options(workers, scheduler))
+    res = S.sweep(
+        s,
+        params=params,
+        out_dir=out or results_dir / f"sweep-{s.name}",
+        controllers=names,
+        seeds=seeds,
+        max_episodes=max_episodes,
+        metric=metric,
+        progress=_progress,
+        resume=resume,
+        **_scale_options(workers, scheduler),
+    )
     typer.echo(json.dumps(res, indent=2))
 
 
@@ -560,11 +669,13 @@ def _sigterm_as_interrupt(signum, frame) -> None:
 @app.command("export")
 @_handles_user_errors
 def export_cmd(
-    results_file: Path = typer.Argument(...,
-                                        help="result file: evaluation/simulation (comtrade) or training (c, json)"),
+    results_file: Path = typer.Argument(
+        ..., help="result file: evaluation/simulation (comtrade) or training (c, json)"
+    ),
     fmt: str = typer.Option(..., "--format", "-f", help="comtrade, c or json"),
-    run: Optional[str] = typer.Option(None, "--run",
-                                      help="comtrade: the run (controller) to export (default: the first)"),
+    run: Optional[str] = typer.Option(
+        None, "--run", help="comtrade: the run (controller) to export (default: the first)"
+    ),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="output directory (default: <file dir>/export)"),
     revision: str = typer.Option("1999", "--revision", help="comtrade: C37.111 revision, 1999 or 2013"),
     ascii_dat: bool = typer.Option(False, "--ascii", help="comtrade: ASCII .dat instead of binary"),

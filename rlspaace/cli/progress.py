@@ -30,8 +30,14 @@ class ProgressBar:
     `verbose` prints every report as a line (no bar); `echo(text)` prints a line (default:
     stderr)."""
 
-    def __init__(self, label: str, *, verbose: bool = False, echo: Callable[[str], None] | None = None,
-                 console: Console | None = None):
+    def __init__(
+        self,
+        label: str,
+        *,
+        verbose: bool = False,
+        echo: Callable[[str], None] | None = None,
+        console: Console | None = None,
+    ):
         self.label = label
         self.verbose = verbose
         self.echo = echo or (lambda text: print(text, file=sys.stderr, flush=True))
@@ -42,9 +48,17 @@ class ProgressBar:
     def __enter__(self) -> ProgressBar:
         if not self.verbose:
             self._progress = Progress(
-                TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                TextColumn("ETA"), TimeRemainingColumn(), TextColumn("{task.fields[extra]}"),
-                console=self.console, transient=False, disable=not self.console.is_terminal)
+                TextColumn("{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeElapsedColumn(),
+                TextColumn("ETA"),
+                TimeRemainingColumn(),
+                TextColumn("{task.fields[extra]}"),
+                console=self.console,
+                transient=False,
+                disable=not self.console.is_terminal,
+            )
             self._progress.__enter__()
         return self
 

@@ -29,6 +29,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from rlspaace.control.paradigm import STATUS_ACTIVE, STATUS_IDLE, classify
+from rlspaace.control.spaace import spaace_setpoint
+from rlspaace.rl.discretise import state_index
+from rlspaace.rl.model import backup, choose_action, decision_matrix, record_transition
+from rlspaace.rl.tables import AgentTables
 from rlspaace.slots import (
     ERR_BAD_KIND,
     ERR_NONE,
@@ -54,9 +59,9 @@ from rlspaace.slots import (
     P_SPAACE_X_MAX,
     P_SPAACE_X_MIN,
     P_VIOLATION_REWARD,
+    PB_ACTION_OF_SCALE,
     PB_DE_HI,
     PB_DE_LO,
-    PB_ACTION_OF_SCALE,
     PB_DEFAULT_ACTION,
     PB_E_HI,
     PB_E_LO,
@@ -89,11 +94,6 @@ from rlspaace.slots import (
     ST_X_SP_ISSUED,
     ST_X_SP_PREV,
 )
-from rlspaace.control.paradigm import STATUS_ACTIVE, STATUS_IDLE, classify
-from rlspaace.control.spaace import spaace_setpoint
-from rlspaace.rl.discretise import state_index
-from rlspaace.rl.model import backup, choose_action, decision_matrix, record_transition
-from rlspaace.rl.tables import AgentTables
 
 __all__ = ["decide", "end_run", "external_act", "decision_matrix", "AgentTables"]
 
@@ -119,9 +119,16 @@ def _reward(par, st):
 @numba.njit(cache=True, inline="always")
 def _state(par, st, base):
     """The discretised state of the classified transient (paradigm slots at `base`)."""
-    return state_index(st[ST_E_NORM], st[ST_DE_NORM_PER_S], par[base + PB_E_LO],
-                       par[base + PB_E_HI], par[base + PB_DE_LO], par[base + PB_DE_HI],
-                       int(par[P_N_E]), int(par[P_N_DE]))
+    return state_index(
+        st[ST_E_NORM],
+        st[ST_DE_NORM_PER_S],
+        par[base + PB_E_LO],
+        par[base + PB_E_HI],
+        par[base + PB_DE_LO],
+        par[base + PB_DE_HI],
+        int(par[P_N_E]),
+        int(par[P_N_DE]),
+    )
 
 
 @numba.njit(cache=True, inline="always")
@@ -134,8 +141,9 @@ def _scaled_setpoint(par, st, base, m, x_sp):
 
 
 @numba.njit(cache=True)
-def _rl_spaace(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used,
-               x_sp, x, t_s, rng, learn, epsilon):
+def _rl_spaace(
+    par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used, x_sp, x, t_s, rng, learn, epsilon
+):
     """Eq. 1 with model-based RTDP: classify, reward the pending pair, back it up, act."""
     status = classify(par, st, x_sp, x, t_s, learn)
     if status == STATUS_IDLE:
@@ -164,14 +172,14 @@ def _rl_spaace(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next,
             ps = int(st[ST_PEND_STATE])
             pa = int(st[ST_PEND_ACTION])
             s_next = n_s if terminal else s
-            err = record_transition(n_sa, r_sum, head, succ_state, succ_count, succ_next,
-                                    pool_used, g, p, ps, pa, s_next, r)
+            err = record_transition(
+                n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used, g, p, ps, pa, s_next, r
+            )
             if err != ERR_NONE:
                 _set_error(st, err)
             else:
                 st[ST_N_UPDATES] += 1.0
-                backup(q, n_sa, r_sum, head, succ_state, succ_count, succ_next,
-                       g, p, ps, pa, n_a, par[P_GAMMA])
+                backup(q, n_sa, r_sum, head, succ_state, succ_count, succ_next, g, p, ps, pa, n_a, par[P_GAMMA])
         st[ST_HAS_PENDING] = 0.0
     if terminal:
         return x_sp
@@ -182,8 +190,7 @@ def _rl_spaace(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next,
         a = int(par[base + PB_DEFAULT_ACTION])
         explored = False
     else:
-        a, explored = choose_action(q, n_sa, g, p, s, n_a, int(par[base + PB_DEFAULT_ACTION]),
-                                    rng, learn, epsilon)
+        a, explored = choose_action(q, n_sa, g, p, s, n_a, int(par[base + PB_DEFAULT_ACTION]), rng, learn, epsilon)
     m = par[base + PB_M0 + a]
     st[ST_PEND_STATE] = s
     st[ST_PEND_ACTION] = a
@@ -243,8 +250,9 @@ def external_act(par, st, m):
 
 
 @numba.njit(cache=True)
-def decide(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used,
-           x_sp, x, t_s, rng, learn, epsilon):
+def decide(
+    par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used, x_sp, x, t_s, rng, learn, epsilon
+):
     """x'_sp for this communication interval (see the module docstring for the contract)."""
     st[ST_T_LAST_S] = t_s
     if not (np.isfinite(x) and np.isfinite(x_sp)):
@@ -262,15 +270,38 @@ def decide(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, poo
     if kind == KIND_BASELINE:
         out = x_sp
     elif kind == KIND_SPAACE:
-        out = spaace_setpoint(x_sp, x, st[ST_X_PREV], par[P_COMM_INTERVAL_S],
-                              par[P_SPAACE_T_PRED_S], par[P_SPAACE_M],
-                              par[P_SPAACE_RELATIVE] != 0.0, par[P_SPAACE_X_MIN],
-                              par[P_SPAACE_X_MAX])
+        out = spaace_setpoint(
+            x_sp,
+            x,
+            st[ST_X_PREV],
+            par[P_COMM_INTERVAL_S],
+            par[P_SPAACE_T_PRED_S],
+            par[P_SPAACE_M],
+            par[P_SPAACE_RELATIVE] != 0.0,
+            par[P_SPAACE_X_MIN],
+            par[P_SPAACE_X_MAX],
+        )
         if out != x_sp:
             st[ST_DECISIONS] += 1.0
     elif kind == KIND_RL_SPAACE:
-        out = _rl_spaace(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next,
-                         pool_used, x_sp, x, t_s, rng, learn, epsilon)
+        out = _rl_spaace(
+            par,
+            st,
+            q,
+            n_sa,
+            r_sum,
+            head,
+            succ_state,
+            succ_count,
+            succ_next,
+            pool_used,
+            x_sp,
+            x,
+            t_s,
+            rng,
+            learn,
+            epsilon,
+        )
     elif kind == KIND_EXTERNAL:
         out = _external_observe(par, st, x_sp, x, t_s, learn)
     else:

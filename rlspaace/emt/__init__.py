@@ -1,4 +1,5 @@
-"""EMT physics (numba): element-table assembly, elements, sparse LU, network step, inverter control, steady state, plant."""
+"""EMT physics (numba): element-table assembly, elements, sparse LU, network step, inverter
+control, steady state, plant."""
 
 from rlspaace.runtime import configure_numba_cache
 

@@ -89,8 +89,13 @@ class FaultShunt:
     def stamp(self, t: ElementTable, asm: Assembly, n3: np.ndarray, gid: int, omega: float) -> None:
         """Add this fault to the element table as switch group `gid` at bus nodes `n3`."""
         g = fault_conductance(self.fault_type, self.phases, self.resistance_ohm, who=f"fault {self.name}")
-        asm.faults[self.name] = FaultShunt(self.name, self.bus, self.fault_type,
-                                           normalise_phases(self.fault_type, self.phases), float(self.resistance_ohm))
+        asm.faults[self.name] = FaultShunt(
+            self.name,
+            self.bus,
+            self.fault_type,
+            normalise_phases(self.fault_type, self.phases),
+            float(self.resistance_ohm),
+        )
         asm.element_of[self.name] = t.add_conductance(self.name, n3, None, g, None, gid)
 
     def refresh(self, plant) -> None:
@@ -207,9 +212,13 @@ def _turns_ratio(v_lv_kv: float, v_hv_kv: float, connection: str) -> float:
     return v_lv_kv / v_hv_kv
 
 
-def assemble(net: NetworkData, switches: dict[str, bool], sites: list[InverterSite],
-             shunt_events: list[FaultShunt | SwitchedLoad] = (),
-             grid_switch: str = "S4") -> Assembly:
+def assemble(
+    net: NetworkData,
+    switches: dict[str, bool],
+    sites: list[InverterSite],
+    shunt_events: list[FaultShunt | SwitchedLoad] = (),
+    grid_switch: str = "S4",
+) -> Assembly:
     """Build the element table. `switches` maps the grid switch and the site switches -> closed;
     `shunt_events` are switched shunts (faults, loads: anything with `bus`, `name` and
     `stamp`), each its own switch group, open at start. The order of the elements is fixed:
@@ -258,9 +267,14 @@ class _Builder:
         asm.grid_element = t.add_source_rl("grid", term, gs.r_over_x * x * np.eye(3), x / w * np.eye(3))
         asm.grid_emf_peak_v = gs.v_pu * gs.v_kv * 1e3 * math.sqrt(2.0 / 3.0)
         asm.grid_angle_rad = math.radians(gs.angle_deg)
-        asm.element_of[grid_switch] = t.add_conductance(grid_switch, term, self.bus_nodes(gs.bus, "grid"),
-                                                        np.eye(3) / SWITCH_R_ON_OHM, np.eye(3) / SWITCH_R_OFF_OHM,
-                                                        self.group(grid_switch))
+        asm.element_of[grid_switch] = t.add_conductance(
+            grid_switch,
+            term,
+            self.bus_nodes(gs.bus, "grid"),
+            np.eye(3) / SWITCH_R_ON_OHM,
+            np.eye(3) / SWITCH_R_OFF_OHM,
+            self.group(grid_switch),
+        )
 
     def lines(self) -> dict[int, np.ndarray]:
         """Series R-L of every line in service; the half line capacitances per bus (merged later)."""
@@ -286,8 +300,14 @@ class _Builder:
             x_pu = math.sqrt(max(tr.z_pu**2 - tr.r_pu**2, 0.0))
             n = _turns_ratio(tr.v_lv_kv, tr.v_hv_kv, tr.connection)
             self.asm.element_of[tr.name] = self.t.add_transformer(
-                tr.name, self.bus_nodes(tr.hv_bus, tr.name), self.bus_nodes(tr.lv_bus, tr.name), n,
-                tr.r_pu * zb_lv, x_pu * zb_lv / w, tr.connection)
+                tr.name,
+                self.bus_nodes(tr.hv_bus, tr.name),
+                self.bus_nodes(tr.lv_bus, tr.name),
+                n,
+                tr.r_pu * zb_lv,
+                x_pu * zb_lv / w,
+                tr.connection,
+            )
 
     def bus_shunts(self, c_bus: dict[int, np.ndarray], w: float) -> None:
         """Shunts merged per bus: line capacitance, load conductance, load inverse inductance."""
@@ -297,8 +317,10 @@ class _Builder:
             v2 = (ld.v_rated_kv * 1e3) ** 2
             self.bus_nodes(ld.bus, f"load at bus {ld.bus}")
             if ld.p_mw < 0 or ld.q_mvar < 0:
-                raise NetworkError(f"load at bus {ld.bus}: P and Q must be >= 0 (constant impedance), "
-                                   f"got {ld.p_mw} MW, {ld.q_mvar} Mvar")
+                raise NetworkError(
+                    f"load at bus {ld.bus}: P and Q must be >= 0 (constant impedance), "
+                    f"got {ld.p_mw} MW, {ld.q_mvar} Mvar"
+                )
             g_bus[ld.bus] += np.eye(3) * ld.p_mw * 1e6 / v2
             gamma_bus[ld.bus] += np.eye(3) * (ld.q_mvar * 1e6 / v2) * w  # 1/L = w / X
         t, asm = self.t, self.asm
@@ -309,8 +331,7 @@ class _Builder:
             if np.any(g_bus[b]):
                 asm.element_of[f"GL{b}"] = t.add_conductance(f"GL{b}", n3, None, g_bus[b])
             if np.any(gamma_bus[b]):
-                asm.element_of[f"LL{b}"] = t.add_shunt_rl(f"LL{b}", n3, np.zeros((3, 3)),
-                                                          np.linalg.inv(gamma_bus[b]))
+                asm.element_of[f"LL{b}"] = t.add_shunt_rl(f"LL{b}", n3, np.zeros((3, 3)), np.linalg.inv(gamma_bus[b]))
 
     def site(self, s: InverterSite, w: float) -> None:
         """An inverter: converter R-L, filter capacitor, transformer, its switch to the bus."""
@@ -327,14 +348,22 @@ class _Builder:
         asm.inverter_cap_nodes[s.name] = cap
         asm.inverter_hv_nodes[s.name] = hv
         asm.converter_element[s.name] = t.add_source_rl(
-            f"{s.name}.L1", cap, s.r1_pu * zb * np.eye(3), s.l1_pu * zb / w * np.eye(3))
+            f"{s.name}.L1", cap, s.r1_pu * zb * np.eye(3), s.l1_pu * zb / w * np.eye(3)
+        )
         asm.element_of[f"{s.name}.Cf"] = t.add_shunt_c(f"{s.name}.Cf", cap, np.eye(3) * s.c_pu / (w * zb))
         self.bus_nodes(s.bus, f"inverter {s.name}")
         n = _turns_ratio(s.v_lv_kv, self.net.v_base_kv(s.bus), s.xfmr_connection)
         asm.element_of[f"{s.name}.T"] = t.add_transformer(
-            f"{s.name}.T", hv, cap, n, s.xfmr_r_pu * zb, s.xfmr_x_pu * zb / w, s.xfmr_connection)
-        asm.element_of[s.switch] = t.add_conductance(s.switch, hv, asm.bus_nodes[s.bus], np.eye(3) / SWITCH_R_ON_OHM,
-                                                     np.eye(3) / SWITCH_R_OFF_OHM, self.group(s.switch))
+            f"{s.name}.T", hv, cap, n, s.xfmr_r_pu * zb, s.xfmr_x_pu * zb / w, s.xfmr_connection
+        )
+        asm.element_of[s.switch] = t.add_conductance(
+            s.switch,
+            hv,
+            asm.bus_nodes[s.bus],
+            np.eye(3) / SWITCH_R_ON_OHM,
+            np.eye(3) / SWITCH_R_OFF_OHM,
+            self.group(s.switch),
+        )
 
     def switched_shunt(self, ev, w: float) -> None:
         """A switched shunt, its own switch group (open), stamped by the shunt itself."""

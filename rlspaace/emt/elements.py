@@ -59,8 +59,9 @@ class ElementTable:
         return len(self.group_names) - 1
 
     # -- elements ------------------------------------------------------------------------
-    def _add(self, name, kind, nodes_a, nodes_b, k_a, k_b, r=None, l=None, c=None, g_on=None,
-             g_off=None, group=-1) -> int:
+    def _add(
+        self, name, kind, nodes_a, nodes_b, k_a, k_b, r=None, l=None, c=None, g_on=None, g_off=None, group=-1
+    ) -> int:
         nodes = np.full(6, GROUND, dtype=np.int64)
         k = np.zeros((3, 6))
         # ground terminals keep their incidence: the kernel gives ground a node of its own
@@ -103,11 +104,9 @@ class ElementTable:
         """Resistive element; switchable when `group` >= 0 (g_on when closed)."""
         eye = np.eye(3)
         g_off = np.zeros((3, 3)) if g_off_s is None else g_off_s
-        return self._add(name, KIND_G, nodes_a, nodes_b, eye, -eye, g_on=g_on_s, g_off=g_off,
-                         group=group)
+        return self._add(name, KIND_G, nodes_a, nodes_b, eye, -eye, g_on=g_on_s, g_off=g_off, group=group)
 
-    def add_transformer(self, name, nodes_hv, nodes_lv, ratio_lv_per_hv, r_ohm_lv, l_h_lv,
-                        connection: str) -> int:
+    def add_transformer(self, name, nodes_hv, nodes_lv, ratio_lv_per_hv, r_ohm_lv, l_h_lv, connection: str) -> int:
         """Two-winding transformer, leakage referred to the LV side.
 
         YNyn0: u_p = n v_HV,p - v_LV,p with n = V_LV/V_HV (phase to phase).
@@ -132,7 +131,7 @@ class ElementTable:
     def n_nodes(self) -> int:
         return len(self.node_names)
 
-    def freeze(self) -> "FrozenElements":
+    def freeze(self) -> FrozenElements:
         return FrozenElements(
             kind=np.array(self.kinds, dtype=np.int64),
             nodes=np.array(self.nodes, dtype=np.int64).reshape(-1, 6),

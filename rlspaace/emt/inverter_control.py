@@ -18,56 +18,56 @@ MODE_GRID_FOLLOWING = 0
 MODE_GRID_FORMING = 1
 
 # -- parameter slots ---------------------------------------------------------------------
-P_MODE = 0          # 0 grid-following, 1 grid-forming
+P_MODE = 0  # 0 grid-following, 1 grid-forming
 P_V_BASE_PEAK_V = 1  # peak phase voltage base (V), LV side
 P_I_BASE_PEAK_A = 2  # peak phase current base (A)
 P_OMEGA0_RAD_S = 3  # nominal angular frequency
-P_L1_PU = 4         # converter-side inductance (pu)
-P_C_PU = 5          # filter capacitance (pu), for grid-forming decoupling
-P_V_DC_V = 6        # DC source (V)
-P_M_MAX = 7         # modulation limit: peak phase voltage / (Vdc/2)
-P_KP_I = 8          # current PI proportional gain (pu V / pu A)
-P_KI_I = 9          # current PI integral gain (pu V / (pu A s))
+P_L1_PU = 4  # converter-side inductance (pu)
+P_C_PU = 5  # filter capacitance (pu), for grid-forming decoupling
+P_V_DC_V = 6  # DC source (V)
+P_M_MAX = 7  # modulation limit: peak phase voltage / (Vdc/2)
+P_KP_I = 8  # current PI proportional gain (pu V / pu A)
+P_KI_I = 9  # current PI integral gain (pu V / (pu A s))
 P_FEEDFORWARD = 10  # 1: add measured v_dq to the current controller output
-P_DECOUPLE = 11     # 1: add the omega L1 cross terms (and omega C for the voltage loop)
-P_I_LIMIT_PU = 12   # magnitude limit of the current reference (pu)
-P_KP_PLL = 13       # PLL proportional gain (rad/s per pu v_q)
-P_KI_PLL = 14       # PLL integral gain (rad/s^2 per pu v_q)
-P_KP_VD = 15        # voltage PI (grid-forming), d axis (pu A / pu V)
-P_KI_VD = 16        # (pu A / (pu V s))
+P_DECOUPLE = 11  # 1: add the omega L1 cross terms (and omega C for the voltage loop)
+P_I_LIMIT_PU = 12  # magnitude limit of the current reference (pu)
+P_KP_PLL = 13  # PLL proportional gain (rad/s per pu v_q)
+P_KI_PLL = 14  # PLL integral gain (rad/s^2 per pu v_q)
+P_KP_VD = 15  # voltage PI (grid-forming), d axis (pu A / pu V)
+P_KI_VD = 16  # (pu A / (pu V s))
 P_KP_VQ = 17
 P_KI_VQ = 18
 P_OMEGA_DEV_MAX = 19  # PLL frequency excursion limit (rad/s)
-P_FF_TAU_S = 20     # time constant of the first-order low-pass on the feed-forward voltage (s), 0 = none
-P_FF_ALPHA = 21     # its exact discrete gain for one step: 1 - exp(-dt / tau) (0 without the filter)
+P_FF_TAU_S = 20  # time constant of the first-order low-pass on the feed-forward voltage (s), 0 = none
+P_FF_ALPHA = 21  # its exact discrete gain for one step: 1 - exp(-dt / tau) (0 without the filter)
 N_PAR = 22
 
 # -- state slots ----------------------------------------------------------------------------
-S_THETA = 0      # angle of the dq frame for the NEXT converter voltage (rad)
-S_OMEGA = 1      # frame angular frequency (rad/s)
-S_X_PLL = 2      # PLL integrator (rad/s)
-S_X_ID = 3       # current PI integrators (pu V)
+S_THETA = 0  # angle of the dq frame for the NEXT converter voltage (rad)
+S_OMEGA = 1  # frame angular frequency (rad/s)
+S_X_PLL = 2  # PLL integrator (rad/s)
+S_X_ID = 3  # current PI integrators (pu V)
 S_X_IQ = 4
-S_X_VD = 5       # voltage PI integrators (pu A), grid-forming
+S_X_VD = 5  # voltage PI integrators (pu A), grid-forming
 S_X_VQ = 6
-S_REF_ID = 7     # references applied to the primary control (pu): i_d, i_q, v_d, v_q
+S_REF_ID = 7  # references applied to the primary control (pu): i_d, i_q, v_d, v_q
 S_REF_IQ = 8
 S_REF_VD = 9
 S_REF_VQ = 10
-S_ID = 11        # last measurements (pu)
+S_ID = 11  # last measurements (pu)
 S_IQ = 12
 S_VD = 13
 S_VQ = 14
-S_P = 15         # active / reactive power at the filter capacitor (pu)
+S_P = 15  # active / reactive power at the filter capacitor (pu)
 S_Q = 16
-S_M = 17         # modulation magnitude of the last output
-S_SAT = 18       # 1 when the voltage or current limit was active
+S_M = 17  # modulation magnitude of the last output
+S_SAT = 18  # 1 when the voltage or current limit was active
 S_IDREF_USED = 19  # current references after the limit (pu)
 S_IQREF_USED = 20
-S_VFF_D = 21     # low-pass filtered feed-forward voltage (pu)
+S_VFF_D = 21  # low-pass filtered feed-forward voltage (pu)
 S_VFF_Q = 22
 S_TRIG_THETA = 23  # the angle whose cos / sin the next two slots hold (valid when S_TRIG_VALID = 1)
-S_TRIG_COS = 24    # (the next step starts at the angle this step ends with: one sincos per step)
+S_TRIG_COS = 24  # (the next step starts at the angle this step ends with: one sincos per step)
 S_TRIG_SIN = 25
 S_TRIG_VALID = 26
 N_STATE = 27
@@ -216,4 +216,3 @@ def control_step(par, st, v_abc, i_abc, dt_s, e_out):
     st[S_TRIG_SIN] = s_next
     st[S_TRIG_VALID] = 1.0
     dq_to_abc_cs(e_d * vb, e_q * vb, c_next, s_next, e_out)
-

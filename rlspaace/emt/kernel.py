@@ -22,19 +22,59 @@ from rlspaace.emt.sparse_lu import factor, solve
 #: rl_full / rl_diag (simple RL, coupled or not, incl. sources: u = v_a - v_b + e_src),
 #: c_full / c_diag (simple C), gen_el (general incidence, e.g. Dyn1 transformers);
 #: G elements live only in the matrix.
-Net = namedtuple("Net", [
-    "n_nodes", "nodes", "incidence", "y", "hv", "hi", "hb", "na", "nb",
-    "rl_full", "rl_diag", "c_full", "c_diag", "gen_el",
-    "g_on", "g_off", "group", "g_el", "g_fixed",
-    "l_ptr", "l_col", "u_ptr", "u_col",
-    "src_el", "src_amp", "src_phase", "omega0",
-])
+Net = namedtuple(
+    "Net",
+    [
+        "n_nodes",
+        "nodes",
+        "incidence",
+        "y",
+        "hv",
+        "hi",
+        "hb",
+        "na",
+        "nb",
+        "rl_full",
+        "rl_diag",
+        "c_full",
+        "c_diag",
+        "gen_el",
+        "g_on",
+        "g_off",
+        "group",
+        "g_el",
+        "g_fixed",
+        "l_ptr",
+        "l_col",
+        "u_ptr",
+        "u_col",
+        "src_el",
+        "src_amp",
+        "src_phase",
+        "omega0",
+    ],
+)
 
 #: Mutable simulation state. rhs holds -sum K^T h for the coming step.
-State = namedtuple("State", [
-    "v", "i_el", "h_el", "e_src", "rhs", "group_closed", "g_work", "lu_work",
-    "l_val", "u_val", "d_inv", "inv_st", "step",
-])
+State = namedtuple(
+    "State",
+    [
+        "v",
+        "i_el",
+        "h_el",
+        "e_src",
+        "rhs",
+        "group_closed",
+        "g_work",
+        "lu_work",
+        "l_val",
+        "u_val",
+        "d_inv",
+        "inv_st",
+        "step",
+    ],
+)
+
 
 @njit(cache=True)
 def stamp(net, st):
@@ -64,8 +104,7 @@ def stamp(net, st):
                     for qq in range(3):
                         acc += kp * ye[p, qq] * net.incidence[e, qq, c]
                 g[nr, nc] += acc
-    return factor(g, net.l_ptr, net.l_col, st.l_val, net.u_ptr, net.u_col, st.u_val, st.d_inv,
-                  st.lu_work, 1e-14)
+    return factor(g, net.l_ptr, net.l_col, st.l_val, net.u_ptr, net.u_col, st.u_val, st.d_inv, st.lu_work, 1e-14)
 
 
 @njit(cache=True)
@@ -168,12 +207,9 @@ def _rl_full(lst, na, nb, y, hv, hi, v, e_src, h, cur, rhs):
         cur[e3] = i0
         cur[e3 + 1] = i1
         cur[e3 + 2] = i2
-        g0 = (hv[e9] * u0 + hv[e9 + 1] * u1 + hv[e9 + 2] * u2
-              + hi[e9] * i0 + hi[e9 + 1] * i1 + hi[e9 + 2] * i2)
-        g1 = (hv[e9 + 3] * u0 + hv[e9 + 4] * u1 + hv[e9 + 5] * u2
-              + hi[e9 + 3] * i0 + hi[e9 + 4] * i1 + hi[e9 + 5] * i2)
-        g2 = (hv[e9 + 6] * u0 + hv[e9 + 7] * u1 + hv[e9 + 8] * u2
-              + hi[e9 + 6] * i0 + hi[e9 + 7] * i1 + hi[e9 + 8] * i2)
+        g0 = hv[e9] * u0 + hv[e9 + 1] * u1 + hv[e9 + 2] * u2 + hi[e9] * i0 + hi[e9 + 1] * i1 + hi[e9 + 2] * i2
+        g1 = hv[e9 + 3] * u0 + hv[e9 + 4] * u1 + hv[e9 + 5] * u2 + hi[e9 + 3] * i0 + hi[e9 + 4] * i1 + hi[e9 + 5] * i2
+        g2 = hv[e9 + 6] * u0 + hv[e9 + 7] * u1 + hv[e9 + 8] * u2 + hi[e9 + 6] * i0 + hi[e9 + 7] * i1 + hi[e9 + 8] * i2
         h[e3] = g0
         h[e3 + 1] = g1
         h[e3 + 2] = g2
@@ -294,12 +330,9 @@ def _general(lst, nodes, kk, y, hv, hi, v, e_src, h, cur, rhs):
         cur[e3] = i0
         cur[e3 + 1] = i1
         cur[e3 + 2] = i2
-        g0 = (hv[e9] * u0 + hv[e9 + 1] * u1 + hv[e9 + 2] * u2
-              + hi[e9] * i0 + hi[e9 + 1] * i1 + hi[e9 + 2] * i2)
-        g1 = (hv[e9 + 3] * u0 + hv[e9 + 4] * u1 + hv[e9 + 5] * u2
-              + hi[e9 + 3] * i0 + hi[e9 + 4] * i1 + hi[e9 + 5] * i2)
-        g2 = (hv[e9 + 6] * u0 + hv[e9 + 7] * u1 + hv[e9 + 8] * u2
-              + hi[e9 + 6] * i0 + hi[e9 + 7] * i1 + hi[e9 + 8] * i2)
+        g0 = hv[e9] * u0 + hv[e9 + 1] * u1 + hv[e9 + 2] * u2 + hi[e9] * i0 + hi[e9 + 1] * i1 + hi[e9 + 2] * i2
+        g1 = hv[e9 + 3] * u0 + hv[e9 + 4] * u1 + hv[e9 + 5] * u2 + hi[e9 + 3] * i0 + hi[e9 + 4] * i1 + hi[e9 + 5] * i2
+        g2 = hv[e9 + 6] * u0 + hv[e9 + 7] * u1 + hv[e9 + 8] * u2 + hi[e9 + 6] * i0 + hi[e9 + 7] * i1 + hi[e9 + 8] * i2
         h[e3] = g0
         h[e3 + 1] = g1
         h[e3 + 2] = g2
@@ -314,9 +347,38 @@ def flat(a):
 
 
 @njit(inline="always")
-def step_arrays(t_s, n, omega0, y, hv, hi, na, nb, nodes, kk, src_el, src_amp, src_phase,
-                rl_full, rl_diag, c_full, c_diag, gen_el, l_ptr, l_col, u_ptr, u_col,
-                v, rhs, e_src, h, cur, l_val, u_val, d_inv):
+def step_arrays(
+    t_s,
+    n,
+    omega0,
+    y,
+    hv,
+    hi,
+    na,
+    nb,
+    nodes,
+    kk,
+    src_el,
+    src_amp,
+    src_phase,
+    rl_full,
+    rl_diag,
+    c_full,
+    c_diag,
+    gen_el,
+    l_ptr,
+    l_col,
+    u_ptr,
+    u_col,
+    v,
+    rhs,
+    e_src,
+    h,
+    cur,
+    l_val,
+    u_val,
+    d_inv,
+):
     """network_step on the Net / State arrays themselves (same names, kk = incidence,
     h = h_el, cur = i_el), every multi-index array as its flat view (element e's 3 x 3
     blocks at 9 e, its phases at 3 e, its nodes at 6 e, its incidence at 18 e).
@@ -344,11 +406,38 @@ def network_step(net, st, t_s):
     Sources at t_s, one block forward/back substitution, then every element's current and
     next history by its update rule (uncoupled elements as three scalar laws).
     """
-    step_arrays(t_s, net.n_nodes, net.omega0, flat(net.y), flat(net.hv), flat(net.hi), net.na, net.nb,
-                flat(net.nodes), flat(net.incidence), net.src_el, net.src_amp, net.src_phase, net.rl_full,
-                net.rl_diag, net.c_full, net.c_diag, net.gen_el, net.l_ptr, net.l_col, net.u_ptr, net.u_col,
-                st.v, st.rhs, flat(st.e_src), flat(st.h_el), flat(st.i_el), flat(st.l_val), flat(st.u_val),
-                flat(st.d_inv))
+    step_arrays(
+        t_s,
+        net.n_nodes,
+        net.omega0,
+        flat(net.y),
+        flat(net.hv),
+        flat(net.hi),
+        net.na,
+        net.nb,
+        flat(net.nodes),
+        flat(net.incidence),
+        net.src_el,
+        net.src_amp,
+        net.src_phase,
+        net.rl_full,
+        net.rl_diag,
+        net.c_full,
+        net.c_diag,
+        net.gen_el,
+        net.l_ptr,
+        net.l_col,
+        net.u_ptr,
+        net.u_col,
+        st.v,
+        st.rhs,
+        flat(st.e_src),
+        flat(st.h_el),
+        flat(st.i_el),
+        flat(st.l_val),
+        flat(st.u_val),
+        flat(st.d_inv),
+    )
 
 
 @njit(cache=True)

@@ -14,13 +14,20 @@ from dataclasses import dataclass
 import numpy as np
 
 from rlspaace.emt import inverter_control as ic
+from rlspaace.emt.assemble import Assembly, InverterSite
 from rlspaace.emt.elements import KIND_C, KIND_G, KIND_RL, companion
 from rlspaace.emt.kernel import Net, State, rhs_from_history, stamp
 from rlspaace.emt.sparse_lu import minimum_degree_order, symbolic
-from rlspaace.emt.steady_state import balanced, element_admittances, positive_sequence, solve_phasors
-from rlspaace.emt.steady_state import LimitCheck, SteadyPhasors, limit_checks
+from rlspaace.emt.steady_state import (
+    LimitCheck,
+    SteadyPhasors,
+    balanced,
+    element_admittances,
+    limit_checks,
+    positive_sequence,
+    solve_phasors,
+)
 from rlspaace.errors import NetworkError, UserError
-from rlspaace.emt.assemble import Assembly, InverterSite
 
 TRACKED = ("i_d", "i_q", "v_d", "v_q")
 
@@ -107,8 +114,9 @@ class Plant:
             raise NetworkError("node count is not a multiple of three")
         for spec in inverters:
             if spec.control.tracked not in TRACKED:
-                raise UserError(f"inverter {spec.site.name}: tracked variable {spec.control.tracked!r}, "
-                                f"expected one of {TRACKED}")
+                raise UserError(
+                    f"inverter {spec.site.name}: tracked variable {spec.control.tracked!r}, expected one of {TRACKED}"
+                )
         # block (bus triple) minimum-degree order keeps the phases of a bus adjacent
         nb = n // 3
         bpat = np.eye(nb, dtype=bool)
@@ -135,8 +143,9 @@ class Plant:
         nbk = np.zeros(el.n, dtype=np.int64)
         for e in range(el.n):
             k = el.incidence[e]
-            contiguous = all(nodes[e, r] == nodes[e, 0] + r for r in range(3)) and \
-                all(nodes[e, 3 + r] == nodes[e, 3] + r for r in range(3))
+            contiguous = all(nodes[e, r] == nodes[e, 0] + r for r in range(3)) and all(
+                nodes[e, 3 + r] == nodes[e, 3] + r for r in range(3)
+            )
             if contiguous and np.array_equal(k[:, :3], eye) and np.array_equal(k[:, 3:], -eye):
                 simple[e] = True
                 na[e] = nodes[e, 0]
@@ -156,6 +165,7 @@ class Plant:
         lu = symbolic(bpat_new)
         self.lu_pattern = lu
         kinds = el.kind
+
         def diagonal(e):
             off = ~np.eye(3, dtype=bool)
             return not (y[e][off].any() or hv[e][off].any() or hi[e][off].any())
@@ -173,20 +183,42 @@ class Plant:
         src_phase = [asm.grid_angle_rad] + [0.0] * len(inverters)
         as_i = lambda x: np.array(x, dtype=np.int64)  # noqa: E731
         self.net = Net(
-            n_nodes=n, nodes=nodes, incidence=el.incidence.copy(), y=y, hv=hv, hi=hi, hb=hb, na=na, nb=nbk,
-            rl_full=as_i([e for e in rl_el if not diagonal(e)]), rl_diag=as_i([e for e in rl_el if diagonal(e)]),
-            c_full=as_i([e for e in c_el if not diagonal(e)]), c_diag=as_i([e for e in c_el if diagonal(e)]),
+            n_nodes=n,
+            nodes=nodes,
+            incidence=el.incidence.copy(),
+            y=y,
+            hv=hv,
+            hi=hi,
+            hb=hb,
+            na=na,
+            nb=nbk,
+            rl_full=as_i([e for e in rl_el if not diagonal(e)]),
+            rl_diag=as_i([e for e in rl_el if diagonal(e)]),
+            c_full=as_i([e for e in c_el if not diagonal(e)]),
+            c_diag=as_i([e for e in c_el if diagonal(e)]),
             gen_el=as_i(gen_el),
-            g_on=el.g_on_s.copy(), g_off=el.g_off_s.copy(), group=el.group.copy(), g_el=as_i(g_el),
-            g_fixed=g_fixed, l_ptr=lu.l_ptr, l_col=lu.l_col, u_ptr=lu.u_ptr, u_col=lu.u_col,
-            src_el=as_i(src_el), src_amp=np.array(src_amp), src_phase=np.array(src_phase),
+            g_on=el.g_on_s.copy(),
+            g_off=el.g_off_s.copy(),
+            group=el.group.copy(),
+            g_el=as_i(g_el),
+            g_fixed=g_fixed,
+            l_ptr=lu.l_ptr,
+            l_col=lu.l_col,
+            u_ptr=lu.u_ptr,
+            u_col=lu.u_col,
+            src_el=as_i(src_el),
+            src_amp=np.array(src_amp),
+            src_phase=np.array(src_phase),
             omega0=self.omega0,
         )
-        self.inv_par = np.array([_param_vector(s.site, s.control, self.omega0, self.dt_s) for s in inverters]).reshape(-1, ic.N_PAR)
+        self.inv_par = np.array([_param_vector(s.site, s.control, self.omega0, self.dt_s) for s in inverters]).reshape(
+            -1, ic.N_PAR
+        )
         self.inv_conv = np.array([asm.converter_element[s.site.name] for s in inverters], dtype=np.int64)
-        self.inv_cap = np.array([new_of_old[asm.inverter_cap_nodes[s.site.name][0]] for s in inverters],
-                                dtype=np.int64)
-        self.inv_pcc = np.array([new_of_old[asm.bus_nodes[s.site.bus]] for s in inverters], dtype=np.int64).reshape(-1, 3)
+        self.inv_cap = np.array([new_of_old[asm.inverter_cap_nodes[s.site.name][0]] for s in inverters], dtype=np.int64)
+        self.inv_pcc = np.array([new_of_old[asm.bus_nodes[s.site.bus]] for s in inverters], dtype=np.int64).reshape(
+            -1, 3
+        )
         # node voltage bounds for divergence detection: 10x the peak phase base of each node
         self.v_bound = np.empty(n)
         for old, name in enumerate(el.node_names):
@@ -257,8 +289,10 @@ class Plant:
                     continue
                 v1 = positive_sequence(v[cap_old[k]])
                 if abs(v1) < 1e-9:
-                    raise NetworkError(f"inverter {s.site.name}: no voltage at its terminals in steady state "
-                                       "(is its switch open with nothing to follow?)")
+                    raise NetworkError(
+                        f"inverter {s.site.name}: no voltage at its terminals in steady state "
+                        "(is its switch open with nothing to follow?)"
+                    )
                 theta0[k] = math.atan2(v1.imag, v1.real)
                 ib = self.inv_par[k, ic.P_I_BASE_PEAK_A]
                 ia = ib * complex(c.i_d_pu, c.i_q_pu) * np.exp(1j * theta0[k])
@@ -271,13 +305,17 @@ class Plant:
         else:
             # the fixed point (current injections follow their PLL angle) diverges when an
             # injection turns its own terminal voltage too far: name the inverters and the cause
-            gf = [(s.site.name, s.site.bus, s.site.rating_mva) for s in self.inverters
-                  if s.control.mode == "grid_following"]
+            gf = [
+                (s.site.name, s.site.bus, s.site.rating_mva)
+                for s in self.inverters
+                if s.control.mode == "grid_following"
+            ]
             raise NetworkError(
                 f"steady-state initialisation did not converge in {max_iter} iterations: the grid-following "
                 f"inverters {', '.join(f'{n} (bus {b}, {r:g} MVA)' for n, b, r in gf)} move their own terminal "
                 "voltage too much for a steady start; lower their rating or initial current, or strengthen the "
-                "network at their bus")
+                "network at their bus"
+            )
         v, ybus, jsrc = solve_phasors(el, yph, e_ph, excluded, inj, fixed)
         # converter currents and EMFs
         for k, s in enumerate(self.inverters):
@@ -302,8 +340,16 @@ class Plant:
             vdq[k] = positive_sequence(v[cap_old[k]]) * rot / vb
             idq[k] = positive_sequence(i_ph[e]) * rot / ib
             edq[k] = positive_sequence(e_ph[e]) * rot / vb
-        return SteadyPhasors(group_closed=gc, v_node_v=v, i_el_a=i_ph, e_el_v=e_ph, theta0_rad=theta0,
-                             v_dq_pu=vdq, i_dq_pu=idq, e_dq_pu=edq)
+        return SteadyPhasors(
+            group_closed=gc,
+            v_node_v=v,
+            i_el_a=i_ph,
+            e_el_v=e_ph,
+            theta0_rad=theta0,
+            v_dq_pu=vdq,
+            i_dq_pu=idq,
+            e_dq_pu=edq,
+        )
 
     def modulation_index(self, k: int, e_pu: complex) -> float:
         """|e_conv| / (v_dc/2) of inverter k for a converter EMF e_pu (pu of its LV peak base)."""
@@ -315,8 +361,14 @@ class Plant:
         out: list[LimitCheck] = []
         for k, s in enumerate(self.inverters):
             c = s.control
-            out += limit_checks(s.site.name, abs(sp.i_dq_pu[k]), c.current_limit_pu,
-                                self.modulation_index(k, sp.e_dq_pu[k]), c.modulation_limit, c.v_dc_kv)
+            out += limit_checks(
+                s.site.name,
+                abs(sp.i_dq_pu[k]),
+                c.current_limit_pu,
+                self.modulation_index(k, sp.e_dq_pu[k]),
+                c.modulation_limit,
+                c.v_dc_kv,
+            )
         return out
 
     def initial_state(self, group_closed: np.ndarray | None = None, max_iter: int = 50):
@@ -388,8 +440,9 @@ class Plant:
         self.net.g_on[e] = g
         self.el.g_on_s[e] = g
         old = self.asm.faults[name]
-        self.asm.faults[name] = FaultShunt(name, old.bus, fault_type, normalise_phases(fault_type, phases),
-                                           float(resistance_ohm))
+        self.asm.faults[name] = FaultShunt(
+            name, old.bus, fault_type, normalise_phases(fault_type, phases), float(resistance_ohm)
+        )
 
     def set_switched_load(self, name: str, p_mw: float, q_mvar: float) -> None:
         """Make the switched load `name` draw p_mw, q_mvar at its bus's base voltage.
@@ -403,8 +456,9 @@ class Plant:
         The kind (resistive Q = 0, inductive Q > 0, capacitive Q < 0) is fixed at assembly.
         """
         if name not in self.asm.switched_loads:
-            raise UserError(f"set_switched_load: {name!r} is not a switched load; "
-                            f"loads: {sorted(self.asm.switched_loads)}")
+            raise UserError(
+                f"set_switched_load: {name!r} is not a switched load; loads: {sorted(self.asm.switched_loads)}"
+            )
         from rlspaace.emt.assemble import load_admittance_parts
 
         parts = self.asm.switched_loads[name]
@@ -454,8 +508,11 @@ class Plant:
             return [r for r in range(6) if net.nodes[e, r] < n and net.incidence[e, :, r].any()]
 
         idx = sorted({int(net.nodes[e, r]) for e in elements for r in live(e)})
-        others = [e for e in range(len(net.y)) if e not in elements and self.el.group[e] < 0
-                  and any(int(net.nodes[e, r]) in idx for r in live(e))]
+        others = [
+            e
+            for e in range(len(net.y))
+            if e not in elements and self.el.group[e] < 0 and any(int(net.nodes[e, r]) in idx for r in live(e))
+        ]
         if others:
             raise RuntimeError(f"switched-load nodes shared with fixed elements {others}: cannot restamp")
         net.g_fixed[np.ix_(idx, idx)] = 0.0
@@ -492,10 +549,19 @@ class Plant:
         net = self.net
         n = net.n_nodes
         st = State(
-            v=v, i_el=i_el, h_el=h_el, e_src=e_src, rhs=np.zeros(n + 3),
-            group_closed=group_closed.copy(), g_work=np.zeros((n, n)), lu_work=np.zeros((n, n)),
-            l_val=np.zeros((len(net.l_col), 3, 3)), u_val=np.zeros((len(net.u_col), 3, 3)),
-            d_inv=np.zeros((n // 3, 3, 3)), inv_st=inv_st, step=np.zeros(1, dtype=np.int64),
+            v=v,
+            i_el=i_el,
+            h_el=h_el,
+            e_src=e_src,
+            rhs=np.zeros(n + 3),
+            group_closed=group_closed.copy(),
+            g_work=np.zeros((n, n)),
+            lu_work=np.zeros((n, n)),
+            l_val=np.zeros((len(net.l_col), 3, 3)),
+            u_val=np.zeros((len(net.u_col), 3, 3)),
+            d_inv=np.zeros((n // 3, 3, 3)),
+            inv_st=inv_st,
+            step=np.zeros(1, dtype=np.int64),
         )
         bad = stamp(net, st)
         if bad >= 0:

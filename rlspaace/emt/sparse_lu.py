@@ -59,14 +59,14 @@ def symbolic(block_pattern: np.ndarray) -> LUPattern:
     n = block_pattern.shape[0]
     p = block_pattern.copy().astype(bool)
     for k in range(n):
-        rows = np.flatnonzero(p[k + 1:, k]) + k + 1
-        cols = np.flatnonzero(p[k, k + 1:]) + k + 1
+        rows = np.flatnonzero(p[k + 1 :, k]) + k + 1
+        cols = np.flatnonzero(p[k, k + 1 :]) + k + 1
         if len(rows) and len(cols):
             p[np.ix_(rows, cols)] = True
     l_ptr, l_col, u_ptr, u_col = [0], [], [0], []
     for i in range(n):
         l_col.extend(np.flatnonzero(p[i, :i]))
-        u_col.extend(np.flatnonzero(p[i, i + 1:]) + i + 1)
+        u_col.extend(np.flatnonzero(p[i, i + 1 :]) + i + 1)
         l_ptr.append(len(l_col))
         u_ptr.append(len(u_col))
     as_i = lambda x: np.array(x, dtype=np.int64)  # noqa: E731
@@ -115,7 +115,7 @@ def factor(g, l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, work, pivot_tol):
     lik = np.empty((3, 3))
     for kb in range(nb):
         k0 = 3 * kb
-        akk = work[k0:k0 + 3, k0:k0 + 3]
+        akk = work[k0 : k0 + 3, k0 : k0 + 3]
         det = _inv3(akk, inv)
         if not (det > thresh):
             return k0
@@ -150,10 +150,10 @@ def factor(g, l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, work, pivot_tol):
         i0 = 3 * ib
         for q in range(l_ptr[ib], l_ptr[ib + 1]):
             j0 = 3 * l_col[q]
-            l_val[q, :, :] = work[i0:i0 + 3, j0:j0 + 3]
+            l_val[q, :, :] = work[i0 : i0 + 3, j0 : j0 + 3]
         for q in range(u_ptr[ib], u_ptr[ib + 1]):
             j0 = 3 * u_col[q]
-            u_val[q, :, :] = work[i0:i0 + 3, j0:j0 + 3]
+            u_val[q, :, :] = work[i0 : i0 + 3, j0 : j0 + 3]
     return -1
 
 

@@ -48,8 +48,14 @@ def balanced(x_a: complex) -> np.ndarray:
     return x_a * np.array([1.0, A_OP**-1, A_OP**-2])
 
 
-def solve_phasors(el: FrozenElements, y: np.ndarray, e_src: np.ndarray, excluded: set[int],
-                  injections: dict[int, complex], fixed: dict[int, complex]):
+def solve_phasors(
+    el: FrozenElements,
+    y: np.ndarray,
+    e_src: np.ndarray,
+    excluded: set[int],
+    injections: dict[int, complex],
+    fixed: dict[int, complex],
+):
     """Node voltage phasors with some elements excluded, current injections into nodes
     and some node voltages fixed. Returns V (n_nodes,) complex."""
     n = el.n_nodes
@@ -134,11 +140,22 @@ class LimitCheck:
         return f"inverter {self.inverter}: {what} at the start {self.value:.3f}, {rel} ({self.settings})"
 
 
-def limit_checks(inverter: str, current_pu: float, current_limit_pu: float, modulation_index: float,
-                 modulation_limit: float, v_dc_kv: float) -> tuple[LimitCheck, LimitCheck]:
+def limit_checks(
+    inverter: str,
+    current_pu: float,
+    current_limit_pu: float,
+    modulation_index: float,
+    modulation_limit: float,
+    v_dc_kv: float,
+) -> tuple[LimitCheck, LimitCheck]:
     """The modulation and current checks of one inverter's start (see LimitCheck)."""
     return (
-        LimitCheck(inverter, "modulation", modulation_index, modulation_limit,
-                   f"modulation_limit {modulation_limit:g}, v_dc_kv {v_dc_kv:g}"),
+        LimitCheck(
+            inverter,
+            "modulation",
+            modulation_index,
+            modulation_limit,
+            f"modulation_limit {modulation_limit:g}, v_dc_kv {v_dc_kv:g}",
+        ),
         LimitCheck(inverter, "current", current_pu, current_limit_pu, f"current_limit_pu {current_limit_pu:g}"),
     )

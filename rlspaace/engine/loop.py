@@ -31,12 +31,12 @@ Inverters = namedtuple("Inverters", ["par", "conv", "cap", "pcc", "pcc_v_base_v"
 #: (rlspaace.slots rows), ring float64[n_inv, >= delay + 1] (x'_sp in transit), n_dec
 #: int64[n_inv] decisions so far, watch int64[:] st slots whose change at a decision ends
 #: the call (STATUS_WATCH) so the caller can look at the state.
-Supervision = namedtuple("Supervision", ["var", "every", "delay", "xsp", "issued", "par", "st",
-                                         "ring", "n_dec", "watch"])
+Supervision = namedtuple(
+    "Supervision", ["var", "every", "delay", "xsp", "issued", "par", "st", "ring", "n_dec", "watch"]
+)
 
 #: The agent tables in decide() order (rlspaace.rl.tables.AgentTables.arrays()).
-Tables = namedtuple("Tables", ["q", "n_sa", "r_sum", "head", "succ_state", "succ_count", "succ_next",
-                               "pool_used"])
+Tables = namedtuple("Tables", ["q", "n_sa", "r_sum", "head", "succ_state", "succ_count", "succ_next", "pool_used"])
 
 #: Events sorted by step: kind EV_*, i0 inverter or switch group, i1 TRACKED index, val
 #: (set point pu, or 1.0 closed / 0.0 open); next int64[1] first event not yet applied.
@@ -56,25 +56,25 @@ EV_SETPOINT = 0
 EV_GROUP = 1
 
 # recorded per-inverter signals
-R_X_SP = 0        # secondary set point of the tracked variable (pu)
-R_X_ISSUED = 1    # x'_sp issued by the supplementary controller (pu)
-R_X = 2           # measured tracked variable (pu)
+R_X_SP = 0  # secondary set point of the tracked variable (pu)
+R_X_ISSUED = 1  # x'_sp issued by the supplementary controller (pu)
+R_X = 2  # measured tracked variable (pu)
 R_ID = 3
 R_IQ = 4
 R_VD = 5
 R_VQ = 6
 R_P = 7
 R_Q = 8
-R_OMEGA = 9       # frame angular frequency (rad/s)
-R_M = 10          # modulation magnitude
-R_SAT = 11        # limit active (0/1)
-R_X_REF = 12      # reference of the tracked variable applied to the primary controller (pu)
+R_OMEGA = 9  # frame angular frequency (rad/s)
+R_M = 10  # modulation magnitude
+R_SAT = 11  # limit active (0/1)
+R_X_REF = 12  # reference of the tracked variable applied to the primary controller (pu)
 R_I_ABC_MAX = 13  # largest |phase current| of the converter over the record interval (pu peak)
-R_V_PCC = 14      # space-vector magnitude of the MV bus voltage at the record instant (pu peak)
+R_V_PCC = 14  # space-vector magnitude of the MV bus voltage at the record instant (pu peak)
 R_V_PCC_MIN = 15  # its minimum over the record interval
 R_V_PCC_MAX = 16  # its maximum over the record interval
-R_V_PCC_A = 17    # MV bus phase-to-ground voltages a, b, c at the record instant (pu of its peak phase base)
-R_I_A = 20        # converter phase currents a, b, c at the record instant (pu of the peak current base)
+R_V_PCC_A = 17  # MV bus phase-to-ground voltages a, b, c at the record instant (pu of its peak phase base)
+R_I_A = 20  # converter phase currents a, b, c at the record instant (pu of the peak current base)
 N_REC = 23
 
 ACC_I_MAX = 0
@@ -222,9 +222,24 @@ def _supervise(k, t_s, sup, tab, inv_st, rng, learn, epsilon, watch_old):
     for w in range(watch.shape[0]):
         watch_old[w] = sup.st[k, watch[w]]
     x_now = _meas(inv_st[k], var)
-    sup.issued[k] = decide(sup.par[k], sup.st[k], tab.q, tab.n_sa, tab.r_sum, tab.head,
-                           tab.succ_state, tab.succ_count, tab.succ_next, tab.pool_used,
-                           sup.xsp[k, var], x_now, t_s, rng, learn, epsilon)
+    sup.issued[k] = decide(
+        sup.par[k],
+        sup.st[k],
+        tab.q,
+        tab.n_sa,
+        tab.r_sum,
+        tab.head,
+        tab.succ_state,
+        tab.succ_count,
+        tab.succ_next,
+        tab.pool_used,
+        sup.xsp[k, var],
+        x_now,
+        t_s,
+        rng,
+        learn,
+        epsilon,
+    )
     _set_ref(inv_st[k], var, transmit(sup.ring, sup.n_dec, k, sup.delay[k], sup.issued[k]))
     woke = False
     for w in range(watch.shape[0]):
@@ -257,15 +272,16 @@ def _record_row(t_s, inv, sup, rec, st, acc):
         rec.inv[r, k, R_SAT] = s[ic.S_SAT]
         rec.inv[r, k, R_X_REF] = _ref(s, var)
         rec.inv[r, k, R_I_ABC_MAX] = acc[k, ACC_I_MAX]
-        rec.inv[r, k, R_V_PCC] = space_vector_magnitude(st.v[inv.pcc[k, 0]], st.v[inv.pcc[k, 1]],
-                                                        st.v[inv.pcc[k, 2]]) / inv.pcc_v_base_v[k]
+        rec.inv[r, k, R_V_PCC] = (
+            space_vector_magnitude(st.v[inv.pcc[k, 0]], st.v[inv.pcc[k, 1]], st.v[inv.pcc[k, 2]]) / inv.pcc_v_base_v[k]
+        )
         rec.inv[r, k, R_V_PCC_MIN] = acc[k, ACC_V_MIN]
         rec.inv[r, k, R_V_PCC_MAX] = acc[k, ACC_V_MAX]
         for p in range(3):  # instantaneous phase waveforms (COMTRADE, oscillography)
             rec.inv[r, k, R_V_PCC_A + p] = st.v[inv.pcc[k, p]] / inv.pcc_v_base_v[k]
             rec.inv[r, k, R_I_A + p] = st.i_el[inv.conv[k], p] / inv.par[k, ic.P_I_BASE_PEAK_A]
     if rec.v.shape[1] > 0:
-        rec.v[r, :] = st.v[:rec.v.shape[1]]
+        rec.v[r, :] = st.v[: rec.v.shape[1]]
     rec.next[0] = r + 1
 
 
@@ -292,8 +308,9 @@ def _diverged(step, n, v, v_bound, inv_st, i_bound_pu, diag):
 
 
 @njit(cache=True)
-def run(net, st, inv, sup, tab, ev, rec, rng, learn, epsilon, step0, n_steps, dt_s, damp_first,
-        v_bound, i_bound_pu, diag):
+def run(
+    net, st, inv, sup, tab, ev, rec, rng, learn, epsilon, step0, n_steps, dt_s, damp_first, v_bound, i_bound_pu, diag
+):
     """Advance at most `n_steps` steps from step index `step0`; returns a status code.
 
     net, st: rlspaace.emt.kernel Net and State; inv, sup, tab, ev, rec: the namedtuples
@@ -341,8 +358,7 @@ def run(net, st, inv, sup, tab, ev, rec, rng, learn, epsilon, step0, n_steps, dt
     to_rec = (rec_every - step0 % rec_every) % rec_every
     for step in range(step0, step0 + n_steps):
         t_s = step * dt_s
-        refactor = _apply_events(step, ev_step, ev_kind, ev_i0, ev_i1, ev_val, ev_next, xsp, var, inv_st,
-                                 group_closed)
+        refactor = _apply_events(step, ev_step, ev_kind, ev_i0, ev_i1, ev_val, ev_next, xsp, var, inv_st, group_closed)
         if refactor:
             bad = stamp(net, st)
             if bad >= 0:
@@ -353,9 +369,38 @@ def run(net, st, inv, sup, tab, ev, rec, rng, learn, epsilon, step0, n_steps, dt
         if refactor or (damp_first and step == step0):
             damped_step(net, st, t_s, dt_s)
         else:
-            step_arrays(t_s, n, omega0, y, hv, hi, na, nb, nodes, kk, src_el, src_amp, src_phase,
-                        rl_full, rl_diag, c_full, c_diag, gen_el, l_ptr, l_col, u_ptr, u_col,
-                        v, rhs, e_src, h, cur, l_val, u_val, d_inv)
+            step_arrays(
+                t_s,
+                n,
+                omega0,
+                y,
+                hv,
+                hi,
+                na,
+                nb,
+                nodes,
+                kk,
+                src_el,
+                src_amp,
+                src_phase,
+                rl_full,
+                rl_diag,
+                c_full,
+                c_diag,
+                gen_el,
+                l_ptr,
+                l_col,
+                u_ptr,
+                u_col,
+                v,
+                rhs,
+                e_src,
+                h,
+                cur,
+                l_val,
+                u_val,
+                d_inv,
+            )
         woke = False
         for k in range(n_inv):
             _primary(k, dt_s, par, conv, cap, pcc, pcc_v_base_v, v, cur, e_src, inv_st, acc, v_buf, i_buf, e_buf)

@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -20,9 +20,20 @@ from rlspaace.emt.plant import TRACKED, Plant
 from rlspaace.engine import loop as K
 from rlspaace.errors import DivergenceError, NetworkError, UserError
 from rlspaace.rl.tables import AgentTables
-from rlspaace.slots import ERR_BAD_KIND, ERR_NONE, ERR_NONFINITE, ERR_POOL_FULL, ERR_TABLE_SHAPE, ST_ERROR
+from rlspaace.slots import (
+    ERR_BAD_KIND,
+    ERR_NONE,
+    ERR_NONFINITE,
+    ERR_POOL_FULL,
+    ERR_TABLE_SHAPE,
+    P_COMM_INTERVAL_S,
+    P_DELAY_INTERVALS,
+    ST_ERROR,
+    ST_STATE,
+    make_baseline_par,
+    new_state,
+)
 from rlspaace.slots import N_PAR as N_SUP_PAR
-from rlspaace.slots import P_COMM_INTERVAL_S, P_DELAY_INTERVALS, ST_STATE, make_baseline_par, new_state
 
 #: Steps per call of the numba loop: ~0.1 s of wall time, a negligible share of Python
 #: overhead per call (measured in the branch report), and Ctrl-C is honoured within it.
@@ -49,12 +60,56 @@ class SwitchEvent:
     closed: bool
 
 
-SIGNALS = ("x_sp", "x_sp_issued", "x", "i_d", "i_q", "v_d", "v_q", "p", "q", "omega", "m", "sat",
-           "x_ref", "i_abc_max", "v_pcc", "v_pcc_min", "v_pcc_max",
-           "v_pcc_a", "v_pcc_b", "v_pcc_c", "i_a", "i_b", "i_c")
-SIGNAL_UNITS = ("pu", "pu", "pu", "pu", "pu", "pu", "pu", "pu", "pu", "rad/s", "1", "1",
-                "pu", "pu", "pu", "pu", "pu",
-                "pu", "pu", "pu", "pu", "pu", "pu")
+SIGNALS = (
+    "x_sp",
+    "x_sp_issued",
+    "x",
+    "i_d",
+    "i_q",
+    "v_d",
+    "v_q",
+    "p",
+    "q",
+    "omega",
+    "m",
+    "sat",
+    "x_ref",
+    "i_abc_max",
+    "v_pcc",
+    "v_pcc_min",
+    "v_pcc_max",
+    "v_pcc_a",
+    "v_pcc_b",
+    "v_pcc_c",
+    "i_a",
+    "i_b",
+    "i_c",
+)
+SIGNAL_UNITS = (
+    "pu",
+    "pu",
+    "pu",
+    "pu",
+    "pu",
+    "pu",
+    "pu",
+    "pu",
+    "pu",
+    "rad/s",
+    "1",
+    "1",
+    "pu",
+    "pu",
+    "pu",
+    "pu",
+    "pu",
+    "pu",
+    "pu",
+    "pu",
+    "pu",
+    "pu",
+    "pu",
+)
 assert len(SIGNALS) == len(SIGNAL_UNITS) == K.N_REC
 
 
@@ -121,9 +176,11 @@ def check_record_memory(n_rec: int, n_inv: int, n_nodes: int, record_interval_s:
     if need > limit:
         raise MemoryLimitError(
             f"a run of {t_run_s:g} s recorded every {record_interval_s:g} s keeps {n_rec} samples of "
-            f"{n_inv} inverter(s) x {K.N_REC} signals" + (f" and {n_nodes} node voltages" if n_nodes else "")
+            f"{n_inv} inverter(s) x {K.N_REC} signals"
+            + (f" and {n_nodes} node voltages" if n_nodes else "")
             + f": {need / 2**30:.2f} GiB, above the limit of {limit / 2**30:.2f} GiB; raise "
-            f"simulation.record_interval_s, shorten the run, or set {MEMORY_LIMIT_ENV} higher")
+            f"simulation.record_interval_s, shorten the run, or set {MEMORY_LIMIT_ENV} higher"
+        )
     return need
 
 
@@ -142,10 +199,18 @@ class Simulation:
     baseline at `comm_interval_s`, no channel delay); `tables` the RL-SPAACE agent tables.
     """
 
-    def __init__(self, plant: Plant, events=(), comm_interval_s: float | None = None,
-                 record_interval_s: float | None = None, record_nodes: bool = True,
-                 from_rest: bool = False, controllers: np.ndarray | None = None,
-                 tables: AgentTables | None = None, initial_state=None):
+    def __init__(
+        self,
+        plant: Plant,
+        events=(),
+        comm_interval_s: float | None = None,
+        record_interval_s: float | None = None,
+        record_nodes: bool = True,
+        from_rest: bool = False,
+        controllers: np.ndarray | None = None,
+        tables: AgentTables | None = None,
+        initial_state=None,
+    ):
         self.plant = plant
         self.from_rest = from_rest
         self._initial_state = initial_state  # copied at every reset
@@ -154,34 +219,39 @@ class Simulation:
         n_inv = len(plant.inverters)
         if controllers is None:
             comm = comm_interval_s if comm_interval_s is not None else dt
-            controllers = np.array([make_baseline_par(comm_interval_s=comm, delay_intervals=0)
-                                    for _ in range(n_inv)])
+            controllers = np.array([make_baseline_par(comm_interval_s=comm, delay_intervals=0) for _ in range(n_inv)])
         self.sup_par = np.ascontiguousarray(np.asarray(controllers, dtype=np.float64).reshape(n_inv, N_SUP_PAR))
-        self.sup_every = np.array([steps_of(float(r[P_COMM_INTERVAL_S]), dt, "comm_interval_s")
-                                   for r in self.sup_par], dtype=np.int64).reshape(n_inv)
+        self.sup_every = np.array(
+            [steps_of(float(r[P_COMM_INTERVAL_S]), dt, "comm_interval_s") for r in self.sup_par], dtype=np.int64
+        ).reshape(n_inv)
         self.sup_delay = np.array([int(r[P_DELAY_INTERVALS]) for r in self.sup_par], dtype=np.int64).reshape(n_inv)
         self.tables = tables if tables is not None else AgentTables.dummy()
-        self.rec_every = steps_of(record_interval_s if record_interval_s is not None else dt, dt,
-                                  "record_interval_s")
+        self.rec_every = steps_of(record_interval_s if record_interval_s is not None else dt, dt, "record_interval_s")
         self.sup_var = np.array([TRACKED.index(s.control.tracked) for s in plant.inverters], dtype=np.int64)
         self.record_nodes = record_nodes
         self.inverters = K.Inverters(
-            par=plant.inv_par, conv=plant.inv_conv, cap=plant.inv_cap, pcc=plant.inv_pcc,
-            pcc_v_base_v=np.array([plant.asm.bus_v_base_kv[s.site.bus] * 1e3 * math.sqrt(2.0 / 3.0)
-                                   for s in plant.inverters]).reshape(n_inv))
+            par=plant.inv_par,
+            conv=plant.inv_conv,
+            cap=plant.inv_cap,
+            pcc=plant.inv_pcc,
+            pcc_v_base_v=np.array(
+                [plant.asm.bus_v_base_kv[s.site.bus] * 1e3 * math.sqrt(2.0 / 3.0) for s in plant.inverters]
+            ).reshape(n_inv),
+        )
         rows = []
         for ev in events:
             step = max(1, int(math.ceil(ev.t_s / dt - 1e-9)))
             if isinstance(ev, SetpointEvent):
                 if ev.inverter not in self.inv_names:
-                    raise UserError(f"event at {ev.t_s} s names inverter {ev.inverter!r}; "
-                                    f"the plant has {self.inv_names}")
-                rows.append((step, K.EV_SETPOINT, self.inv_names.index(ev.inverter),
-                             TRACKED.index(ev.variable), ev.value_pu))
+                    raise UserError(
+                        f"event at {ev.t_s} s names inverter {ev.inverter!r}; the plant has {self.inv_names}"
+                    )
+                rows.append(
+                    (step, K.EV_SETPOINT, self.inv_names.index(ev.inverter), TRACKED.index(ev.variable), ev.value_pu)
+                )
             elif isinstance(ev, SwitchEvent):
                 if ev.group not in plant.asm.groups:
-                    raise UserError(f"event at {ev.t_s} s switches {ev.group!r}; "
-                                    f"known: {sorted(plant.asm.groups)}")
+                    raise UserError(f"event at {ev.t_s} s switches {ev.group!r}; known: {sorted(plant.asm.groups)}")
                 rows.append((step, K.EV_GROUP, plant.asm.groups[ev.group], 0, float(ev.closed)))
             else:
                 raise TypeError(ev)
@@ -228,10 +298,17 @@ class Simulation:
         for k in range(self.sup_st.shape[0]):
             end_run(self.sup_st[k])
 
-    def run(self, t_end_s: float, rng: np.random.Generator | None = None, learn: bool = False,
-            epsilon: float = 0.0, stop: Callable[["Simulation"], bool] | None = None,
-            chunk_steps: int = CHUNK_STEPS, sink: Callable[[np.ndarray, np.ndarray, np.ndarray], None] | None = None,
-            buffer_bytes: int = SINK_BUFFER_BYTES) -> Trace:
+    def run(
+        self,
+        t_end_s: float,
+        rng: np.random.Generator | None = None,
+        learn: bool = False,
+        epsilon: float = 0.0,
+        stop: Callable[[Simulation], bool] | None = None,
+        chunk_steps: int = CHUNK_STEPS,
+        sink: Callable[[np.ndarray, np.ndarray, np.ndarray], None] | None = None,
+        buffer_bytes: int = SINK_BUFFER_BYTES,
+    ) -> Trace:
         """Simulate from the present step to t_end_s; raises DivergenceError on blow-up.
 
         learn/epsilon/rng go to the supplementary controllers. `stop(sim)` is asked after
@@ -263,16 +340,30 @@ class Simulation:
             rows = max(1, int(buffer_bytes) // record_bytes(1, len(p.inverters), n_nodes))
             chunk_steps = max(1, min(chunk_steps, (rows - 1) * self.rec_every if rows > 1 else 1))
             n_rec = min(n_rec, chunk_steps // self.rec_every + 1)
-        rec = K.Recorder(every=self.rec_every, t=np.full(n_rec, np.nan),
-                         inv=np.zeros((n_rec, len(p.inverters), K.N_REC)),
-                         v=np.zeros((n_rec, p.net.n_nodes if self.record_nodes else 0)),
-                         next=np.zeros(1, dtype=np.int64), acc=self.acc)
+        rec = K.Recorder(
+            every=self.rec_every,
+            t=np.full(n_rec, np.nan),
+            inv=np.zeros((n_rec, len(p.inverters), K.N_REC)),
+            v=np.zeros((n_rec, p.net.n_nodes if self.record_nodes else 0)),
+            next=np.zeros(1, dtype=np.int64),
+            acc=self.acc,
+        )
         watch = np.array(getattr(stop, "watch_slots", ()) if stop is not None else (), dtype=np.int64)
-        sup = K.Supervision(var=self.sup_var, every=self.sup_every, delay=self.sup_delay, xsp=self.xsp,
-                            issued=self.issued, par=self.sup_par, st=self.sup_st, ring=self.ring,
-                            n_dec=self.n_dec, watch=watch)
-        ev = K.Events(step=self.ev_step, kind=self.ev_kind, i0=self.ev_i0, i1=self.ev_i1, val=self.ev_val,
-                      next=self.ev_next)
+        sup = K.Supervision(
+            var=self.sup_var,
+            every=self.sup_every,
+            delay=self.sup_delay,
+            xsp=self.xsp,
+            issued=self.issued,
+            par=self.sup_par,
+            st=self.sup_st,
+            ring=self.ring,
+            n_dec=self.n_dec,
+            watch=watch,
+        )
+        ev = K.Events(
+            step=self.ev_step, kind=self.ev_kind, i0=self.ev_i0, i1=self.ev_i1, val=self.ev_val, next=self.ev_next
+        )
         diag = np.zeros(4)
         self.stopped_early = False
         t0 = time.perf_counter()
@@ -281,9 +372,25 @@ class Simulation:
                 # fetched per chunk: a caller may have reallocated the pool in between
                 tab = K.Tables(*self.tables.arrays())
                 n = min(chunk_steps, n_end - self.step + 1)
-                status = K.run(p.net, self.state, self.inverters, sup, tab, ev, rec, rng, bool(learn),
-                               float(epsilon), self.step, n, p.dt_s, bool(self.from_rest and self.step == 1),
-                               p.v_bound, 50.0, diag)
+                status = K.run(
+                    p.net,
+                    self.state,
+                    self.inverters,
+                    sup,
+                    tab,
+                    ev,
+                    rec,
+                    rng,
+                    bool(learn),
+                    float(epsilon),
+                    self.step,
+                    n,
+                    p.dt_s,
+                    bool(self.from_rest and self.step == 1),
+                    p.v_bound,
+                    50.0,
+                    diag,
+                )
                 if status in (K.STATUS_OK, K.STATUS_WATCH):
                     self.step = int(self.state.step[0])
                 self._raise_on(status, diag)
@@ -297,8 +404,9 @@ class Simulation:
         finally:
             self.wall_s = time.perf_counter() - t0
             m = int(rec.next[0])
-            self._last_trace = Trace(t_s=rec.t[:m], inv=rec.inv[:m], v_node_v=rec.v[:m],
-                                     inverter_names=self.inv_names, wall_s=self.wall_s)
+            self._last_trace = Trace(
+                t_s=rec.t[:m], inv=rec.inv[:m], v_node_v=rec.v[:m], inverter_names=self.inv_names, wall_s=self.wall_s
+            )
         self.check_controller_errors(learn)
         return self._last_trace
 
@@ -323,10 +431,13 @@ class Simulation:
                 raise ControllerError(
                     f"inverter {name}: the agent tables ({t.n_agents} agent(s), {t.n_states} states, {t.n_actions} "
                     f"actions) do not fit its RL-SPAACE settings; its set points were passed through unchanged, "
-                    f"so the run is refused (retrain on this scenario)")
+                    f"so the run is refused (retrain on this scenario)"
+                )
             if code == ERR_NONFINITE:
-                raise DivergenceError(f"inverter {name}: its tracked variable or set point became NaN or infinite "
-                                      f"before t = {self.step_done * self.plant.dt_s:.6f} s")
+                raise DivergenceError(
+                    f"inverter {name}: its tracked variable or set point became NaN or infinite "
+                    f"before t = {self.step_done * self.plant.dt_s:.6f} s"
+                )
             if code == ERR_POOL_FULL:
                 reports.append(f"inverter {name}: the successor pool was full; a transition was not recorded")
                 continue
@@ -334,6 +445,7 @@ class Simulation:
                 raise RuntimeError(f"inverter {name}: its controller settings row has no known controller kind")
             raise RuntimeError(f"inverter {name}: unknown controller error code {code}")
         return reports
+
     # -- lean stepping (rlspaace.env): no recording, arguments built once per reset --------
     def advance(self, n_steps: int, rng: np.random.Generator, learn: bool = False, epsilon: float = 0.0) -> None:
         """Simulate the next `n_steps` steps without recording; the divergence checks run
@@ -341,18 +453,50 @@ class Simulation:
         p = self.plant
         if self._lean is None:
             n_inv = len(p.inverters)
-            rec = K.Recorder(every=self.rec_every, t=np.zeros(0), inv=np.zeros((0, n_inv, K.N_REC)),
-                             v=np.zeros((0, 0)), next=np.zeros(1, dtype=np.int64), acc=self.acc)
-            sup = K.Supervision(var=self.sup_var, every=self.sup_every, delay=self.sup_delay, xsp=self.xsp,
-                                issued=self.issued, par=self.sup_par, st=self.sup_st, ring=self.ring,
-                                n_dec=self.n_dec, watch=np.zeros(0, dtype=np.int64))
-            ev = K.Events(step=self.ev_step, kind=self.ev_kind, i0=self.ev_i0, i1=self.ev_i1, val=self.ev_val,
-                          next=self.ev_next)
+            rec = K.Recorder(
+                every=self.rec_every,
+                t=np.zeros(0),
+                inv=np.zeros((0, n_inv, K.N_REC)),
+                v=np.zeros((0, 0)),
+                next=np.zeros(1, dtype=np.int64),
+                acc=self.acc,
+            )
+            sup = K.Supervision(
+                var=self.sup_var,
+                every=self.sup_every,
+                delay=self.sup_delay,
+                xsp=self.xsp,
+                issued=self.issued,
+                par=self.sup_par,
+                st=self.sup_st,
+                ring=self.ring,
+                n_dec=self.n_dec,
+                watch=np.zeros(0, dtype=np.int64),
+            )
+            ev = K.Events(
+                step=self.ev_step, kind=self.ev_kind, i0=self.ev_i0, i1=self.ev_i1, val=self.ev_val, next=self.ev_next
+            )
             self._lean = (rec, sup, ev, K.Tables(*self.tables.arrays()), np.zeros(4), None)
         rec, sup, ev, tab, diag, entry = self._lean
-        args = (p.net, self.state, self.inverters, sup, tab, ev, rec, rng, bool(learn), float(epsilon),
-                int(self.step), int(n_steps), float(p.dt_s), bool(self.from_rest and self.step == 1), p.v_bound,
-                50.0, diag)
+        args = (
+            p.net,
+            self.state,
+            self.inverters,
+            sup,
+            tab,
+            ev,
+            rec,
+            rng,
+            bool(learn),
+            float(epsilon),
+            int(self.step),
+            int(n_steps),
+            float(p.dt_s),
+            bool(self.from_rest and self.step == 1),
+            p.v_bound,
+            50.0,
+            diag,
+        )
         if entry is None:
             status = K.run(*args)
             # the compiled loop for exactly these argument types: calling it directly skips
@@ -378,18 +522,32 @@ class Simulation:
         right after the decision step (awaits_action(k) true)."""
         if not self.awaits_action(k):
             raise ValueError(f"inverter {self.inv_names[k]} awaits no decision at step {self.step_done}")
-        return float(K.act_external(self.sup_par, self.sup_st, float(m), self.state.inv_st, self.issued, self.ring,
-                                    self.n_dec, int(k), int(self.sup_var[k]), int(self.sup_delay[k])))
+        return float(
+            K.act_external(
+                self.sup_par,
+                self.sup_st,
+                float(m),
+                self.state.inv_st,
+                self.issued,
+                self.ring,
+                self.n_dec,
+                int(k),
+                int(self.sup_var[k]),
+                int(self.sup_delay[k]),
+            )
+        )
 
     def _raise_on(self, status: int, diag: np.ndarray) -> None:
         p = self.plant
         if status == K.STATUS_SINGULAR:
             # the LU's test is relative to the largest conductance: a floating node, or one
             # conductance (e.g. a near-zero fault resistance) that dwarfs the rest
-            raise NetworkError(f"singular network matrix at t = {diag[0] * p.dt_s:.6f} s at node "
-                               f"{p._node_name(int(diag[2]))}: it has no path to ground, or the network's "
-                               f"conductances span more than the solver's range (1e14; a fault resistance "
-                               f"must be at least 1e-6 ohm)")
+            raise NetworkError(
+                f"singular network matrix at t = {diag[0] * p.dt_s:.6f} s at node "
+                f"{p._node_name(int(diag[2]))}: it has no path to ground, or the network's "
+                f"conductances span more than the solver's range (1e14; a fault resistance "
+                f"must be at least 1e-6 ohm)"
+            )
         if status == K.STATUS_DIVERGED:
             t = diag[0] * p.dt_s
             if diag[1] == 0:

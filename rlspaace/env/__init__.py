@@ -17,7 +17,8 @@ ENV_ID = "rlspaace/Setpoint-v0"
 
 if ENV_ID not in gymnasium.registry:
     # make_vec(ENV_ID, num_envs=N) steps N plants per compiled call (rlspaace.env.batch)
-    gymnasium.register(id=ENV_ID, entry_point="rlspaace.env.setpoint:SetpointEnv",
-                       vector_entry_point="rlspaace.env.batch:make_batch")
+    gymnasium.register(
+        id=ENV_ID, entry_point="rlspaace.env.setpoint:SetpointEnv", vector_entry_point="rlspaace.env.batch:make_batch"
+    )
 
 __all__ = ["ENV_ID", "OBS_HIGH", "OBS_LOW", "OBS_NAMES", "SetpointEnv", "external_rows", "run_policy"]

@@ -6,7 +6,8 @@ step after a sub-environment terminated or truncated resets it, ignores its acti
 returns its first observation with reward 0. With autoreset_mode="same_step" the ending
 step itself resets it, returns the new first observation and puts the last one in
 infos["final_obs"] (mask infos["_final_obs"]), as stable-baselines3's VecEnv expects.
-reset(seed=s) seeds sub-environment i with s + i, as gymnasium.vector.SyncVectorEnv does, so its trajectories equal a SyncVectorEnv
+reset(seed=s) seeds sub-environment i with s + i, as gymnasium.vector.SyncVectorEnv does, so
+its trajectories equal a SyncVectorEnv
 of N SetpointEnv with the same seeds and actions (tests/env). Each sub-environment keeps
 its own SetpointEnv (plant cache, sampler, np_random) for resets; the steps run in
 rlspaace.env.batch_kernel.step_batch.
@@ -28,14 +29,39 @@ def _plant_args(sim) -> tuple:
     """Simulation.advance's engine arguments of `sim` (no recording), as one tuple."""
     p = sim.plant
     n_inv = len(p.inverters)
-    rec = K.Recorder(every=sim.rec_every, t=np.zeros(0), inv=np.zeros((0, n_inv, K.N_REC)), v=np.zeros((0, 0)),
-                     next=np.zeros(1, dtype=np.int64), acc=sim.acc)
-    sup = K.Supervision(var=sim.sup_var, every=sim.sup_every, delay=sim.sup_delay, xsp=sim.xsp, issued=sim.issued,
-                        par=sim.sup_par, st=sim.sup_st, ring=sim.ring, n_dec=sim.n_dec,
-                        watch=np.zeros(0, dtype=np.int64))
+    rec = K.Recorder(
+        every=sim.rec_every,
+        t=np.zeros(0),
+        inv=np.zeros((0, n_inv, K.N_REC)),
+        v=np.zeros((0, 0)),
+        next=np.zeros(1, dtype=np.int64),
+        acc=sim.acc,
+    )
+    sup = K.Supervision(
+        var=sim.sup_var,
+        every=sim.sup_every,
+        delay=sim.sup_delay,
+        xsp=sim.xsp,
+        issued=sim.issued,
+        par=sim.sup_par,
+        st=sim.sup_st,
+        ring=sim.ring,
+        n_dec=sim.n_dec,
+        watch=np.zeros(0, dtype=np.int64),
+    )
     ev = K.Events(step=sim.ev_step, kind=sim.ev_kind, i0=sim.ev_i0, i1=sim.ev_i1, val=sim.ev_val, next=sim.ev_next)
-    return (p.net, sim.state, sim.inverters, sup, K.Tables(*sim.tables.arrays()), ev, rec, np.zeros(4),
-            float(p.dt_s), p.v_bound)
+    return (
+        p.net,
+        sim.state,
+        sim.inverters,
+        sup,
+        K.Tables(*sim.tables.arrays()),
+        ev,
+        rec,
+        np.zeros(4),
+        float(p.dt_s),
+        p.v_bound,
+    )
 
 
 class SetpointBatchEnv(VectorEnv):
@@ -43,8 +69,15 @@ class SetpointBatchEnv(VectorEnv):
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, scenario, num_envs: int = 8, inverter: str | None = None, action: str = "discrete",
-                 learn: bool = True, autoreset_mode: str = "next_step"):
+    def __init__(
+        self,
+        scenario,
+        num_envs: int = 8,
+        inverter: str | None = None,
+        action: str = "discrete",
+        learn: bool = True,
+        autoreset_mode: str = "next_step",
+    ):
         from rlspaace.errors import UserError
 
         if int(num_envs) < 1:
@@ -58,8 +91,9 @@ class SetpointBatchEnv(VectorEnv):
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         self.num_envs = int(num_envs)
         first = SetpointEnv(scenario, inverter, action=action, learn=learn)
-        self.envs = [first] + [SetpointEnv(first.s, first.inverter, action=action, learn=learn)
-                               for _ in range(self.num_envs - 1)]
+        self.envs = [first] + [
+            SetpointEnv(first.s, first.inverter, action=action, learn=learn) for _ in range(self.num_envs - 1)
+        ]
         self.single_observation_space = first.observation_space
         self.single_action_space = first.action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -119,10 +153,31 @@ class SetpointBatchEnv(VectorEnv):
             raise RuntimeError("call reset() before step()")
         acts = np.asarray(actions, dtype=np.float64).reshape(self.num_envs)
         live = ~self._autoreset
-        step_batch(self._plants, live, self.k, self._var, self._delay, self.envs[0].steps_per_interval,
-                   self._step_next, self._n_end, self.learn, self._rng, self.discrete, acts, self._m_table,
-                   self._m_count, self._m_lo, self._m_hi, self._obs_lo, self._obs_hi, self._obs, self._reward,
-                   self._terminated, self._truncated, self._status)
+        step_batch(
+            self._plants,
+            live,
+            self.k,
+            self._var,
+            self._delay,
+            self.envs[0].steps_per_interval,
+            self._step_next,
+            self._n_end,
+            self.learn,
+            self._rng,
+            self.discrete,
+            acts,
+            self._m_table,
+            self._m_count,
+            self._m_lo,
+            self._m_hi,
+            self._obs_lo,
+            self._obs_hi,
+            self._obs,
+            self._reward,
+            self._terminated,
+            self._truncated,
+            self._status,
+        )
         bad = np.flatnonzero(live & (self._status != K.STATUS_OK) & (self._status != K.STATUS_WATCH))
         if bad.size:
             i = int(bad[0])
@@ -137,15 +192,25 @@ class SetpointBatchEnv(VectorEnv):
                     final[i] = self._obs[i].astype(np.float32)
                     self._reset_one(int(i))
                 infos = {"final_obs": final, "_final_obs": done.copy()}
-            return (self._obs.astype(np.float32), self._reward.copy(), self._terminated.copy(),
-                    self._truncated.copy(), infos)
+            return (
+                self._obs.astype(np.float32),
+                self._reward.copy(),
+                self._terminated.copy(),
+                self._truncated.copy(),
+                infos,
+            )
         for i in np.flatnonzero(self._autoreset):
             self._reset_one(int(i))
             self._reward[i] = 0.0
             self._terminated[i] = self._truncated[i] = False
         self._autoreset = self._terminated | self._truncated
-        return (self._obs.astype(np.float32), self._reward.copy(), self._terminated.copy(), self._truncated.copy(),
-                infos)
+        return (
+            self._obs.astype(np.float32),
+            self._reward.copy(),
+            self._terminated.copy(),
+            self._truncated.copy(),
+            infos,
+        )
 
     def _reset_one(self, i: int) -> None:
         env = self.envs[i]

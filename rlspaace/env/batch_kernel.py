@@ -12,8 +12,19 @@ from __future__ import annotations
 from numba import njit
 
 from rlspaace.engine import loop as K
-from rlspaace.slots import (REASON_SETTLED, REASON_VIOLATION, ST_ACTIVE, ST_DE_NORM_PER_S, ST_E_NORM, ST_PARADIGM,
-                            ST_RETURN, ST_STATE, ST_TERMINAL_REASON, ST_X_PREV, ST_X_SP_PREV)
+from rlspaace.slots import (
+    REASON_SETTLED,
+    REASON_VIOLATION,
+    ST_ACTIVE,
+    ST_DE_NORM_PER_S,
+    ST_E_NORM,
+    ST_PARADIGM,
+    ST_RETURN,
+    ST_STATE,
+    ST_TERMINAL_REASON,
+    ST_X_PREV,
+    ST_X_SP_PREV,
+)
 
 
 @njit(cache=True)
@@ -33,8 +44,31 @@ def observe(st, obs_lo, obs_hi, out):
 
 
 @njit(cache=True)
-def step_batch(plants, live, k, var, delay, steps_per_interval, step_next, n_end, learn, rng, discrete, actions,
-               m_table, m_count, m_lo, m_hi, obs_lo, obs_hi, obs, reward, terminated, truncated, status):
+def step_batch(
+    plants,
+    live,
+    k,
+    var,
+    delay,
+    steps_per_interval,
+    step_next,
+    n_end,
+    learn,
+    rng,
+    discrete,
+    actions,
+    m_table,
+    m_count,
+    m_lo,
+    m_hi,
+    obs_lo,
+    obs_hi,
+    obs,
+    reward,
+    terminated,
+    truncated,
+    status,
+):
     """Step every plant i with live[i] one interval under actions[i]; writes obs[i] (float64,
     clipped), reward[i], terminated[i], truncated[i] and status[i] (the engine's code).
 
@@ -58,8 +92,25 @@ def step_batch(plants, live, k, var, delay, steps_per_interval, step_next, n_end
             else:
                 m = _clip(actions[i], m_lo[p], m_hi[p])
             K.act_external(sup.par, sup.st, m, state.inv_st, sup.issued, sup.ring, sup.n_dec, k, var, delay)
-        code = K.run(net, state, inv, sup, tab, ev, rec, rng, learn, 0.0, step_next[i], steps_per_interval,
-                     dt_s, False, v_bound, 50.0, diag)
+        code = K.run(
+            net,
+            state,
+            inv,
+            sup,
+            tab,
+            ev,
+            rec,
+            rng,
+            learn,
+            0.0,
+            step_next[i],
+            steps_per_interval,
+            dt_s,
+            False,
+            v_bound,
+            50.0,
+            diag,
+        )
         status[i] = code
         if code != K.STATUS_OK and code != K.STATUS_WATCH:
             continue

@@ -42,8 +42,10 @@ class SetpointParallelEnv(ParallelEnv):
         self.possible_agents = [inv.name for inv in self.s.supervised_inverters]
         comms = {a: self.s.comm_interval_of(a) for a in self.possible_agents}
         if len(set(comms.values())) != 1:
-            raise UserError(f"scenario {self.s.name!r}: the multi-agent env steps one communication interval, "
-                            f"but its supervised inverters have different ones ({comms})")
+            raise UserError(
+                f"scenario {self.s.name!r}: the multi-agent env steps one communication interval, "
+                f"but its supervised inverters have different ones ({comms})"
+            )
         names = [inv.name for inv in self.s.inverters]
         self._k = {a: names.index(a) for a in self.possible_agents}
         self._single = {a: SetpointEnv(self.s, a, action=action, learn=learn) for a in self.possible_agents}

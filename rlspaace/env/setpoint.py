@@ -29,13 +29,26 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from rlspaace.sim.build import controller_rows
-from rlspaace.sim.runner import Runner
 from rlspaace.scenario.runs import EpisodeSampler, Run
 from rlspaace.scenario.schema import PARADIGMS, Scenario
-from rlspaace.slots import (KIND_BASELINE, KIND_EXTERNAL, P_KIND, REASON_SETTLED, REASON_VIOLATION, ST_ACTIVE,
-                            ST_DE_NORM_PER_S, ST_E_NORM, ST_PARADIGM, ST_RETURN, ST_STATE, ST_TERMINAL_REASON,
-                            ST_X_PREV, ST_X_SP_PREV)
+from rlspaace.sim.build import controller_rows
+from rlspaace.sim.runner import Runner
+from rlspaace.slots import (
+    KIND_BASELINE,
+    KIND_EXTERNAL,
+    P_KIND,
+    REASON_SETTLED,
+    REASON_VIOLATION,
+    ST_ACTIVE,
+    ST_DE_NORM_PER_S,
+    ST_E_NORM,
+    ST_PARADIGM,
+    ST_RETURN,
+    ST_STATE,
+    ST_TERMINAL_REASON,
+    ST_X_PREV,
+    ST_X_SP_PREV,
+)
 
 #: observation bounds (the Box): e_norm, de_norm/dt (1/s), x (pu), x_sp (pu), paradigm
 OBS_LOW = np.array([-10.0, -1.0e5, -5.0, -5.0, -1.0], dtype=np.float32)
@@ -47,8 +60,13 @@ _LOW, _HIGH = tuple(float(v) for v in OBS_LOW), tuple(float(v) for v in OBS_HIGH
 def observation(st) -> np.ndarray:
     """The observation (float64, clipped to the Box) of one inverter's controller row `st`."""
     active = st[ST_ACTIVE] != 0.0 or st[ST_STATE] >= 0.0
-    o = (float(st[ST_E_NORM]) if active else 0.0, float(st[ST_DE_NORM_PER_S]) if active else 0.0,
-         float(st[ST_X_PREV]), float(st[ST_X_SP_PREV]), float(st[ST_PARADIGM]) if active else -1.0)
+    o = (
+        float(st[ST_E_NORM]) if active else 0.0,
+        float(st[ST_DE_NORM_PER_S]) if active else 0.0,
+        float(st[ST_X_PREV]),
+        float(st[ST_X_SP_PREV]),
+        float(st[ST_PARADIGM]) if active else -1.0,
+    )
     # scalar clipping: np.clip on five values costs more than the rest of this function
     return np.array([min(max(v, lo), hi) for v, lo, hi in zip(o, _LOW, _HIGH)])
 
@@ -85,8 +103,10 @@ class SetpointEnv(gym.Env):
             raise UserError(f"scenario {self.s.name!r} has no supervised inverter (supplementary: true)")
         inverter = inverter or supervised[0]
         if inverter not in supervised:
-            raise UserError(f"inverter {inverter!r} is not a supervised inverter of scenario {self.s.name!r} "
-                            f"(supervised: {supervised})")
+            raise UserError(
+                f"inverter {inverter!r} is not a supervised inverter of scenario {self.s.name!r} "
+                f"(supervised: {supervised})"
+            )
         if action not in ("discrete", "continuous"):
             raise UserError(f"action must be 'discrete' or 'continuous', received {action!r}")
         self.inverter, self.action_kind, self.learn = inverter, action, bool(learn)
@@ -170,8 +190,15 @@ class SetpointEnv(gym.Env):
         return self._obs(), reward, terminated, truncated, info
 
 
-def run_policy(s: Scenario, run: Run, policy, inverter: str | None = None, action: str = "discrete",
-               record_interval_s: float | None = None, runner: Runner | None = None):
+def run_policy(
+    s: Scenario,
+    run: Run,
+    policy,
+    inverter: str | None = None,
+    action: str = "discrete",
+    record_interval_s: float | None = None,
+    runner: Runner | None = None,
+):
     """`run` with `inverter`'s m chosen by `policy(obs) -> action` (obs in float64) at every awaited
     decision (evaluation: a violation does not end the transient, as for RL-SPAACE's
     evaluation); the recorded Trace, one row per record interval like Runner.run."""
@@ -198,6 +225,10 @@ def run_policy(s: Scenario, run: Run, policy, inverter: str | None = None, actio
                     tr.inv[-1, env.k, i_ref] = x
         parts.append(tr)
     sim.finish()
-    return Trace(t_s=np.concatenate([p.t_s for p in parts]), inv=np.concatenate([p.inv for p in parts]),
-                 v_node_v=np.concatenate([p.v_node_v for p in parts]), inverter_names=sim.inv_names,
-                 wall_s=float(sum(p.wall_s for p in parts)))
+    return Trace(
+        t_s=np.concatenate([p.t_s for p in parts]),
+        inv=np.concatenate([p.inv for p in parts]),
+        v_node_v=np.concatenate([p.v_node_v for p in parts]),
+        inverter_names=sim.inv_names,
+        wall_s=float(sum(p.wall_s for p in parts)),
+    )

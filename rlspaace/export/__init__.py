@@ -7,14 +7,21 @@ import json
 from pathlib import Path
 
 from rlspaace import store
-from rlspaace.store import provenance
 from rlspaace.errors import UserError
+from rlspaace.store import provenance
 
 FORMATS = ("comtrade", "c", "json")
 
 
-def export(result: Path, fmt: str, *, out_dir: Path | None = None, run: str | None = None,
-           revision: str = "1999", binary: bool = True) -> list[Path]:
+def export(
+    result: Path,
+    fmt: str,
+    *,
+    out_dir: Path | None = None,
+    run: str | None = None,
+    revision: str = "1999",
+    binary: bool = True,
+) -> list[Path]:
     """Write `result` in format `fmt` into out_dir (default: <result dir>/export); the files."""
     result = Path(result)
     if fmt not in FORMATS:

@@ -47,8 +47,10 @@ def check_identifiers(names: list[str]) -> None:
     for name in names:
         ident = c_identifier(name)
         if ident in seen:
-            raise UserError(f"inverters {seen[ident]!r} and {name!r} both become the C identifier {ident!r}: "
-                            "rename one in the scenario so their names differ in letters, digits or '_'")
+            raise UserError(
+                f"inverters {seen[ident]!r} and {name!r} both become the C identifier {ident!r}: "
+                "rename one in the scenario so their names differ in letters, digits or '_'"
+            )
         seen[ident] = name
 
 
@@ -61,16 +63,22 @@ def _one(pol: Policy) -> str:
     lines = [f"/* --- inverter {pol.inverter} --- */"]
     for p, pp in enumerate(pol.paradigms):
         n_e, n_de = pp.matrix.shape
-        lines.append(f"#define RLSPAACE_{n}_{pp.paradigm.upper()}_SCALE_REF {1 if pp.action_reference == 'scale' else 0}")
-        lines.append(f"static const double rlspaace_{n}_m{p}[{len(pp.actions_m)}] = "
-                     f"{{{', '.join(_num(m) for m in pp.actions_m)}}};")
+        lines.append(
+            f"#define RLSPAACE_{n}_{pp.paradigm.upper()}_SCALE_REF {1 if pp.action_reference == 'scale' else 0}"
+        )
+        lines.append(
+            f"static const double rlspaace_{n}_m{p}[{len(pp.actions_m)}] = "
+            f"{{{', '.join(_num(m) for m in pp.actions_m)}}};"
+        )
         cells = ", ".join(str(int(a)) for a in pp.matrix.reshape(-1))
         lines.append(f"static const signed char rlspaace_{n}_dm{p}[{n_e * n_de}] = {{{cells}}};")
     rows = []
     for pp in pol.paradigms:
         n_e, n_de = pp.matrix.shape
-        rows.append(f"        {{{_num(pp.e_range[0])}, {_num(pp.e_range[1])}, {_num(pp.de_dt_range_per_s[0])}, "
-                    f"{_num(pp.de_dt_range_per_s[1])}, {n_e}, {n_de}, {pp.default_action}}}")
+        rows.append(
+            f"        {{{_num(pp.e_range[0])}, {_num(pp.e_range[1])}, {_num(pp.de_dt_range_per_s[0])}, "
+            f"{_num(pp.de_dt_range_per_s[1])}, {n_e}, {n_de}, {pp.default_action}}}"
+        )
     table = ",\n".join(rows)
     lines.append(f"""static inline int rlspaace_{n}_action(int paradigm, double e_norm, double de_norm_per_s) {{
     static const struct {{ double e_lo, e_hi, de_lo, de_hi; int n_e, n_de, def; }} g[3] = {{
@@ -99,5 +107,9 @@ def header_text(policies: list[Policy], source: dict) -> str:
     """The header; `source` is {"file": name, "sha256": hex} of the training file."""
     check_identifiers([p.inverter for p in policies])
     src = f"{source['file']} (sha256 {source['sha256']})".replace("*/", "* /")
-    return (_INCLUDE.format(source=src) + "\n"
-            + "\n\n".join(_one(p) for p in policies) + "\n#endif /* RLSPAACE_POLICY_H */\n")
+    return (
+        _INCLUDE.format(source=src)
+        + "\n"
+        + "\n\n".join(_one(p) for p in policies)
+        + "\n#endif /* RLSPAACE_POLICY_H */\n"
+    )

@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from rlspaace import store
-from rlspaace.sim.build import build_plant
 from rlspaace.emt import inverter_control as ic
 from rlspaace.errors import UserError
 from rlspaace.scenario.load import parse_scenario
+from rlspaace.sim.build import build_plant
 
 #: the date of t = 0 s written into the files (a simulation has no wall-clock time)
 EPOCH = "01/01/2000,00:00:00.000000"
@@ -96,8 +96,9 @@ def _timestamp(t_s: float) -> str:
     return f"01/01/2000,{hour:02d}:{minute:02d}:{sec:02d}.{usec:06d}"
 
 
-def export_comtrade(result: Path, out_dir: Path, *, run: str | None = None, revision: str = "1999",
-                    binary: bool = True) -> tuple[Path, Path]:
+def export_comtrade(
+    result: Path, out_dir: Path, *, run: str | None = None, revision: str = "1999", binary: bool = True
+) -> tuple[Path, Path]:
     """Write <scenario>_<run>.cfg and .dat into out_dir; (cfg, dat)."""
     result = Path(result)
     if revision not in REVISIONS:
@@ -142,8 +143,15 @@ def export_comtrade(result: Path, out_dir: Path, *, run: str | None = None, revi
     for i, c in enumerate(channels, 1):
         lo, hi = int(c.raw.min()), int(c.raw.max())
         lines.append(f"{i},{c.name},,,{c.unit},{c.a!r},{c.b!r},0,{lo},{hi},1,1,P")
-    lines += [f"{f_hz:g}", "1", f"{1.0 / float(dt[0]):.6f},{n}", _timestamp(float(t[0])),
-              _timestamp(t_event), "BINARY" if binary else "ASCII", "1"]
+    lines += [
+        f"{f_hz:g}",
+        "1",
+        f"{1.0 / float(dt[0]):.6f},{n}",
+        _timestamp(float(t[0])),
+        _timestamp(t_event),
+        "BINARY" if binary else "ASCII",
+        "1",
+    ]
     if revision == "2013":
         lines += ["+0h00,+0h00", "0,0"]
     store.write_text(cfg, "\r\n".join(lines) + "\r\n")
@@ -154,7 +162,6 @@ def export_comtrade(result: Path, out_dir: Path, *, run: str | None = None, revi
             buf += fmt.pack(j + 1, int(stamps[j]), *(int(c.raw[j]) for c in channels))
         store.write_bytes(dat, bytes(buf))
     else:
-        rows = (",".join([str(j + 1), str(int(stamps[j]))] + [str(int(c.raw[j])) for c in channels])
-                for j in range(n))
+        rows = (",".join([str(j + 1), str(int(stamps[j]))] + [str(int(c.raw[j])) for c in channels]) for j in range(n))
         store.write_text(dat, "\r\n".join(rows) + "\r\n")
     return cfg, dat

@@ -44,8 +44,16 @@ class Policy:
         if self.pass_in_band and abs(e_norm) <= self.settle_band:
             return pp.default_action
         n_e, n_de = pp.matrix.shape
-        s = state_index(float(e_norm), float(de_norm_per_s), pp.e_range[0], pp.e_range[1],
-                        pp.de_dt_range_per_s[0], pp.de_dt_range_per_s[1], n_e, n_de)
+        s = state_index(
+            float(e_norm),
+            float(de_norm_per_s),
+            pp.e_range[0],
+            pp.e_range[1],
+            pp.de_dt_range_per_s[0],
+            pp.de_dt_range_per_s[1],
+            n_e,
+            n_de,
+        )
         a = int(pp.matrix.reshape(-1)[s])
         return pp.default_action if a < 0 else a
 
@@ -73,8 +81,18 @@ def read_policies(path: str | Path) -> list[Policy]:
             if d.e_range is None or d.de_dt_range_per_s is None:
                 raise store.ResultFileError(p, f"agent {inv}/{n} records no bin ranges")
             m = np.asarray(d.actions_m, dtype=np.float64)
-            pps.append(ParadigmPolicy(n, np.asarray(d.matrix, dtype=np.int64), m, d.e_range, d.de_dt_range_per_s,
-                                      int(np.argmin(np.abs(m))), metas[(inv, n)].action_reference or "setpoint"))
-        out.append(Policy(inv, tuple(pps), float(rl.get("settle_band", 0.02)),
-                          bool(rl.get("pass_through_in_band", True))))
+            pps.append(
+                ParadigmPolicy(
+                    n,
+                    np.asarray(d.matrix, dtype=np.int64),
+                    m,
+                    d.e_range,
+                    d.de_dt_range_per_s,
+                    int(np.argmin(np.abs(m))),
+                    metas[(inv, n)].action_reference or "setpoint",
+                )
+            )
+        out.append(
+            Policy(inv, tuple(pps), float(rl.get("settle_band", 0.02)), bool(rl.get("pass_through_in_band", True)))
+        )
     return out

@@ -42,8 +42,7 @@ from __future__ import annotations
 import math
 
 from rlspaace.network.data import Bus, Line, LineType, NetworkData, Transformer
-from rlspaace.network.definition import (GridDefaults, NetworkDefinition, SiteDefault, bus_table, grid_source,
-                                         loads_of)
+from rlspaace.network.definition import GridDefaults, NetworkDefinition, SiteDefault, bus_table, grid_source, loads_of
 
 F_HZ = 50.0
 V_HV_KV = 110.0
@@ -57,12 +56,21 @@ def _mh(x_ohm_per_km: float) -> float:
 
 
 CABLE = LineType(
-    name="CABLE_CIGRE_MV", r1_ohm_per_km=0.501, l1_mh_per_km=_mh(0.716), c1_nf_per_km=151.1749,
-    r0_ohm_per_km=0.817, l0_mh_per_km=_mh(1.598), c0_nf_per_km=151.1749,
+    name="CABLE_CIGRE_MV",
+    r1_ohm_per_km=0.501,
+    l1_mh_per_km=_mh(0.716),
+    c1_nf_per_km=151.1749,
+    r0_ohm_per_km=0.817,
+    l0_mh_per_km=_mh(1.598),
+    c0_nf_per_km=151.1749,
 )
 OVERHEAD = LineType(
-    name="OHL_CIGRE_MV", r1_ohm_per_km=0.510, l1_mh_per_km=_mh(0.366), c1_nf_per_km=10.09679,
-    r0_ohm_per_km=0.510 + 3.0 * math.pi**2 * F_HZ * 1e-4, l0_mh_per_km=3.0 * _mh(0.366),
+    name="OHL_CIGRE_MV",
+    r1_ohm_per_km=0.510,
+    l1_mh_per_km=_mh(0.366),
+    c1_nf_per_km=10.09679,
+    r0_ohm_per_km=0.510 + 3.0 * math.pi**2 * F_HZ * 1e-4,
+    l0_mh_per_km=3.0 * _mh(0.366),
     c0_nf_per_km=0.6 * 10.09679,
 )
 
@@ -133,17 +141,28 @@ GRID = GridDefaults(bus=0, v_kv=V_HV_KV, v_pu=1.03, sc_mva=5000.0, x_over_r=10.0
 _Z_TRAFO_PU = math.hypot(0.12, 0.0016)
 
 
-def _build(*, load_scale: float, load_overrides: dict[int, tuple[float, float]], grid_voltage_pu: float,
-           grid_sc_mva: float, grid_x_over_r: float) -> NetworkData:
+def _build(
+    *,
+    load_scale: float,
+    load_overrides: dict[int, tuple[float, float]],
+    grid_voltage_pu: float,
+    grid_sc_mva: float,
+    grid_x_over_r: float,
+) -> NetworkData:
     lines = lines_of(CABLE, OVERHEAD)
     transformers = tuple(
-        Transformer(f"Trafo 0-{lv}", 0, lv, 25.0, V_HV_KV, V_MV_KV, _Z_TRAFO_PU, 0.0016, "Dyn1")
-        for lv in (1, 12)
+        Transformer(f"Trafo 0-{lv}", 0, lv, 25.0, V_HV_KV, V_MV_KV, _Z_TRAFO_PU, 0.0016, "Dyn1") for lv in (1, 12)
     )
     loads = loads_of(base_loads(), load_scale, load_overrides, bus_table(BUSES))
     return NetworkData(
-        name="cigre_mv_eu", f_hz=F_HZ, buses=BUSES, lines=lines, transformers=transformers, loads=loads,
-        grid=grid_source(GRID, grid_voltage_pu, grid_sc_mva, grid_x_over_r), notes=(__doc__ or "",),
+        name="cigre_mv_eu",
+        f_hz=F_HZ,
+        buses=BUSES,
+        lines=lines,
+        transformers=transformers,
+        loads=loads,
+        grid=grid_source(GRID, grid_voltage_pu, grid_sc_mva, grid_x_over_r),
+        notes=(__doc__ or "",),
     )
 
 

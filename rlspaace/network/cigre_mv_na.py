@@ -23,8 +23,7 @@ import math
 
 from rlspaace.network.cigre_mv_eu import GRID_SWITCH, PAPER_SITES, lines_of
 from rlspaace.network.data import Bus, LineType, NetworkData, Transformer
-from rlspaace.network.definition import (GridDefaults, NetworkDefinition, bus_table, grid_source,
-                                         loads_of)
+from rlspaace.network.definition import GridDefaults, NetworkDefinition, bus_table, grid_source, loads_of
 
 F_HZ = 60.0
 V_HV_KV = 115.0
@@ -75,18 +74,29 @@ BUSES = (Bus(0, "Bus 0", V_HV_KV),) + tuple(Bus(i, f"Bus {i}", V_MV_KV) for i in
 GRID = GridDefaults(bus=0, v_kv=V_HV_KV, v_pu=1.03, sc_mva=5000.0, x_over_r=10.0)
 
 
-def _build(*, load_scale: float, load_overrides: dict[int, tuple[float, float]], grid_voltage_pu: float,
-           grid_sc_mva: float, grid_x_over_r: float) -> NetworkData:
+def _build(
+    *,
+    load_scale: float,
+    load_overrides: dict[int, tuple[float, float]],
+    grid_voltage_pu: float,
+    grid_sc_mva: float,
+    grid_x_over_r: float,
+) -> NetworkData:
     lines = lines_of(CABLE, OVERHEAD)  # the European topology and lengths
     transformers = tuple(
-        Transformer(f"Trafo 0-{lv}", 0, lv, 25.0, V_HV_KV, V_MV_KV, 0.12, 0.0016, "Dyn1")
-        for lv in (1, 12)
+        Transformer(f"Trafo 0-{lv}", 0, lv, 25.0, V_HV_KV, V_MV_KV, 0.12, 0.0016, "Dyn1") for lv in (1, 12)
     )
     base = {b: (p * _LOAD_SCALE, q * _LOAD_SCALE) for b, (p, q) in _LOADS_20KV.items()}
     loads = loads_of(base, load_scale, load_overrides, bus_table(BUSES))
     return NetworkData(
-        name="cigre_mv_na", f_hz=F_HZ, buses=BUSES, lines=lines, transformers=transformers,
-        loads=loads, grid=grid_source(GRID, grid_voltage_pu, grid_sc_mva, grid_x_over_r), notes=(__doc__ or "",),
+        name="cigre_mv_na",
+        f_hz=F_HZ,
+        buses=BUSES,
+        lines=lines,
+        transformers=transformers,
+        loads=loads,
+        grid=grid_source(GRID, grid_voltage_pu, grid_sc_mva, grid_x_over_r),
+        notes=(__doc__ or "",),
     )
 
 
@@ -103,13 +113,22 @@ DEFINITION = NetworkDefinition(
 )
 
 
-def cigre_mv_na(load_scale: float = 1.0, load_overrides: dict[int, tuple[float, float]] | None = None,
-                grid_voltage_pu: float | None = None, grid_sc_mva: float | None = None,
-                grid_x_over_r: float | None = None) -> NetworkData:
+def cigre_mv_na(
+    load_scale: float = 1.0,
+    load_overrides: dict[int, tuple[float, float]] | None = None,
+    grid_voltage_pu: float | None = None,
+    grid_sc_mva: float | None = None,
+    grid_x_over_r: float | None = None,
+) -> NetworkData:
     """The derived North American CIGRE MV network (`DEFINITION.build`; None = default).
 
     `load_scale` multiplies every load; `load_overrides` maps bus -> (p_mw, q_mvar) at 12.47 kV
     and replaces that bus's load (0, 0 removes it).
     """
-    return DEFINITION.build(load_scale=load_scale, load_overrides=load_overrides, grid_voltage_pu=grid_voltage_pu,
-                            grid_sc_mva=grid_sc_mva, grid_x_over_r=grid_x_over_r)
+    return DEFINITION.build(
+        load_scale=load_scale,
+        load_overrides=load_overrides,
+        grid_voltage_pu=grid_voltage_pu,
+        grid_sc_mva=grid_sc_mva,
+        grid_x_over_r=grid_x_over_r,
+    )

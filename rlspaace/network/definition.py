@@ -9,8 +9,8 @@ helpers below turn the module's base data and the scenario's build options into 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Callable, Mapping
 
 from rlspaace.errors import NetworkError
 from rlspaace.network.data import Bus, GridSource, Load, NetworkData
@@ -68,8 +68,9 @@ class NetworkDefinition:
         for s in self.inverter_sites:
             if s.name == name:
                 return s
-        raise NetworkError(f"network {self.name}: no inverter site {name!r}; "
-                           f"sites: {', '.join(s.name for s in self.inverter_sites)}")
+        raise NetworkError(
+            f"network {self.name}: no inverter site {name!r}; sites: {', '.join(s.name for s in self.inverter_sites)}"
+        )
 
     def v_base_kv(self, bus: int) -> float:
         for b in self.buses:
@@ -77,10 +78,15 @@ class NetworkDefinition:
                 return b.v_base_kv
         raise NetworkError(f"network {self.name}: bus {bus} does not exist; buses {list(self.bus_indices)}")
 
-    def build(self, *, load_scale: float = 1.0,
-              load_overrides: Mapping[int, tuple[float, float]] | None = None,
-              grid_voltage_pu: float | None = None, grid_sc_mva: float | None = None,
-              grid_x_over_r: float | None = None) -> NetworkData:
+    def build(
+        self,
+        *,
+        load_scale: float = 1.0,
+        load_overrides: Mapping[int, tuple[float, float]] | None = None,
+        grid_voltage_pu: float | None = None,
+        grid_sc_mva: float | None = None,
+        grid_x_over_r: float | None = None,
+    ) -> NetworkData:
         """The network's data; None keeps the network's default for that option.
 
         `load_scale` multiplies every base load; `load_overrides` maps bus -> (p_mw, q_mvar)
@@ -90,32 +96,51 @@ class NetworkDefinition:
         v_pu = g.v_pu if grid_voltage_pu is None else float(grid_voltage_pu)
         sc = g.sc_mva if grid_sc_mva is None else float(grid_sc_mva)
         xr = g.x_over_r if grid_x_over_r is None else float(grid_x_over_r)
-        checks = (("load_scale", load_scale, load_scale >= 0 and math.isfinite(load_scale)),
-                  ("grid_voltage_pu", v_pu, 0 < v_pu <= 1.5),
-                  ("grid_sc_mva", sc, sc > 0 and math.isfinite(sc)),
-                  ("grid_x_over_r", xr, xr > 0))
+        checks = (
+            ("load_scale", load_scale, load_scale >= 0 and math.isfinite(load_scale)),
+            ("grid_voltage_pu", v_pu, 0 < v_pu <= 1.5),
+            ("grid_sc_mva", sc, sc > 0 and math.isfinite(sc)),
+            ("grid_x_over_r", xr, xr > 0),
+        )
         for what, value, ok in checks:
             if not ok:
-                expected = {"load_scale": ">= 0", "grid_voltage_pu": "in (0, 1.5]",
-                            "grid_sc_mva": "> 0", "grid_x_over_r": "> 0 (inf: lossless)"}[what]
+                expected = {
+                    "load_scale": ">= 0",
+                    "grid_voltage_pu": "in (0, 1.5]",
+                    "grid_sc_mva": "> 0",
+                    "grid_x_over_r": "> 0 (inf: lossless)",
+                }[what]
                 raise NetworkError(f"network {self.name}: {what} must be {expected}, got {value}")
         overrides: dict[int, tuple[float, float]] = {}
         for bus, pq in (load_overrides or {}).items():
             b = int(bus)
             if b not in self.bus_indices:
-                raise NetworkError(f"network {self.name}: load override at bus {bus}, which does not exist; "
-                                   f"buses {list(self.bus_indices)}")
+                raise NetworkError(
+                    f"network {self.name}: load override at bus {bus}, which does not exist; "
+                    f"buses {list(self.bus_indices)}"
+                )
             p, q = float(pq[0]), float(pq[1])
             if p < 0 or q < 0:
-                raise NetworkError(f"network {self.name}: load override at bus {b} must have P, Q >= 0 "
-                                   f"(constant R parallel L), got {p} MW, {q} Mvar")
+                raise NetworkError(
+                    f"network {self.name}: load override at bus {b} must have P, Q >= 0 "
+                    f"(constant R parallel L), got {p} MW, {q} Mvar"
+                )
             overrides[b] = (p, q)
-        return self.builder(load_scale=float(load_scale), load_overrides=overrides, grid_voltage_pu=v_pu,
-                            grid_sc_mva=sc, grid_x_over_r=xr)
+        return self.builder(
+            load_scale=float(load_scale),
+            load_overrides=overrides,
+            grid_voltage_pu=v_pu,
+            grid_sc_mva=sc,
+            grid_x_over_r=xr,
+        )
 
 
-def loads_of(base: Mapping[int, tuple[float, float]], load_scale: float,
-             overrides: Mapping[int, tuple[float, float]], v_rated_kv: Mapping[int, float]) -> tuple[Load, ...]:
+def loads_of(
+    base: Mapping[int, tuple[float, float]],
+    load_scale: float,
+    overrides: Mapping[int, tuple[float, float]],
+    v_rated_kv: Mapping[int, float],
+) -> tuple[Load, ...]:
     """Scaled base loads with overrides applied; buses with P = Q = 0 carry no load."""
     pq = {b: (p * load_scale, q * load_scale) for b, (p, q) in base.items()}
     pq.update(overrides)
@@ -130,5 +155,4 @@ def bus_table(buses: tuple[Bus, ...]) -> dict[int, float]:
     return {b.index: b.v_base_kv for b in buses}
 
 
-__all__ = ["GridDefaults", "SiteDefault", "NetworkDefinition", "loads_of", "grid_source", "bus_table",
-           "NetworkData"]
+__all__ = ["GridDefaults", "SiteDefault", "NetworkDefinition", "loads_of", "grid_source", "bus_table", "NetworkData"]

@@ -31,8 +31,9 @@ def get_network(name: str) -> NetworkDefinition:
     except (KeyError, TypeError):
         close = difflib.get_close_matches(str(name), list(NETWORKS), n=1)
         hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise UnknownNetworkError(f"unknown network {name!r}: expected one of "
-                                  f"{', '.join(sorted(NETWORKS))}{hint}") from None
+        raise UnknownNetworkError(
+            f"unknown network {name!r}: expected one of {', '.join(sorted(NETWORKS))}{hint}"
+        ) from None
 
 
 __all__ = ["NETWORKS", "get_network", "NetworkDefinition", "GridDefaults", "SiteDefault", "UnknownNetworkError"]

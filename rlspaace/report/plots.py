@@ -104,20 +104,27 @@ def _uses(run: store.RunRecord, row: dict) -> bool:
     """A spaace-tuned run is drawn only on the events whose row came from its setting."""
     if "spaace_m" not in run.attrs or "spaace_m" not in row:
         return True
-    return (math.isclose(float(run.attrs["spaace_m"]), float(row["spaace_m"]))
-            and math.isclose(float(run.attrs["spaace_t_pred_s"]), float(row["spaace_t_pred_s"])))
+    return math.isclose(float(run.attrs["spaace_m"]), float(row["spaace_m"])) and math.isclose(
+        float(run.attrs["spaace_t_pred_s"]), float(row["spaace_t_pred_s"])
+    )
 
 
-def response_figures(path: Path, runs: list[store.RunRecord], metrics: list[dict],
-                     span_s: float | None = None) -> list[tuple[str, object]]:
+def response_figures(
+    path: Path, runs: list[store.RunRecord], metrics: list[dict], span_s: float | None = None
+) -> list[tuple[str, object]]:
     """(file stem, Figure) per inverter: one axis per event, every controller overlaid on
     shared y limits, the target and the settle band drawn, zoomed to the event."""
     out = []
     invs = sorted({k.rsplit("/", 1)[0] for r in runs for k in r.signals if k.endswith("/x")})
     for inv in invs:
         shown = sorted([r for r in runs if f"{inv}/x" in r.signals], key=lambda r: _rank(_controller(r)))
-        events = sorted({(float(m["t_event_s"]), str(m["event"])) for m in metrics
-                         if m.get("inverter") == inv and _finite(m.get("t_event_s"))})
+        events = sorted(
+            {
+                (float(m["t_event_s"]), str(m["event"]))
+                for m in metrics
+                if m.get("inverter") == inv and _finite(m.get("t_event_s"))
+            }
+        )
         if not events:  # no metric rows (a file written without them): the whole run, one axis
             t = shown[0].time_s
             events = [(float(t[0]), "run")]
@@ -125,8 +132,14 @@ def response_figures(path: Path, runs: list[store.RunRecord], metrics: list[dict
         var = tracked_name(shown[0], inv)
         unit = shown[0].signals[f"{inv}/x"].units
         for ax, (t_ev, ev_name) in zip(axes[0], events):
-            rows = [m for m in metrics if m.get("inverter") == inv and m.get("event") == ev_name
-                    and _finite(m.get("t_event_s")) and float(m["t_event_s"]) == t_ev]
+            rows = [
+                m
+                for m in metrics
+                if m.get("inverter") == inv
+                and m.get("event") == ev_name
+                and _finite(m.get("t_event_s"))
+                and float(m["t_event_s"]) == t_ev
+            ]
             dt = float(np.median(np.diff(shown[0].time_s))) if shown[0].time_s.size > 1 else 1.0
             window = max((int(r.get("n_samples", 0)) for r in rows), default=0) * dt
             if window <= 0:
@@ -144,13 +157,25 @@ def response_figures(path: Path, runs: list[store.RunRecord], metrics: list[dict
                 ax.plot(1e3 * (run.time_s[sel] - t_ev), run.signals[f"{inv}/x"].data[sel], lw=1.2, **_plot_style(c))
             ref_run = shown[0]
             sel = (ref_run.time_s >= lo) & (ref_run.time_s <= hi)
-            ax.plot(1e3 * (ref_run.time_s[sel] - t_ev), ref_run.signals[f"{inv}/x_sp"].data[sel], color="black",
-                    lw=0.8, ls=":", label="target x_sp")
+            ax.plot(
+                1e3 * (ref_run.time_s[sel] - t_ev),
+                ref_run.signals[f"{inv}/x_sp"].data[sel],
+                color="black",
+                lw=0.8,
+                ls=":",
+                label="target x_sp",
+            )
             if rows:
                 target = float(rows[0]["target"])
                 band = METRIC_SETTLE_BAND * _settle_ref(rows[0])
-                ax.axhspan(target - band, target + band, color="tab:olive", alpha=0.2, lw=0,
-                           label=f"settle band ±{100 * METRIC_SETTLE_BAND:g} %")
+                ax.axhspan(
+                    target - band,
+                    target + band,
+                    color="tab:olive",
+                    alpha=0.2,
+                    lw=0,
+                    label=f"settle band ±{100 * METRIC_SETTLE_BAND:g} %",
+                )
             ax.set_title(f"{inv}: {ev_name} at {t_ev:.4g} s", fontsize=9)
             ax.set_xlabel("time after the event (ms)")
             ax.set_ylabel(f"{inv} {var} ({unit})")
@@ -177,8 +202,9 @@ def _action_label(paradigm: str, action_reference: str) -> str:
     return f"action m (x'_sp = (1 {sign} m) x_sp)"
 
 
-def decision_figures(path: Path, matrices: list[store.DecisionMatrix],
-                     metas: dict[tuple[str, str], object]) -> list[tuple[str, object]]:
+def decision_figures(
+    path: Path, matrices: list[store.DecisionMatrix], metas: dict[tuple[str, str], object]
+) -> list[tuple[str, object]]:
     """(file stem, Figure) per trained (inverter, paradigm): the greedy action's m over the
     state's error and its rate; never-visited states blank. Untrained paradigms are skipped."""
     out = []
@@ -192,8 +218,16 @@ def decision_figures(path: Path, matrices: list[store.DecisionMatrix],
         ranges_known = d.e_range is not None and d.de_dt_range_per_s is not None
         if ranges_known and all(map(_finite, d.e_range + d.de_dt_range_per_s)):
             extent = (d.de_dt_range_per_s[0], d.de_dt_range_per_s[1], d.e_range[0], d.e_range[1])
-        im = ax.imshow(np.ma.masked_less(d.matrix, 0), aspect="auto", origin="lower", cmap=cmap, vmin=-0.5,
-                       vmax=len(m) - 0.5, extent=extent, interpolation="nearest")
+        im = ax.imshow(
+            np.ma.masked_less(d.matrix, 0),
+            aspect="auto",
+            origin="lower",
+            cmap=cmap,
+            vmin=-0.5,
+            vmax=len(m) - 0.5,
+            extent=extent,
+            interpolation="nearest",
+        )
         cb = fig.colorbar(im, ax=ax, ticks=range(len(m)))
         cb.ax.set_yticklabels([f"{v:.3g}" for v in m])
         meta = metas.get((d.inverter, d.paradigm))
@@ -215,7 +249,7 @@ def rolling(y: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     y = np.asarray(y, dtype=float)
     mean, std = np.full(y.size, np.nan), np.full(y.size, np.nan)
     for k in range(y.size):
-        w = y[max(0, k - n + 1):k + 1]
+        w = y[max(0, k - n + 1) : k + 1]
         w = w[np.isfinite(w)]
         if w.size:
             mean[k], std[k] = w.mean(), w.std()
@@ -239,8 +273,15 @@ def training_figures(path: Path, curve: dict[str, np.ndarray]) -> list[tuple[str
     ax.plot(ep, mean, color="tab:red", lw=1.2, label=f"rolling mean ({n} episodes)")
     ax.fill_between(ep, mean - std, mean + std, color="tab:red", alpha=0.2, lw=0, label="±1 std")
     if viol.any():
-        ax.plot(ep[viol], np.zeros(int(viol.sum())), "|", color="black", ms=8,
-                transform=ax.get_xaxis_transform(), label=f"limit violation ({int(viol.sum())} episodes)")
+        ax.plot(
+            ep[viol],
+            np.zeros(int(viol.sum())),
+            "|",
+            color="black",
+            ms=8,
+            transform=ax.get_xaxis_transform(),
+            label=f"limit violation ({int(viol.sum())} episodes)",
+        )
     ax.set_ylabel("episode return (eq. 2)")
     ax.legend(loc="best", fontsize=7)
     ax.grid(True, alpha=0.3)
@@ -268,13 +309,15 @@ def figures(path: Path, span_s: float | None = None) -> list[tuple[str, object]]
     matrices = store.read_decision_matrices(path)
     curve = store.read_training_curve(path, missing_ok=True) if kind == "training" else {}
     if not runs and not matrices and not curve:
-        raise store.ResultFileError(path, f"is a {kind} file with nothing to plot (no runs, agents or "
-                                          "training curve)")
+        raise store.ResultFileError(path, f"is a {kind} file with nothing to plot (no runs, agents or training curve)")
     metas = {}
     if matrices and kind == "training":
         metas = {(m.inverter, m.paradigm): m for m in store.read_agent_metas(path)}
-    return (response_figures(path, runs, metrics, span_s) + decision_figures(path, matrices, metas)
-            + training_figures(path, curve))
+    return (
+        response_figures(path, runs, metrics, span_s)
+        + decision_figures(path, matrices, metas)
+        + training_figures(path, curve)
+    )
 
 
 def plot_file(path: Path, out_dir: Path, *, fmt: str = "png", span_s: float | None = None) -> list[Path]:
@@ -318,9 +361,16 @@ def sweep_figure(rows: list[dict], *, param: str, metric: str):
             mean = np.array([v.mean() for v in vals])
             style = _plot_style(c)
             at = [pos[x] for x in xs]
-            line, = ax.plot(at, mean, marker="o", **style)
-            ax.fill_between(at, [v.min() for v in vals], [v.max() for v in vals], color=line.get_color(), alpha=0.2,
-                            lw=0, zorder=style["zorder"] - 0.5)
+            (line,) = ax.plot(at, mean, marker="o", **style)
+            ax.fill_between(
+                at,
+                [v.min() for v in vals],
+                [v.max() for v in vals],
+                color=line.get_color(),
+                alpha=0.2,
+                lw=0,
+                zorder=style["zorder"] - 0.5,
+            )
         if numeric:
             ax.set_xscale("log" if min(values) > 0 else "linear")
         else:
@@ -360,9 +410,13 @@ def deep_curve_figures(runs: list[dict], refs: dict[tuple[str, str], dict[str, f
                     colour = _DEEP_STYLE.get(agent, "tab:brown")
                     seeds = []  # per seed: env steps -> (x, peak)
                     for r in (r for r in mine if r["agent"] == agent):
-                        pts = {int(p["env_steps"]): (float(p[xkey]), next(
-                            (float(e["peak_excursion_pct"]) for e in p["events"] if e["event"] == ev), np.nan))
-                            for p in r["curve"]}
+                        pts = {
+                            int(p["env_steps"]): (
+                                float(p[xkey]),
+                                next((float(e["peak_excursion_pct"]) for e in p["events"] if e["event"] == ev), np.nan),
+                            )
+                            for p in r["curve"]
+                        }
                         xy = np.array([pts[k] for k in sorted(pts)])
                         ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=0.6, alpha=0.5)
                         seeds.append(pts)
@@ -396,8 +450,10 @@ def plot_deep_curves(root: Path, out_dir: Path, *, fmt: str = "png") -> list[Pat
     except ValueError as exc:
         raise UserError(str(exc)) from None
     if not runs:
-        raise UserError(f"{root}: no deep-RL policy provenance (policy-<agent>.json) below this directory "
-                        "(train one with `rlspaace train --agent dqn|ppo|sac`)")
+        raise UserError(
+            f"{root}: no deep-RL policy provenance (policy-<agent>.json) below this directory "
+            "(train one with `rlspaace train --agent dqn|ppo|sac`)"
+        )
     refs: dict[tuple[str, str], dict[str, float]] = {}
     for ev_file in sorted(Path(root).rglob("evaluation.h5")):
         scen = ev_file.parent.name

@@ -23,40 +23,57 @@ ROW_HEADERS = ("inverter", "event", "controller")
 # blocks of (key, header, scale, format); a block is printed when one of its keys is in a row.
 # The first block is the paper's view, the second the textbook's, the third the effort and limits.
 BLOCKS = (
-    ("", (
-        ("t_event_s", "event s", 1.0, "{:.4g}"),
-        ("peak_excursion_pct", "peak %", 1.0, "{:.1f}"),
-        ("overshoot_pct", "over %", 1.0, "{:.1f}"),
-        ("undershoot_pct", "under %", 1.0, "{:.1f}"),
-        ("rebound_pct", "rebound %", 1.0, "{:.1f}"),
-        ("s_e", "S_e", 1.0, "{:.3g}"),
-        ("s_e_ratio", "S_e / baseline", 1.0, "{:.2f}"),
-        ("s_e_per_s", "S_e L2 pu*s^0.5", 1.0, "{:.3g}"),
-        ("settling_time_s", "settling ms", 1e3, "{:.2f}"),
-    )),
-    ("relative to the step, error integral, limit band", (
-        ("peak_excursion_step_pct", "peak % of step", 1.0, "{:.1f}"),
-        ("overshoot_step_pct", "over % of step", 1.0, "{:.1f}"),
-        ("undershoot_step_pct", "under % of step", 1.0, "{:.1f}"),
-        ("rebound_step_pct", "rebound % of step", 1.0, "{:.1f}"),
-        ("rise_time_s", "rise ms", 1e3, "{:.3f}"),
-        ("iae", "IAE pu*ms", 1e3, "{:.3g}"),
-        ("limit_violation_count", "violations", 1.0, "{:d}"),
-        ("limit_violation_time_s", "violation ms", 1e3, "{:.2f}"),
-    )),
-    ("actuator effort and operating limits", (
-        ("actuator_moves", "moves", 1.0, "{:d}"),
-        ("actuator_travel_pu", "travel pu", 1.0, "{:.3g}"),
-        ("saturation_time_frac", "saturated %", 100.0, "{:.1f}"),
-        ("max_current_pu", "I max pu", 1.0, "{:.3f}"),
-        ("pcc_voltage_min_pu", "V pcc min pu", 1.0, "{:.3f}"),
-        ("pcc_voltage_max_pu", "V pcc max pu", 1.0, "{:.3f}"),
-    )),
+    (
+        "",
+        (
+            ("t_event_s", "event s", 1.0, "{:.4g}"),
+            ("peak_excursion_pct", "peak %", 1.0, "{:.1f}"),
+            ("overshoot_pct", "over %", 1.0, "{:.1f}"),
+            ("undershoot_pct", "under %", 1.0, "{:.1f}"),
+            ("rebound_pct", "rebound %", 1.0, "{:.1f}"),
+            ("s_e", "S_e", 1.0, "{:.3g}"),
+            ("s_e_ratio", "S_e / baseline", 1.0, "{:.2f}"),
+            ("s_e_per_s", "S_e L2 pu*s^0.5", 1.0, "{:.3g}"),
+            ("settling_time_s", "settling ms", 1e3, "{:.2f}"),
+        ),
+    ),
+    (
+        "relative to the step, error integral, limit band",
+        (
+            ("peak_excursion_step_pct", "peak % of step", 1.0, "{:.1f}"),
+            ("overshoot_step_pct", "over % of step", 1.0, "{:.1f}"),
+            ("undershoot_step_pct", "under % of step", 1.0, "{:.1f}"),
+            ("rebound_step_pct", "rebound % of step", 1.0, "{:.1f}"),
+            ("rise_time_s", "rise ms", 1e3, "{:.3f}"),
+            ("iae", "IAE pu*ms", 1e3, "{:.3g}"),
+            ("limit_violation_count", "violations", 1.0, "{:d}"),
+            ("limit_violation_time_s", "violation ms", 1e3, "{:.2f}"),
+        ),
+    ),
+    (
+        "actuator effort and operating limits",
+        (
+            ("actuator_moves", "moves", 1.0, "{:d}"),
+            ("actuator_travel_pu", "travel pu", 1.0, "{:.3g}"),
+            ("saturation_time_frac", "saturated %", 100.0, "{:.1f}"),
+            ("max_current_pu", "I max pu", 1.0, "{:.3f}"),
+            ("pcc_voltage_min_pu", "V pcc min pu", 1.0, "{:.3f}"),
+            ("pcc_voltage_max_pu", "V pcc max pu", 1.0, "{:.3f}"),
+        ),
+    ),
 )
 COLUMNS = tuple(c for _, cols in BLOCKS for c in cols)
 #: cells that are "not reached" for a step whose response never got to its target (no peak)
-NOT_REACHED_KEYS = ("peak_excursion_pct", "overshoot_pct", "undershoot_pct", "rebound_pct",
-                    "peak_excursion_step_pct", "overshoot_step_pct", "undershoot_step_pct", "rebound_step_pct")
+NOT_REACHED_KEYS = (
+    "peak_excursion_pct",
+    "overshoot_pct",
+    "undershoot_pct",
+    "rebound_pct",
+    "peak_excursion_step_pct",
+    "overshoot_step_pct",
+    "undershoot_step_pct",
+    "rebound_step_pct",
+)
 #: the paper-convention and step-convention % cells, marked "*" when their reference is the rating
 PAPER_PCT_KEYS = ("peak_excursion_pct", "overshoot_pct", "undershoot_pct", "rebound_pct")
 STEP_PCT_KEYS = ("peak_excursion_step_pct", "overshoot_step_pct", "undershoot_step_pct", "rebound_step_pct")
@@ -153,11 +170,14 @@ def _notes(rows: list[dict]) -> list[str]:
 
     notes = []
     if any(r.get("reached") == 0 for r in rows):
-        notes.append("not reached: the response neither reached its target nor entered the settle band in the "
-                     "window; it has no peak")
+        notes.append(
+            "not reached: the response neither reached its target nor entered the settle band in the "
+            "window; it has no peak"
+        )
     if any(r.get("pct_reference") == "rating" or r.get("step_pct_reference") == "rating" for r in rows):
-        notes.append("* relative to the inverter's rating (1 pu): the reference |target|, |x_pre| or |step| is "
-                     "below 0.05 pu")
+        notes.append(
+            "* relative to the inverter's rating (1 pu): the reference |target|, |x_pre| or |step| is below 0.05 pu"
+        )
     if any(_finite(r.get(k)) and abs(float(r[k])) > LARGE_PCT for r in rows for k in PAPER_PCT_KEYS + STEP_PCT_KEYS):
         notes.append(f"! above {LARGE_PCT:g} %: a very small reference; read the excursion in pu (peak_value)")
     if any_nan("settling_time_s"):

@@ -32,7 +32,7 @@ class EpisodeDelta:
     new: np.ndarray  # int64[k, 6]: (g, p, s, a, s_next, count) of new successor entries, arrival order
 
     @classmethod
-    def between(cls, start: AgentTables, after: AgentTables) -> "EpisodeDelta":
+    def between(cls, start: AgentTables, after: AgentTables) -> EpisodeDelta:
         n0, n1 = start.n_sa.ravel(), after.n_sa.ravel()
         flat = np.flatnonzero(n1 != n0)
         pair = np.stack(np.unravel_index(flat, start.n_sa.shape), axis=1).astype(np.int64).reshape(-1, 4)
@@ -44,13 +44,19 @@ class EpisodeDelta:
             k = np.flatnonzero(c1 != c0)
             old_k.append(np.stack([np.full(len(k), g), k], axis=1))
             old_dc.append(c1[k] - c0[k])
-        new, complete = _new_rows(pair, start.pool_used, after.pool_used, after.head, after.succ_state,
-                                  after.succ_count, after.succ_next)
+        new, complete = _new_rows(
+            pair, start.pool_used, after.pool_used, after.head, after.succ_state, after.succ_count, after.succ_next
+        )
         if not complete:
             raise ValueError("new pool entries are not all reachable from a changed pair")
-        return cls(pair=pair, dn=(n1[flat] - n0[flat]).astype(np.int64), dr=(r1[flat] - r0[flat]).astype(np.float64),
-                   old_k=np.concatenate(old_k).astype(np.int64).reshape(-1, 2),
-                   old_dc=np.concatenate(old_dc).astype(np.int64), new=new)
+        return cls(
+            pair=pair,
+            dn=(n1[flat] - n0[flat]).astype(np.int64),
+            dr=(r1[flat] - r0[flat]).astype(np.float64),
+            old_k=np.concatenate(old_k).astype(np.int64).reshape(-1, 2),
+            old_dc=np.concatenate(old_dc).astype(np.int64),
+            new=new,
+        )
 
     @property
     def decisions(self) -> int:
@@ -117,8 +123,14 @@ def merge_delta(tables: AgentTables, d: EpisodeDelta) -> None:
         tables.r_sum[g, p, s, a] += d.dr
     if d.old_k.size:
         tables.succ_count[d.old_k[:, 0], d.old_k[:, 1]] += d.old_dc
-    _add_successors(tables.head, tables.succ_state, tables.succ_count, tables.succ_next, tables.pool_used,
-                    np.ascontiguousarray(d.new))
+    _add_successors(
+        tables.head,
+        tables.succ_state,
+        tables.succ_count,
+        tables.succ_next,
+        tables.pool_used,
+        np.ascontiguousarray(d.new),
+    )
 
 
 @numba.njit(cache=True)
@@ -133,9 +145,18 @@ def backup_pairs(tables: AgentTables, pairs: np.ndarray, n_actions: np.ndarray, 
 
     `n_actions[g, p]` is each paradigm's action count, `gamma[g]` each agent's discount."""
     pairs = np.ascontiguousarray(pairs, dtype=np.int64).reshape(-1, 4)
-    _backup_pairs(tables.q, tables.n_sa, tables.r_sum, tables.head, tables.succ_state, tables.succ_count,
-                  tables.succ_next, pairs, np.ascontiguousarray(n_actions, dtype=np.int64),
-                  np.ascontiguousarray(gamma, dtype=np.float64))
+    _backup_pairs(
+        tables.q,
+        tables.n_sa,
+        tables.r_sum,
+        tables.head,
+        tables.succ_state,
+        tables.succ_count,
+        tables.succ_next,
+        pairs,
+        np.ascontiguousarray(n_actions, dtype=np.int64),
+        np.ascontiguousarray(gamma, dtype=np.float64),
+    )
 
 
 def copy_tables(t: AgentTables, out: AgentTables | None = None) -> AgentTables:
@@ -164,8 +185,14 @@ def unique_pairs(pairs: list, shape: tuple) -> np.ndarray:
 
 
 #: EpisodeDelta fields, their dtypes and row shapes (for packing)
-_DELTA_FIELDS = (("pair", np.int64, (4,)), ("dn", np.int64, ()), ("dr", np.float64, ()),
-                 ("old_k", np.int64, (2,)), ("old_dc", np.int64, ()), ("new", np.int64, (6,)))
+_DELTA_FIELDS = (
+    ("pair", np.int64, (4,)),
+    ("dn", np.int64, ()),
+    ("dr", np.float64, ()),
+    ("old_k", np.int64, (2,)),
+    ("old_dc", np.int64, ()),
+    ("new", np.int64, (6,)),
+)
 
 
 @dataclass(frozen=True)
@@ -182,10 +209,13 @@ class PackedDeltas:
 
 def pack_deltas(deltas: list) -> PackedDeltas:
     """The deltas in order, as PackedDeltas."""
-    counts = np.array([[len(getattr(d, f)) for f, _, _ in _DELTA_FIELDS] for d in deltas],
-                      dtype=np.int64).reshape(-1, len(_DELTA_FIELDS))
-    arrays = tuple(np.concatenate([getattr(d, f) for d in deltas]) if deltas else np.zeros((0,) + shape, dtype)
-                   for f, dtype, shape in _DELTA_FIELDS)
+    counts = np.array([[len(getattr(d, f)) for f, _, _ in _DELTA_FIELDS] for d in deltas], dtype=np.int64).reshape(
+        -1, len(_DELTA_FIELDS)
+    )
+    arrays = tuple(
+        np.concatenate([getattr(d, f) for d in deltas]) if deltas else np.zeros((0,) + shape, dtype)
+        for f, dtype, shape in _DELTA_FIELDS
+    )
     return PackedDeltas(arrays, counts)
 
 
@@ -197,6 +227,6 @@ def unpack_deltas(p: PackedDeltas) -> list:
     ends = np.cumsum(p.counts, axis=0)
     out = []
     for i in range(len(p)):
-        parts = [a[e - c:e] for a, e, c in zip(arrays, ends[i], p.counts[i])]
+        parts = [a[e - c : e] for a, e, c in zip(arrays, ends[i], p.counts[i])]
         out.append(EpisodeDelta(*parts))
     return out

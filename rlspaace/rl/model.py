@@ -25,8 +25,7 @@ from rlspaace.slots import ERR_NONE, ERR_POOL_FULL
 
 
 @numba.njit(cache=True)
-def record_transition(n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used,
-                      g, p, s, a, s_next, r):
+def record_transition(n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used, g, p, s, a, s_next, r):
     """Add one observed (s, a, r, s_next) to the statistics; ERR_POOL_FULL writes nothing."""
     k = head[g, p, s, a]
     while k >= 0:

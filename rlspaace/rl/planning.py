@@ -110,8 +110,9 @@ def _plan(q, n_sa, r_sum, head, succ_state, succ_count, succ_next, n_actions, ga
             n_a = n_actions[g, p]
             if n_a <= 0:
                 continue
-            sw, nb, last = _plan_one(q, n_sa, r_sum, head, succ_state, succ_count, succ_next, g, p, n_a,
-                                     gamma[g], residual, max_sweeps)
+            sw, nb, last = _plan_one(
+                q, n_sa, r_sum, head, succ_state, succ_count, succ_next, g, p, n_a, gamma[g], residual, max_sweeps
+            )
             out[g, p, 0] = sw
             out[g, p, 1] = nb
             out[g, p, 2] = last
@@ -122,7 +123,18 @@ def plan(tables, n_actions: np.ndarray, gamma: np.ndarray, residual: float, max_
     per (agent, paradigm) the sweeps run, the backups done and the largest state-value change
     of the last sweep (<= residual unless the sweep cap was hit)."""
     out = np.zeros(tuple(np.shape(n_actions)) + (3,))
-    _plan(tables.q, tables.n_sa, tables.r_sum, tables.head, tables.succ_state, tables.succ_count, tables.succ_next,
-          np.ascontiguousarray(n_actions, dtype=np.int64), np.ascontiguousarray(gamma, dtype=np.float64),
-          float(residual), int(max_sweeps), out)
+    _plan(
+        tables.q,
+        tables.n_sa,
+        tables.r_sum,
+        tables.head,
+        tables.succ_state,
+        tables.succ_count,
+        tables.succ_next,
+        np.ascontiguousarray(n_actions, dtype=np.int64),
+        np.ascontiguousarray(gamma, dtype=np.float64),
+        float(residual),
+        int(max_sweeps),
+        out,
+    )
     return out

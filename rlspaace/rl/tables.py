@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlspaace.slots import N_PARADIGMS, PARADIGM_NAMES
 from rlspaace.rl.model import decision_matrix
+from rlspaace.slots import N_PARADIGMS, PARADIGM_NAMES
 
 AGENT_SIZE_LIMIT_BYTES = 20 * 1024 * 1024  # DESIGN target: one agent's tables < 20 MB
 _POOL_FIELDS = ("succ_state", "succ_count", "succ_next")

@@ -21,12 +21,15 @@ chunks and asks it between chunks whether the episode has anything left to learn
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from typing import Callable
 
 import numpy as np
 
 from rlspaace.errors import DivergenceError
+from rlspaace.rl.merge import EpisodeDelta, backup_pairs, copy_tables, merge_delta, same_shapes, unique_pairs
+from rlspaace.rl.planning import plan
+from rlspaace.rl.tables import AgentTables
 from rlspaace.slots import (
     ERR_NONE,
     KIND_RL_SPAACE,
@@ -47,9 +50,7 @@ from rlspaace.slots import (
     ST_VIOLATIONS,
     paradigm_slot,
 )
-from rlspaace.rl.merge import EpisodeDelta, backup_pairs, copy_tables, merge_delta, same_shapes, unique_pairs
-from rlspaace.rl.planning import plan
-from rlspaace.rl.tables import AgentTables
+
 
 def transients_ended(sup_par: np.ndarray, sup_st: np.ndarray, since_s: float = -np.inf) -> bool:
     """True when there is an RL-SPAACE row and every one has seen a transient, started at or
@@ -58,8 +59,11 @@ def transients_ended(sup_par: np.ndarray, sup_st: np.ndarray, since_s: float = -
     if not rl.any():
         return False
     st = sup_st[rl]
-    return bool(np.all(st[:, ST_TRANSIENTS] > 0.0) and np.all(st[:, ST_ACTIVE] == 0.0)
-                and np.all(st[:, ST_T_START_S] >= since_s))
+    return bool(
+        np.all(st[:, ST_TRANSIENTS] > 0.0)
+        and np.all(st[:, ST_ACTIVE] == 0.0)
+        and np.all(st[:, ST_T_START_S] >= since_s)
+    )
 
 
 class TransientsEnded:
@@ -104,7 +108,7 @@ class EpisodeStats:
     errors: tuple  # ERR_* per inverter
 
     @classmethod
-    def from_state(cls, st: np.ndarray) -> "EpisodeStats":
+    def from_state(cls, st: np.ndarray) -> EpisodeStats:
         """From an (N_ST,) or (n_inverters, N_ST) state array after end_run."""
         st = np.atleast_2d(st)
         return cls(
@@ -243,14 +247,19 @@ class TrainingState:
     validations: list = field(default_factory=list)  # {"episodes", "mean_peak_pct", "failures", "kept"}
 
     @classmethod
-    def fresh(cls, tables: AgentTables) -> "TrainingState":
+    def fresh(cls, tables: AgentTables) -> TrainingState:
         return cls(0, {k: [] for k in CURVE_FIELDS}, tables.decision_matrices(), 0, False)
 
     def validation_record(self) -> dict:
         """The validation bookkeeping as JSON-able values (checkpoints; kept tables apart)."""
-        return {"stop_rule": self.stop_rule, "kept_episode": self.kept_episode,
-                "kept_score": None if not np.isfinite(self.kept_score) else float(self.kept_score),
-                "kept_failures": self.kept_failures, "since_kept": self.since_kept, "validations": self.validations}
+        return {
+            "stop_rule": self.stop_rule,
+            "kept_episode": self.kept_episode,
+            "kept_score": None if not np.isfinite(self.kept_score) else float(self.kept_score),
+            "kept_failures": self.kept_failures,
+            "since_kept": self.since_kept,
+            "validations": self.validations,
+        }
 
     def restore_validation(self, rec: dict, kept: AgentTables | None) -> None:
         self.stop_rule = rec.get("stop_rule", "")
@@ -271,15 +280,25 @@ def validate_round(st: TrainingState, tables: AgentTables, validator: Callable, 
     peaks, ok = np.asarray(peaks, dtype=float), np.asarray(ok, dtype=bool)
     failures = int(np.count_nonzero(~ok))
     score = float(np.mean(peaks))
-    better = (st.kept_failures < 0 or failures < st.kept_failures
-              or (failures == st.kept_failures and score < st.kept_score - min_gain_pct))
+    better = (
+        st.kept_failures < 0
+        or failures < st.kept_failures
+        or (failures == st.kept_failures and score < st.kept_score - min_gain_pct)
+    )
     if better:
         st.kept = copy_tables(tables, st.kept)
         st.kept_episode, st.kept_score, st.kept_failures, st.since_kept = st.next_episode, score, failures, 0
     else:
         st.since_kept += 1
-    st.validations.append({"episodes": st.next_episode, "mean_peak_pct": score, "failures": failures,
-                           "worst_peak_pct": float(np.max(peaks)), "kept": bool(better)})
+    st.validations.append(
+        {
+            "episodes": st.next_episode,
+            "mean_peak_pct": score,
+            "failures": failures,
+            "worst_peak_pct": float(np.max(peaks)),
+            "kept": bool(better),
+        }
+    )
 
 
 def episode_rng(seed: int, episode: int) -> np.random.Generator:
@@ -288,9 +307,16 @@ def episode_rng(seed: int, episode: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(episode)]))
 
 
-def play_episode(start: AgentTables, run_episode: Callable, sample_event: Callable, seed: int, episode: int,
-                 epsilon: float, max_decisions: int, scratch: AgentTables | None = None
-                 ) -> tuple[EpisodeStats, EpisodeDelta]:
+def play_episode(
+    start: AgentTables,
+    run_episode: Callable,
+    sample_event: Callable,
+    seed: int,
+    episode: int,
+    epsilon: float,
+    max_decisions: int,
+    scratch: AgentTables | None = None,
+) -> tuple[EpisodeStats, EpisodeDelta]:
     """One learning episode on a private copy of `start`; (stats, what it added to the model).
 
     Within the episode RTDP records and backs up on its copy (Algorithm 1 steps 1-8); the
@@ -321,8 +347,9 @@ def backup_spec(par: np.ndarray, n_agents: int) -> tuple[np.ndarray, np.ndarray]
     return n_actions, gamma
 
 
-def merge_round(tables: AgentTables, deltas: list, n_actions: np.ndarray, gamma: np.ndarray,
-                update: RoundUpdate = RoundUpdate()) -> np.ndarray | None:
+def merge_round(
+    tables: AgentTables, deltas: list, n_actions: np.ndarray, gamma: np.ndarray, update: RoundUpdate = RoundUpdate()
+) -> np.ndarray | None:
     """End of a round: add the episodes' `deltas` in episode order, then update Q: planning
     "converge" solves eq. 3 on the whole model to `update.plan_residual` (rl.planning: every
     known pair, deterministic order) and returns its per-(agent, paradigm) report; "visited"
@@ -399,8 +426,9 @@ def train(
 
     while not st.stop_rule and st.next_episode < settings.n_episodes:
         first = st.next_episode
-        jobs = [(ep, settings.epsilon(ep)) for ep in range(first, min(first + settings.round_episodes,
-                                                                        settings.n_episodes))]
+        jobs = [
+            (ep, settings.epsilon(ep)) for ep in range(first, min(first + settings.round_episodes, settings.n_episodes))
+        ]
         tables.ensure_capacity(settings.max_decisions_per_episode)
         outcomes = map_round(tables, jobs)
         for (ep, _), (stats, _) in zip(jobs, outcomes):
@@ -417,9 +445,16 @@ def train(
         st.dm_prev = dm
         st.unchanged = st.unchanged + len(jobs) if changes <= settings.change_tolerance else 0
         for (ep, eps), (stats, _) in zip(jobs, outcomes):
-            row = {"episode": ep, "epsilon": eps, "ret": stats.ret, "dm_changes": changes,
-                   "decisions": stats.decisions, "violations": stats.violations, "settled": stats.settled,
-                   "plan_sweeps": sweeps}
+            row = {
+                "episode": ep,
+                "epsilon": eps,
+                "ret": stats.ret,
+                "dm_changes": changes,
+                "decisions": stats.decisions,
+                "violations": stats.violations,
+                "settled": stats.settled,
+                "plan_sweeps": sweeps,
+            }
             for k in CURVE_FIELDS:
                 st.curve[k].append(row[k])
             if progress is not None:
@@ -427,8 +462,9 @@ def train(
         st.next_episode = jobs[-1][0] + 1
         late = st.next_episode >= settings.min_episodes
         dm_rule = st.unchanged >= settings.patience and late
-        if validator is not None and (dm_rule or st.next_episode // every > first // every
-                                      or st.next_episode >= settings.n_episodes):
+        if validator is not None and (
+            dm_rule or st.next_episode // every > first // every or st.next_episode >= settings.n_episodes
+        ):
             validate_round(st, tables, validator, settings.validation_min_gain_pct)
         if dm_rule:
             st.stop_rule = STOP_DECISIONS

@@ -8,7 +8,6 @@ from pydantic import BaseModel, ConfigDict
 
 from rlspaace.errors import ScenarioError
 
-
 #: bounds on the sizes of a scenario's lists (checked at validation; the shipped cases use
 #: at most 3 inverters, 2 events and 3 distributions)
 MAX_INVERTERS = 32
@@ -27,9 +26,7 @@ class ScenarioConsistencyError(ScenarioError):
 class Model(BaseModel):
     """Frozen, no unknown keys, no NaN/inf, strict numbers (a bool is not an int or a float)."""
 
-    model_config = ConfigDict(
-        extra="forbid", frozen=True, allow_inf_nan=False, populate_by_name=True, strict=True
-    )
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, populate_by_name=True, strict=True)
 
 
 def nested_error(issues: list[tuple[str, str]]) -> ValueError:

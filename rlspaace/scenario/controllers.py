@@ -31,7 +31,7 @@ class SpaaceSettings(Model):
     )
 
     @model_validator(mode="after")
-    def _limits(self) -> "SpaaceSettings":
+    def _limits(self) -> SpaaceSettings:
         if self.x_min_pu >= self.x_max_pu:
             raise nested_error(
                 [("x_min_pu", f"x_min_pu = {self.x_min_pu!r} must be below x_max_pu = {self.x_max_pu!r}")]
@@ -39,21 +39,19 @@ class SpaaceSettings(Model):
         return self
 
 
-def linspace(a: float, b: float, n: int) -> list[float]:
-    return [round(a + (b - a) * i / (n - 1), 10) for i in range(n)]
-
-
 class ParadigmSettings(Model):
     """Action set and state discretisation of one paradigm's Q-table."""
 
     actions_m: list[float] = Field(
-        min_length=1, max_length=MAX_ACTIONS,
+        min_length=1,
+        max_length=MAX_ACTIONS,
         description=f"discrete values of m (eq. 1), 1 to {MAX_ACTIONS} (the controller's slots per paradigm)",
     )
-    e_range: tuple[float, float] = Field(strict=False, description="range of the (normalised) error covered by the e bins")
+    e_range: tuple[float, float] = Field(
+        strict=False, description="range of the (normalised) error covered by the e bins"
+    )
     de_dt_range_per_s: tuple[float, float] = Field(
-        strict=False,
-        description="range of the (normalised) error rate covered by the de/dt bins, 1/s"
+        strict=False, description="range of the (normalised) error rate covered by the de/dt bins, 1/s"
     )
     normalise_by: Literal["step_size", "setpoint", "none"] = Field(
         description="divide e and de/dt by |step size|, by |x_sp|, or not at all"
@@ -65,7 +63,7 @@ class ParadigmSettings(Model):
     )
 
     @model_validator(mode="after")
-    def _ranges(self) -> "ParadigmSettings":
+    def _ranges(self) -> ParadigmSettings:
         issues = []
         for name in ("e_range", "de_dt_range_per_s"):
             lo, hi = getattr(self, name)
@@ -81,22 +79,28 @@ class Paradigms(Model):
 
     increase: ParadigmSettings = Field(
         default_factory=lambda: ParadigmSettings(
-            actions_m=linspace(0.0, 0.95, 5), e_range=(-0.3, 1.05),
-            de_dt_range_per_s=(-5000.0, 5000.0), normalise_by="step_size",
+            actions_m=linspace(0.0, 0.95, 5),
+            e_range=(-0.3, 1.05),
+            de_dt_range_per_s=(-5000.0, 5000.0),
+            normalise_by="step_size",
         ),
         description="set point increase: x' = (1 - m) x_sp",
     )
     decrease: ParadigmSettings = Field(
         default_factory=lambda: ParadigmSettings(
-            actions_m=linspace(0.0, 1.75, 5), e_range=(-1.05, 0.3),
-            de_dt_range_per_s=(-5000.0, 5000.0), normalise_by="step_size",
+            actions_m=linspace(0.0, 1.75, 5),
+            e_range=(-1.05, 0.3),
+            de_dt_range_per_s=(-5000.0, 5000.0),
+            normalise_by="step_size",
         ),
         description="set point decrease: x' = (1 + m) x_sp",
     )
     disturbance: ParadigmSettings = Field(
         default_factory=lambda: ParadigmSettings(
-            actions_m=linspace(-0.8, 0.8, 7), e_range=(-0.3, 0.3),
-            de_dt_range_per_s=(-2000.0, 2000.0), normalise_by="setpoint",
+            actions_m=linspace(-0.8, 0.8, 7),
+            e_range=(-0.3, 0.3),
+            de_dt_range_per_s=(-2000.0, 2000.0),
+            normalise_by="setpoint",
         ),
         description="external disturbance (x_sp unchanged): x' = (1 + m) x_sp",
     )
@@ -108,7 +112,9 @@ class RlSpaaceSettings(Model):
     n_de_bins: StrictInt = Field(100, ge=2, description="number of error-rate bins")
     penalty_lambda: float = Field(0.1, ge=0, description="penalty on |delta m| in the reward (eq. 2, lambda)")
     gamma: float = Field(
-        0.99, ge=0, lt=1,
+        0.99,
+        ge=0,
+        lt=1,
         description="discount factor (eq. 3); near 1 so a held offset (-|e| forever) costs more than settling",
     )
     epsilon_start: float = Field(0.3, ge=0, le=1, description="exploration rate at the first episode")
@@ -118,13 +124,20 @@ class RlSpaaceSettings(Model):
         0.02, gt=0, lt=1, description="|e| below this fraction (of |step| or |x_sp|) counts as settled"
     )
     trigger_band: float = Field(
-        0.05, gt=0, lt=1,
+        0.05,
+        gt=0,
+        lt=1,
         description="a disturbance transient starts when |e| exceeds this fraction of |x_sp| (above settle_band)",
     )
-    settle_hold_decisions: StrictInt = Field(10, ge=1, description="decisions inside the band before the transient ends")
+    settle_hold_decisions: StrictInt = Field(
+        10, ge=1, description="decisions inside the band before the transient ends"
+    )
     limit_band: float = Field(0.2, gt=0, description="overshoot/undershoot limit beyond the target, fraction of |x_sp|")
     pass_through_in_band: bool = Field(
-        True, description="inside the settle band issue x_sp unchanged (eq. 1 'otherwise'); false: the agent acts until settled",
+        True,
+        description=(
+            "inside the settle band issue x_sp unchanged (eq. 1 'otherwise'); false: the agent acts until settled"
+        ),
     )
     limit_reference: Literal["setpoint", "setpoint_or_step"] = Field(
         "setpoint",
@@ -132,19 +145,25 @@ class RlSpaaceSettings(Model):
     )
     violation_reward: float = Field(-1000.0, lt=0, description="reward for a decision beyond the limit band")
     violation_terminal: bool = Field(
-        True, description="a limit violation ends the training transient (paper); false: it is only penalised",
+        True,
+        description="a limit violation ends the training transient (paper); false: it is only penalised",
     )
 
     @model_validator(mode="after")
-    def _eps(self) -> "RlSpaaceSettings":
+    def _eps(self) -> RlSpaaceSettings:
         if self.trigger_band <= self.settle_band:
-            raise nested_error([(
-                "trigger_band", f"trigger_band = {self.trigger_band!r} must exceed settle_band = {self.settle_band!r}"
-            )])
+            raise nested_error(
+                [
+                    (
+                        "trigger_band",
+                        f"trigger_band = {self.trigger_band!r} must exceed settle_band = {self.settle_band!r}",
+                    )
+                ]
+            )
         if self.epsilon_end > self.epsilon_start:
-            raise nested_error([(
-                "epsilon_end", f"epsilon_end = {self.epsilon_end!r} exceeds epsilon_start = {self.epsilon_start!r}"
-            )])
+            raise nested_error(
+                [("epsilon_end", f"epsilon_end = {self.epsilon_end!r} exceeds epsilon_start = {self.epsilon_start!r}")]
+            )
         return self
 
 
@@ -153,5 +172,3 @@ class ControllerSettings(Model):
         default_factory=SpaaceSettings, description="SPAACE settings (null: SPAACE not evaluated in this case)"
     )
     rl_spaace: RlSpaaceSettings = Field(default_factory=RlSpaaceSettings, description="RL-SPAACE settings")
-
-

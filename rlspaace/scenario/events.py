@@ -21,7 +21,7 @@ docs/extending.md has a worked example, run by a test.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Annotated, Any, ClassVar, Literal, Protocol, Union
+from typing import Annotated, Any, ClassVar, Literal, Protocol
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -51,7 +51,7 @@ class Terms:
     shunts: list = field(default_factory=list)
     actions: list = field(default_factory=list)
 
-    def extend(self, other: "Terms") -> None:
+    def extend(self, other: Terms) -> None:
         self.shunts.extend(other.shunts)
         self.actions.extend(other.actions)
 
@@ -112,7 +112,9 @@ class _Event(Model):
         """(field, message) of each time of the event not before the end of the run."""
         issues = []
         if self.t_s >= t_end_s:
-            issues.append(("t_s", f"event at t_s = {self.t_s!r} is not before the end of the run t_end_s = {t_end_s!r}"))
+            issues.append(
+                ("t_s", f"event at t_s = {self.t_s!r} is not before the end of the run t_end_s = {t_end_s!r}")
+            )
         for name, later in self.later_times():
             if self.t_s + later >= t_end_s:
                 issues.append((name, f"t_s + {name} = {self.t_s + later!r} is not before t_end_s = {t_end_s!r}"))
@@ -233,8 +235,12 @@ class LoadEnergisation(_ShuntEvent):
     kind: Literal["load_energisation"] = Field(description="a constant-impedance load is switched in")
     bus: int = Field(description="bus of the load")
     p_mw: float = Field(gt=0, description="active power at the bus's rated voltage, MW")
-    q_mvar: float = Field(0.0, description="reactive power at rated voltage, Mvar (positive inductive, negative capacitive)")
-    off_after_s: float | None = Field(None, gt=0, description="time after t_s the load is switched out again, s (default never)")
+    q_mvar: float = Field(
+        0.0, description="reactive power at rated voltage, Mvar (positive inductive, negative capacitive)"
+    )
+    off_after_s: float | None = Field(
+        None, gt=0, description="time after t_s the load is switched out again, s (default never)"
+    )
 
     @property
     def display_name(self) -> str:
@@ -270,28 +276,37 @@ def _fault_resistance(value: float) -> float:
             f"{value!r} ohm is below the smallest fault resistance the EMT solver supports, "
             f"{FAULT_MIN_RESISTANCE_OHM:g} ohm: its conductance would exceed the solver's range (its pivot test "
             f"would report the network singular, 'no path to ground'); use {FAULT_MIN_RESISTANCE_OHM:g} ohm or more "
-            "for a bolted fault")
+            "for a bolted fault"
+        )
     return value
 
 
 class Fault(_ShuntEvent):
     kind: Literal["fault"] = Field(description="a shunt fault through a resistance")
     bus: int = Field(description="faulted bus")
-    fault_type: FaultType = Field("three_phase", description="three_phase, single_line_to_ground, line_to_line or double_line_to_ground")
+    fault_type: FaultType = Field(
+        "three_phase", description="three_phase, single_line_to_ground, line_to_line or double_line_to_ground"
+    )
     phases: str | None = Field(
-        None, description="faulted phases: a/b/c (single_line_to_ground), ab/bc/ca (line_to_line, "
+        None,
+        description="faulted phases: a/b/c (single_line_to_ground), ab/bc/ca (line_to_line, "
         "double_line_to_ground); default a, ab; three_phase: abc",
     )
-    resistance_ohm: float = Field(gt=0, description="fault resistance per faulted phase, ohm "
-                                  "(at least 1e-6: the solver's conductance range)")
+    resistance_ohm: float = Field(
+        gt=0, description="fault resistance per faulted phase, ohm (at least 1e-6: the solver's conductance range)"
+    )
     _min_resistance = field_validator("resistance_ohm")(_fault_resistance)
-    clear_after_s: float | None = Field(None, gt=0, description="time after t_s the fault is cleared, s (default never)")
+    clear_after_s: float | None = Field(
+        None, gt=0, description="time after t_s the fault is cleared, s (default never)"
+    )
 
     @model_validator(mode="after")
-    def _phases(self) -> "Fault":
+    def _phases(self) -> Fault:
         valid = FAULT_PHASES[self.fault_type]
         if self.phases is not None and self.phases not in valid:
-            raise nested_error([("phases", f"a {self.fault_type} fault names phases {list(valid)}, received {self.phases!r}")])
+            raise nested_error(
+                [("phases", f"a {self.fault_type} fault names phases {list(valid)}, received {self.phases!r}")]
+            )
         return self
 
     @property
@@ -316,7 +331,7 @@ class Fault(_ShuntEvent):
         return self.clear_after_s
 
 
-Event = Annotated[Union[SetpointStep, SetpointRamp, LoadEnergisation, Fault], Field(discriminator="kind")]
+Event = Annotated[SetpointStep | SetpointRamp | LoadEnergisation | Fault, Field(discriminator="kind")]
 #: kind -> model; a test checks it against the `Event` union
 EVENT_MODELS: dict[str, type] = {
     "setpoint_step": SetpointStep,
@@ -392,11 +407,24 @@ class _StepDistribution(_Distribution):
         start = _uniform(rng, self.from_pu, self.from_max_pu)
         targets = [float(rng.uniform(lo, hi)) for _ in names]
         if ramp is None:
-            events = tuple(SetpointStep(kind="setpoint_step", t_s=ctx.t_event_s, inverter=n,
-                                        variable=ctx.tracked_variable(n), value_pu=v) for n, v in zip(names, targets))
+            events = tuple(
+                SetpointStep(
+                    kind="setpoint_step", t_s=ctx.t_event_s, inverter=n, variable=ctx.tracked_variable(n), value_pu=v
+                )
+                for n, v in zip(names, targets)
+            )
         else:
-            events = tuple(SetpointRamp(kind="setpoint_ramp", t_s=ctx.t_event_s, inverter=n, duration_s=ramp,
-                                        variable=ctx.tracked_variable(n), value_pu=v) for n, v in zip(names, targets))
+            events = tuple(
+                SetpointRamp(
+                    kind="setpoint_ramp",
+                    t_s=ctx.t_event_s,
+                    inverter=n,
+                    duration_s=ramp,
+                    variable=ctx.tracked_variable(n),
+                    value_pu=v,
+                )
+                for n, v in zip(names, targets)
+            )
         return Draw(events, tuple((n, start) for n in names), j)
 
     @property
@@ -415,8 +443,13 @@ class IncreaseDistribution(_StepDistribution):
 
     def order_issues(self) -> list[tuple[str, str]]:
         if self.to_min_pu <= self.from_upper_pu:
-            return [("to_min_pu", f"an increase must end above the highest start {self.from_upper_pu!r}, "
-                                  f"received to_min_pu = {self.to_min_pu!r}")]
+            return [
+                (
+                    "to_min_pu",
+                    f"an increase must end above the highest start {self.from_upper_pu!r}, "
+                    f"received to_min_pu = {self.to_min_pu!r}",
+                )
+            ]
         return []
 
     def sample(self, rng, ctx: SampleContext, j: int) -> Draw:
@@ -434,8 +467,13 @@ class DecreaseDistribution(_StepDistribution):
 
     def order_issues(self) -> list[tuple[str, str]]:
         if self.to_max_pu > self.from_pu:
-            return [("to_max_pu", f"a decrease must end at or below the lowest start from_pu = {self.from_pu!r}, "
-                                  f"received to_max_pu = {self.to_max_pu!r}")]
+            return [
+                (
+                    "to_max_pu",
+                    f"a decrease must end at or below the lowest start from_pu = {self.from_pu!r}, "
+                    f"received to_max_pu = {self.to_max_pu!r}",
+                )
+            ]
         return []
 
     def sample(self, rng, ctx: SampleContext, j: int) -> Draw:
@@ -451,8 +489,11 @@ class RampDistribution(_StepDistribution):
     duration_max_s: float = Field(1e-2, gt=0, description="upper end of the uniform ramp duration, s")
 
     def bounds(self):
-        return [("to_min_pu", self.to_min_pu, self.to_max_pu), ("from_max_pu", self.from_pu, self.from_upper_pu),
-                ("duration_min_s", self.duration_min_s, self.duration_max_s)]
+        return [
+            ("to_min_pu", self.to_min_pu, self.to_max_pu),
+            ("from_max_pu", self.from_pu, self.from_upper_pu),
+            ("duration_min_s", self.duration_min_s, self.duration_max_s),
+        ]
 
     def order_issues(self) -> list[tuple[str, str]]:
         return []
@@ -489,8 +530,13 @@ class LoadDistribution(_DisturbanceDistribution):
 
     def order_issues(self) -> list[tuple[str, str]]:
         if self.q_min_mvar < 0 < self.q_max_mvar:
-            return [("q_max_mvar", "the reactive range must not change sign (an inductive and a capacitive load "
-                                   f"are different plants); received {self.q_min_mvar!r} .. {self.q_max_mvar!r}")]
+            return [
+                (
+                    "q_max_mvar",
+                    "the reactive range must not change sign (an inductive and a capacitive load "
+                    f"are different plants); received {self.q_min_mvar!r} .. {self.q_max_mvar!r}",
+                )
+            ]
         return []
 
     def sample(self, rng, ctx: SampleContext, j: int) -> Draw:
@@ -504,16 +550,21 @@ class LoadDistribution(_DisturbanceDistribution):
 class FaultDistribution(_DisturbanceDistribution):
     kind: Literal["fault"] = Field(description="a fault with random resistance (and type, phases, bus if listed)")
     fault_type: FaultType | Annotated[list[FaultType], Field(min_length=1)] = Field(
-        "three_phase", description="fault type, or a list drawn uniformly")
+        "three_phase", description="fault type, or a list drawn uniformly"
+    )
     phases: str | None = Field(
-        None, description="faulted phases; default: drawn uniformly from the type's (a/b/c, ab/bc/ca); "
+        None,
+        description="faulted phases; default: drawn uniformly from the type's (a/b/c, ab/bc/ca); "
         "a single-line-to-ground default before format 2 was phase a",
     )
-    resistance_min_ohm: float = Field(0.01, gt=0,
-                                      description="lower end of the uniform fault resistance, ohm (at least 1e-6)")
+    resistance_min_ohm: float = Field(
+        0.01, gt=0, description="lower end of the uniform fault resistance, ohm (at least 1e-6)"
+    )
     _min_resistance = field_validator("resistance_min_ohm")(_fault_resistance)
     resistance_max_ohm: float = Field(10.0, gt=0, description="upper end of the uniform fault resistance, ohm")
-    clear_after_min_s: float | None = Field(None, gt=0, description="lower end of a uniform clearing time after the fault, s (default never cleared)")
+    clear_after_min_s: float | None = Field(
+        None, gt=0, description="lower end of a uniform clearing time after the fault, s (default never cleared)"
+    )
     clear_after_max_s: float | None = Field(None, gt=0, description="upper end of the uniform clearing time, s")
 
     @property
@@ -531,7 +582,9 @@ class FaultDistribution(_DisturbanceDistribution):
         if self.phases is not None:
             for ft in self.fault_types:
                 if self.phases not in FAULT_PHASES[ft]:
-                    issues.append(("phases", f"a {ft} fault names phases {list(FAULT_PHASES[ft])}, received {self.phases!r}"))
+                    issues.append(
+                        ("phases", f"a {ft} fault names phases {list(FAULT_PHASES[ft])}, received {self.phases!r}")
+                    )
         if (self.clear_after_min_s is None) != (self.clear_after_max_s is None):
             issues.append(("clear_after_max_s", "give both clear_after_min_s and clear_after_max_s, or neither"))
         return issues
@@ -541,14 +594,23 @@ class FaultDistribution(_DisturbanceDistribution):
         ft = _pick(rng, self.fault_types)
         phases = self.phases or _pick(rng, FAULT_PHASES[ft])
         r = float(rng.uniform(self.resistance_min_ohm, self.resistance_max_ohm))
-        clear = None if self.clear_after_min_s is None else _uniform(rng, self.clear_after_min_s, self.clear_after_max_s)
-        ev = Fault(kind="fault", t_s=ctx.t_event_s, bus=bus, fault_type=ft, phases=phases, resistance_ohm=r,
-                   clear_after_s=clear)
+        clear = (
+            None if self.clear_after_min_s is None else _uniform(rng, self.clear_after_min_s, self.clear_after_max_s)
+        )
+        ev = Fault(
+            kind="fault",
+            t_s=ctx.t_event_s,
+            bus=bus,
+            fault_type=ft,
+            phases=phases,
+            resistance_ohm=r,
+            clear_after_s=clear,
+        )
         return Draw((ev,), self._initial(ctx), j)
 
 
 TrainingDistribution = Annotated[
-    Union[IncreaseDistribution, DecreaseDistribution, RampDistribution, LoadDistribution, FaultDistribution],
+    IncreaseDistribution | DecreaseDistribution | RampDistribution | LoadDistribution | FaultDistribution,
     Field(discriminator="kind"),
 ]
 #: kind -> model; a test checks it against the `TrainingDistribution` union
@@ -559,6 +621,8 @@ DISTRIBUTION_MODELS: dict[str, type] = {
     "load_energisation": LoadDistribution,
     "fault": FaultDistribution,
 }
+
+
 def event_buses(ev: Any) -> list[int]:
     """Buses an event or distribution names (for validation against the network)."""
     if isinstance(ev, _DisturbanceDistribution):

@@ -60,7 +60,9 @@ class GridFollowingControl(Model):
 
     current_kp_pu: float = Field(0.1, ge=0, description="current PI proportional gain, pu voltage per pu current")
     current_ki_given_pu_per_s: float | None = Field(
-        None, ge=0, alias="current_ki_pu_per_s",
+        None,
+        ge=0,
+        alias="current_ki_pu_per_s",
         description="current PI integral gain, pu voltage per pu current per s (or give current_ti_s)",
     )
     current_ti_s: float | None = Field(
@@ -68,7 +70,9 @@ class GridFollowingControl(Model):
     )
     voltage_feedforward: bool = Field(True, description="feed the measured grid voltage forward into the modulator")
     feedforward_filter_tau_s: float = Field(
-        0.0, ge=0, le=0.1,
+        0.0,
+        ge=0,
+        le=0.1,
         description="time constant of the first-order low-pass on the feed-forward voltage, s (0 = unfiltered)",
     )
     decoupling: bool = Field(True, description="cancel the dq cross-coupling omega*L*i terms")
@@ -103,17 +107,29 @@ class GridFormingControl(Model):
     f_hz: float = Field(60.0, gt=0, description="preset frequency of the formed grid, Hz")
     v_d_pu: float = Field(0.1, description="initial d-axis voltage reference, pu (paper Case 5: 0.1)")
     v_q_pu: float = Field(0.0, description="initial q-axis voltage reference, pu")
-    voltage_kp_d_pu: float = Field(0.01, ge=0, description="d-axis voltage PI proportional gain, pu current per pu voltage")
+    voltage_kp_d_pu: float = Field(
+        0.01, ge=0, description="d-axis voltage PI proportional gain, pu current per pu voltage"
+    )
     voltage_ki_d_given_pu_per_s: float | None = Field(
-        None, ge=0, alias="voltage_ki_d_pu_per_s", description="d-axis voltage PI integral gain, pu/pu/s (or voltage_ti_d_s)"
+        None,
+        ge=0,
+        alias="voltage_ki_d_pu_per_s",
+        description="d-axis voltage PI integral gain, pu/pu/s (or voltage_ti_d_s)",
     )
     voltage_ti_d_s: float | None = Field(None, gt=0, description="d-axis voltage PI integral time constant, s")
-    voltage_kp_q_pu: float = Field(0.01, ge=0, description="q-axis voltage PI proportional gain, pu current per pu voltage")
+    voltage_kp_q_pu: float = Field(
+        0.01, ge=0, description="q-axis voltage PI proportional gain, pu current per pu voltage"
+    )
     voltage_ki_q_given_pu_per_s: float | None = Field(
-        None, ge=0, alias="voltage_ki_q_pu_per_s", description="q-axis voltage PI integral gain, pu/pu/s (or voltage_ti_q_s)"
+        None,
+        ge=0,
+        alias="voltage_ki_q_pu_per_s",
+        description="q-axis voltage PI integral gain, pu/pu/s (or voltage_ti_q_s)",
     )
     voltage_ti_q_s: float | None = Field(None, gt=0, description="q-axis voltage PI integral time constant, s")
-    current_kp_pu: float = Field(1.0, ge=0, description="inner current PI proportional gain (d and q), pu voltage per pu current")
+    current_kp_pu: float = Field(
+        1.0, ge=0, description="inner current PI proportional gain (d and q), pu voltage per pu current"
+    )
     current_ki_given_pu_per_s: float | None = Field(
         None, ge=0, alias="current_ki_pu_per_s", description="inner current PI integral gain, pu/pu/s (or current_ti_s)"
     )
@@ -144,16 +160,18 @@ class GridFormingControl(Model):
         return _effective_ki(self.current_kp_pu, self.current_ki_given_pu_per_s, self.current_ti_s)
 
 
-
-
 class InverterSpec(Model):
     name: str = Field(
         pattern=INVERTER_NAME_PATTERN,
         description="inverter name (letters, digits, _ and -); IBR1, IBR2, IBR3 take the paper's bus and "
         "rating from the network (CIGRE: bus 1 6 MVA, bus 5 1 MVA, bus 6 0.5 MVA)",
     )
-    bus: int | None = Field(None, description="MV bus of the step-up transformer (default from the network for IBR1..3)")
-    rating_mva: float | None = Field(None, gt=0, description="apparent power rating, MVA (default from the network for IBR1..3)")
+    bus: int | None = Field(
+        None, description="MV bus of the step-up transformer (default from the network for IBR1..3)"
+    )
+    rating_mva: float | None = Field(
+        None, gt=0, description="apparent power rating, MVA (default from the network for IBR1..3)"
+    )
     switch: str | None = Field(
         None, description="name of the switch that connects it (default: the network's for IBR1..3, else S_<name>)"
     )
@@ -169,14 +187,19 @@ class InverterSpec(Model):
         None, description="grid-forming control settings (mode grid_forming only; defaults if omitted)"
     )
     tracked_variable: Variable | None = Field(
-        None, description="variable the supplementary controller shapes: i_d/i_q (grid-following), v_d/v_q (grid-forming)"
+        None,
+        description="variable the supplementary controller shapes: i_d/i_q (grid-following), v_d/v_q (grid-forming)",
     )
-    supplementary: bool = Field(True, description="fit a supplementary controller (SPAACE / RL-SPAACE agent) to this inverter")
+    supplementary: bool = Field(
+        True, description="fit a supplementary controller (SPAACE / RL-SPAACE agent) to this inverter"
+    )
     comm_interval_s: float | None = Field(
         None, gt=0, description="this inverter's communication interval, s (default simulation.comm_interval_s)"
     )
     delay_intervals: StrictInt = Field(
-        0, ge=0, le=1000,
+        0,
+        ge=0,
+        le=1000,
         description="communication delay: whole communication intervals between a decision and the issued "
         "set point reaching the primary controller (applies to every controller, baseline included)",
     )
@@ -205,14 +228,17 @@ class InverterSpec(Model):
         return data
 
     @model_validator(mode="after")
-    def _mode_consistency(self) -> "InverterSpec":
+    def _mode_consistency(self) -> InverterSpec:
         issues = []
         allowed = self.allowed_variables
         if self.tracked_variable not in allowed:
-            issues.append((
-                "tracked_variable",
-                f"tracked_variable {self.tracked_variable!r} does not match mode {self.mode!r}; expected one of {list(allowed)}",
-            ))
+            issues.append(
+                (
+                    "tracked_variable",
+                    f"tracked_variable {self.tracked_variable!r} does not match mode {self.mode!r}; expected one of "
+                    f"{list(allowed)}",
+                )
+            )
         if self.mode == "grid_following":
             if self.grid_forming is not None:
                 issues.append(("grid_forming", "grid_forming settings given but mode is 'grid_following'"))

@@ -3,7 +3,8 @@
 Messages name the file and, where it can be found, the line of the offending value:
 
     invalid scenario scenarios/x.yaml:14: events[1].bus: Input should be less than or equal to 14; received 15
-    invalid scenario scenarios/x.yaml:3: system.swiches: unknown key 'swiches'; did you mean 'switches'? (valid keys: ...)
+    invalid scenario scenarios/x.yaml:3: system.swiches: unknown key 'swiches'; did you mean 'switches'?
+      (valid keys: ...)
     scenarios/x.yaml:15:7: YAML syntax error: expected ',' or ']', but got ':' (line 15, column 7)
 """
 
@@ -11,9 +12,9 @@ from __future__ import annotations
 
 import difflib
 import hashlib
+import json
 import os
 import re
-import json
 import stat
 import types
 import typing
@@ -26,8 +27,14 @@ from pydantic import BaseModel, ValidationError
 from rlspaace.errors import ScenarioError
 from rlspaace.scenario.schema import Scenario, ScenarioConsistencyError
 
-__all__ = ["load_scenario", "parse_scenario", "scenario_json_schema", "read_scenario_text",
-           "MAX_SCENARIO_BYTES", "MAX_YAML_NODES"]
+__all__ = [
+    "load_scenario",
+    "parse_scenario",
+    "scenario_json_schema",
+    "read_scenario_text",
+    "MAX_SCENARIO_BYTES",
+    "MAX_YAML_NODES",
+]
 
 #: largest scenario file read, bytes (the shipped cases are below 6 kB); checked before reading
 MAX_SCENARIO_BYTES = 1 << 20
@@ -60,8 +67,10 @@ def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool
             raise _DuplicateKey(None, None, f"unhashable mapping key {key!r}", key_node.start_mark) from None
         if key in seen:
             raise _DuplicateKey(
-                "while constructing a mapping", seen[key].start_mark,
-                f"duplicate key {key!r}", key_node.start_mark,
+                "while constructing a mapping",
+                seen[key].start_mark,
+                f"duplicate key {key!r}",
+                key_node.start_mark,
             )
         seen[key] = key_node
     return loader.construct_mapping(node, deep=deep)
@@ -110,7 +119,8 @@ def _parse_yaml(text: str, where: str) -> tuple[Any, yaml.Node | None]:
         if node is not None and yaml_node_count(node, MAX_YAML_NODES) > MAX_YAML_NODES:
             raise ScenarioError(
                 f"{where}: more than {MAX_YAML_NODES} YAML nodes (counting each alias as the copy it expands to); "
-                "a scenario is far smaller: is this a YAML alias bomb?")
+                "a scenario is far smaller: is this a YAML alias bomb?"
+            )
         data = loader.construct_document(node) if node is not None else None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
@@ -276,9 +286,7 @@ def _format_error(err: dict, node: yaml.Node | None) -> tuple[int | None, str]:
         if typ == "union_tag_not_found":
             return line, f"{located.path}: missing '{disc}' (expected one of {tags})"
         tag = ctx.get("tag")
-        return line, (
-            f"{located.path}.{disc}: unknown {disc} {tag!r}{_suggest(tag, tags)} (expected one of {tags})"
-        )
+        return line, (f"{located.path}.{disc}: unknown {disc} {tag!r}{_suggest(tag, tags)} (expected one of {tags})")
     msg = err.get("msg", "invalid value")
     if typ == "value_error":
         msg = msg.removeprefix("Value error, ")
@@ -362,11 +370,14 @@ def read_scenario_text(path: str | Path) -> tuple[str, bytes]:
         if stat.S_ISDIR(st.st_mode):
             raise ScenarioError(f"{p}: is a directory, expected a scenario YAML file")
         if not stat.S_ISREG(st.st_mode):
-            raise ScenarioError(f"{p}: not a regular file (a pipe, socket or device); a scenario must be a "
-                                "YAML file on disk")
+            raise ScenarioError(
+                f"{p}: not a regular file (a pipe, socket or device); a scenario must be a YAML file on disk"
+            )
         if st.st_size > MAX_SCENARIO_BYTES:
-            raise ScenarioError(f"{p}: {st.st_size} bytes, above the scenario file limit of "
-                                f"{MAX_SCENARIO_BYTES} bytes ({MAX_SCENARIO_BYTES >> 10} KiB)")
+            raise ScenarioError(
+                f"{p}: {st.st_size} bytes, above the scenario file limit of "
+                f"{MAX_SCENARIO_BYTES} bytes ({MAX_SCENARIO_BYTES >> 10} KiB)"
+            )
         chunks, total = [], 0
         while True:  # the file may grow after fstat: never read past the limit
             chunk = os.read(fd, MAX_SCENARIO_BYTES + 1 - total)

@@ -93,7 +93,7 @@ def migrate_text(text: str, where: str = "<scenario>") -> tuple[str, list[str]]:
     if version is None:
         out = out[:at] + "format_version: 2\n" + out[at:]
     else:
-        out = out[:version.start_mark.index] + "2" + out[version.end_mark.index:]
+        out = out[: version.start_mark.index] + "2" + out[version.end_mark.index :]
     notes.append("format_version: 2")
     return out, notes
 
@@ -110,8 +110,10 @@ def migrate_file(path: Path) -> tuple[str, list[str]]:
     except yaml.YAMLError:
         root = None  # migrate_text reports it
     if root is not None and yaml_node_count(root, MAX_YAML_NODES) > MAX_YAML_NODES:
-        raise ScenarioError(f"{p}: more than {MAX_YAML_NODES} YAML nodes (counting each alias as the copy it "
-                            "expands to); a scenario is far smaller: is this a YAML alias bomb?")
+        raise ScenarioError(
+            f"{p}: more than {MAX_YAML_NODES} YAML nodes (counting each alias as the copy it "
+            "expands to); a scenario is far smaller: is this a YAML alias bomb?"
+        )
     new, notes = migrate_text(text, str(p))
     parse_scenario(new, f"{p} (migrated)")  # refuse to write a file that does not validate
     return new, notes

@@ -59,9 +59,12 @@ class Run:
     def structure(self) -> tuple:
         """What decides the plant: initial set points and the shunts' kinds and buses, not
         their values (runs with equal structure share a built plant)."""
-        return (tuple(sorted(self.initial_pu)),
-                tuple((self.shunt_name(i), ev.shunt_key()) for i, ev in enumerate(self.events)
-                      if ev.shunt_key() is not None))
+        return (
+            tuple(sorted(self.initial_pu)),
+            tuple(
+                (self.shunt_name(i), ev.shunt_key()) for i, ev in enumerate(self.events) if ev.shunt_key() is not None
+            ),
+        )
 
     # -- metric windows ----------------------------------------------------------------------
     def windows(self) -> list[tuple[object, float]]:

@@ -30,7 +30,9 @@ def network_names() -> list[str]:
 
 class LoadOverride(Model):
     p_mw: float = Field(ge=0, description="active power of the constant-impedance load at rated voltage, MW")
-    q_mvar: float = Field(0.0, ge=0, description="reactive power at rated voltage, Mvar, inductive (a fixed load is R parallel L)")
+    q_mvar: float = Field(
+        0.0, ge=0, description="reactive power at rated voltage, Mvar, inductive (a fixed load is R parallel L)"
+    )
 
 
 class SystemSpec(Model):

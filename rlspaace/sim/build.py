@@ -23,15 +23,24 @@ def network_of(s: Scenario):
     return sysd.definition.build(
         load_scale=sysd.load_scale,
         load_overrides={b: (o.p_mw, o.q_mvar) for b, o in sysd.load_overrides.items()},
-        grid_voltage_pu=sysd.grid_voltage_pu, grid_sc_mva=sysd.grid_sc_mva, grid_x_over_r=sysd.grid_x_over_r,
+        grid_voltage_pu=sysd.grid_voltage_pu,
+        grid_sc_mva=sysd.grid_sc_mva,
+        grid_x_over_r=sysd.grid_x_over_r,
     )
 
 
 def _site(inv) -> InverterSite:
     return InverterSite(
-        name=inv.name, bus=int(inv.bus), rating_mva=float(inv.rating_mva), switch=inv.switch,
-        v_lv_kv=inv.v_lv_kv, l1_pu=inv.filter.l1_pu, r1_pu=inv.filter.r1_pu, c_pu=inv.filter.c_pu,
-        xfmr_x_pu=inv.transformer.x_pu, xfmr_r_pu=inv.transformer.r_pu,
+        name=inv.name,
+        bus=int(inv.bus),
+        rating_mva=float(inv.rating_mva),
+        switch=inv.switch,
+        v_lv_kv=inv.v_lv_kv,
+        l1_pu=inv.filter.l1_pu,
+        r1_pu=inv.filter.r1_pu,
+        c_pu=inv.filter.c_pu,
+        xfmr_x_pu=inv.transformer.x_pu,
+        xfmr_r_pu=inv.transformer.r_pu,
     )
 
 
@@ -40,20 +49,35 @@ def _control(inv, initial_pu: float | None = None) -> InverterControl:
     init = {} if initial_pu is None else {inv.tracked_variable: float(initial_pu)}
     if inv.mode == "grid_following":
         return InverterControl(
-            mode="grid_following", v_dc_kv=inv.v_dc_kv, current_kp_pu=c.current_kp_pu,
-            current_ki_pu_per_s=c.current_ki_pu_per_s, voltage_feedforward=c.voltage_feedforward,
+            mode="grid_following",
+            v_dc_kv=inv.v_dc_kv,
+            current_kp_pu=c.current_kp_pu,
+            current_ki_pu_per_s=c.current_ki_pu_per_s,
+            voltage_feedforward=c.voltage_feedforward,
             feedforward_filter_tau_s=c.feedforward_filter_tau_s,
-            decoupling=c.decoupling, current_limit_pu=c.current_limit_pu, modulation_limit=c.modulation_limit,
-            pll_kp_rad_per_s_per_pu=c.pll_kp_rad_per_s_per_pu, pll_ki_rad_per_s2_per_pu=c.pll_ki_rad_per_s2_per_pu,
-            i_d_pu=init.get("i_d", c.i_d_pu), i_q_pu=init.get("i_q", c.i_q_pu), tracked=inv.tracked_variable,
+            decoupling=c.decoupling,
+            current_limit_pu=c.current_limit_pu,
+            modulation_limit=c.modulation_limit,
+            pll_kp_rad_per_s_per_pu=c.pll_kp_rad_per_s_per_pu,
+            pll_ki_rad_per_s2_per_pu=c.pll_ki_rad_per_s2_per_pu,
+            i_d_pu=init.get("i_d", c.i_d_pu),
+            i_q_pu=init.get("i_q", c.i_q_pu),
+            tracked=inv.tracked_variable,
         )
     return InverterControl(
-        mode="grid_forming", v_dc_kv=inv.v_dc_kv, current_kp_pu=c.current_kp_pu,
-        current_ki_pu_per_s=c.current_ki_pu_per_s, current_limit_pu=c.current_limit_pu,
-        modulation_limit=c.modulation_limit, voltage_kp_d_pu=c.voltage_kp_d_pu,
-        voltage_ki_d_pu_per_s=c.voltage_ki_d_pu_per_s, voltage_kp_q_pu=c.voltage_kp_q_pu,
-        voltage_ki_q_pu_per_s=c.voltage_ki_q_pu_per_s, v_d_pu=init.get("v_d", c.v_d_pu),
-        v_q_pu=init.get("v_q", c.v_q_pu), tracked=inv.tracked_variable,
+        mode="grid_forming",
+        v_dc_kv=inv.v_dc_kv,
+        current_kp_pu=c.current_kp_pu,
+        current_ki_pu_per_s=c.current_ki_pu_per_s,
+        current_limit_pu=c.current_limit_pu,
+        modulation_limit=c.modulation_limit,
+        voltage_kp_d_pu=c.voltage_kp_d_pu,
+        voltage_ki_d_pu_per_s=c.voltage_ki_d_pu_per_s,
+        voltage_kp_q_pu=c.voltage_kp_q_pu,
+        voltage_ki_q_pu_per_s=c.voltage_ki_q_pu_per_s,
+        v_d_pu=init.get("v_d", c.v_d_pu),
+        v_q_pu=init.get("v_q", c.v_q_pu),
+        tracked=inv.tracked_variable,
     )
 
 
@@ -96,8 +120,16 @@ def controller_rows(s: Scenario, name: str, spaace_override: dict | None = None)
             kw, comm = entry.row_keywords(s, inv, comm, spaace_override)
         else:
             kw = dict.fromkeys(SPAACE_KEYWORDS)  # only a SPAACE row carries SPAACE settings
-        rows.append(make_par(kind, agent=agents.get(inv.name, 0), comm_interval_s=comm,
-                             delay_intervals=inv.delay_intervals, **kw, **rl_spaace_keywords(rl)))
+        rows.append(
+            make_par(
+                kind,
+                agent=agents.get(inv.name, 0),
+                comm_interval_s=comm,
+                delay_intervals=inv.delay_intervals,
+                **kw,
+                **rl_spaace_keywords(rl),
+            )
+        )
     return np.array(rows)
 
 
@@ -123,11 +155,19 @@ def trainer_settings(s: Scenario, max_episodes: int | None = None) -> TrainerSet
     comm = min(s.comm_interval_of(inv.name) for inv in s.supervised_inverters)
     n_dec = int(round(tr.t_end_s / comm)) * max(1, len(s.supervised_inverters))
     return TrainerSettings(
-        n_episodes=max_episodes or tr.max_episodes, max_decisions_per_episode=n_dec + 16,
-        epsilon_start=rl.epsilon_start, epsilon_end=rl.epsilon_end, decay_episodes=rl.epsilon_decay_episodes,
-        patience=tr.patience_episodes, change_tolerance=tr.convergence_tolerance_states,
-        round_episodes=tr.round_episodes, backup_sweeps=tr.backup_sweeps, planning=tr.planning,
-        plan_residual=tr.plan_residual, plan_max_sweeps=tr.plan_max_sweeps,
-        validation_every_episodes=tr.validation_every_episodes, validation_patience=tr.validation_patience,
+        n_episodes=max_episodes or tr.max_episodes,
+        max_decisions_per_episode=n_dec + 16,
+        epsilon_start=rl.epsilon_start,
+        epsilon_end=rl.epsilon_end,
+        decay_episodes=rl.epsilon_decay_episodes,
+        patience=tr.patience_episodes,
+        change_tolerance=tr.convergence_tolerance_states,
+        round_episodes=tr.round_episodes,
+        backup_sweeps=tr.backup_sweeps,
+        planning=tr.planning,
+        plan_residual=tr.plan_residual,
+        plan_max_sweeps=tr.plan_max_sweeps,
+        validation_every_episodes=tr.validation_every_episodes,
+        validation_patience=tr.validation_patience,
         validation_min_gain_pct=tr.validation_min_gain_pct,
     )

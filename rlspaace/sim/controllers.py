@@ -32,13 +32,21 @@ def rl_spaace_keywords(rl) -> dict:
     every row carries them (the paradigm classifier and the reward read them for any kind)."""
     pars = [getattr(rl.paradigms, p) for p in PARADIGMS]
     return dict(
-        settle_band=rl.settle_band, trigger_band=rl.trigger_band, settle_count=rl.settle_hold_decisions,
-        limit_band=rl.limit_band, limit_of_step=rl.limit_reference == "setpoint_or_step",
-        pass_in_band=rl.pass_through_in_band, violation_terminal=rl.violation_terminal,
-        dist_scale_mode=DIST_SCALE_SETPOINT if rl.paradigms.disturbance.normalise_by == "setpoint"
+        settle_band=rl.settle_band,
+        trigger_band=rl.trigger_band,
+        settle_count=rl.settle_hold_decisions,
+        limit_band=rl.limit_band,
+        limit_of_step=rl.limit_reference == "setpoint_or_step",
+        pass_in_band=rl.pass_through_in_band,
+        violation_terminal=rl.violation_terminal,
+        dist_scale_mode=DIST_SCALE_SETPOINT
+        if rl.paradigms.disturbance.normalise_by == "setpoint"
         else DIST_SCALE_FIXED,
-        lam=rl.penalty_lambda, gamma=rl.gamma, violation_reward=rl.violation_reward,
-        n_e=rl.n_e_bins, n_de=rl.n_de_bins,
+        lam=rl.penalty_lambda,
+        gamma=rl.gamma,
+        violation_reward=rl.violation_reward,
+        n_e=rl.n_e_bins,
+        n_de=rl.n_de_bins,
         e_range=tuple(tuple(p.e_range) for p in pars),
         de_range_per_s=tuple(tuple(p.de_dt_range_per_s) for p in pars),
         m_values=tuple(tuple(p.actions_m) for p in pars),
@@ -50,8 +58,13 @@ def spaace_keywords(sp, override: dict | None = None) -> dict:
     """make_par keywords of SPAACE settings (rlspaace.scenario.controllers.SpaaceSettings),
     `override` of m / t_pred_s taking precedence (spaace-tuned)."""
     settings = {"m": sp.m, "t_pred_s": sp.t_pred_s, **(override or {})}
-    return dict(spaace_m=settings["m"], spaace_t_pred_s=settings["t_pred_s"], spaace_relative=sp.limits_relative,
-                spaace_x_min=sp.x_min_pu, spaace_x_max=sp.x_max_pu)
+    return dict(
+        spaace_m=settings["m"],
+        spaace_t_pred_s=settings["t_pred_s"],
+        spaace_relative=sp.limits_relative,
+        spaace_x_min=sp.x_min_pu,
+        spaace_x_max=sp.x_max_pu,
+    )
 
 
 def _no_keywords(s, inv, comm_interval_s: float, override: dict | None) -> tuple[dict, float]:
@@ -88,16 +101,53 @@ class Controller:
 
 #: in display order: tables, figures' legends and evaluation runs follow it
 REGISTRY: tuple[Controller, ...] = (
-    Controller("baseline", "baseline", "baseline", None, _no_keywords, needs_tables=False, needs_tuning=False,
-               streamable=True, style=PlotStyle("tab:gray", "-", 1), aliases=("none",)),
-    Controller("spaace", "SPAACE", "spaace", "spaace", _spaace_keywords, needs_tables=False, needs_tuning=False,
-               streamable=True, style=PlotStyle("tab:blue", "--", 2)),
-    Controller("rl-spaace", "RL-SPAACE", "rl_spaace", "rl_spaace", _no_keywords, needs_tables=True,
-               needs_tuning=False, streamable=True, style=PlotStyle("tab:red", "-", 4),
-               aliases=("rl_spaace", "rlspaace", "rl")),
-    Controller("spaace-tuned", "SPAACE (tuned)", "spaace", "spaace", _spaace_keywords, needs_tables=False,
-               needs_tuning=True, streamable=False, style=PlotStyle("tab:green", "-.", 3),
-               aliases=("spaace_tuned", "tuned")),
+    Controller(
+        "baseline",
+        "baseline",
+        "baseline",
+        None,
+        _no_keywords,
+        needs_tables=False,
+        needs_tuning=False,
+        streamable=True,
+        style=PlotStyle("tab:gray", "-", 1),
+        aliases=("none",),
+    ),
+    Controller(
+        "spaace",
+        "SPAACE",
+        "spaace",
+        "spaace",
+        _spaace_keywords,
+        needs_tables=False,
+        needs_tuning=False,
+        streamable=True,
+        style=PlotStyle("tab:blue", "--", 2),
+    ),
+    Controller(
+        "rl-spaace",
+        "RL-SPAACE",
+        "rl_spaace",
+        "rl_spaace",
+        _no_keywords,
+        needs_tables=True,
+        needs_tuning=False,
+        streamable=True,
+        style=PlotStyle("tab:red", "-", 4),
+        aliases=("rl_spaace", "rlspaace", "rl"),
+    ),
+    Controller(
+        "spaace-tuned",
+        "SPAACE (tuned)",
+        "spaace",
+        "spaace",
+        _spaace_keywords,
+        needs_tables=False,
+        needs_tuning=True,
+        streamable=False,
+        style=PlotStyle("tab:green", "-.", 3),
+        aliases=("spaace_tuned", "tuned"),
+    ),
 )
 CONTROLLERS: tuple[str, ...] = tuple(c.name for c in REGISTRY)
 _BY_NAME = {c.name: c for c in REGISTRY}

@@ -19,14 +19,25 @@ from rlspaace.sim.build import controller_rows, new_tables, trainer_settings
 from rlspaace.sim.runner import Runner, TrainingEpisodes, Validation
 
 
-def run_scenario(s: Scenario, controller: str, tables: AgentTables | None = None,
-                 spaace_override: dict | None = None, extra_actions=(), runner: Runner | None = None):
+def run_scenario(
+    s: Scenario,
+    controller: str,
+    tables: AgentTables | None = None,
+    spaace_override: dict | None = None,
+    extra_actions=(),
+    runner: Runner | None = None,
+):
     """One evaluation run of the scenario's events with `controller`; the Trace.
     `extra_actions` are engine events added to the run (e.g. a held brake)."""
     runner = runner or Runner(s)
     rows = controller_rows(s, controller, spaace_override)
-    trace, _ = runner.run(s.evaluation_run(), rows, tables,
-                          record_interval_s=s.simulation.record_interval_effective_s, extra_actions=extra_actions)
+    trace, _ = runner.run(
+        s.evaluation_run(),
+        rows,
+        tables,
+        record_interval_s=s.simulation.record_interval_effective_s,
+        extra_actions=extra_actions,
+    )
     return trace
 
 
@@ -43,9 +54,18 @@ def with_seed(s: Scenario, seed: int) -> Scenario:
     return s.model_copy(update={"seed": int(seed)})
 
 
-def train_tables(s: Scenario, *, max_episodes: int | None = None, progress=None, map_round=None,
-                 tables: AgentTables | None = None, state=None, after_round=None,
-                 settings: TrainerSettings | None = None, map_validation=None):
+def train_tables(
+    s: Scenario,
+    *,
+    max_episodes: int | None = None,
+    progress=None,
+    map_round=None,
+    tables: AgentTables | None = None,
+    state=None,
+    after_round=None,
+    settings: TrainerSettings | None = None,
+    map_validation=None,
+):
     """Algorithm 1 on the scenario's training distribution: (tables, TrainingResult, settings).
     The tables are the kept (best validated) policy's when the scenario validates
     (`training.validation_events` > 0), else the last round's.
@@ -63,10 +83,24 @@ def train_tables(s: Scenario, *, max_episodes: int | None = None, progress=None,
         if progress is not None:
             progress({"episode": episode + 1, "of": n_episodes, **{k: row[k] for k in row if k != "episode"}})
 
-    validator = (Validation(episodes, s.seed, s.training.validation_events, map_validation,
-                            s.training.validation_s_e_ratio) if s.training.validation_events else None)
-    result = rtdp_train(tables, episodes.run_episode, episodes.sample, s.seed, settings, report, par=episodes.rows,
-                        map_round=map_round, state=state, after_round=after_round, validator=validator)
+    validator = (
+        Validation(episodes, s.seed, s.training.validation_events, map_validation, s.training.validation_s_e_ratio)
+        if s.training.validation_events
+        else None
+    )
+    result = rtdp_train(
+        tables,
+        episodes.run_episode,
+        episodes.sample,
+        s.seed,
+        settings,
+        report,
+        par=episodes.rows,
+        map_round=map_round,
+        state=state,
+        after_round=after_round,
+        validator=validator,
+    )
     return (tables if result.kept_tables is None else result.kept_tables), result, settings
 
 
@@ -76,8 +110,10 @@ def load_tables(s: Scenario, results_dir: Path, *, allow_stale: bool = False, wa
     of it (then `warn(message)` reports it)."""
     path = store.training_file(results_dir, s.name)
     if not path.exists():
-        raise UserError(f"no trained agent for scenario {s.name!r}: {path} does not exist "
-                        f"(run `rlspaace train` on the scenario first)")
+        raise UserError(
+            f"no trained agent for scenario {s.name!r}: {path} does not exist "
+            f"(run `rlspaace train` on the scenario first)"
+        )
     table_fit.check_fit(s, path)  # the metas only: a misfit is refused before the tables are read
     table_fit.check_stale(s, path, allow_stale=allow_stale, warn=warn)
     return store.read_tables(path)

@@ -11,7 +11,7 @@ event shunt is open in it.
 from __future__ import annotations
 
 from collections import OrderedDict
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -30,8 +30,14 @@ PLANT_CACHE_SIZE = 64
 #: the settle band of the reported settling time (../shared/DESIGN.md section 3: 2 %)
 METRIC_SETTLE_BAND = 0.02
 #: event_metrics keyword -> recorded signal (rlspaace.engine.SIGNALS)
-METRIC_SIGNALS = {"x_sp_issued": "x_sp_issued", "saturation": "sat", "i_max_pu": "i_abc_max",
-                  "v_pcc_pu": "v_pcc", "v_pcc_min_pu": "v_pcc_min", "v_pcc_max_pu": "v_pcc_max"}
+METRIC_SIGNALS = {
+    "x_sp_issued": "x_sp_issued",
+    "saturation": "sat",
+    "i_max_pu": "i_abc_max",
+    "v_pcc_pu": "v_pcc",
+    "v_pcc_min_pu": "v_pcc_min",
+    "v_pcc_max_pu": "v_pcc_max",
+}
 
 
 class Runner:
@@ -57,16 +63,35 @@ class Runner:
             ev.refresh(plant, run.shunt_name(i))
         return plant, st0
 
-    def simulation(self, run: Run, rows, tables=None, record_interval_s: float | None = None,
-                   extra_actions=()) -> Simulation:
+    def simulation(
+        self, run: Run, rows, tables=None, record_interval_s: float | None = None, extra_actions=()
+    ) -> Simulation:
         """A ready-to-run simulation of `run` (steady state copied from the cache)."""
         plant, st0 = self.plant(run)
         actions = sorted(list(run.terms().actions) + list(extra_actions), key=lambda a: a.t_s)
-        return Simulation(plant, actions, record_interval_s=record_interval_s or self.s.simulation.comm_interval_s,
-                          record_nodes=False, controllers=rows, tables=tables, initial_state=st0)
+        return Simulation(
+            plant,
+            actions,
+            record_interval_s=record_interval_s or self.s.simulation.comm_interval_s,
+            record_nodes=False,
+            controllers=rows,
+            tables=tables,
+            initial_state=st0,
+        )
 
-    def run(self, run: Run, rows, tables=None, *, rng=None, learn: bool = False, epsilon: float = 0.0,
-            stop=None, record_interval_s: float | None = None, extra_actions=()):
+    def run(
+        self,
+        run: Run,
+        rows,
+        tables=None,
+        *,
+        rng=None,
+        learn: bool = False,
+        epsilon: float = 0.0,
+        stop=None,
+        record_interval_s: float | None = None,
+        extra_actions=(),
+    ):
         """Simulate `run` to its end (or until `stop(sim)`) with controller settings `rows`;
         (Trace, Simulation)."""
         sim = self.simulation(run, rows, tables, record_interval_s, extra_actions)
@@ -92,11 +117,28 @@ class Runner:
                 x = tr.signal(inv.name, "x")
                 x_sp = tr.signal(inv.name, "x_sp")
                 signals = {key: tr.signal(inv.name, name) for key, name in METRIC_SIGNALS.items()}
-                m = event_metrics(tr.t_s, x, x_sp, t_event_s=ev.t_s, window_s=window, paradigm=paradigm,
-                                  comm_interval_s=self.s.comm_interval_of(inv.name), settle_band=METRIC_SETTLE_BAND,
-                                  limit_band=limit_band, target_pu=ev.metric_target_pu, **signals)
-                rows.append({"controller": controller, "inverter": inv.name, "event": ev.display_name,
-                             "t_event_s": ev.t_s, **m.as_dict()})
+                m = event_metrics(
+                    tr.t_s,
+                    x,
+                    x_sp,
+                    t_event_s=ev.t_s,
+                    window_s=window,
+                    paradigm=paradigm,
+                    comm_interval_s=self.s.comm_interval_of(inv.name),
+                    settle_band=METRIC_SETTLE_BAND,
+                    limit_band=limit_band,
+                    target_pu=ev.metric_target_pu,
+                    **signals,
+                )
+                rows.append(
+                    {
+                        "controller": controller,
+                        "inverter": inv.name,
+                        "event": ev.display_name,
+                        "t_event_s": ev.t_s,
+                        **m.as_dict(),
+                    }
+                )
         return rows
 
 
@@ -123,8 +165,9 @@ class TrainingEpisodes(Runner):
     def run_episode(self, tables, run: Run, rng: np.random.Generator, epsilon: float, learn: bool) -> EpisodeStats:
         try:
             # the trainer's rule ends a learning episode once every agent's transient has ended
-            _, sim = self.run(run, self.rows, tables, rng=rng, learn=learn, epsilon=epsilon,
-                              stop=TransientsEnded() if learn else None)
+            _, sim = self.run(
+                run, self.rows, tables, rng=rng, learn=learn, epsilon=epsilon, stop=TransientsEnded() if learn else None
+            )
         except DivergenceError as exc:
             # the event, not only the time within it; the trainer adds the episode's number
             events = ", ".join(ev.display_name for ev in run.events) or "no event"
@@ -157,8 +200,9 @@ class Validation:
     Case 3 every policy learned lowers the peak at 1.2-1.5x the baseline's S_e on the
     training distribution (docs/results.md)."""
 
-    def __init__(self, episodes: TrainingEpisodes, seed: int, n: int, map_runs: Callable | None = None,
-                 s_e_ratio: float = 2.0):
+    def __init__(
+        self, episodes: TrainingEpisodes, seed: int, n: int, map_runs: Callable | None = None, s_e_ratio: float = 2.0
+    ):
         self.episodes = episodes
         self.runs = validation_runs(episodes, seed, n)
         # map_runs(tables) -> the metric rows of every run, in run order (None: in this
@@ -168,8 +212,11 @@ class Validation:
         rows = [(k, r) for k, run in enumerate(self.runs) for r in episodes.event_metrics(run, None, base)]
         self.floor_peak = np.array([r["peak"] for _, r in rows])
         self.floor_s_e = s_e_ratio * np.array([r["s_e"] for _, r in rows])
-        self.names = [f"validation event {k} ({_run_text(self.runs[k])}; {r['inverter']} {r['event']}: baseline "
-                      f"peak {r['peak']:.1f} %)" for k, r in rows]
+        self.names = [
+            f"validation event {k} ({_run_text(self.runs[k])}; {r['inverter']} {r['event']}: baseline "
+            f"peak {r['peak']:.1f} %)"
+            for k, r in rows
+        ]
 
     def rows(self, tables) -> list[list[dict]]:
         """The greedy policy's metric rows of every validation run (run order)."""
@@ -194,8 +241,13 @@ def validation_runs(episodes: TrainingEpisodes, seed: int, n: int) -> list:
 
 def _run_text(run: Run) -> str:
     """A sampled run in a few words: its distribution and its events' parameters."""
-    evs = "; ".join(", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
-                              for k, v in ev.model_dump(mode="json").items() if v is not None and k != "label")
-                    for ev in run.events)
+    evs = "; ".join(
+        ", ".join(
+            f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+            for k, v in ev.model_dump(mode="json").items()
+            if v is not None and k != "label"
+        )
+        for ev in run.events
+    )
     init = ", ".join(f"{k}={v:.4g}" for k, v in dict(run.initial_pu).items())
     return f"{run.label}" + (f", initial {init}" if init else "") + (f": {evs}" if evs else "")

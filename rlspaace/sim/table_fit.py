@@ -22,9 +22,16 @@ from rlspaace.errors import UserError
 from rlspaace.scenario.schema import PARADIGMS, Scenario
 
 #: AgentMeta fields compared, with the words a message uses for them
-_FIELDS = (("agent_index", "agent row"), ("n_e", "e bins"), ("n_de", "de/dt bins"), ("actions_m", "actions"),
-           ("e_range", "e range"), ("de_dt_range_per_s", "de/dt range (1/s)"), ("normalise_by", "normalise_by"),
-           ("action_reference", "action_reference"))
+_FIELDS = (
+    ("agent_index", "agent row"),
+    ("n_e", "e bins"),
+    ("n_de", "de/dt bins"),
+    ("actions_m", "actions"),
+    ("e_range", "e range"),
+    ("de_dt_range_per_s", "de/dt range (1/s)"),
+    ("normalise_by", "normalise_by"),
+    ("action_reference", "action_reference"),
+)
 
 
 class TableMismatch(UserError):
@@ -43,12 +50,20 @@ def scenario_agent_metas(s: Scenario) -> list[store.AgentMeta]:
         rl = s.rl_spaace_of(inv.name)
         for name in PARADIGMS:
             p = getattr(rl.paradigms, name)
-            out.append(store.AgentMeta(
-                inverter=inv.name, paradigm=name, agent_index=g, actions_m=tuple(float(a) for a in p.actions_m),
-                n_e=rl.n_e_bins, n_de=rl.n_de_bins, e_range=tuple(float(v) for v in p.e_range),
-                de_dt_range_per_s=tuple(float(v) for v in p.de_dt_range_per_s), normalise_by=p.normalise_by,
-                action_reference=p.action_reference,
-            ))
+            out.append(
+                store.AgentMeta(
+                    inverter=inv.name,
+                    paradigm=name,
+                    agent_index=g,
+                    actions_m=tuple(float(a) for a in p.actions_m),
+                    n_e=rl.n_e_bins,
+                    n_de=rl.n_de_bins,
+                    e_range=tuple(float(v) for v in p.e_range),
+                    de_dt_range_per_s=tuple(float(v) for v in p.de_dt_range_per_s),
+                    normalise_by=p.normalise_by,
+                    action_reference=p.action_reference,
+                )
+            )
     return out
 
 
@@ -86,14 +101,18 @@ def check_fit(s: Scenario, path: Path) -> None:
     if diffs:
         src = s.source_path or f"scenario {s.name!r}"
         raise TableMismatch(
-            f"{path} does not fit {src}: " + "; ".join(diffs)
-            + f" (retrain: `rlspaace train {s.source_path or 'SCENARIO'}`)")
+            f"{path} does not fit {src}: "
+            + "; ".join(diffs)
+            + f" (retrain: `rlspaace train {s.source_path or 'SCENARIO'}`)"
+        )
 
 
 def stale_message(s: Scenario, path: Path, trained_sha256: str) -> str:
     src = s.source_path or f"scenario {s.name!r}"
-    return (f"{path} was trained on another scenario text than {src} (sha256 {trained_sha256[:12]} in the file, "
-            f"{(s.source_sha256 or '?')[:12]} now): another case or seed under the same name, or changed settings")
+    return (
+        f"{path} was trained on another scenario text than {src} (sha256 {trained_sha256[:12]} in the file, "
+        f"{(s.source_sha256 or '?')[:12]} now): another case or seed under the same name, or changed settings"
+    )
 
 
 def check_stale(s: Scenario, path: Path, *, allow_stale: bool, warn: Callable[[str], None] | None = None) -> None:

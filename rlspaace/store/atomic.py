@@ -20,8 +20,8 @@ import re
 import secrets
 import socket
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 from rlspaace.store.errors import ResultFileError
 
@@ -67,8 +67,11 @@ def write_reason(exc: OSError) -> str:
 
 def write_refusal(path: str | Path, exc: OSError) -> ResultFileError:
     """The one refusal of the write layer: names the path and the reason (exit 2)."""
-    return ResultFileError(path, f"cannot be written: {write_reason(exc)}",
-                           "choose another location or free the disk, then run the command again")
+    return ResultFileError(
+        path,
+        f"cannot be written: {write_reason(exc)}",
+        "choose another location or free the disk, then run the command again",
+    )
 
 
 def make_folder(folder: str | Path) -> Path:
@@ -77,8 +80,11 @@ def make_folder(folder: str | Path) -> Path:
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except FileExistsError:
-        raise ResultFileError(folder, "cannot be made a folder for results: a file of that name is in the way",
-                              "choose another location or move that file") from None
+        raise ResultFileError(
+            folder,
+            "cannot be made a folder for results: a file of that name is in the way",
+            "choose another location or move that file",
+        ) from None
     except OSError as exc:
         raise ResultFileError(folder, f"cannot be made a folder for results: {write_reason(exc)}") from None
     if not folder.is_dir():
@@ -174,8 +180,9 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     dest = Path(path)
     make_folder(dest.parent)
     if dest.is_dir():
-        raise ResultFileError(dest, "is a directory, but a file is to be written there",
-                              "move or remove that directory")
+        raise ResultFileError(
+            dest, "is a directory, but a file is to be written there", "move or remove that directory"
+        )
     try:
         remove_stale_tmp(dest.parent)
         tmp = _new_tmp(dest)
@@ -213,7 +220,7 @@ def write_bytes(path: str | Path, data: bytes) -> Path:
         try:
             view = memoryview(data)
             while view:
-                view = view[os.write(fd, view):]
+                view = view[os.write(fd, view) :]
         finally:
             os.close(fd)
     return Path(path)

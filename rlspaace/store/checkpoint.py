@@ -55,6 +55,12 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
     n = int(a["next_episode"])
     if any(len(v) != n for v in curve.values()):
         raise ResultFileError(p, f"training curve length differs from next_episode {n}")
-    return Checkpoint(tables=read_tables(p), curve=curve, next_episode=n,
-                      unchanged_episodes=int(a["unchanged_episodes"]), converged=bool(int(a["converged"])),
-                      resume_key=key, extra={k: attr(v) for k, v in a.items() if k not in _KEYS})
+    return Checkpoint(
+        tables=read_tables(p),
+        curve=curve,
+        next_episode=n,
+        unchanged_episodes=int(a["unchanged_episodes"]),
+        converged=bool(int(a["converged"])),
+        resume_key=key,
+        extra={k: attr(v) for k, v in a.items() if k not in _KEYS},
+    )

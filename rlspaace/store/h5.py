@@ -13,16 +13,16 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
-from typing import Iterable, Iterator, Mapping
 
 import h5py
 import numpy as np
 
 from rlspaace.errors import DivergenceError
-from rlspaace.store.provenance import REQUIRED_ATTRS
 from rlspaace.store.atomic import atomic_path
 from rlspaace.store.errors import ResultFileError
+from rlspaace.store.provenance import REQUIRED_ATTRS
 
 FORMAT_VERSION = 2  # 2: one agent-table format, checksummed datasets, attributes_sha256
 READABLE_VERSIONS = (1, 2)
@@ -169,11 +169,17 @@ def refuse_foreign(path: str | Path, kind: str | None = None) -> None:
     another kind: `simulate -o results/case1/training.h5` must not destroy the trained agent."""
     old = existing_kind(path)
     if old == "not-a-result":
-        raise ResultFileError(path, "exists and is not an rlspaace result file (HDF5); it will not be replaced",
-                              "choose another output path or remove that file")
+        raise ResultFileError(
+            path,
+            "exists and is not an rlspaace result file (HDF5); it will not be replaced",
+            "choose another output path or remove that file",
+        )
     if kind is not None and old and old != kind:
-        raise ResultFileError(path, f"holds a {old} result; this command writes a {kind} result and will not "
-                              "replace it", "choose another output path (-o) or remove that file")
+        raise ResultFileError(
+            path,
+            f"holds a {old} result; this command writes a {kind} result and will not replace it",
+            "choose another output path (-o) or remove that file",
+        )
 
 
 # -- reading ---------------------------------------------------------------------------------
@@ -230,8 +236,7 @@ def open_result(path: str | Path, kind: str | Iterable[str] | None = None) -> It
     p = Path(path)
     want = kinds_tuple(kind)
     if not p.exists():
-        raise ResultFileError(p, "no such result file",
-                              "run `rlspaace train` first" if want == ("training",) else "")
+        raise ResultFileError(p, "no such result file", "run `rlspaace train` first" if want == ("training",) else "")
     if p.is_dir():
         raise ResultFileError(p, "is a directory, not a result file")
     if not p.is_file():
@@ -257,25 +262,28 @@ def open_result(path: str | Path, kind: str | Iterable[str] | None = None) -> It
 
 def _check_header(p: Path, f: h5py.File, want: tuple[str, ...]) -> None:
     if "kind" not in f.attrs or "format_version" not in f.attrs:
-        raise ResultFileError(p, "is an HDF5 file but not an rlspaace result (no `kind` / `format_version` "
-                                 "attribute)")
+        raise ResultFileError(p, "is an HDF5 file but not an rlspaace result (no `kind` / `format_version` attribute)")
     missing = [k for k in REQUIRED_ATTRS if k not in f.attrs]
     if missing:
         raise ResultFileError(p, f"is not a complete rlspaace result: provenance lacks {missing}")
     version = attr(f.attrs["format_version"])
     if version not in READABLE_VERSIONS:
-        raise ResultFileError(p, f"has layout version {version!r}; this rlspaace reads versions "
-                                 f"{', '.join(map(str, READABLE_VERSIONS))}")
+        raise ResultFileError(
+            p, f"has layout version {version!r}; this rlspaace reads versions {', '.join(map(str, READABLE_VERSIONS))}"
+        )
     kind = attr(f.attrs["kind"])
     if kind not in want:
         raise ResultFileError(p, f"is a result of kind {kind!r}, expected kind {' or '.join(map(repr, want))}")
     if version >= 2:
         if DIGEST_ATTR not in f.attrs:
-            raise ResultFileError(p, f"lacks its attribute checksum `{DIGEST_ATTR}` (not written by the store)",
-                                  _RERUN)
+            raise ResultFileError(p, f"lacks its attribute checksum `{DIGEST_ATTR}` (not written by the store)", _RERUN)
         if attr(f.attrs[DIGEST_ATTR]) != attributes_digest(f):
-            raise ResultFileError(p, "fails its attribute checksum: provenance, units or layout attributes "
-                                     "have changed since it was written", _RERUN)
+            raise ResultFileError(
+                p,
+                "fails its attribute checksum: provenance, units or layout attributes "
+                "have changed since it was written",
+                _RERUN,
+            )
 
 
 def require(p: Path, f: h5py.File, name: str) -> h5py.HLObject:

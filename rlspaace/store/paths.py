@@ -18,10 +18,10 @@ import fcntl
 import json
 import numbers
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Iterator
 
 from rlspaace.errors import UserError
 from rlspaace.store.atomic import atomic_path, host_tag, make_folder, pid_alive, write_refusal
@@ -36,8 +36,10 @@ LOCK_FILE = ".lock"
 def _component(name: str, what: str) -> str:
     bad = not name or name in (".", "..") or any(c in name for c in "/\\\0")
     if bad:
-        raise UserError(f"{what} {name!r} cannot name a folder or file of the results folder "
-                        "(empty, '.', '..' or containing '/', '\\'); choose a plain name like 'case1'")
+        raise UserError(
+            f"{what} {name!r} cannot name a folder or file of the results folder "
+            "(empty, '.', '..' or containing '/', '\\'); choose a plain name like 'case1'"
+        )
     return name
 
 
@@ -48,8 +50,9 @@ def results_path(results_dir: str | Path, *parts: str) -> Path:
     path = root.joinpath(*(_component(p, "path component") for p in parts))
     top, target = root.resolve(), path.resolve()
     if target != top and top not in target.parents:
-        raise ResultFileError(path, f"resolves to {target}, outside the results folder {top}",
-                              "a symbolic link leads out of it")
+        raise ResultFileError(
+            path, f"resolves to {target}, outside the results folder {top}", "a symbolic link leads out of it"
+        )
     return path
 
 
@@ -154,13 +157,20 @@ class LastScenario:
 def _pointer(results_dir: str | Path) -> Path:
     src = Path(results_dir) / LAST_SCENARIO_FILE
     if src.is_dir():
-        raise ResultFileError(src, "is a directory, but `last_scenario` must be a file (the record of the "
-                                   "scenario trained last)", "remove or rename that directory")
+        raise ResultFileError(
+            src,
+            "is a directory, but `last_scenario` must be a file (the record of the scenario trained last)",
+            "remove or rename that directory",
+        )
     return src
 
 
 def write_last_scenario(
-    results_dir: str | Path, *, scenario_path: str | Path, scenario_name: str, scenario_sha256: str,
+    results_dir: str | Path,
+    *,
+    scenario_path: str | Path,
+    scenario_name: str,
+    scenario_sha256: str,
     results_file: str | Path,
 ) -> Path:
     """Record the scenario trained last (the commit point of ``train``: write it last).
@@ -175,7 +185,7 @@ def write_last_scenario(
         "scenario_name": scenario_name,
         "scenario_sha256": scenario_sha256,
         "results_file": str(Path(results_file).resolve()),
-        "written_utc": datetime.now(timezone.utc).isoformat(),
+        "written_utc": datetime.now(UTC).isoformat(),
     }
     with atomic_path(dest) as tmp:
         tmp.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
@@ -193,8 +203,9 @@ def read_last_scenario(results_dir: str | Path) -> LastScenario:
         record = json.loads(src.read_text(encoding="utf-8"))
         return LastScenario(**{k: str(record[k]) for k in LastScenario.__dataclass_fields__})
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as exc:
-        raise ResultFileError(src, f"unreadable last-scenario record ({exc})",
-                              "run `rlspaace train SCENARIO` again") from None
+        raise ResultFileError(
+            src, f"unreadable last-scenario record ({exc})", "run `rlspaace train SCENARIO` again"
+        ) from None
 
 
 # -- the per-scenario write lock -----------------------------------------------------------------
@@ -207,8 +218,9 @@ def _holder_text(record: dict | None) -> str:
         return "holder unknown (the lock file names no holder yet)"
     pid, host = record.get("pid"), record.get("host")
     gone = host == host_tag() and isinstance(pid, int) and not pid_alive(pid)
-    return (f"pid {pid} on host {host} since {record.get('start_utc')}, command `{record.get('command')}`"
-            + (" (that pid has exited; a process it started still holds the lock)" if gone else ""))
+    return f"pid {pid} on host {host} since {record.get('start_utc')}, command `{record.get('command')}`" + (
+        " (that pid has exited; a process it started still holds the lock)" if gone else ""
+    )
 
 
 def _read_record(path: Path) -> dict | None:
@@ -219,13 +231,19 @@ def _read_record(path: Path) -> dict | None:
 
 
 def _record(command: str) -> bytes:
-    return (json.dumps({"pid": os.getpid(), "host": host_tag(), "start_utc": datetime.now(timezone.utc).isoformat(),
-                        "command": command}) + "\n").encode()
+    return (
+        json.dumps(
+            {"pid": os.getpid(), "host": host_tag(), "start_utc": datetime.now(UTC).isoformat(), "command": command}
+        )
+        + "\n"
+    ).encode()
 
 
 def _refuse(folder: Path, lock: Path, record: dict | None) -> ResultsLocked:
-    return ResultsLocked(f"{folder}: another rlspaace process is writing results here ({_holder_text(record)}); "
-                         f"wait for it to finish. If no such process runs any more, remove {lock}")
+    return ResultsLocked(
+        f"{folder}: another rlspaace process is writing results here ({_holder_text(record)}); "
+        f"wait for it to finish. If no such process runs any more, remove {lock}"
+    )
 
 
 def _acquire_flock(folder: Path, lock: Path, command: str) -> int | None:
@@ -289,8 +307,9 @@ def results_lock(scenario_dir: str | Path, command: str) -> Iterator[Path]:
     folder = make_folder(scenario_dir)
     lock = folder / LOCK_FILE
     if lock.is_dir():
-        raise ResultFileError(lock, "is a directory, but the results lock must be a file",
-                              "remove or rename that directory")
+        raise ResultFileError(
+            lock, "is a directory, but the results lock must be a file", "remove or rename that directory"
+        )
     key = str(lock.resolve())
     if key in _HELD:
         _HELD[key][1] += 1

@@ -7,7 +7,7 @@ import json
 import platform
 import sys
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from importlib import metadata
 
 
@@ -52,9 +52,7 @@ def _git_commit() -> str:
 
     root = Path(__file__).resolve().parents[2]  # the checkout: rlspaace/store/provenance.py
     try:
-        out = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5
-        )
+        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return out.stdout.strip() if out.returncode == 0 else "unknown"
@@ -85,8 +83,8 @@ def collect(
         "seed": int(seed),
         "command": command,
         "git_commit": _git_commit(),
-        "wall_time_start_utc": datetime.fromtimestamp(start, timezone.utc).isoformat(),
-        "wall_time_end_utc": datetime.fromtimestamp(end, timezone.utc).isoformat(),
+        "wall_time_start_utc": datetime.fromtimestamp(start, UTC).isoformat(),
+        "wall_time_end_utc": datetime.fromtimestamp(end, UTC).isoformat(),
         "wall_time_s": float(end - start),
         **package_versions(),
     }
@@ -111,6 +109,15 @@ def from_scenario(scenario, *, command: str, **kwargs) -> dict[str, str | int | 
 
 
 REQUIRED_ATTRS = (
-    "scenario_text", "scenario_sha256", "seed", "command", "rlspaace_version", "numpy_version",
-    "numba_version", "h5py_version", "python_version", "platform", "wall_time_s",
+    "scenario_text",
+    "scenario_sha256",
+    "seed",
+    "command",
+    "rlspaace_version",
+    "numpy_version",
+    "numba_version",
+    "h5py_version",
+    "python_version",
+    "platform",
+    "wall_time_s",
 )

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import numpy as np
 
@@ -60,7 +60,7 @@ class SparseTransitions:
                 raise ValueError(f"pool_index has shape {self.pool_index.shape}, expected ({n},)")
 
     @classmethod
-    def from_dict(cls, counts: Mapping[tuple[int, int, int], int]) -> "SparseTransitions":
+    def from_dict(cls, counts: Mapping[tuple[int, int, int], int]) -> SparseTransitions:
         keys = sorted(counts)
         arr = np.array(keys, dtype=np.int64).reshape(-1, 3)
         return cls(arr[:, 0], arr[:, 1], arr[:, 2], np.array([counts[k] for k in keys], dtype=np.int64))

@@ -3,21 +3,40 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Iterable, Mapping
 
 import h5py
 import numpy as np
 
 from rlspaace.store.errors import ResultFileError
-from rlspaace.store.h5 import (atomic_h5, attr, attrs_dict, open_result, read_array, text_array,
-                               write_attrs, write_dataset, write_provenance)
+from rlspaace.store.h5 import (
+    atomic_h5,
+    attr,
+    attrs_dict,
+    open_result,
+    read_array,
+    text_array,
+    write_attrs,
+    write_dataset,
+    write_provenance,
+)
 from rlspaace.store.records import AgentRecord, RunRecord, Signal
 
 DEFAULT_METRIC_UNITS = {
-    "peak_excursion_pct": "%", "peak_excursion_step_pct": "%", "s_e": "pu", "settling_time_s": "s",
-    "rise_time_s": "s", "iae": "pu*s", "limit_violation_count": "1", "limit_violation_time_s": "s",
-    "peak_value": "pu", "t_peak_s": "s", "target": "pu", "step": "pu", "x_pre": "pu",
+    "peak_excursion_pct": "%",
+    "peak_excursion_step_pct": "%",
+    "s_e": "pu",
+    "settling_time_s": "s",
+    "rise_time_s": "s",
+    "iae": "pu*s",
+    "limit_violation_count": "1",
+    "limit_violation_time_s": "s",
+    "peak_value": "pu",
+    "t_peak_s": "s",
+    "target": "pu",
+    "step": "pu",
+    "x_pre": "pu",
 }
 
 

@@ -14,8 +14,8 @@ the rest: the interval's first index is found by bisection on ``time_s``.
 from __future__ import annotations
 
 import bisect
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 import h5py
 import numpy as np
@@ -35,8 +35,15 @@ class RunWriter:
     ResultFileError naming ``path`` (the destination the atomic write would create).
     """
 
-    def __init__(self, f: h5py.File, name: str, columns: Mapping[str, tuple[str, str]], *, path: str | Path,
-                 chunk_rows: int = STREAM_CHUNK_ROWS):
+    def __init__(
+        self,
+        f: h5py.File,
+        name: str,
+        columns: Mapping[str, tuple[str, str]],
+        *,
+        path: str | Path,
+        chunk_rows: int = STREAM_CHUNK_ROWS,
+    ):
         self.path = Path(path)
         self.n = 0
         self.group = f.require_group("runs").create_group(name)
@@ -47,8 +54,9 @@ class RunWriter:
             self._ds[key] = self._create(key, units, description, chunk_rows)
 
     def _create(self, key: str, units: str, description: str, chunk_rows: int) -> h5py.Dataset:
-        ds = self.group.create_dataset(key, shape=(0,), maxshape=(None,), dtype=np.float64,
-                                       chunks=(int(chunk_rows),), **FILTERS)
+        ds = self.group.create_dataset(
+            key, shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(int(chunk_rows),), **FILTERS
+        )
         ds.attrs["units"] = units
         if description:
             ds.attrs["description"] = description
@@ -68,10 +76,13 @@ class RunWriter:
                 if data.shape != (m,):
                     raise ValueError(f"signal {key!r} has shape {data.shape}, time_s has ({m},)")
                 ds.resize((end,))
-                ds[self.n:end] = data
+                ds[self.n : end] = data
         except OSError as exc:
-            raise ResultFileError(self.path, f"cannot be written while the run streams to it ({exc})",
-                                  "free disk space, or choose another --output / --results-dir") from None
+            raise ResultFileError(
+                self.path,
+                f"cannot be written while the run streams to it ({exc})",
+                "free disk space, or choose another --output / --results-dir",
+            ) from None
         self.n = end
 
     def close(self, attrs: Mapping) -> h5py.Group:

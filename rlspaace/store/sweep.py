@@ -10,21 +10,30 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Mapping, Sequence
 
 from rlspaace.store.h5 import atomic_h5, attr, open_result, require, write_attrs, write_provenance
 from rlspaace.store.results import read_metrics_from, write_metrics
 
 
-def write_sweep(path: str | Path, *, provenance: Mapping, params: Mapping, rows: Sequence[Mapping],
-                point_texts: Mapping[int, str], finished: Sequence) -> Path:
+def write_sweep(
+    path: str | Path,
+    *,
+    provenance: Mapping,
+    params: Mapping,
+    rows: Sequence[Mapping],
+    point_texts: Mapping[int, str],
+    finished: Sequence,
+) -> Path:
     """The whole sweep file, atomically (rewritten after every finished point)."""
     path = Path(path)
     with atomic_h5(path) as f:
         write_provenance(f, provenance, "sweep")
-        write_attrs(f.create_group("sweep"), {"params": json.dumps(params),
-                                               "finished": json.dumps([list(map(int, k)) for k in finished])})
+        write_attrs(
+            f.create_group("sweep"),
+            {"params": json.dumps(params), "finished": json.dumps([list(map(int, k)) for k in finished])},
+        )
         pts = f.create_group("points")
         for i, text in sorted(point_texts.items()):
             pts.create_group(str(i)).attrs["scenario_text"] = text
@@ -37,7 +46,9 @@ def read_sweep(path: str | Path) -> dict:
     p = Path(path)
     with open_result(p, "sweep") as f:
         g = require(p, f, "sweep")
-        return {"params": json.loads(attr(g.attrs["params"])),
-                "finished": {tuple(k) for k in json.loads(attr(g.attrs["finished"]))},
-                "rows": read_metrics_from(f),
-                "point_texts": {int(k): attr(v.attrs["scenario_text"]) for k, v in f["points"].items()}}
+        return {
+            "params": json.loads(attr(g.attrs["params"])),
+            "finished": {tuple(k) for k in json.loads(attr(g.attrs["finished"]))},
+            "rows": read_metrics_from(f),
+            "point_texts": {int(k): attr(v.attrs["scenario_text"]) for k, v in f["points"].items()},
+        }

@@ -8,18 +8,30 @@ reloaded table decides and keeps learning bit for bit like the one that was save
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import h5py
 import numpy as np
 
-from rlspaace.slots import PARADIGM_NAMES
 from rlspaace.rl.tables import AgentTables
+from rlspaace.slots import PARADIGM_NAMES
 from rlspaace.store.errors import ResultFileError
-from rlspaace.store.h5 import (atomic_h5, attr, attrs_dict, open_result, read_array, require, text,
-                               text_array, write_attrs, write_columns, write_dataset, write_provenance)
+from rlspaace.store.h5 import (
+    atomic_h5,
+    attr,
+    attrs_dict,
+    open_result,
+    read_array,
+    require,
+    text,
+    text_array,
+    write_attrs,
+    write_columns,
+    write_dataset,
+    write_provenance,
+)
 from rlspaace.store.records import AgentMeta, AgentRecord, SparseTransitions
 
 _RETRAIN = "run `rlspaace train` on the scenario again"
@@ -36,9 +48,11 @@ def _check_cover(tables: AgentTables, agents: Sequence[AgentMeta]) -> None:
     want = {(g, p) for g in range(tables.n_agents) for p in PARADIGM_NAMES}
     if len(got) != len(agents) or got != want:
         extra = sorted(got - want)
-        raise ValueError(f"agents must name each (agent row, paradigm) of the tables once: tables have "
-                         f"{tables.n_agents} agent(s) x {PARADIGM_NAMES}; missing {sorted(want - got)}, "
-                         f"unknown {extra}, {len(agents)} given")
+        raise ValueError(
+            f"agents must name each (agent row, paradigm) of the tables once: tables have "
+            f"{tables.n_agents} agent(s) x {PARADIGM_NAMES}; missing {sorted(want - got)}, "
+            f"unknown {extra}, {len(agents)} given"
+        )
     names: dict[int, str] = {}
     for m in agents:
         _check_name(m.inverter, "inverter name")
@@ -69,8 +83,10 @@ def agent_records(tables: AgentTables, agents: Sequence[AgentMeta]) -> list[Agen
         q = tables.q[g, p]
         rest = (q[:, n_a:], tables.n_sa[g, p, :, n_a:], tables.r_sum[g, p, :, n_a:], tables.head[g, p, :, n_a:] + 1)
         if any(np.any(r != 0) for r in rest) or np.any(q[s_all] != 0):
-            raise ValueError(f"{where}: entries beyond its {n_a} actions or in the terminal row are set; "
-                             "the stored form would lose them")
+            raise ValueError(
+                f"{where}: entries beyond its {n_a} actions or in the terminal row are set; "
+                "the stored form would lose them"
+            )
         for name, arr in (("q", q), ("r_sum", tables.r_sum[g, p])):
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"{where}: {name} holds NaN or inf; refusing to store a broken policy")
@@ -81,17 +97,28 @@ def agent_records(tables: AgentTables, agents: Sequence[AgentMeta]) -> list[Agen
             while k >= 0:
                 ss.append(s), aa.append(a), nn.append(succ_state[g, k]), cc.append(succ_count[g, k]), kk.append(k)
                 k = int(succ_next[g, k])
-        out.append(AgentRecord(
-            inverter=m.inverter, paradigm=m.paradigm, q=q[:s_all, :n_a].copy(),
-            actions_m=np.asarray(m.actions_m, dtype=np.float64),
-            visits=tables.n_sa[g, p, :, :n_a].copy(), reward_sum=tables.r_sum[g, p, :, :n_a].copy(),
-            transitions=SparseTransitions(ss, aa, nn, cc, kk),
-            decision_matrix=tables.decision_matrix(g, p).reshape(m.n_e, m.n_de),
-            attrs={"agent_index": g, "paradigm_index": p, "n_e_bins": m.n_e, "n_de_bins": m.n_de,
-                   "e_range": [float(v) for v in m.e_range],
-                   "de_dt_range_per_s": [float(v) for v in m.de_dt_range_per_s],
-                   "normalise_by": m.normalise_by, "action_reference": m.action_reference},
-        ))
+        out.append(
+            AgentRecord(
+                inverter=m.inverter,
+                paradigm=m.paradigm,
+                q=q[:s_all, :n_a].copy(),
+                actions_m=np.asarray(m.actions_m, dtype=np.float64),
+                visits=tables.n_sa[g, p, :, :n_a].copy(),
+                reward_sum=tables.r_sum[g, p, :, :n_a].copy(),
+                transitions=SparseTransitions(ss, aa, nn, cc, kk),
+                decision_matrix=tables.decision_matrix(g, p).reshape(m.n_e, m.n_de),
+                attrs={
+                    "agent_index": g,
+                    "paradigm_index": p,
+                    "n_e_bins": m.n_e,
+                    "n_de_bins": m.n_de,
+                    "e_range": [float(v) for v in m.e_range],
+                    "de_dt_range_per_s": [float(v) for v in m.de_dt_range_per_s],
+                    "normalise_by": m.normalise_by,
+                    "action_reference": m.action_reference,
+                },
+            )
+        )
     return out
 
 
@@ -110,8 +137,9 @@ def write_agent(f: h5py.File, agent: AgentRecord) -> h5py.Group:
     ):
         arr = np.asarray(data, dtype=dtype)
         if arr.shape != (n_s, n_a):
-            raise ValueError(f"agent {agent.inverter}/{agent.paradigm}: {name} has shape {arr.shape}, "
-                             f"expected {(n_s, n_a)}")
+            raise ValueError(
+                f"agent {agent.inverter}/{agent.paradigm}: {name} has shape {arr.shape}, expected {(n_s, n_a)}"
+            )
         write_dataset(g, name, arr)
     actions = np.asarray(agent.actions_m, dtype=np.float64)
     if actions.shape != (n_a,):
@@ -174,8 +202,7 @@ def _int_attr(p: Path, obj: h5py.HLObject, key: str) -> int:
     return int(attr(obj.attrs[key]))
 
 
-def _fill_paradigm(p: Path, g: h5py.Group, t: AgentTables, a_row: int, par: int, used: int,
-                   owner: np.ndarray) -> None:
+def _fill_paradigm(p: Path, g: h5py.Group, t: AgentTables, a_row: int, par: int, used: int, owner: np.ndarray) -> None:
     """Copy one stored (agent, paradigm) into the tables; `owner` marks taken pool entries."""
     where = g.name
     s_all, width = t.n_states, t.n_actions
@@ -193,12 +220,22 @@ def _fill_paradigm(p: Path, g: h5py.Group, t: AgentTables, a_row: int, par: int,
     tr = require(p, g.file, f"{where.lstrip('/')}/transitions")
     if "pool_index" not in tr:
         raise ResultFileError(p, f"`{where}/transitions` lacks `pool_index` (older layout)", _RETRAIN)
-    s, a, s_next, count, k = (read_array(p, tr, n).astype(np.int64)
-                              for n in ("s", "a", "s_next", "count", "pool_index"))
+    s, a, s_next, count, k = (
+        read_array(p, tr, n).astype(np.int64) for n in ("s", "a", "s_next", "count", "pool_index")
+    )
     if not (s.shape == a.shape == s_next.shape == count.shape == k.shape) or s.ndim != 1:
         raise ResultFileError(p, f"`{where}/transitions` columns differ in length", _RETRAIN)
-    if s.size and (s.min() < 0 or s.max() >= s_all or a.min() < 0 or a.max() >= n_a or s_next.min() < 0
-                   or s_next.max() > s_all or count.min() < 1 or k.min() < 0 or k.max() >= used):
+    if s.size and (
+        s.min() < 0
+        or s.max() >= s_all
+        or a.min() < 0
+        or a.max() >= n_a
+        or s_next.min() < 0
+        or s_next.max() > s_all
+        or count.min() < 1
+        or k.min() < 0
+        or k.max() >= used
+    ):
         raise ResultFileError(p, f"`{where}/transitions` holds indices or counts out of range", _RETRAIN)
     if np.any(owner[k]) or np.unique(k).size != k.size:
         raise ResultFileError(p, f"`{where}/transitions/pool_index` reuses pool entries", _RETRAIN)
@@ -232,20 +269,23 @@ def read_tables(path: str | Path, *, extra_capacity: int = 4096) -> AgentTables:
     p = Path(path)
     with open_result(p, "training") as f:
         if attr(f.attrs["format_version"]) < 2:
-            raise ResultFileError(p, "was written by an older rlspaace (layout 1) whose tables cannot be "
-                                     "rebuilt exactly", _RETRAIN)
+            raise ResultFileError(
+                p, "was written by an older rlspaace (layout 1) whose tables cannot be rebuilt exactly", _RETRAIN
+            )
         top = require(p, f, "agents")
         n_agents, s_all, width = (_int_attr(p, top, k) for k in ("n_agents", "n_states", "table_width"))
         stored = text(top.attrs.get("paradigm_names", np.array([], dtype="S1")))
         if tuple(stored) != PARADIGM_NAMES:
-            raise ResultFileError(p, f"/agents lists paradigms {stored}, this rlspaace expects "
-                                     f"{list(PARADIGM_NAMES)} in that order", _RETRAIN)
+            raise ResultFileError(
+                p,
+                f"/agents lists paradigms {stored}, this rlspaace expects {list(PARADIGM_NAMES)} in that order",
+                _RETRAIN,
+            )
         rows: dict[int, tuple[str, int]] = {}
         for inv in top:
             rows[_int_attr(p, top[inv], "agent_index")] = (inv, _int_attr(p, top[inv], "pool_used"))
         if sorted(rows) != list(range(n_agents)):
-            raise ResultFileError(p, f"/agents holds agent rows {sorted(rows)}, expected 0..{n_agents - 1}",
-                                  _RETRAIN)
+            raise ResultFileError(p, f"/agents holds agent rows {sorted(rows)}, expected 0..{n_agents - 1}", _RETRAIN)
         cap = max([u for _, u in rows.values()] + [1])
         t = AgentTables.allocate(n_agents, s_all, width, pool_capacity=cap)
         for row, (inv, used) in rows.items():
@@ -253,8 +293,7 @@ def read_tables(path: str | Path, *, extra_capacity: int = 4096) -> AgentTables:
             for par, name in enumerate(PARADIGM_NAMES):
                 _fill_paradigm(p, require(p, f, f"agents/{inv}/{name}"), t, row, par, used, owner)
             if not owner[:used].all():
-                raise ResultFileError(p, f"/agents/{inv}: pool entries in use ({used}) are not all listed",
-                                      _RETRAIN)
+                raise ResultFileError(p, f"/agents/{inv}: pool entries in use ({used}) are not all listed", _RETRAIN)
             t.pool_used[row] = used
     try:
         t.validate()
@@ -277,13 +316,17 @@ def read_agent(path: str | Path, inverter: str, paradigm: str, kind=None) -> Age
     with open_result(p, kind) as f:
         g = f.get(f"agents/{inverter}/{paradigm}")
         if not isinstance(g, h5py.Group):
-            raise ResultFileError(p, f"holds no trained agent for {inverter} / {paradigm}",
-                                  "run `rlspaace train` first")
+            raise ResultFileError(
+                p, f"holds no trained agent for {inverter} / {paradigm}", "run `rlspaace train` first"
+            )
         tr = require(p, f, f"agents/{inverter}/{paradigm}/transitions")
         cols = {n: read_array(p, tr, n) for n in ("s", "a", "s_next", "count")}
         return AgentRecord(
-            inverter=inverter, paradigm=paradigm, q=read_array(p, g, "q", finite=True),
-            actions_m=read_array(p, g, "actions_m"), visits=read_array(p, g, "visits"),
+            inverter=inverter,
+            paradigm=paradigm,
+            q=read_array(p, g, "q", finite=True),
+            actions_m=read_array(p, g, "actions_m"),
+            visits=read_array(p, g, "visits"),
             reward_sum=read_array(p, g, "reward_sum", finite=True),
             transitions=SparseTransitions(**cols, pool_index=tr["pool_index"][()] if "pool_index" in tr else None),
             decision_matrix=read_array(p, g, "decision_matrix"),
@@ -303,16 +346,23 @@ def read_agent_metas(path: str | Path) -> list[AgentMeta]:
             for name in top[inv]:
                 g = top[inv][name]
                 a = attrs_dict(g)
-                out.append(AgentMeta(
-                    inverter=inv, paradigm=name, agent_index=_int_attr(p, g, "agent_index"),
-                    actions_m=tuple(float(v) for v in read_array(p, g, "actions_m")),
-                    n_e=_int_attr(p, g, "n_e_bins"), n_de=_int_attr(p, g, "n_de_bins"),
-                    e_range=tuple(float(v) for v in a.get("e_range", (np.nan, np.nan))),
-                    de_dt_range_per_s=tuple(float(v) for v in a.get("de_dt_range_per_s", (np.nan, np.nan))),
-                    normalise_by=str(a.get("normalise_by", "")), action_reference=str(a.get("action_reference", "")),
-                ))
-    return sorted(out, key=lambda m: (m.agent_index, PARADIGM_NAMES.index(m.paradigm)
-                                      if m.paradigm in PARADIGM_NAMES else 99))
+                out.append(
+                    AgentMeta(
+                        inverter=inv,
+                        paradigm=name,
+                        agent_index=_int_attr(p, g, "agent_index"),
+                        actions_m=tuple(float(v) for v in read_array(p, g, "actions_m")),
+                        n_e=_int_attr(p, g, "n_e_bins"),
+                        n_de=_int_attr(p, g, "n_de_bins"),
+                        e_range=tuple(float(v) for v in a.get("e_range", (np.nan, np.nan))),
+                        de_dt_range_per_s=tuple(float(v) for v in a.get("de_dt_range_per_s", (np.nan, np.nan))),
+                        normalise_by=str(a.get("normalise_by", "")),
+                        action_reference=str(a.get("action_reference", "")),
+                    )
+                )
+    return sorted(
+        out, key=lambda m: (m.agent_index, PARADIGM_NAMES.index(m.paradigm) if m.paradigm in PARADIGM_NAMES else 99)
+    )
 
 
 def read_training_curve(path: str | Path, *, missing_ok: bool = False) -> dict[str, np.ndarray]:
@@ -365,8 +415,11 @@ def read_decision_matrices(path: str | Path, kind=None) -> list[DecisionMatrix]:
                 g = f["agents"][inv][name]
                 a = {**legacy.get(name, {}), **attrs_dict(g)}
                 ranges = [tuple(float(v) for v in a[k]) if k in a else None for k in ("e_range", "de_dt_range_per_s")]
-                out.append(DecisionMatrix(inv, name, read_array(p, g, "decision_matrix"),
-                                          read_array(p, g, "actions_m"), *ranges))
+                out.append(
+                    DecisionMatrix(
+                        inv, name, read_array(p, g, "decision_matrix"), read_array(p, g, "actions_m"), *ranges
+                    )
+                )
     return out
 
 

@@ -11,14 +11,13 @@ import os
 import subprocess
 import sys
 import time
-
 from pathlib import Path
 
 import numpy as np
 
-from rlspaace.emt.plant import InverterControl, PlantInverter, Plant
-from rlspaace.engine.simulate import SetpointEvent, Simulation, SwitchEvent
 from rlspaace.emt.assemble import FaultShunt, InverterSite, assemble
+from rlspaace.emt.plant import InverterControl, Plant, PlantInverter
+from rlspaace.engine.simulate import SetpointEvent, Simulation, SwitchEvent
 from rlspaace.network.cigre_mv_na import CABLE, IBR_SITES, cigre_mv_na
 from rlspaace.network.data import Bus, GridSource, Line, NetworkData
 
@@ -29,9 +28,12 @@ def single_inverter_plant() -> Plant:
     """3-phase slack + 1 km pi-line + one averaged grid-following inverter (with step-up
     transformer) + a 0.5 MW resistive load switched at the inverter bus."""
     net = NetworkData(
-        name="single-inverter", f_hz=60.0,
+        name="single-inverter",
+        f_hz=60.0,
         buses=(Bus(0, "slack", 12.47), Bus(1, "pcc", 12.47)),
-        lines=(Line("line", 0, 1, 1.0, CABLE),), transformers=(), loads=(),
+        lines=(Line("line", 0, 1, 1.0, CABLE),),
+        transformers=(),
+        loads=(),
         grid=GridSource(bus=0, v_kv=12.47, v_pu=1.0, sc_mva=500.0, r_over_x=0.1),
     )
     site = InverterSite("IBR", 1, 1.0, "S1")
@@ -58,9 +60,11 @@ def cigre_plant(names: list[str]) -> Plant:
 CASES = {
     "single-inverter": (single_inverter_plant, lambda: [SwitchEvent(0.1, "load", True)], "IBR"),
     "cigre-case1": (lambda: cigre_plant(["IBR1"]), lambda: [SetpointEvent(0.1, "IBR1", "i_d", 1.0)], "IBR1"),
-    "cigre-case2": (lambda: cigre_plant(["IBR2", "IBR3"]),
-                    lambda: [SetpointEvent(0.1, "IBR2", "i_d", 1.0), SetpointEvent(0.1, "IBR3", "i_d", 1.0)],
-                    "IBR2"),
+    "cigre-case2": (
+        lambda: cigre_plant(["IBR2", "IBR3"]),
+        lambda: [SetpointEvent(0.1, "IBR2", "i_d", 1.0), SetpointEvent(0.1, "IBR3", "i_d", 1.0)],
+        "IBR2",
+    ),
 }
 
 
@@ -88,18 +92,27 @@ def time_case(name: str, n_steps: int = 20000, repeats: int = 7) -> dict:
     walls, cpus = time_plant(plant, events(), n_steps, repeats)
     best = min(walls)
     t_end = n_steps * DT_S
-    return {"name": name, "us_per_step": best / n_steps * 1e6, "rtf": t_end / best,
-            "us_per_step_median": float(np.median(walls)) / n_steps * 1e6,
-            "us_per_step_cpu": min(cpus) / n_steps * 1e6, "n_steps": n_steps,
-            "repeats": repeats, "n_nodes": plant.net.n_nodes, "n_elements": len(plant.el.names)}
+    return {
+        "name": name,
+        "us_per_step": best / n_steps * 1e6,
+        "rtf": t_end / best,
+        "us_per_step_median": float(np.median(walls)) / n_steps * 1e6,
+        "us_per_step_cpu": min(cpus) / n_steps * 1e6,
+        "n_steps": n_steps,
+        "repeats": repeats,
+        "n_nodes": plant.net.n_nodes,
+        "n_elements": len(plant.el.names),
+    }
 
 
 def cold_start_s(name: str) -> float:
     """Wall time of a fresh interpreter that imports, builds and runs one step."""
-    code = ("import time; t=time.perf_counter(); from rlspaace.studies.bench import CASES, DT_S; "
-            "from rlspaace.engine.simulate import Simulation; "
-            f"m,e,_=CASES[{name!r}]; s=Simulation(m(), e(), comm_interval_s=1e-4); s.run(DT_S); "
-            "print(time.perf_counter()-t)")
+    code = (
+        "import time; t=time.perf_counter(); from rlspaace.studies.bench import CASES, DT_S; "
+        "from rlspaace.engine.simulate import Simulation; "
+        f"m,e,_=CASES[{name!r}]; s=Simulation(m(), e(), comm_interval_s=1e-4); s.run(DT_S); "
+        "print(time.perf_counter()-t)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return float(out.stdout.strip().splitlines()[-1])
 
@@ -111,17 +124,19 @@ def bench_scenario_path(name: str):
 
     path = Path(__file__).resolve().parents[2] / "scenarios" / name
     if not path.is_file():
-        raise UserError(f"the training benchmark needs the shipped case file {path}, which is not there "
-                        "(run `rlspaace bench` from a source checkout of rlspaace)")
+        raise UserError(
+            f"the training benchmark needs the shipped case file {path}, which is not there "
+            "(run `rlspaace bench` from a source checkout of rlspaace)"
+        )
     return path
 
 
 def training_rate(n_episodes: int = 200, blocks: int = 4) -> dict:
     """Decisions per second while training Case 1 (one process), with its spread over
     `blocks` consecutive blocks of episodes, and the RL bookkeeping overhead."""
+    from rlspaace.scenario.load import load_scenario
     from rlspaace.sim.build import controller_rows, new_tables
     from rlspaace.sim.runner import TrainingEpisodes
-    from rlspaace.scenario.load import load_scenario
     from rlspaace.slots import ST_DECISIONS
 
     s = load_scenario(bench_scenario_path("case1.yaml"))
@@ -153,10 +168,15 @@ def training_rate(n_episodes: int = 200, blocks: int = 4) -> dict:
     n_comm = n_episodes * per_episode
     counts = np.bincount([j * blocks // n_episodes for j in range(n_episodes)], minlength=blocks)
     rates = [per_episode * int(c) / w for c, w in zip(counts, block_walls) if c]
-    return {"name": "training-case1", "decisions_per_s": n_comm / t_rl,
-            "decisions_per_s_spread": [min(rates), max(rates)], "rl_decisions": decisions,
-            "episodes": n_episodes, "bookkeeping_overhead_pct": 100.0 * (t_rl - t_base) / t_base,
-            "episode_wall_ms": 1e3 * t_rl / n_episodes}
+    return {
+        "name": "training-case1",
+        "decisions_per_s": n_comm / t_rl,
+        "decisions_per_s_spread": [min(rates), max(rates)],
+        "rl_decisions": decisions,
+        "episodes": n_episodes,
+        "bookkeeping_overhead_pct": 100.0 * (t_rl - t_base) / t_base,
+        "episode_wall_ms": 1e3 * t_rl / n_episodes,
+    }
 
 
 def env_rate(n_envs: int = 8, n_steps: int = 500, seed: int = 0, rounds: int = 5) -> dict:
@@ -169,7 +189,8 @@ def env_rate(n_envs: int = 8, n_steps: int = 500, seed: int = 0, rounds: int = 5
 
     path = str(bench_scenario_path("case1.yaml"))
     venv = gymnasium.vector.SyncVectorEnv(
-        [lambda: gymnasium.make("rlspaace/Setpoint-v0", scenario=path, inverter="IBR1") for _ in range(n_envs)])
+        [lambda: gymnasium.make("rlspaace/Setpoint-v0", scenario=path, inverter="IBR1") for _ in range(n_envs)]
+    )
     venv.action_space.seed(seed)
     venv.reset(seed=seed)
     venv.step(venv.action_space.sample())  # compile / load from cache
@@ -182,10 +203,16 @@ def env_rate(n_envs: int = 8, n_steps: int = 500, seed: int = 0, rounds: int = 5
     venv.close()
     n = n_envs * n_steps
     # best: the engine's own cost; median: what a shared machine gives (as time_case)
-    return {"name": "env-sync-vector-case1", "env_steps_per_s": n / min(walls),
-            "env_steps_per_s_median": n / float(np.median(walls)),
-            "env_steps_per_s_spread": [n / max(walls), n / min(walls)], "n_envs": n_envs, "steps_per_env": n_steps,
-            "rounds": rounds, "us_per_env_step": min(walls) / n * 1e6}
+    return {
+        "name": "env-sync-vector-case1",
+        "env_steps_per_s": n / min(walls),
+        "env_steps_per_s_median": n / float(np.median(walls)),
+        "env_steps_per_s_spread": [n / max(walls), n / min(walls)],
+        "n_envs": n_envs,
+        "steps_per_env": n_steps,
+        "rounds": rounds,
+        "us_per_env_step": min(walls) / n * 1e6,
+    }
 
 
 def batch_env_rate(n_envs: int = 64, n_steps: int = 200, seed: int = 0, rounds: int = 5) -> dict:
@@ -200,10 +227,12 @@ def batch_env_rate(n_envs: int = 64, n_steps: int = 200, seed: int = 0, rounds: 
     import rlspaace.env  # noqa: F401  (registers the environment)
 
     path = str(bench_scenario_path("case1.yaml"))
-    batch = gymnasium.make_vec("rlspaace/Setpoint-v0", num_envs=n_envs, vectorization_mode="vector_entry_point",
-                               scenario=path, inverter="IBR1")
-    sync = gymnasium.make_vec("rlspaace/Setpoint-v0", num_envs=n_envs, vectorization_mode="sync",
-                              scenario=path, inverter="IBR1")
+    batch = gymnasium.make_vec(
+        "rlspaace/Setpoint-v0", num_envs=n_envs, vectorization_mode="vector_entry_point", scenario=path, inverter="IBR1"
+    )
+    sync = gymnasium.make_vec(
+        "rlspaace/Setpoint-v0", num_envs=n_envs, vectorization_mode="sync", scenario=path, inverter="IBR1"
+    )
     actions = np.random.default_rng(seed).integers(0, batch.single_action_space.n, size=(n_steps, n_envs))
     walls: dict[str, list[float]] = {"batch": [], "sync": []}
     for venv in (batch, sync):
@@ -219,12 +248,18 @@ def batch_env_rate(n_envs: int = 64, n_steps: int = 200, seed: int = 0, rounds: 
     sync.close()
     n = n_envs * n_steps
     ratios = [s_ / b for b, s_ in zip(walls["batch"], walls["sync"])]
-    return {"name": f"env-batch-vector-case1-n{n_envs}", "env_steps_per_s": n / min(walls["batch"]),
-            "env_steps_per_s_median": n / float(np.median(walls["batch"])),
-            "sync_env_steps_per_s": n / min(walls["sync"]),
-            "speedup_vs_sync_median": float(np.median(ratios)), "speedup_vs_sync_min": float(min(ratios)),
-            "n_envs": n_envs, "steps_per_env": n_steps, "rounds": rounds,
-            "us_per_env_step": min(walls["batch"]) / n * 1e6}
+    return {
+        "name": f"env-batch-vector-case1-n{n_envs}",
+        "env_steps_per_s": n / min(walls["batch"]),
+        "env_steps_per_s_median": n / float(np.median(walls["batch"])),
+        "sync_env_steps_per_s": n / min(walls["sync"]),
+        "speedup_vs_sync_median": float(np.median(ratios)),
+        "speedup_vs_sync_min": float(min(ratios)),
+        "n_envs": n_envs,
+        "steps_per_env": n_steps,
+        "rounds": rounds,
+        "us_per_env_step": min(walls["batch"]) / n * 1e6,
+    }
 
 
 def dpsim_reference() -> dict:
@@ -268,9 +303,14 @@ def alternated(n_steps: int = 20000, pairs: int = 5) -> list[dict]:
         r = dict(ours[name][0])
         us = [x["us_per_step"] for x in ours[name]]
         cpu = [x["us_per_step_cpu"] for x in ours[name]]
-        r.update(us_per_step=float(np.median(us)), us_per_step_spread=spread(us), rounds=pairs,
-                 rtf=1.0 / float(np.median(us)) * DT_S * 1e6, us_per_step_cpu=float(np.median(cpu)),
-                 us_per_step_cpu_spread=spread(cpu))
+        r.update(
+            us_per_step=float(np.median(us)),
+            us_per_step_spread=spread(us),
+            rounds=pairs,
+            rtf=1.0 / float(np.median(us)) * DT_S * 1e6,
+            us_per_step_cpu=float(np.median(cpu)),
+            us_per_step_cpu_spread=spread(cpu),
+        )
         r.pop("us_per_step_median", None)
         if name == "single-inverter" and len(theirs) == pairs:
             ratios = [a["us_per_step"] / b for a, b in zip(theirs, us)]
@@ -307,16 +347,24 @@ def feeder_plant(n_buses: int) -> Plant:
     buses = tuple(Bus(i, f"bus{i}", 12.47) for i in range(n_buses + 1))
     lines = tuple(Line(f"line{i}", i, i + 1, 1.0, CABLE) for i in range(n_buses))
     loads = tuple(Load(i, 0.02, 0.005, 12.47) for i in range(1, n_buses + 1))
-    net = NetworkData(name=f"feeder-{n_buses}", f_hz=60.0, buses=buses, lines=lines, transformers=(), loads=loads,
-                      grid=GridSource(bus=0, v_kv=12.47, v_pu=1.0, sc_mva=500.0, r_over_x=0.1))
+    net = NetworkData(
+        name=f"feeder-{n_buses}",
+        f_hz=60.0,
+        buses=buses,
+        lines=lines,
+        transformers=(),
+        loads=loads,
+        grid=GridSource(bus=0, v_kv=12.47, v_pu=1.0, sc_mva=500.0, r_over_x=0.1),
+    )
     site = InverterSite("IBR", 1, 1.0, "S1", l1_pu=0.2)
     asm = assemble(net, {"S1": True, "S4": True}, [site])
     ctl = InverterControl(current_kp_pu=0.1, current_ki_pu_per_s=100.0, i_d_pu=0.5)
     return Plant(asm, [PlantInverter(site, ctl)], DT_S, 60.0)
 
 
-def scaling(n_steps: int = 10000, repeats: int = 5, inverters=(1, 3, 10, 30),
-            feeder_buses=(2, 8, 32, 128)) -> list[dict]:
+def scaling(
+    n_steps: int = 10000, repeats: int = 5, inverters=(1, 3, 10, 30), feeder_buses=(2, 8, 32, 128)
+) -> list[dict]:
     """us per step against the work: inverters on the EU network, then network size (a
     radial feeder with one inverter). Best of `repeats`; us per node and per inverter
     show how the cost grows."""
@@ -326,12 +374,19 @@ def scaling(n_steps: int = 10000, repeats: int = 5, inverters=(1, 3, 10, 30),
             plant = make(k)
             walls, cpus = time_plant(plant, (), n_steps, repeats)
             us = min(walls) / n_steps * 1e6
-            rows.append({"name": f"scaling-{what}-{k}", "us_per_step": us,
-                         "us_per_step_median": float(np.median(walls)) / n_steps * 1e6,
-                         "us_per_step_cpu": min(cpus) / n_steps * 1e6,
-                         "n_inverters": len(plant.inverters), "n_nodes": plant.net.n_nodes,
-                         "n_elements": len(plant.el.names), "lu_blocks": len(plant.net.l_col) + len(plant.net.u_col),
-                         "ns_per_node_cpu": 1e3 * min(cpus) / n_steps * 1e6 / plant.net.n_nodes})
+            rows.append(
+                {
+                    "name": f"scaling-{what}-{k}",
+                    "us_per_step": us,
+                    "us_per_step_median": float(np.median(walls)) / n_steps * 1e6,
+                    "us_per_step_cpu": min(cpus) / n_steps * 1e6,
+                    "n_inverters": len(plant.inverters),
+                    "n_nodes": plant.net.n_nodes,
+                    "n_elements": len(plant.el.names),
+                    "lu_blocks": len(plant.net.l_col) + len(plant.net.u_col),
+                    "ns_per_node_cpu": 1e3 * min(cpus) / n_steps * 1e6 / plant.net.n_nodes,
+                }
+            )
     return rows
 
 
@@ -355,9 +410,9 @@ def _episode_block(s, tables, jobs: list, seed: int, max_decisions: int) -> floa
     the wall time inside the worker."""
     import time as _time
 
-    from rlspaace.workflows import parallel
     from rlspaace.rl.merge import copy_tables
     from rlspaace.rl.trainer import play_episode
+    from rlspaace.workflows import parallel
 
     ep = parallel.training_episodes(s)
     start = copy_tables(tables)
@@ -369,8 +424,9 @@ def _episode_block(s, tables, jobs: list, seed: int, max_decisions: int) -> floa
     return _time.perf_counter() - t
 
 
-def parallel_ceiling(client, s, tables, first_episode: int, n_jobs: int = 48, max_decisions: int = 10_000,
-                     repeats: int = 3) -> dict:
+def parallel_ceiling(
+    client, s, tables, first_episode: int, n_jobs: int = 48, max_decisions: int = 10_000, repeats: int = 3
+) -> dict:
     """The machine's own 2-worker speed-up on training episodes: the same block of `n_jobs`
     episodes (on fixed `tables`, nothing merged or sent back but a time) on one worker
     alone, then on two workers at once. No training scheme can beat it: on shared or
@@ -383,8 +439,9 @@ def parallel_ceiling(client, s, tables, first_episode: int, n_jobs: int = 48, ma
 
     def on(ws):
         t = _time.perf_counter()
-        client.gather([client.submit(_episode_block, s_f, t_f, jobs, s.seed, max_decisions, workers=[w],
-                                     pure=False) for w in ws])
+        client.gather(
+            [client.submit(_episode_block, s_f, t_f, jobs, s.seed, max_decisions, workers=[w], pure=False) for w in ws]
+        )
         return _time.perf_counter() - t
 
     on(workers)  # warm-up (plants built on each worker)
@@ -395,8 +452,14 @@ def parallel_ceiling(client, s, tables, first_episode: int, n_jobs: int = 48, ma
     return {"ceiling_2w": float(np.median(ratios)), "ceiling_2w_rounds": ratios, "ceiling_block_episodes": n_jobs}
 
 
-def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes: int | None = None,
-                      repeats: int = 3, ceiling: bool = True, backup_sweeps: int | None = None) -> dict:
+def parallel_training(
+    case: str = "case1",
+    n_episodes: int = 256,
+    round_episodes: int | None = None,
+    repeats: int = 3,
+    ceiling: bool = True,
+    backup_sweeps: int | None = None,
+) -> dict:
     """Training episodes/s of `case` in this process and on a local Dask cluster of 2
     workers (same tables, checked), with rounds of `round_episodes` and `backup_sweeps`
     (defaults: the case's).
@@ -410,11 +473,11 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
     import time as _time
 
     from rlspaace.rl.trainer import local_rounds
+    from rlspaace.scenario.load import load_scenario
     from rlspaace.sim import library as api
     from rlspaace.sim.build import trainer_settings
-    from rlspaace.workflows import parallel
     from rlspaace.sim.runner import TrainingEpisodes
-    from rlspaace.scenario.load import load_scenario
+    from rlspaace.workflows import parallel
 
     s = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / f"{case}.yaml")
     given = {k: v for k, v in (("round_episodes", round_episodes), ("backup_sweeps", backup_sweeps)) if v is not None}
@@ -422,9 +485,13 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
         s = s.model_copy(update={"training": s.training.model_copy(update=given)})
     settings = trainer_settings(s, n_episodes)
     # the machine's load is part of the figure: on shared cores a speed-up needs free ones
-    out = {"name": f"parallel-training-{case}-rounds-{settings.round_episodes}-sweeps-{settings.backup_sweeps}",
-           "episodes": n_episodes, "round_episodes": settings.round_episodes, "backup_sweeps": settings.backup_sweeps,
-           "load_average_1min_start": os.getloadavg()[0]}
+    out = {
+        "name": f"parallel-training-{case}-rounds-{settings.round_episodes}-sweeps-{settings.backup_sweeps}",
+        "episodes": n_episodes,
+        "round_episodes": settings.round_episodes,
+        "backup_sweeps": settings.backup_sweeps,
+        "load_average_1min_start": os.getloadavg()[0],
+    }
     ep = TrainingEpisodes(s)
     local = local_rounds(ep.run_episode, ep.sample, s.seed, settings.max_decisions_per_episode)
 
@@ -439,8 +506,9 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
             return res
 
         t = _time.perf_counter()
-        tables, result, _ = api.train_tables(s, max_episodes=n_episodes, map_round=wrapped,
-                                             map_validation=map_validation)
+        tables, result, _ = api.train_tables(
+            s, max_episodes=n_episodes, map_round=wrapped, map_validation=map_validation
+        )
         wall = _time.perf_counter() - t
         return tables.to_dict(), result.episodes / wall, (wall - spent["play_s"]) / max(spent["rounds"], 1)
 
@@ -450,8 +518,11 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
     with parallel.cluster(workers=2) as client:
         dask_rounds = parallel.DaskRounds(client, s, s.seed, settings.max_decisions_per_episode)
         # as `train --workers 2` does: the validation runs as tasks on the workers
-        dask_val = (parallel.DaskValidation(client, s, s.seed, s.training.validation_events)
-                    if s.training.validation_events else None)
+        dask_val = (
+            parallel.DaskValidation(client, s, s.seed, s.training.validation_events)
+            if s.training.validation_events
+            else None
+        )
         for mr, mv in ((local, None), (dask_rounds, dask_val)):  # warm-up: plants, kernels, actors, validation
             api.train_tables(s, max_episodes=settings.round_episodes, map_round=mr, map_validation=mv)
         ref = None
@@ -463,8 +534,16 @@ def parallel_training(case: str = "case1", n_episodes: int = 256, round_episodes
                 rates[n].append(rate)
                 driver[n].append(drv)
         if ceiling:
-            out.update(parallel_ceiling(client, s, api.train_tables(s, max_episodes=n_episodes)[0], n_episodes,
-                                        max_decisions=settings.max_decisions_per_episode, repeats=max(repeats, 5)))
+            out.update(
+                parallel_ceiling(
+                    client,
+                    s,
+                    api.train_tables(s, max_episodes=n_episodes)[0],
+                    n_episodes,
+                    max_decisions=settings.max_decisions_per_episode,
+                    repeats=max(repeats, 5),
+                )
+            )
     for n in (1, 2):
         out[f"eps_per_s_{n}w"] = float(np.median(rates[n]))
         out[f"driver_ms_per_round_{n}w"] = 1e3 * float(np.median(driver[n]))
@@ -492,8 +571,16 @@ def bench(*, scenario=None, n_steps: int = 20000) -> list[dict]:
     plant, _ = runner.plant(scenario.evaluation_run())
     n = scenario.simulation.n_steps
     best = min(walls)
-    return [{"name": scenario.name, "us_per_step": best / n * 1e6, "rtf": scenario.simulation.t_end_s / best,
-             "n_steps": n, "n_nodes": plant.net.n_nodes, "n_elements": len(plant.el.names)}]
+    return [
+        {
+            "name": scenario.name,
+            "us_per_step": best / n * 1e6,
+            "rtf": scenario.simulation.t_end_s / best,
+            "n_steps": n,
+            "n_nodes": plant.net.n_nodes,
+            "n_elements": len(plant.el.names),
+        }
+    ]
 
 
 if __name__ == "__main__":

@@ -15,15 +15,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from rlspaace.sim import library as api
 from rlspaace.engine.simulate import SetpointEvent
+from rlspaace.sim import library as api
 from rlspaace.sim.runner import Runner
 
 LOBE_THRESHOLD = 0.01  # of |x_pre|: a lobe starts once the excursion exceeds this
 
 
-def first_lobe_peak(t_s: np.ndarray, x: np.ndarray, x_pre: float, t_event_s: float, sign: float,
-                    threshold: float) -> float:
+def first_lobe_peak(
+    t_s: np.ndarray, x: np.ndarray, x_pre: float, t_event_s: float, sign: float, threshold: float
+) -> float:
     """Largest d = sign*(x - x_pre) after t_event_s until d, once above `threshold`, first
     returns to <= 0 (the threshold skips the sub-percent wiggle at the switching instant)."""
     d = sign * (x[t_s >= t_event_s] - x_pre)
@@ -55,15 +56,23 @@ def brake_bounds(s) -> list[dict]:
             sign = 1.0 if x0[w][k] >= pre else -1.0
             # the m that pulls x'_sp against the excursion hardest (eq. 1, x_sp > 0)
             m = float(actions.min() if sign * pre > 0 else actions.max())
-            brake = [SetpointEvent(ev.t_s, inv.name, inv.tracked_variable, (1.0 + m) * pre),
-                     SetpointEvent(ev.t_s + window_s, inv.name, inv.tracked_variable, pre)]
+            brake = [
+                SetpointEvent(ev.t_s, inv.name, inv.tracked_variable, (1.0 + m) * pre),
+                SetpointEvent(ev.t_s + window_s, inv.name, inv.tracked_variable, pre),
+            ]
             braked = api.run_scenario(s, "baseline", extra_actions=brake, runner=runner)
             scale = abs(pre)
             lobe = LOBE_THRESHOLD * scale
-            out.append({
-                "inverter": inv.name, "event": ev.display_name, "m": m, "x_sp_brake_pu": (1.0 + m) * pre,
-                "baseline_first_peak_pct": 100 * first_lobe_peak(baseline.t_s, x0, pre, ev.t_s, sign, lobe) / scale,
-                "bound_pct": 100 * first_lobe_peak(braked.t_s, braked.signal(inv.name, "x"), pre, ev.t_s, sign,
-                                             lobe) / scale,
-            })
+            out.append(
+                {
+                    "inverter": inv.name,
+                    "event": ev.display_name,
+                    "m": m,
+                    "x_sp_brake_pu": (1.0 + m) * pre,
+                    "baseline_first_peak_pct": 100 * first_lobe_peak(baseline.t_s, x0, pre, ev.t_s, sign, lobe) / scale,
+                    "bound_pct": 100
+                    * first_lobe_peak(braked.t_s, braked.signal(inv.name, "x"), pre, ev.t_s, sign, lobe)
+                    / scale,
+                }
+            )
     return out

@@ -11,21 +11,23 @@ from pathlib import Path
 
 import numpy as np
 
-from rlspaace.sim import library as api
-from rlspaace import workflows as W
 from rlspaace import store
-from rlspaace.report import plots
-from rlspaace.studies import seeds as R
-from rlspaace.studies.bounds import brake_bounds
+from rlspaace import workflows as W
 from rlspaace.errors import UserError
+from rlspaace.report import plots
 from rlspaace.rl.tables import AgentTables
 from rlspaace.scenario.load import load_scenario
+from rlspaace.sim import library as api
+from rlspaace.studies import seeds as R
+from rlspaace.studies.bounds import brake_bounds
 from rlspaace.workflows.tuning import GRID_M, GRID_T_PRED_S, tuned_rows
 
 #: The paper's tables (peak overshoot/undershoot %, S_e): case -> event label -> controller.
 PAPER = {
-    "case1": {"increase": {"rl-spaace": (12, 8.19), "spaace": (44.3, 6.86), "baseline": (65.7, 9.01)},
-              "decrease": {"rl-spaace": (37, 6.10), "spaace": (248, 7.23), "baseline": (265, 7.21)}},
+    "case1": {
+        "increase": {"rl-spaace": (12, 8.19), "spaace": (44.3, 6.86), "baseline": (65.7, 9.01)},
+        "decrease": {"rl-spaace": (37, 6.10), "spaace": (248, 7.23), "baseline": (265, 7.21)},
+    },
     "case1b": {"increase": {"spaace": (20.3, 5.19)}},
     "case2": {"IBR2": {"rl-spaace": (7.7, 6.75)}, "IBR3": {"rl-spaace": (12.5, 6.89)}},
     "case3": {"*": {"rl-spaace": (13.9, 1.46), "spaace": (21.3, 1.87), "baseline": (27.0, 2.34)}},
@@ -52,26 +54,53 @@ def _paper(case: str, inverter: str, event: str, controller: str):
 def generalisation(s, tables: AgentTables | None, spaace_override: dict | None, n: int, seed: int) -> dict:
     """Mean and spread of the peak excursion over `n` random training-distribution events
     (rlspaace.studies.seeds.random_evaluation, as `evaluate --random`)."""
-    res = R.random_evaluation(s, n=n, seed=seed, tables=tables, controllers=("baseline", "spaace", "rl-spaace"),
-                              spaace_override=spaace_override)
+    res = R.random_evaluation(
+        s,
+        n=n,
+        seed=seed,
+        tables=tables,
+        controllers=("baseline", "spaace", "rl-spaace"),
+        spaace_override=spaace_override,
+    )
     return res["controllers"]
 
 
-def reproduce_all(*, scenarios_dir: Path, results_dir: Path, max_episodes: int | None = None, progress=None,
-                  extra_seeds: int | None = None, workers: int | None = None, scheduler: str | None = None) -> Path:
+def reproduce_all(
+    *,
+    scenarios_dir: Path,
+    results_dir: Path,
+    max_episodes: int | None = None,
+    progress=None,
+    extra_seeds: int | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> Path:
     """Every case file of the paper in `scenarios_dir` (the CLI's `rlspaace reproduce`);
     with `workers` > 1 or a `scheduler` the cases run in parallel on Dask."""
     missing = [c for c in CASES if not (Path(scenarios_dir) / f"{c}.yaml").exists()]
     if missing:
         raise UserError(f"{scenarios_dir}: missing case files {missing}")
-    return reproduce(Path(scenarios_dir), Path(results_dir), progress, max_episodes=max_episodes,
-                     n_extra_seeds=N_EXTRA_SEEDS if extra_seeds is None else extra_seeds, workers=workers,
-                     scheduler=scheduler)
+    return reproduce(
+        Path(scenarios_dir),
+        Path(results_dir),
+        progress,
+        max_episodes=max_episodes,
+        n_extra_seeds=N_EXTRA_SEEDS if extra_seeds is None else extra_seeds,
+        workers=workers,
+        scheduler=scheduler,
+    )
 
 
-def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES,
-              max_episodes: int | None = None, n_extra_seeds: int = N_EXTRA_SEEDS, workers: int | None = None,
-              scheduler: str | None = None) -> Path:
+def reproduce(
+    scenarios_dir: Path,
+    results_dir: Path,
+    progress=None,
+    cases=CASES,
+    max_episodes: int | None = None,
+    n_extra_seeds: int = N_EXTRA_SEEDS,
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> Path:
     from rlspaace.workflows import parallel
 
     t_start = time.time()
@@ -79,8 +108,20 @@ def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES
         with parallel.cluster(workers=workers, scheduler=scheduler) as client:
             # higher priority starts first: the longest cases, so the short ones fill in beside them
             rank = {c: len(LONGEST_FIRST) - i for i, c in enumerate(LONGEST_FIRST)}
-            futures = [client.submit(run_case, scenarios_dir, results_dir, case, None, max_episodes, n_extra_seeds,
-                                     pure=False, priority=rank.get(case, 0)) for case in cases]
+            futures = [
+                client.submit(
+                    run_case,
+                    scenarios_dir,
+                    results_dir,
+                    case,
+                    None,
+                    max_episodes,
+                    n_extra_seeds,
+                    pure=False,
+                    priority=rank.get(case, 0),
+                )
+                for case in cases
+            ]
             done = []
             for case, fut in zip(cases, futures):  # gathered in case order; they run side by side
                 done.append(fut.result())
@@ -93,8 +134,9 @@ def reproduce(scenarios_dir: Path, results_dir: Path, progress=None, cases=CASES
     return _write_report(results_dir, t_start, sections, summary)
 
 
-def run_case(scenarios_dir: Path, results_dir: Path, case: str, progress, max_episodes: int | None,
-             n_extra_seeds: int) -> tuple[str, float]:
+def run_case(
+    scenarios_dir: Path, results_dir: Path, case: str, progress, max_episodes: int | None, n_extra_seeds: int
+) -> tuple[str, float]:
     """Train, tune, evaluate and plot one case; (its report section, wall time s)."""
     path = scenarios_dir / f"{case}.yaml"
     s = load_scenario(path)
@@ -108,9 +150,10 @@ def run_case(scenarios_dir: Path, results_dir: Path, case: str, progress, max_ep
         out = W.train(s, results_dir=results_dir, max_episodes=max_episodes)
         tables = api.load_tables(s, results_dir)
         prov = store.read_provenance(out)
-        train_info = (f"{prov.get('episodes')} episodes, converged {bool(prov.get('converged'))} (stopped by: "
-                      f"{prov.get('stop_rule', 'episode budget')}); "
-                      + _decision_matrix_drift(out))
+        train_info = (
+            f"{prov.get('episodes')} episodes, converged {bool(prov.get('converged'))} (stopped by: "
+            f"{prov.get('stop_rule', 'episode budget')}); " + _decision_matrix_drift(out)
+        )
     tuned = None
     if s.controllers.spaace is not None and case != "case1b":
         say("tune spaace")
@@ -125,9 +168,22 @@ def run_case(scenarios_dir: Path, results_dir: Path, case: str, progress, max_ep
     if tuned is not None:  # each event with its paradigm's tuned setting
         rows += tuned_rows(s, results_dir)[0]
     say("generalisation")
-    gen = generalisation(s, tables, {"m": tuned["m"], "t_pred_s": tuned["t_pred_s"]} if tuned else None,
-                         N_GENERALISATION, s.seed + 1_000_003)
-    bounds = brake_bounds(s) if any(ev.paradigm(s.evaluation_run(), inv.name, inv.tracked_variable) == "disturbance" for ev in s.events for inv in s.supervised_inverters) else []
+    gen = generalisation(
+        s,
+        tables,
+        {"m": tuned["m"], "t_pred_s": tuned["t_pred_s"]} if tuned else None,
+        N_GENERALISATION,
+        s.seed + 1_000_003,
+    )
+    bounds = (
+        brake_bounds(s)
+        if any(
+            ev.paradigm(s.evaluation_run(), inv.name, inv.tracked_variable) == "disturbance"
+            for ev in s.events
+            for inv in s.supervised_inverters
+        )
+        else []
+    )
     figs = plots.plot_file(store.evaluation_file(results_dir, s.name), results_dir / "figures" / case)
     if rl:
         figs += plots.plot_file(store.training_file(results_dir, s.name), results_dir / "figures" / case)
@@ -137,11 +193,15 @@ def run_case(scenarios_dir: Path, results_dir: Path, case: str, progress, max_ep
 
 def _write_report(results_dir: Path, t_start: float, sections: list, summary: list) -> Path:
     report = results_dir / "report.md"
-    head = ["# rlspaace: reproduction of the RL-SPAACE paper", "",
-            f"Wall time {time.time() - t_start:.0f} s in all (" + ", ".join(f"{c} {w:.0f} s" for c, w in summary) + ").",
-            "Peak % is the paper's convention (overshoot or undershoot relative to |x_sp|; for a disturbance the "
-            "largest excursion from the pre-event value relative to it). S_e is sampled at each case's "
-            "communication interval, so compare ratios, not absolute values, with the paper.", ""]
+    head = [
+        "# rlspaace: reproduction of the RL-SPAACE paper",
+        "",
+        f"Wall time {time.time() - t_start:.0f} s in all (" + ", ".join(f"{c} {w:.0f} s" for c, w in summary) + ").",
+        "Peak % is the paper's convention (overshoot or undershoot relative to |x_sp|; for a disturbance the "
+        "largest excursion from the pre-event value relative to it). S_e is sampled at each case's "
+        "communication interval, so compare ratios, not absolute values, with the paper.",
+        "",
+    ]
     store.write_text(report, "\n".join(head + sections) + "\n")
     return report
 
@@ -150,17 +210,20 @@ def seed_spread(s, results_dir: Path, n_extra: int, max_episodes: int | None) ->
     """RL-SPAACE metric rows on the evaluation events, retrained with seeds s.seed + 1 ..
     s.seed + n_extra (rlspaace.studies.seeds.train_seeds, as `train --seeds`: training files
     under results/<name>/seeds/<seed>/, apart from the case's own)."""
-    return R.train_seeds(s, [s.seed + k for k in range(1, n_extra + 1)], results_dir=results_dir,
-                         max_episodes=max_episodes)
+    return R.train_seeds(
+        s, [s.seed + k for k in range(1, n_extra + 1)], results_dir=results_dir, max_episodes=max_episodes
+    )
 
 
 def _decision_matrix_drift(training_file: Path) -> str:
     """How far from converged: decision-matrix changes per episode over the last 10 %
     (rlspaace.studies.seeds.training_summary, as `train` prints it)."""
     d = R.training_summary(None, training_file, n_events=0)
-    return (f"over the last {d['drift_episodes']} episodes the decision matrices changed in "
-            f"{d['drift_mean_states']:.1f} states per episode (max {d['drift_max_states']}) of "
-            f"{d['visited_states']} visited states")
+    return (
+        f"over the last {d['drift_episodes']} episodes the decision matrices changed in "
+        f"{d['drift_mean_states']:.1f} states per episode (max {d['drift_max_states']}) of "
+        f"{d['visited_states']} visited states"
+    )
 
 
 def _section(case, s, rows, tuned, gen, bounds, spread, figs, results_dir, train_info, wall) -> str:
@@ -168,49 +231,77 @@ def _section(case, s, rows, tuned, gen, bounds, spread, figs, results_dir, train
     header = [ln[2:] for ln in (s.source_text or "").splitlines() if ln.startswith("# ")]
     if header:
         lines += ["Calibration and assumptions (from the case file):", "", "> " + "\n> ".join(header), ""]
-    lines += ["| inverter | event | controller | peak % | paper peak % | S_e | paper S_e | settling ms |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "| inverter | event | controller | peak % | paper peak % | S_e | paper S_e | settling ms |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         p = _paper(case, r["inverter"], r["event"], r["controller"].replace("-tuned", ""))
         st = r["settling_time_s"]
-        lines.append(f"| {r['inverter']} | {r['event']} | {r['controller']} | {r['peak_excursion_pct']:.1f} | "
-                     f"{'' if p is None else p[0]} | {r['s_e']:.2f} | {'' if p is None or p[1] is None else p[1]} | "
-                     f"{'n/a' if st is None or not np.isfinite(st) else f'{1e3 * st:.1f}'} |")
+        lines.append(
+            f"| {r['inverter']} | {r['event']} | {r['controller']} | {r['peak_excursion_pct']:.1f} | "
+            f"{'' if p is None else p[0]} | {r['s_e']:.2f} | {'' if p is None or p[1] is None else p[1]} | "
+            f"{'n/a' if st is None or not np.isfinite(st) else f'{1e3 * st:.1f}'} |"
+        )
     lines.append("")
     if tuned is not None:
-        lines += [f"SPAACE tuned on the training distribution (never the evaluation events): m = {tuned['m']}, "
-                  f"t_pred = {tuned['t_pred_s'] * 1e6:.0f} us (case file: m = {s.controllers.spaace.m}, "
-                  f"t_pred = {s.controllers.spaace.t_pred_s * 1e6:.0f} us); `spaace` rows use the case file's "
-                  "settings, `spaace-tuned` the tuned ones."
-                  + (" The optimum lies on the grid's edge in t_pred (the grid ends at "
-                     f"{GRID_T_PRED_S[-1] * 1e6:.0f} us)." if tuned["t_pred_s"] == GRID_T_PRED_S[-1]
-                     else "")
-                  + (f" m is at the grid's top, {GRID_M[-1]:g}, the reach of RL-SPAACE's disturbance "
-                     "actions." if tuned["m"] == GRID_M[-1] else ""), ""]
+        lines += [
+            f"SPAACE tuned on the training distribution (never the evaluation events): m = {tuned['m']}, "
+            f"t_pred = {tuned['t_pred_s'] * 1e6:.0f} us (case file: m = {s.controllers.spaace.m}, "
+            f"t_pred = {s.controllers.spaace.t_pred_s * 1e6:.0f} us); `spaace` rows use the case file's "
+            "settings, `spaace-tuned` the tuned ones."
+            + (
+                f" The optimum lies on the grid's edge in t_pred (the grid ends at {GRID_T_PRED_S[-1] * 1e6:.0f} us)."
+                if tuned["t_pred_s"] == GRID_T_PRED_S[-1]
+                else ""
+            )
+            + (
+                f" m is at the grid's top, {GRID_M[-1]:g}, the reach of RL-SPAACE's disturbance actions."
+                if tuned["m"] == GRID_M[-1]
+                else ""
+            ),
+            "",
+        ]
     for b in bounds:
         paper = _paper(case, b["inverter"], b["event"], "rl-spaace")
         verdict = ""
         if paper is not None:
-            verdict = (f" The paper's RL-SPAACE figure, {paper[0]} %, is "
-                       + ("below" if paper[0] < b["bound_pct"] else "above")
-                       + " this bound on this plant.")
-        lines += [f"Bound ({b['inverter']}, {b['event']}): holding the strongest brake, x'_sp = "
-                  f"{b['x_sp_brake_pu']:.2f} pu (m = {b['m']:g}), from the event instant itself, before any "
-                  f"measurement can show the disturbance, the first peak is {b['bound_pct']:.1f} % "
-                  f"(none: {b['baseline_first_peak_pct']:.1f} %). While the loop's response to its set point "
-                  "still rises over that lobe (tests/workflow/test_bounds.py), no controller with this action set "
-                  "gets the first peak lower." + verdict, ""]
+            verdict = (
+                f" The paper's RL-SPAACE figure, {paper[0]} %, is "
+                + ("below" if paper[0] < b["bound_pct"] else "above")
+                + " this bound on this plant."
+            )
+        lines += [
+            f"Bound ({b['inverter']}, {b['event']}): holding the strongest brake, x'_sp = "
+            f"{b['x_sp_brake_pu']:.2f} pu (m = {b['m']:g}), from the event instant itself, before any "
+            f"measurement can show the disturbance, the first peak is {b['bound_pct']:.1f} % "
+            f"(none: {b['baseline_first_peak_pct']:.1f} %). While the loop's response to its set point "
+            "still rises over that lobe (tests/workflow/test_bounds.py), no controller with this action set "
+            "gets the first peak lower." + verdict,
+            "",
+        ]
     if train_info:
         lines += [f"Training: {train_info}.", ""]
     if spread:
         lines += _spread_table(s, rows, spread)
-    lines += [f"Generalisation over {N_GENERALISATION} random training-distribution events (seed not used in "
-              "training; SPAACE with the tuned m and t_pred where tuned), peak excursion % of the step (set point paradigms) or of the pre-event value "
-              "(disturbances):", "", "| controller | mean | std | median | max |", "|---|---|---|---|---|"]
+    lines += [
+        f"Generalisation over {N_GENERALISATION} random training-distribution events (seed not used in "
+        "training; SPAACE with the tuned m and t_pred where tuned), peak excursion % of the step (set point "
+        "paradigms) or of the pre-event value "
+        "(disturbances):",
+        "",
+        "| controller | mean | std | median | max |",
+        "|---|---|---|---|---|",
+    ]
     for c, g in gen.items():
         lines.append(f"| {c} | {g['mean']:.1f} | {g['std']:.1f} | {g['median']:.1f} | {g['max']:.1f} |")
-    lines += ["", "Figures: " + ", ".join(f"[{Path(f).name}]({Path(f).relative_to(results_dir)})" for f in figs),
-              "", f"Case wall time {wall:.0f} s.", ""]
+    lines += [
+        "",
+        "Figures: " + ", ".join(f"[{Path(f).name}]({Path(f).relative_to(results_dir)})" for f in figs),
+        "",
+        f"Case wall time {wall:.0f} s.",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -220,16 +311,21 @@ def _spread_table(s, rows, spread) -> list[str]:
     by = {(r["inverter"], r["event"], s.seed): r for r in rows if r["controller"] == "rl-spaace"}
     by.update({(r["inverter"], r["event"], r["seed"]): r for r in spread})
     keys = list(dict.fromkeys((r["inverter"], r["event"]) for r in rows if r["controller"] == "rl-spaace"))
-    lines = [f"RL-SPAACE retrained with other seeds (same evaluation events; seed {s.seed} is the one above), "
-             "peak % / S_e:", "",
-             "| inverter | event | " + " | ".join(f"seed {k}" for k in seeds) + " | mean peak % | std |",
-             "|---|---|" + "---|" * len(seeds) + "---|---|"]
+    lines = [
+        f"RL-SPAACE retrained with other seeds (same evaluation events; seed {s.seed} is the one above), peak % / S_e:",
+        "",
+        "| inverter | event | " + " | ".join(f"seed {k}" for k in seeds) + " | mean peak % | std |",
+        "|---|---|" + "---|" * len(seeds) + "---|---|",
+    ]
     for inv, ev in keys:
         got = [by[(inv, ev, k)] for k in seeds if (inv, ev, k) in by]
         peaks = np.array([g["peak_excursion_pct"] for g in got])
         cells = " | ".join(f"{g['peak_excursion_pct']:.1f} / {g['s_e']:.2f}" for g in got)
         lines.append(f"| {inv} | {ev} | {cells} | {peaks.mean():.1f} | {peaks.std():.1f} |")
     flagged = R.seed_spread(s, [{"seed": s.seed, **r} for r in rows if r["controller"] == "rl-spaace"] + spread)
-    notes = [f"* outlier seed {f['seed']} ({e['inverter']}, {e['event']}): " + "; ".join(f["reasons"])
-             for e in flagged["events"] for f in e["outliers"]]
+    notes = [
+        f"* outlier seed {f['seed']} ({e['inverter']}, {e['event']}): " + "; ".join(f["reasons"])
+        for e in flagged["events"]
+        for f in e["outliers"]
+    ]
     return lines + ([""] + notes if notes else []) + [""]

@@ -10,22 +10,22 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from rlspaace import store
+from rlspaace.errors import ClusterError, UserError
+from rlspaace.scenario.schema import Scenario
 from rlspaace.sim import library as api
-from rlspaace.store import provenance
 from rlspaace.sim import table_fit
 from rlspaace.sim.build import controller_rows
 from rlspaace.sim.controllers import CONTROLLERS, controller
-from rlspaace.errors import ClusterError, UserError
 from rlspaace.sim.runner import TrainingEpisodes, comparable_peak
+from rlspaace.store import provenance
 from rlspaace.workflows.training import validation_attrs
-from rlspaace.scenario.schema import Scenario
 
 #: generator of `evaluate --random` by default: training seed + this (training uses the seed itself)
 RANDOM_SEED_OFFSET = 1_000_003
@@ -43,15 +43,28 @@ def train_to(s: Scenario, out: Path, *, max_episodes: int | None = None, progres
     t0 = time.time()
     tables, result, settings = api.train_tables(s, max_episodes=max_episodes, progress=progress)
     tables.check_size()
-    prov = provenance.from_scenario(s, command=f"train --seed {s.seed}", wall_time_start_s=t0,
-                                    extra={"episodes": result.episodes, "converged": int(result.converged),
-                                           "stop_rule": result.stop_rule})
-    hyper = {"trainer": json.dumps(asdict(settings)), "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
-             "converged": int(result.converged), "episodes": result.episodes,
-             **validation_attrs(result.stop_rule, result.kept_episode, result.validations, result.floor_failures)}
+    prov = provenance.from_scenario(
+        s,
+        command=f"train --seed {s.seed}",
+        wall_time_start_s=t0,
+        extra={"episodes": result.episodes, "converged": int(result.converged), "stop_rule": result.stop_rule},
+    )
+    hyper = {
+        "trainer": json.dumps(asdict(settings)),
+        "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
+        "converged": int(result.converged),
+        "episodes": result.episodes,
+        **validation_attrs(result.stop_rule, result.kept_episode, result.validations, result.floor_failures),
+    }
     with store.results_lock(out.parent, f"rlspaace train --seed {s.seed}"):
-        store.write_training(out, provenance=prov, hyperparameters=hyper, tables=tables, agents=table_fit.scenario_agent_metas(s),
-                             curve=result.curve)
+        store.write_training(
+            out,
+            provenance=prov,
+            hyperparameters=hyper,
+            tables=tables,
+            agents=table_fit.scenario_agent_metas(s),
+            curve=result.curve,
+        )
     return out
 
 
@@ -65,34 +78,55 @@ def seed_rows(s: Scenario, training_file: Path, out: Path | None = None) -> list
     trace = api.run_scenario(s, "rl-spaace", tables)
     rows = [{"seed": s.seed, **r} for r in api.trace_metrics(s, trace, "rl-spaace")]
     if out is not None:
-        store.save_results(out, provenance=provenance.from_scenario(s, command=f"evaluate --seed {s.seed}",
-                                                                    wall_time_start_s=t0),
-                           kind="evaluation", runs=[run_record("rl-spaace", trace)], metrics=rows)
+        store.save_results(
+            out,
+            provenance=provenance.from_scenario(s, command=f"evaluate --seed {s.seed}", wall_time_start_s=t0),
+            kind="evaluation",
+            runs=[run_record("rl-spaace", trace)],
+            metrics=rows,
+        )
     return rows
 
 
-def train_seed(s: Scenario, seed: int, *, results_dir: Path, max_episodes: int | None = None,
-               progress: Callable | None = None) -> list[dict]:
+def train_seed(
+    s: Scenario, seed: int, *, results_dir: Path, max_episodes: int | None = None, progress: Callable | None = None
+) -> list[dict]:
     """Train one seed into results/<name>/seeds/<seed>/training.h5, evaluate it there; its
     metric rows (key ``seed``). A Dask task of train_seeds, too."""
     sk = api.with_seed(s, seed)
-    tf = train_to(sk, store.seed_training_file(results_dir, s.name, seed), max_episodes=max_episodes,
-                  progress=progress)
+    tf = train_to(sk, store.seed_training_file(results_dir, s.name, seed), max_episodes=max_episodes, progress=progress)
     return seed_rows(sk, tf, store.seed_evaluation_file(results_dir, s.name, seed))
 
 
-def train_seeds(s: Scenario, seeds: list[int], *, results_dir: Path, max_episodes: int | None = None,
-                progress: Callable | None = None, client=None) -> list[dict]:
+def train_seeds(
+    s: Scenario,
+    seeds: list[int],
+    *,
+    results_dir: Path,
+    max_episodes: int | None = None,
+    progress: Callable | None = None,
+    client=None,
+) -> list[dict]:
     """train_seed for each seed, the rows in seed order. With a Dask `client` the seeds
     train side by side, one task each (independent runs: the same files as in one
     process); `progress(seed, info)` then counts finished seeds ("episode" of "of"), else
     reports every episode."""
     if client is None:
-        return [r for seed in seeds for r in train_seed(
-            s, seed, results_dir=results_dir, max_episodes=max_episodes,
-            progress=(lambda info, _k=seed: progress(_k, info)) if progress is not None else None)]
-    futures = [client.submit(train_seed, s, seed, results_dir=results_dir, max_episodes=max_episodes, pure=False)
-               for seed in seeds]
+        return [
+            r
+            for seed in seeds
+            for r in train_seed(
+                s,
+                seed,
+                results_dir=results_dir,
+                max_episodes=max_episodes,
+                progress=(lambda info, _k=seed: progress(_k, info)) if progress is not None else None,
+            )
+        ]
+    futures = [
+        client.submit(train_seed, s, seed, results_dir=results_dir, max_episodes=max_episodes, pure=False)
+        for seed in seeds
+    ]
     from rlspaace.workflows import parallel
 
     rows = []
@@ -103,8 +137,10 @@ def train_seeds(s: Scenario, seeds: list[int], *, results_dir: Path, max_episode
             if not parallel.lost_cluster(exc):
                 raise  # the seed's own error (bad input, divergence, a bug)
             # the seeds before it are whole on disk
-            raise ClusterError(f"seed {seed}: the Dask cluster failed ({type(exc).__name__}: {exc}); seeds "
-                               f"{seeds[:i] or 'none'} finished (their files under seeds/<seed>/ are whole)") from exc
+            raise ClusterError(
+                f"seed {seed}: the Dask cluster failed ({type(exc).__name__}: {exc}); seeds "
+                f"{seeds[:i] or 'none'} finished (their files under seeds/<seed>/ are whole)"
+            ) from exc
         if progress is not None:
             progress(seed, {"episode": i + 1, "of": len(seeds), "seeds_trained": i + 1})
     return rows
@@ -118,8 +154,9 @@ def seed_spread(s: Scenario, rows: list[dict]) -> dict:
     events = list(dict.fromkeys((r["inverter"], r["event"], r["t_event_s"]) for r in rows))
     out = []
     for inv, ev, t in events:
-        mine = sorted((r for r in rows if (r["inverter"], r["event"], r["t_event_s"]) == (inv, ev, t)),
-                      key=lambda r: r["seed"])
+        mine = sorted(
+            (r for r in rows if (r["inverter"], r["event"], r["t_event_s"]) == (inv, ev, t)), key=lambda r: r["seed"]
+        )
         peaks = np.array([r["peak_excursion_pct"] for r in mine], dtype=float)
         median = float(np.median(peaks))
         limit_pct = 100.0 * s.rl_spaace_of(inv).limit_band
@@ -127,7 +164,9 @@ def seed_spread(s: Scenario, rows: list[dict]) -> dict:
         for r in mine:
             reasons = []
             if median > 0 and r["peak_excursion_pct"] > OUTLIER_PEAK_FACTOR * median:
-                reasons.append(f"peak {r['peak_excursion_pct']:.1f} % > {OUTLIER_PEAK_FACTOR:g} x median {median:.1f} %")
+                reasons.append(
+                    f"peak {r['peak_excursion_pct']:.1f} % > {OUTLIER_PEAK_FACTOR:g} x median {median:.1f} %"
+                )
             # a rebound counts only after the response settled (metrics.REBOUND_HOLD_S in the
             # band): a decrease passes through the band on its way to the first undershoot
             rb = r.get("late_rebound_pct", r.get("rebound_pct"))
@@ -137,11 +176,21 @@ def seed_spread(s: Scenario, rows: list[dict]) -> dict:
                 reasons.append("never settled in the settle band")
             if reasons:
                 flags.append({"seed": r["seed"], "reasons": reasons})
-        out.append({"inverter": inv, "event": ev, "t_event_s": t, "seeds": [r["seed"] for r in mine],
-                    "peak_pct": peaks.tolist(), "s_e": [r["s_e"] for r in mine],
-                    "rebound_pct": [r.get("late_rebound_pct", r.get("rebound_pct")) for r in mine],
-                    "mean_peak_pct": float(peaks.mean()), "std_peak_pct": float(peaks.std()),
-                    "median_peak_pct": median, "outliers": flags})
+        out.append(
+            {
+                "inverter": inv,
+                "event": ev,
+                "t_event_s": t,
+                "seeds": [r["seed"] for r in mine],
+                "peak_pct": peaks.tolist(),
+                "s_e": [r["s_e"] for r in mine],
+                "rebound_pct": [r.get("late_rebound_pct", r.get("rebound_pct")) for r in mine],
+                "mean_peak_pct": float(peaks.mean()),
+                "std_peak_pct": float(peaks.std()),
+                "median_peak_pct": median,
+                "outliers": flags,
+            }
+        )
     return {"events": out, "outlier_seeds": sorted({f["seed"] for e in out for f in e["outliers"]})}
 
 
@@ -152,7 +201,9 @@ def format_seed_spread(spread: dict) -> str:
         for seed, p, se, rb in zip(e["seeds"], e["peak_pct"], e["s_e"], e["rebound_pct"]):
             rbs = "n/a" if rb is None or not np.isfinite(rb) else f"{rb:.1f}"
             lines.append(f"  seed {seed:<6} peak {p:8.1f} %  rebound {rbs:>6} %  S_e {se:.3g}")
-        lines.append(f"  mean {e['mean_peak_pct']:.1f} %  std {e['std_peak_pct']:.1f} %  median {e['median_peak_pct']:.1f} %")
+        lines.append(
+            f"  mean {e['mean_peak_pct']:.1f} %  std {e['std_peak_pct']:.1f} %  median {e['median_peak_pct']:.1f} %"
+        )
         for f in e["outliers"]:
             lines.append(f"  OUTLIER seed {f['seed']}: " + "; ".join(f["reasons"]))
     bad = spread["outlier_seeds"]
@@ -163,14 +214,25 @@ def format_seed_spread(spread: dict) -> str:
 # -- random events ------------------------------------------------------------------------------
 def _describe(run) -> dict:
     """The parameters of a sampled run: its distribution, initial set points and events."""
-    return {"distribution": run.label, "initial_pu": dict(run.initial_pu),
-            "events": [ev.model_dump(mode="json") for ev in run.events]}
+    return {
+        "distribution": run.label,
+        "initial_pu": dict(run.initial_pu),
+        "events": [ev.model_dump(mode="json") for ev in run.events],
+    }
 
 
-def random_evaluation(s: Scenario, *, n: int, seed: int | None = None, tables=None, tuning: dict | None = None,
-                      controllers=CONTROLLERS,
-                      progress: Callable[[int, int], None] | None = None, spaace_override: dict | None = None,
-                      training_seed: int | None = None) -> dict:
+def random_evaluation(
+    s: Scenario,
+    *,
+    n: int,
+    seed: int | None = None,
+    tables=None,
+    tuning: dict | None = None,
+    controllers=CONTROLLERS,
+    progress: Callable[[int, int], None] | None = None,
+    spaace_override: dict | None = None,
+    training_seed: int | None = None,
+) -> dict:
     """Every controller on `n` events drawn from the training distribution with generator
     `seed` (default the training seed + RANDOM_SEED_OFFSET; the training seed itself is
     refused). Per controller: mean, std, median and max of the comparable peak (% of the
@@ -185,13 +247,20 @@ def random_evaluation(s: Scenario, *, n: int, seed: int | None = None, tables=No
     trained = s.seed if training_seed is None else int(training_seed)
     seed = trained + RANDOM_SEED_OFFSET if seed is None else int(seed)
     if seed == trained:
-        raise UserError(f"--events-seed {seed} is the training seed; random evaluation events need a generator "
-                        "apart from training's (choose another seed or leave --events-seed out)")
+        raise UserError(
+            f"--events-seed {seed} is the training seed; random evaluation events need a generator "
+            "apart from training's (choose another seed or leave --events-seed out)"
+        )
     ep = TrainingEpisodes(s)
     rng = np.random.default_rng(seed)
     runs = [ep.sample(rng) for _ in range(n)]
-    names = [c for c in controllers if controller(c).available(s) and not (controller(c).needs_tables and tables is None)
-             and not (controller(c).needs_tuning and tuning is None)]
+    names = [
+        c
+        for c in controllers
+        if controller(c).available(s)
+        and not (controller(c).needs_tables and tables is None)
+        and not (controller(c).needs_tuning and tuning is None)
+    ]
     out = {"n_events": n, "seed": seed, "controllers": {}}
     done, total = 0, len(names) * n
     for c in names:
@@ -200,8 +269,12 @@ def random_evaluation(s: Scenario, *, n: int, seed: int | None = None, tables=No
             if controller(c).needs_tuning:
                 rows = _tuned_run_rows(s, ep, run, tuning, tuned_setting)
             else:
-                rows = ep.event_metrics(run, tables if controller(c).needs_tables else None,
-                                        controller_rows(s, c, spaace_override if c == "spaace" else None), c)
+                rows = ep.event_metrics(
+                    run,
+                    tables if controller(c).needs_tables else None,
+                    controller_rows(s, c, spaace_override if c == "spaace" else None),
+                    c,
+                )
             got += [(k, r) for r in rows]
             done += 1
             if progress is not None:
@@ -209,20 +282,34 @@ def random_evaluation(s: Scenario, *, n: int, seed: int | None = None, tables=No
         peaks = np.array([comparable_peak(r) for _, r in got], dtype=float)
         worst_k, worst = got[int(np.argmax(peaks))]
         out["controllers"][c] = {
-            "mean": float(peaks.mean()), "std": float(peaks.std()), "median": float(np.median(peaks)),
-            "max": float(peaks.max()), "n": int(peaks.size),
-            "worst": {"event_index": worst_k, "inverter": worst["inverter"], "event": worst["event"],
-                      "paradigm": worst["paradigm"], "peak_pct": comparable_peak(worst), **_describe(runs[worst_k])}}
+            "mean": float(peaks.mean()),
+            "std": float(peaks.std()),
+            "median": float(np.median(peaks)),
+            "max": float(peaks.max()),
+            "n": int(peaks.size),
+            "worst": {
+                "event_index": worst_k,
+                "inverter": worst["inverter"],
+                "event": worst["event"],
+                "paradigm": worst["paradigm"],
+                "peak_pct": comparable_peak(worst),
+                **_describe(runs[worst_k]),
+            },
+        }
     return out
 
 
 def _tuned_run_rows(s, ep, run, tuning, tuned_setting) -> list[dict]:
     """spaace-tuned on one sampled run: each event's row from the run with its paradigm's setting."""
-    paradigms = {(inv.name, ev.t_s): ev.paradigm(run, inv.name, inv.tracked_variable)
-                 for inv in s.supervised_inverters for ev in run.events}
+    paradigms = {
+        (inv.name, ev.t_s): ev.paradigm(run, inv.name, inv.tracked_variable)
+        for inv in s.supervised_inverters
+        for ev in run.events
+    }
     rows = []
-    for st in {tuple(tuned_setting(tuning, p).values()): tuned_setting(tuning, p)
-               for p in paradigms.values() if p is not None}.values():
+    for st in {
+        tuple(tuned_setting(tuning, p).values()): tuned_setting(tuning, p) for p in paradigms.values() if p is not None
+    }.values():
         for r in ep.event_metrics(run, None, controller_rows(s, "spaace-tuned", st), "spaace-tuned"):
             if tuned_setting(tuning, paradigms.get((r["inverter"], r["t_event_s"]))) == st:
                 rows.append(r)
@@ -231,17 +318,25 @@ def _tuned_run_rows(s, ep, run, tuning, tuned_setting) -> list[dict]:
 
 def format_random_evaluation(res: dict) -> str:
     head = f"{'controller':<13} {'mean %':>8} {'std %':>8} {'median %':>9} {'max %':>8} {'rows':>5}  worst event"
-    lines = [f"{res['n_events']} random events from the training distribution (generator seed {res['seed']}); "
-             "peak in % of the step (set point changes) or of the pre-event value (disturbances)", head,
-             "-" * len(head)]
+    lines = [
+        f"{res['n_events']} random events from the training distribution (generator seed {res['seed']}); "
+        "peak in % of the step (set point changes) or of the pre-event value (disturbances)",
+        head,
+        "-" * len(head),
+    ]
     for c, g in res["controllers"].items():
         w = g["worst"]
-        evs = "; ".join(", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
-                                  for k, v in ev.items() if v is not None) for ev in w["events"])
+        evs = "; ".join(
+            ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in ev.items() if v is not None)
+            for ev in w["events"]
+        )
         init = ", ".join(f"{k}={v:g}" for k, v in w["initial_pu"].items())
-        lines.append(f"{c:<13} {g['mean']:>8.1f} {g['std']:>8.1f} {g['median']:>9.1f} {g['max']:>8.1f} {g['n']:>5}  "
-                     f"#{w['event_index']} {w['inverter']} {w['paradigm']} ({w['distribution']}"
-                     + (f"; initial {init}" if init else "") + f"): {evs}")
+        lines.append(
+            f"{c:<13} {g['mean']:>8.1f} {g['std']:>8.1f} {g['median']:>9.1f} {g['max']:>8.1f} {g['n']:>5}  "
+            f"#{w['event_index']} {w['inverter']} {w['paradigm']} ({w['distribution']}"
+            + (f"; initial {init}" if init else "")
+            + f"): {evs}"
+        )
     return "\n".join(lines)
 
 
@@ -256,18 +351,25 @@ def training_summary(s: Scenario, training_file: Path, *, n_events: int = SUMMAR
     changes = np.asarray(store.read_training_curve(training_file, missing_ok=True).get("dm_changes", []))
     if changes.size == 0:
         return None
-    tail = changes[-max(1, changes.size // 10):]
+    tail = changes[-max(1, changes.size // 10) :]
     tables = store.read_tables(training_file)
     visited = int(np.count_nonzero(tables.n_sa.sum(axis=-1)))
     hyper = store.read_hyperparameters(training_file)
-    out = {"file": str(training_file), "seed": int(prov["seed"]), "wall_time_s": float(prov["wall_time_s"]),
-           "episodes": int(changes.size), "converged": bool(int(prov.get("converged", 0))),
-           "stop_rule": str(prov.get("stop_rule", "episode budget")),
-           "kept_episode": int(hyper.get("kept_episode", -1)),
-           "validations": json.loads(hyper.get("validation", "[]")),
-           "floor_failures": json.loads(hyper.get("floor_failures", "[]")),
-           "drift_episodes": int(tail.size), "drift_mean_states": float(tail.mean()),
-           "drift_max_states": int(tail.max()), "visited_states": visited}
+    out = {
+        "file": str(training_file),
+        "seed": int(prov["seed"]),
+        "wall_time_s": float(prov["wall_time_s"]),
+        "episodes": int(changes.size),
+        "converged": bool(int(prov.get("converged", 0))),
+        "stop_rule": str(prov.get("stop_rule", "episode budget")),
+        "kept_episode": int(hyper.get("kept_episode", -1)),
+        "validations": json.loads(hyper.get("validation", "[]")),
+        "floor_failures": json.loads(hyper.get("floor_failures", "[]")),
+        "drift_episodes": int(tail.size),
+        "drift_mean_states": float(tail.mean()),
+        "drift_max_states": int(tail.max()),
+        "visited_states": visited,
+    }
     if n_events > 0:
         ep = TrainingEpisodes(s)
         rng = np.random.default_rng(s.seed + SUMMARY_SEED_OFFSET)
@@ -290,22 +392,37 @@ def format_training_summary(d: dict) -> str:
     vals = d.get("validations") or []
     if vals and d.get("kept_episode", -1) >= 0:
         kept = next((v for v in vals if v["episodes"] == d["kept_episode"] and v["kept"]), vals[-1])
-        lines.append(f"  kept the policy after {d['kept_episode']} episodes: mean validation peak "
-                     f"{kept['mean_peak_pct']:.1f} % (worst {kept['worst_peak_pct']:.1f} %), best of {len(vals)} "
-                     "validations on the fixed validation set")
+        lines.append(
+            f"  kept the policy after {d['kept_episode']} episodes: mean validation peak "
+            f"{kept['mean_peak_pct']:.1f} % (worst {kept['worst_peak_pct']:.1f} %), best of {len(vals)} "
+            "validations on the fixed validation set"
+        )
     for name in d.get("floor_failures") or []:
         lines.append(f"  WARNING: the kept policy is worse than the baseline on {name}")
-    lines.append(f"  decision-matrix drift over the last {d['drift_episodes']} episodes: {d['drift_mean_states']:.1f} "
-                 f"states per episode (max {d['drift_max_states']}) of {d['visited_states']} visited")
+    lines.append(
+        f"  decision-matrix drift over the last {d['drift_episodes']} episodes: {d['drift_mean_states']:.1f} "
+        f"states per episode (max {d['drift_max_states']}) of {d['visited_states']} visited"
+    )
     if "train_dist_mean_peak_pct" in d:
-        lines.append(f"  greedy policy on {d['train_dist_events']} training-distribution events: mean peak "
-                     f"{d['train_dist_mean_peak_pct']:.1f} % (of the step; of the pre-event value for disturbances)")
+        lines.append(
+            f"  greedy policy on {d['train_dist_events']} training-distribution events: mean peak "
+            f"{d['train_dist_mean_peak_pct']:.1f} % (of the step; of the pre-event value for disturbances)"
+        )
     return "\n".join(lines)
 
 
 # -- what the CLI calls ---------------------------------------------------------------------------
-def seed_study(s: Scenario, k: int, *, results_dir: Path, trained_file: Path, max_episodes: int | None = None,
-               progress: Callable | None = None, workers: int | None = None, scheduler: str | None = None) -> dict:
+def seed_study(
+    s: Scenario,
+    k: int,
+    *,
+    results_dir: Path,
+    trained_file: Path,
+    max_episodes: int | None = None,
+    progress: Callable | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> dict:
     """``train --seeds K``: the seed just trained (`trained_file`, copied to seeds/<seed>/)
     and seeds + 1 .. + K - 1 trained beside it (on a Dask cluster with `workers` > 1 or
     `scheduler`); every seed evaluated on the scenario's events. {"rows", "spread"}."""
@@ -318,16 +435,24 @@ def seed_study(s: Scenario, k: int, *, results_dir: Path, trained_file: Path, ma
     others = [s.seed + j for j in range(1, k)]
     if others and parallel.wants_cluster(workers, scheduler):
         with parallel.cluster(workers=workers, scheduler=scheduler) as client:
-            rows += train_seeds(s, others, results_dir=results_dir, max_episodes=max_episodes, progress=progress,
-                                client=client)
+            rows += train_seeds(
+                s, others, results_dir=results_dir, max_episodes=max_episodes, progress=progress, client=client
+            )
     else:
         rows += train_seeds(s, others, results_dir=results_dir, max_episodes=max_episodes, progress=progress)
     return {"rows": rows, "spread": seed_spread(s, rows)}
 
 
-def evaluate_random(s: Scenario, *, results_dir: Path, n: int, seed: int | None = None,
-                    progress: Callable[[int, int], None] | None = None, allow_stale: bool = False,
-                    warn=None) -> dict:
+def evaluate_random(
+    s: Scenario,
+    *,
+    results_dir: Path,
+    n: int,
+    seed: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    allow_stale: bool = False,
+    warn=None,
+) -> dict:
     """``evaluate --random N``: every controller the scenario has (rl-spaace from its
     training file, spaace-tuned if it was tuned) on N random training-distribution events."""
     tables = api.load_tables(s, results_dir, allow_stale=allow_stale, warn=warn)
@@ -336,5 +461,6 @@ def evaluate_random(s: Scenario, *, results_dir: Path, n: int, seed: int | None 
         tuning = store.read_tuning(results_dir, s.name) if s.controllers.spaace is not None else None
     except store.NotTuned:
         tuning = None
-    return random_evaluation(s, n=n, seed=seed, tables=tables, tuning=tuning, progress=progress,
-                             training_seed=training_seed)
+    return random_evaluation(
+        s, n=n, seed=seed, tables=tables, tuning=tuning, progress=progress, training_seed=training_seed
+    )

@@ -61,10 +61,12 @@ def _set(doc: dict, path: str, value) -> None:
     node = doc
     for i, k in enumerate(keys):
         last = i == len(keys) - 1
-        where = ".".join(keys[:i + 1])
+        where = ".".join(keys[: i + 1])
         if isinstance(node, list):
             if not k.isdigit() or int(k) >= len(node):
-                raise UserError(f"--param {path}: `{where}` indexes a list of {len(node)} entries; use 0..{len(node) - 1}")
+                raise UserError(
+                    f"--param {path}: `{where}` indexes a list of {len(node)} entries; use 0..{len(node) - 1}"
+                )
             k = int(k)
         elif isinstance(node, dict):
             if k not in node and not last:
@@ -80,8 +82,9 @@ def _set(doc: dict, path: str, value) -> None:
 def point_key(assignment: dict) -> str:
     """The identity of a point: its values (canonical JSON; numbers as floats, as the table
     stores them), whatever its index in a grid."""
-    return json.dumps({p: float(v) if isinstance(v, (int, float)) else str(v) for p, v in assignment.items()},
-                      sort_keys=True)
+    return json.dumps(
+        {p: float(v) if isinstance(v, (int, float)) else str(v) for p, v in assignment.items()}, sort_keys=True
+    )
 
 
 def point_tag(assignment: dict) -> str:
@@ -133,9 +136,20 @@ def run_point(s, controllers: list[str], results_dir: Path, max_episodes: int | 
     return rows
 
 
-def sweep(base, *, params: list[Param], out_dir: Path, controllers: list[str], seeds: int = 1,
-          max_episodes: int | None = None, workers: int | None = None, scheduler: str | None = None,
-          resume: bool = False, metric: str = "peak_excursion_pct", progress=None) -> dict:
+def sweep(
+    base,
+    *,
+    params: list[Param],
+    out_dir: Path,
+    controllers: list[str],
+    seeds: int = 1,
+    max_episodes: int | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    metric: str = "peak_excursion_pct",
+    progress=None,
+) -> dict:
     """Run the grid (module docstring); {"file", "figure", "runs", "skipped", "kept"}."""
     from rlspaace import store
     from rlspaace.report import plots
@@ -173,11 +187,25 @@ def sweep(base, *, params: list[Param], out_dir: Path, controllers: list[str], s
     def finish(job, point_rows):
         i, seed, assignment, _ = job
         for r in point_rows:
-            rows.append({"point": i, "seed": seed, **{f"param:{p}": float(v) if isinstance(v, (int, float))
-                                                     else str(v) for p, v in assignment.items()}, **r})
+            rows.append(
+                {
+                    "point": i,
+                    "seed": seed,
+                    **{
+                        f"param:{p}": float(v) if isinstance(v, (int, float)) else str(v) for p, v in assignment.items()
+                    },
+                    **r,
+                }
+            )
         done.add((i, seed))
-        store.write_sweep(path, provenance=prov, params={p.path: list(p.values) for p in params}, rows=rows,
-                          point_texts=texts, finished=sorted(done))
+        store.write_sweep(
+            path,
+            provenance=prov,
+            params={p.path: list(p.values) for p in params},
+            rows=rows,
+            point_texts=texts,
+            finished=sorted(done),
+        )
         if progress is not None:
             progress({"point": i, "seed": seed, **assignment, "finished": len(done), "of": len(jobs)})
 
@@ -186,15 +214,21 @@ def sweep(base, *, params: list[Param], out_dir: Path, controllers: list[str], s
         try:
             _run(todo, finish, controllers, points_dir, max_episodes, workers, scheduler)
         except KeyboardInterrupt:
-            raise Interrupted(f"sweep stopped with {len(done)} of {len(jobs)} runs finished, kept in {path}; run the "
-                              "same command with --resume to do the rest") from None
+            raise Interrupted(
+                f"sweep stopped with {len(done)} of {len(jobs)} runs finished, kept in {path}; run the "
+                "same command with --resume to do the rest"
+            ) from None
         if not path.exists():  # everything was done already and nothing rewrote the file
             raise UserError(f"{path}: nothing to do")
         fig = plots.plot_sweep(path, out_dir / f"sweep-{metric}.png", param=params[0].path, metric=metric)
     asked = [j for j in jobs if j[0] < n_asked]
-    return {"file": str(path), "figure": str(fig), "runs": len(asked),
-            "skipped": sum(1 for j in asked if j not in todo),
-            "kept": len(jobs) - len(asked)}  # finished before, not in this grid: still in the table
+    return {
+        "file": str(path),
+        "figure": str(fig),
+        "runs": len(asked),
+        "skipped": sum(1 for j in asked if j not in todo),
+        "kept": len(jobs) - len(asked),
+    }  # finished before, not in this grid: still in the table
 
 
 def check_metric(metric: str) -> None:
@@ -211,8 +245,10 @@ def _resumed(old: dict, path: Path, points: list[dict], params: list[Param]):
     texts, params) where points are this grid's, then the file's points not in it (kept)."""
     old_params = [Param(p, tuple(v)) for p, v in old["params"].items()]
     if [p.path for p in old_params] != [p.path for p in params]:
-        raise UserError(f"{path} sweeps {[p.path for p in old_params]}, this command {[p.path for p in params]}: "
-                        "--resume continues a sweep of the same parameters; choose another --out")
+        raise UserError(
+            f"{path} sweeps {[p.path for p in old_params]}, this command {[p.path for p in params]}: "
+            "--resume continues a sweep of the same parameters; choose another --out"
+        )
     # each finished point's values, from its rows (a point is its values, not its index)
     old_points: dict[int, dict] = {}
     for r in old["rows"]:
@@ -243,8 +279,7 @@ def _run(todo, finish, controllers, points_dir, max_episodes, workers, scheduler
         from distributed import as_completed
 
         with parallel.cluster(workers=workers, scheduler=scheduler) as client:
-            futs = {client.submit(run_point, j[3], controllers, points_dir, max_episodes, pure=False): j
-                    for j in todo}
+            futs = {client.submit(run_point, j[3], controllers, points_dir, max_episodes, pure=False): j for j in todo}
             for fut in as_completed(futs):
                 finish(futs[fut], fut.result())
     else:

@@ -46,19 +46,38 @@ DEEP_AGENTS = tuple(store.DEEP_AGENTS)
 AGENTS = ("rl-spaace",) + DEEP_AGENTS
 
 
-def train(s: Scenario, *, results_dir: Path, agent: str = "rl-spaace", max_episodes: int | None = None,
-          timesteps: int | None = None, progress=None, workers: int | None = None, scheduler: str | None = None,
-          resume: bool = False) -> Path:
+def train(
+    s: Scenario,
+    *,
+    results_dir: Path,
+    agent: str = "rl-spaace",
+    max_episodes: int | None = None,
+    timesteps: int | None = None,
+    progress=None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+) -> Path:
     """`rlspaace train`: RL-SPAACE's Algorithm 1 with checkpoints, --resume and Dask rounds
     (rlspaace.workflows.training), or with `agent` dqn / ppo / sac an SB3 agent on
     rlspaace/Setpoint-v0 (rlspaace.workflows.deep); the training file."""
     agent = agent.strip().lower()
     if agent in DEEP_AGENTS:
-        given = [o for o, v in (("--max-episodes", max_episodes), ("--workers", workers), ("--scheduler", scheduler),
-                                ("--resume", resume or None)) if v is not None]
+        given = [
+            o
+            for o, v in (
+                ("--max-episodes", max_episodes),
+                ("--workers", workers),
+                ("--scheduler", scheduler),
+                ("--resume", resume or None),
+            )
+            if v is not None
+        ]
         if given:
-            raise UserError(f"{', '.join(given)}: options of the tabular RL-SPAACE trainer, not of --agent {agent} "
-                            "(it takes --timesteps and --seed)")
+            raise UserError(
+                f"{', '.join(given)}: options of the tabular RL-SPAACE trainer, not of --agent {agent} "
+                "(it takes --timesteps and --seed)"
+            )
         from rlspaace.workflows import deep  # SB3 and torch only for this agent
 
         return deep.train_agent(s, agent, results_dir=results_dir, timesteps=timesteps, progress=progress)
@@ -66,8 +85,15 @@ def train(s: Scenario, *, results_dir: Path, agent: str = "rl-spaace", max_episo
         raise UserError(f"unknown agent {agent!r} (agents: {', '.join(AGENTS)})")
     if timesteps is not None:
         raise UserError("--timesteps is an option of --agent dqn|ppo|sac; RL-SPAACE trains --max-episodes episodes")
-    return training.train(s, results_dir=results_dir, max_episodes=max_episodes, progress=progress,
-                          workers=workers, scheduler=scheduler, resume=resume)
+    return training.train(
+        s,
+        results_dir=results_dir,
+        max_episodes=max_episodes,
+        progress=progress,
+        workers=workers,
+        scheduler=scheduler,
+        resume=resume,
+    )
 
 
 # -- evaluation ------------------------------------------------------------------------------
@@ -82,17 +108,27 @@ def run_record(name: str, trace) -> store.RunRecord:
 
 
 @preflight.holding_results_lock("rlspaace evaluate")
-def evaluate(s: Scenario, *, results_dir: Path, controllers: list[str], progress=None, allow_stale: bool = False,
-             warn=None) -> list[dict]:
+def evaluate(
+    s: Scenario, *, results_dir: Path, controllers: list[str], progress=None, allow_stale: bool = False, warn=None
+) -> list[dict]:
     """Run the scenario's events with each controller; write the evaluation file; metric rows.
     `allow_stale`/`warn`: the stale-results rule of api.load_tables."""
     t0 = time.time()
     rows, runs = [], []
-    tables = (api.load_tables(s, results_dir, allow_stale=allow_stale, warn=warn)
-              if any(entry_of(c).needs_tables for c in controllers) else None)
+    tables = (
+        api.load_tables(s, results_dir, allow_stale=allow_stale, warn=warn)
+        if any(entry_of(c).needs_tables for c in controllers)
+        else None
+    )
     if streaming.needs_streaming(s):  # above the memory limit: the runs stream to the file
-        return streaming.evaluate(s, controllers=controllers, tables=tables, t0=t0, progress=progress,
-                                  out=store.evaluation_file(results_dir, s.name))
+        return streaming.evaluate(
+            s,
+            controllers=controllers,
+            tables=tables,
+            t0=t0,
+            progress=progress,
+            out=store.evaluation_file(results_dir, s.name),
+        )
     runner = Runner(s)
     for c in [c for c in CONTROLLERS if c in controllers]:
         entry = entry_of(c)
@@ -117,13 +153,26 @@ def evaluate(s: Scenario, *, results_dir: Path, controllers: list[str], progress
             runs.append(run_record(c, trace))
             rows.extend(runner.metrics(s.evaluation_run(), trace, c))
     out = store.evaluation_file(results_dir, s.name)
-    store.save_results(out, provenance=provenance.from_scenario(s, command="evaluate", wall_time_start_s=t0),
-                       kind="evaluation", runs=runs, metrics=rows)
+    store.save_results(
+        out,
+        provenance=provenance.from_scenario(s, command="evaluate", wall_time_start_s=t0),
+        kind="evaluation",
+        runs=runs,
+        metrics=rows,
+    )
     return rows
 
 
-def compare(s: Scenario, names: list[str], *, results_dir: Path, only: bool = False, progress=None,
-            allow_stale: bool = False, warn=None) -> list[dict]:
+def compare(
+    s: Scenario,
+    names: list[str],
+    *,
+    results_dir: Path,
+    only: bool = False,
+    progress=None,
+    allow_stale: bool = False,
+    warn=None,
+) -> list[dict]:
     """`rlspaace compare`: RL-SPAACE (unless `only`) and the named controllers (any spelling
     of rlspaace.sim.controllers) on the scenario's events; refused before any run when the
     scenario lacks a controller's settings or spaace-tuned has no tuning record."""
@@ -134,12 +183,14 @@ def compare(s: Scenario, names: list[str], *, results_dir: Path, only: bool = Fa
     for n in names:
         entry = entry_of(n)
         if not entry.available(s):
-            raise UserError(f"scenario {s.name!r} has no {entry.display_name} settings "
-                            f"(controllers.{entry.settings} is null)")
+            raise UserError(
+                f"scenario {s.name!r} has no {entry.display_name} settings (controllers.{entry.settings} is null)"
+            )
         if entry.needs_tuning:  # before any run: NotTuned says how to tune
             store.read_tuning(results_dir, s.name)
-    return evaluate(s, results_dir=results_dir, controllers=names, progress=progress, allow_stale=allow_stale,
-                    warn=warn)
+    return evaluate(
+        s, results_dir=results_dir, controllers=names, progress=progress, allow_stale=allow_stale, warn=warn
+    )
 
 
 def _deep_traces(s: Scenario, results_dir: Path, runner, progress):
@@ -151,6 +202,7 @@ def _deep_traces(s: Scenario, results_dir: Path, runner, progress):
         return
     try:
         from rlspaace.workflows import deep
+
         deep._sb3()
     except UserError as exc:
         if progress is not None:
@@ -164,13 +216,16 @@ def _deep_traces(s: Scenario, results_dir: Path, runner, progress):
 
 
 @preflight.holding_results_lock("rlspaace simulate")
-def simulate(s: Scenario, *, controller: str, results_dir: Path, output: Path | None = None,
-             allow_stale: bool = False, warn=None) -> tuple[Path, list[dict]]:
+def simulate(
+    s: Scenario, *, controller: str, results_dir: Path, output: Path | None = None, allow_stale: bool = False, warn=None
+) -> tuple[Path, list[dict]]:
     """One run of the scenario's events with `controller`; (result file, metric rows)."""
     entry = entry_of(controller)
     if entry.needs_tuning:  # one setting per paradigm: several runs, not one
-        raise UserError(f"simulate runs one controller setting; {entry.name} has one per paradigm: "
-                        f"use `rlspaace compare {entry.name}`")
+        raise UserError(
+            f"simulate runs one controller setting; {entry.name} has one per paradigm: "
+            f"use `rlspaace compare {entry.name}`"
+        )
     t0 = time.time()
     tables = api.load_tables(s, results_dir, allow_stale=allow_stale, warn=warn) if entry.needs_tables else None
     if streaming.needs_streaming(s):  # above the memory limit: the run streams to the file
@@ -179,9 +234,13 @@ def simulate(s: Scenario, *, controller: str, results_dir: Path, output: Path | 
     trace = api.run_scenario(s, controller, tables)
     rows = api.trace_metrics(s, trace, controller)
     out = Path(output) if output is not None else store.simulation_file(results_dir, s.name, controller)
-    store.save_results(out, provenance=provenance.from_scenario(s, command=f"simulate {controller}",
-                                                                wall_time_start_s=t0),
-                       kind="simulation", runs=[run_record(controller, trace)], metrics=rows)
+    store.save_results(
+        out,
+        provenance=provenance.from_scenario(s, command=f"simulate {controller}", wall_time_start_s=t0),
+        kind="simulation",
+        runs=[run_record(controller, trace)],
+        metrics=rows,
+    )
     return out, rows
 
 
@@ -194,8 +253,12 @@ def steady_state(s: Scenario) -> dict:
     plant = build_plant(s)
     point = op.operating_point(plant)
     findings = op.feasibility(point, plant)
-    return {"findings": findings, "verdict": op.verdict(findings), "dict": op.as_dict(point, findings),
-            "text": op.format_text(point, findings)}
+    return {
+        "findings": findings,
+        "verdict": op.verdict(findings),
+        "dict": op.as_dict(point, findings),
+        "text": op.format_text(point, findings),
+    }
 
 
 def start_warnings(s: Scenario) -> list[str]:
@@ -223,9 +286,13 @@ def tune_spaace(s: Scenario, *, results_dir: Path, progress=None, n_events: int 
 
     record = grid_search(s, n_events=n_events, progress=progress)
     out = store.write_tuning(results_dir, s.name, record)
-    return {"best": record["best"], "best_by_paradigm": record["best_by_paradigm"], "file": str(out),
-            "summary": summary_rows(record, s),
-            "scenario_setting": {"m": s.controllers.spaace.m, "t_pred_s": s.controllers.spaace.t_pred_s}}
+    return {
+        "best": record["best"],
+        "best_by_paradigm": record["best_by_paradigm"],
+        "file": str(out),
+        "summary": summary_rows(record, s),
+        "scenario_setting": {"m": s.controllers.spaace.m, "t_pred_s": s.controllers.spaace.t_pred_s},
+    }
 
 
 def plot(results_file: Path, *, out_dir: Path, fmt: str = "png", span_s: float | None = None) -> list[Path]:

@@ -46,13 +46,40 @@ N_ENVS = {"dqn": 8, "ppo": 8, "sac": 4}
 #: (optuna TPE, seed 1; SEARCH_SPACE; validation on 16 training-distribution runs; rounded to
 #: 3 digits; docs/ecosystem.md). SAC: SB3's defaults with a shorter warm-up, not tuned.
 HYPERPARAMETERS = {
-    "dqn": {"learning_rate": 1.28e-3, "buffer_size": 100_000, "learning_starts": 1_000, "batch_size": 32,
-            "gamma": 0.95, "train_freq": 1, "gradient_steps": 1, "target_update_interval": 250,
-            "exploration_steps": 5_000, "exploration_final_eps": 0.05, "net_arch": [128, 128]},
-    "ppo": {"learning_rate": 4.13e-4, "n_steps": 128, "batch_size": 64, "n_epochs": 10, "gamma": 0.99,
-            "gae_lambda": 0.98, "clip_range": 0.2, "ent_coef": 3.86e-5, "net_arch": [128, 128]},
-    "sac": {"learning_rate": 3e-4, "buffer_size": 100_000, "learning_starts": 1_000, "batch_size": 256,
-            "gamma": 0.99, "train_freq": 1, "gradient_steps": 1, "net_arch": [64, 64]},
+    "dqn": {
+        "learning_rate": 1.28e-3,
+        "buffer_size": 100_000,
+        "learning_starts": 1_000,
+        "batch_size": 32,
+        "gamma": 0.95,
+        "train_freq": 1,
+        "gradient_steps": 1,
+        "target_update_interval": 250,
+        "exploration_steps": 5_000,
+        "exploration_final_eps": 0.05,
+        "net_arch": [128, 128],
+    },
+    "ppo": {
+        "learning_rate": 4.13e-4,
+        "n_steps": 128,
+        "batch_size": 64,
+        "n_epochs": 10,
+        "gamma": 0.99,
+        "gae_lambda": 0.98,
+        "clip_range": 0.2,
+        "ent_coef": 3.86e-5,
+        "net_arch": [128, 128],
+    },
+    "sac": {
+        "learning_rate": 3e-4,
+        "buffer_size": 100_000,
+        "learning_starts": 1_000,
+        "batch_size": 256,
+        "gamma": 0.99,
+        "train_freq": 1,
+        "gradient_steps": 1,
+        "net_arch": [64, 64],
+    },
 }
 
 
@@ -61,8 +88,10 @@ def _sb3():
         import stable_baselines3 as sb3
         import torch
     except ImportError as exc:
-        raise UserError("deep-RL agents need the optional extra: pip install -e '.[deep]' "
-                        f"(stable-baselines3 and CPU torch; missing: {exc.name})") from None
+        raise UserError(
+            "deep-RL agents need the optional extra: pip install -e '.[deep]' "
+            f"(stable-baselines3 and CPU torch; missing: {exc.name})"
+        ) from None
     return sb3, torch
 
 
@@ -81,8 +110,9 @@ def sb3_vec_env(s: Scenario, agent: str, n_envs: int, inverter: str | None = Non
 
     class BatchVecEnv(VecEnv):
         def __init__(self):
-            self.batch = SetpointBatchEnv(s, num_envs=n_envs, inverter=inverter, action=ACTION_KIND[agent],
-                                          autoreset_mode="same_step")
+            self.batch = SetpointBatchEnv(
+                s, num_envs=n_envs, inverter=inverter, action=ACTION_KIND[agent], autoreset_mode="same_step"
+            )
             super().__init__(n_envs, self.batch.single_observation_space, self.batch.single_action_space)
             self._actions = None
 
@@ -101,8 +131,10 @@ def sb3_vec_env(s: Scenario, agent: str, n_envs: int, inverter: str | None = Non
             done = term | trunc
             infos = [{} for _ in range(self.num_envs)]
             for i in np.flatnonzero(done):
-                infos[i] = {"terminal_observation": info["final_obs"][i],
-                            "TimeLimit.truncated": bool(trunc[i] and not term[i])}
+                infos[i] = {
+                    "terminal_observation": info["final_obs"][i],
+                    "TimeLimit.truncated": bool(trunc[i] and not term[i]),
+                }
             return obs, reward.astype(np.float32), done, infos
 
         def close(self):
@@ -138,29 +170,46 @@ def _model(agent: str, venv, seed: int, timesteps: int, hp: dict):
 
 def _greedy(model, normaliser, agent: str):
     """policy(obs64) -> action of `model` on observations normalised by the frozen statistics."""
+
     def policy(obs):
         o = normaliser.normalize_obs(np.asarray(obs, dtype=np.float32)[None, :])
         a, _ = model.predict(o, deterministic=True)
         return int(np.asarray(a).reshape(-1)[0]) if ACTION_KIND[agent] == "discrete" else np.asarray(a).reshape(-1)
+
     return policy
 
 
 def score(s: Scenario, agent: str, model, normaliser, runner: Runner) -> list[dict]:
     """The greedy policy on the scenario's evaluation events: its metric rows."""
-    trace = run_policy(s, s.evaluation_run(), _greedy(model, normaliser, agent), action=ACTION_KIND[agent],
-                       record_interval_s=s.simulation.record_interval_effective_s, runner=runner)
+    trace = run_policy(
+        s,
+        s.evaluation_run(),
+        _greedy(model, normaliser, agent),
+        action=ACTION_KIND[agent],
+        record_interval_s=s.simulation.record_interval_effective_s,
+        runner=runner,
+    )
     return runner.metrics(s.evaluation_run(), trace, agent)
 
 
 def _curve_point(rows: list[dict], n: int, wall_s: float) -> dict:
-    return {"env_steps": int(n), "train_wall_s": round(float(wall_s), 3),
-            "events": [{"event": r.get("event"), "inverter": r.get("inverter"),
-                        "peak_excursion_pct": float(r["peak_excursion_pct"]), "s_e": float(r["s_e"])}
-                       for r in rows if "peak_excursion_pct" in r]}
+    return {
+        "env_steps": int(n),
+        "train_wall_s": round(float(wall_s), 3),
+        "events": [
+            {
+                "event": r.get("event"),
+                "inverter": r.get("inverter"),
+                "peak_excursion_pct": float(r["peak_excursion_pct"]),
+                "s_e": float(r["s_e"]),
+            }
+            for r in rows
+            if "peak_excursion_pct" in r
+        ],
+    }
 
 
-def _learn(s: Scenario, agent: str, n: int, hp: dict, *, eval_every: int | None, n_envs: int | None,
-           on_point=None):
+def _learn(s: Scenario, agent: str, n: int, hp: dict, *, eval_every: int | None, n_envs: int | None, on_point=None):
     """(model, normaliser, curve, train wall s, episodes) of one training run."""
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecNormalize
@@ -168,8 +217,9 @@ def _learn(s: Scenario, agent: str, n: int, hp: dict, *, eval_every: int | None,
     _, torch = _sb3()
     torch.set_num_threads(1)  # one thread: the same seed gives the same bits
     n_envs = int(n_envs or N_ENVS[agent])
-    venv = VecNormalize(sb3_vec_env(s, agent, n_envs), norm_obs=True, norm_reward=True,
-                        gamma=float(hp.get("gamma", 0.99)))
+    venv = VecNormalize(
+        sb3_vec_env(s, agent, n_envs), norm_obs=True, norm_reward=True, gamma=float(hp.get("gamma", 0.99))
+    )
     model = _model(agent, venv, s.seed, n, hp)
     runner = Runner(s)
     curve: list[dict] = []
@@ -184,8 +234,7 @@ def _learn(s: Scenario, agent: str, n: int, hp: dict, *, eval_every: int | None,
             if self.next_at is not None and self.num_timesteps >= self.next_at:
                 now = time.perf_counter()
                 clock["train"] += now - clock["since"]
-                point = _curve_point(score(s, agent, self.model, venv, runner), self.num_timesteps,
-                                     clock["train"])
+                point = _curve_point(score(s, agent, self.model, venv, runner), self.num_timesteps, clock["train"])
                 curve.append(point)
                 if on_point is not None:
                     on_point(point)
@@ -202,8 +251,16 @@ def _learn(s: Scenario, agent: str, n: int, hp: dict, *, eval_every: int | None,
     return model, venv, curve, clock["train"], episodes
 
 
-def train_agent(s: Scenario, agent: str, *, results_dir: Path, timesteps: int | None = None,
-                eval_every: int | None = DEFAULT_EVAL_EVERY, n_envs: int | None = None, progress=None) -> Path:
+def train_agent(
+    s: Scenario,
+    agent: str,
+    *,
+    results_dir: Path,
+    timesteps: int | None = None,
+    eval_every: int | None = DEFAULT_EVAL_EVERY,
+    n_envs: int | None = None,
+    progress=None,
+) -> Path:
     """Train `agent` on the scenario's training distribution; the saved policy's path."""
     _model_class(agent)
     sb3, torch = _sb3()
@@ -213,11 +270,18 @@ def train_agent(s: Scenario, agent: str, *, results_dir: Path, timesteps: int | 
 
     def on_point(p):
         if progress is not None:
-            progress({"agent": agent, "env_steps": p["env_steps"], "train_wall_s": p["train_wall_s"],
-                      "peak_pct": [round(e["peak_excursion_pct"], 1) for e in p["events"]]})
+            progress(
+                {
+                    "agent": agent,
+                    "env_steps": p["env_steps"],
+                    "train_wall_s": p["train_wall_s"],
+                    "peak_pct": [round(e["peak_excursion_pct"], 1) for e in p["events"]],
+                }
+            )
 
-    model, venv, curve, wall, episodes = _learn(s, agent, n, hp, eval_every=eval_every, n_envs=n_envs,
-                                                on_point=on_point)
+    model, venv, curve, wall, episodes = _learn(
+        s, agent, n, hp, eval_every=eval_every, n_envs=n_envs, on_point=on_point
+    )
     out = store.deep_policy_file(results_dir, s.name, agent)
     store.make_folder(out.parent)
     with store.results_lock(out.parent, f"rlspaace train --agent {agent}"):
@@ -230,17 +294,31 @@ def train_agent(s: Scenario, agent: str, *, results_dir: Path, timesteps: int | 
         inner, venv.venv = venv.venv, None  # the statistics alone: the plants stay here
         store.write_bytes(store.deep_normaliser_file(results_dir, s.name, agent), pickle.dumps(venv))
         venv.venv = inner
-        prov = provenance.from_scenario(s, command=f"train --agent {agent}", wall_time_start_s=t0,
-                                        extra={"agent": agent, "inverter": inner.batch.envs[0].inverter,
-                                               "action": ACTION_KIND[agent], "timesteps": n,
-                                               "env_steps_done": int(model.num_timesteps),
-                                               "n_envs": inner.num_envs, "hyperparameters": hp,
-                                               "normalisation": "VecNormalize(norm_obs, norm_reward)",
-                                               "train_wall_s": wall, "episodes": episodes, "curve": curve,
-                                               "stable_baselines3": sb3.__version__,
-                                               "torch": torch.__version__, "policy_file": out.name})
-        store.write_text(store.deep_provenance_file(results_dir, s.name, agent),
-                         json.dumps(prov, indent=2, sort_keys=True, default=str) + "\n")
+        prov = provenance.from_scenario(
+            s,
+            command=f"train --agent {agent}",
+            wall_time_start_s=t0,
+            extra={
+                "agent": agent,
+                "inverter": inner.batch.envs[0].inverter,
+                "action": ACTION_KIND[agent],
+                "timesteps": n,
+                "env_steps_done": int(model.num_timesteps),
+                "n_envs": inner.num_envs,
+                "hyperparameters": hp,
+                "normalisation": "VecNormalize(norm_obs, norm_reward)",
+                "train_wall_s": wall,
+                "episodes": episodes,
+                "curve": curve,
+                "stable_baselines3": sb3.__version__,
+                "torch": torch.__version__,
+                "policy_file": out.name,
+            },
+        )
+        store.write_text(
+            store.deep_provenance_file(results_dir, s.name, agent),
+            json.dumps(prov, indent=2, sort_keys=True, default=str) + "\n",
+        )
     if progress is not None:
         progress({"agent": agent, "timesteps": n, "train_wall_s": round(wall, 2)})
     return out
@@ -252,11 +330,15 @@ def load_agent(s: Scenario, agent: str, results_dir: Path):
     path = store.deep_policy_file(results_dir, s.name, agent)
     norm = store.deep_normaliser_file(results_dir, s.name, agent)
     if not path.exists():
-        raise UserError(f"no {agent} policy for scenario {s.name!r}: {path} does not exist "
-                        f"(run `rlspaace train --agent {agent}` on the scenario first)")
+        raise UserError(
+            f"no {agent} policy for scenario {s.name!r}: {path} does not exist "
+            f"(run `rlspaace train --agent {agent}` on the scenario first)"
+        )
     if not norm.exists():
-        raise UserError(f"{norm} does not exist: the {agent} policy {path.name} was trained on normalised "
-                        f"observations and cannot be evaluated without its statistics (retrain it)")
+        raise UserError(
+            f"{norm} does not exist: the {agent} policy {path.name} was trained on normalised "
+            f"observations and cannot be evaluated without its statistics (retrain it)"
+        )
     try:
         model = cls.load(str(path), device="cpu")
         normaliser = pickle.loads(norm.read_bytes())
@@ -268,19 +350,36 @@ def load_agent(s: Scenario, agent: str, results_dir: Path):
 def evaluation_trace(s: Scenario, agent: str, results_dir: Path, runner: Runner | None = None):
     """The saved `agent` (greedy, deterministic, frozen normalisation) on the scenario's events; the Trace."""
     model, normaliser = load_agent(s, agent, results_dir)
-    return run_policy(s, s.evaluation_run(), _greedy(model, normaliser, agent), action=ACTION_KIND[agent],
-                      record_interval_s=s.simulation.record_interval_effective_s, runner=runner)
+    return run_policy(
+        s,
+        s.evaluation_run(),
+        _greedy(model, normaliser, agent),
+        action=ACTION_KIND[agent],
+        record_interval_s=s.simulation.record_interval_effective_s,
+        runner=runner,
+    )
 
 
 # -- hyperparameter search --------------------------------------------------------------------
 #: the search space of tune_agent per agent: name -> ("log", lo, hi) | ("cat", [choices])
 SEARCH_SPACE = {
-    "dqn": {"learning_rate": ("log", 1e-4, 3e-3), "batch_size": ("cat", [32, 64, 128]),
-            "target_update_interval": ("cat", [250, 1000, 4000]), "exploration_steps": ("cat", [5_000, 20_000]),
-            "gamma": ("cat", [0.95, 0.99]), "net_arch": ("cat", [[64, 64], [128, 128]])},
-    "ppo": {"learning_rate": ("log", 1e-4, 3e-3), "n_steps": ("cat", [128, 256, 512]),
-            "batch_size": ("cat", [64, 256]), "gamma": ("cat", [0.95, 0.99]), "ent_coef": ("log", 1e-6, 1e-2),
-            "gae_lambda": ("cat", [0.9, 0.95, 0.98]), "net_arch": ("cat", [[64, 64], [128, 128]])},
+    "dqn": {
+        "learning_rate": ("log", 1e-4, 3e-3),
+        "batch_size": ("cat", [32, 64, 128]),
+        "target_update_interval": ("cat", [250, 1000, 4000]),
+        "exploration_steps": ("cat", [5_000, 20_000]),
+        "gamma": ("cat", [0.95, 0.99]),
+        "net_arch": ("cat", [[64, 64], [128, 128]]),
+    },
+    "ppo": {
+        "learning_rate": ("log", 1e-4, 3e-3),
+        "n_steps": ("cat", [128, 256, 512]),
+        "batch_size": ("cat", [64, 256]),
+        "gamma": ("cat", [0.95, 0.99]),
+        "ent_coef": ("log", 1e-6, 1e-2),
+        "gae_lambda": ("cat", [0.9, 0.95, 0.98]),
+        "net_arch": ("cat", [[64, 64], [128, 128]]),
+    },
 }
 #: validation runs per trial, drawn from the training distribution with this seed offset
 VALIDATION_RUNS, VALIDATION_SEED_OFFSET = 16, 100_003
@@ -328,8 +427,15 @@ def tune_agent(s: Scenario, agent: str, *, n_trials: int, timesteps: int, progre
         model, venv, _, wall, _ = _learn(s, agent, timesteps, hp, eval_every=None, n_envs=None)
         venv.training = False
         value = validation_return(s, agent, model, venv)
-        trials.append({"number": trial.number, "hyperparameters": hp, "validation_return": value,
-                       "train_wall_s": wall, "wall_s": time.perf_counter() - t})
+        trials.append(
+            {
+                "number": trial.number,
+                "hyperparameters": hp,
+                "validation_return": value,
+                "train_wall_s": wall,
+                "wall_s": time.perf_counter() - t,
+            }
+        )
         if progress is not None:
             progress({"trial": trial.number, "validation_return": round(value, 2), "wall_s": round(wall, 1)})
         return value
@@ -338,6 +444,13 @@ def tune_agent(s: Scenario, agent: str, *, n_trials: int, timesteps: int, progre
     study = optuna.create_study(direction="maximize", sampler=optuna.samplers.TPESampler(seed=s.seed))
     study.optimize(objective, n_trials=n_trials)
     best = max(trials, key=lambda t: t["validation_return"])
-    return {"agent": agent, "scenario": s.name, "n_trials": n_trials, "timesteps_per_trial": timesteps,
-            "validation_runs": VALIDATION_RUNS, "search_space": {k: list(v) for k, v in space.items()},
-            "trials": trials, "best": best}
+    return {
+        "agent": agent,
+        "scenario": s.name,
+        "n_trials": n_trials,
+        "timesteps_per_trial": timesteps,
+        "validation_runs": VALIDATION_RUNS,
+        "search_space": {k: list(v) for k, v in space.items()},
+        "trials": trials,
+        "best": best,
+    }

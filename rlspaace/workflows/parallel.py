@@ -24,11 +24,11 @@ environment by a LocalCluster), never compiled per task.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import re
+from collections.abc import Iterator
 from pathlib import Path
-import hashlib
-from typing import Iterator
 
 import numpy as np
 
@@ -105,8 +105,10 @@ class ResidentTables:
         self.tables.ensure_capacity(self.max_decisions)
         if self.scratch is None or not same_shapes(self.scratch, self.tables):
             self.scratch = copy_tables(self.tables)
-        played = [play_episode(self.tables, ep.run_episode, ep.sample, self.seed, e, eps, self.max_decisions,
-                               self.scratch) for e, eps in jobs]
+        played = [
+            play_episode(self.tables, ep.run_episode, ep.sample, self.seed, e, eps, self.max_decisions, self.scratch)
+            for e, eps in jobs
+        ]
         return [stats for stats, _ in played], pack_deltas([d for _, d in played])
 
 
@@ -117,7 +119,7 @@ def split(jobs: list, n: int) -> list[list]:
     out, i = [], 0
     for k in range(n):
         m = q + (1 if k < r else 0)
-        out.append(jobs[i:i + m])
+        out.append(jobs[i : i + m])
         i += m
     return out
 
@@ -138,8 +140,19 @@ class DaskRounds:
         # one actor per worker, pinned to it: each block of a round runs on its own core
         workers = sorted(self.client.scheduler_info()["workers"])
         n = min(self.n_workers or len(workers), len(workers))
-        futures = [self.client.submit(ResidentTables, self.s, self.seed, self.max_decisions, actor=True,
-                                      workers=[w], allow_other_workers=False, pure=False) for w in workers[:n]]
+        futures = [
+            self.client.submit(
+                ResidentTables,
+                self.s,
+                self.seed,
+                self.max_decisions,
+                actor=True,
+                workers=[w],
+                allow_other_workers=False,
+                pure=False,
+            )
+            for w in workers[:n]
+        ]
         self.actors = [f.result() for f in futures]
 
     def __call__(self, tables, jobs: list) -> list:
@@ -148,21 +161,25 @@ class DaskRounds:
         last = self._last
         # the previous round's deltas are enough when `tables` are the driver's same tables,
         # merged since with exactly them (a new or resumed training sends its tables whole)
-        update = (last is not None and last[0] is tables and int(tables.n_sa.sum()) == last[1])
+        update = last is not None and last[0] is tables and int(tables.n_sa.sum()) == last[1]
         expect = digest(tables)
         blocks = split(jobs, len(self.actors))
         blocks += [[]] * (len(self.actors) - len(blocks))  # every actor takes the update
         out = []
         try:
-            futures = [actor.play(None if update else tables, last[2] if update else pack_deltas([]), expect, block)
-                       for actor, block in zip(self.actors, blocks)]
+            futures = [
+                actor.play(None if update else tables, last[2] if update else pack_deltas([]), expect, block)
+                for actor, block in zip(self.actors, blocks)
+            ]
             results = [f.result() for f in futures]
         except Exception as exc:
             if not lost_cluster(exc):
                 raise  # the work's own error (a diverged episode, a bug): not the cluster's
             self.actors, self._last = [], None  # a later call starts afresh from whole tables
-            raise ClusterError(f"the Dask cluster failed during the round of episodes {jobs[0][0]}-{jobs[-1][0]} "
-                               f"({type(exc).__name__}: {exc})") from exc
+            raise ClusterError(
+                f"the Dask cluster failed during the round of episodes {jobs[0][0]}-{jobs[-1][0]} "
+                f"({type(exc).__name__}: {exc})"
+            ) from exc
         for stats, packed in results:
             out.extend(zip(stats, unpack_deltas(packed)))
         # the next round's update: this round's deltas in episode order, packed once
@@ -195,8 +212,10 @@ class DaskValidation:
     def __call__(self, tables) -> list[list[dict]]:
         try:
             ref = self.client.scatter(tables, broadcast=True)
-            futures = [self.client.submit(validation_rows, self.s, self.seed, self.n, k, ref, pure=False)
-                       for k in range(self.n)]
+            futures = [
+                self.client.submit(validation_rows, self.s, self.seed, self.n, k, ref, pure=False)
+                for k in range(self.n)
+            ]
             return [f.result() for f in futures]
         except Exception as exc:
             if not lost_cluster(exc):
@@ -214,10 +233,12 @@ def round_size_note(round_episodes: int, workers: int | None) -> str | None:
     """A note when `workers` local workers would get too few of a round's episodes to gain."""
     if workers is None or workers < 2 or round_episodes >= MIN_EPISODES_PER_WORKER * workers:
         return None
-    return (f"note: rounds of {round_episodes} episodes give each of the {workers} workers "
-            f"{round_episodes / workers:g} per round, too few for the per-round exchange to pay off: "
-            f"parallel training may run slower than one process. training.round_episodes >= "
-            f"{MIN_EPISODES_PER_WORKER * workers} gains (it changes the result; docs/scaling.md)")
+    return (
+        f"note: rounds of {round_episodes} episodes give each of the {workers} workers "
+        f"{round_episodes / workers:g} per round, too few for the per-round exchange to pay off: "
+        f"parallel training may run slower than one process. training.round_episodes >= "
+        f"{MIN_EPISODES_PER_WORKER * workers} gains (it changes the result; docs/scaling.md)"
+    )
 
 
 def lost_cluster(exc: BaseException) -> bool:
@@ -264,8 +285,13 @@ def cluster(workers: int | None = None, scheduler: str | None = None, *, oversub
     # loop (which holds it) at every return to Python, and halved the workers' speed here.
     import dask
 
-    with dask.config.set(PROFILER_OFF), distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                  silence_logs=40) as lc, distributed.Client(lc) as client:
+    with (
+        dask.config.set(PROFILER_OFF),
+        distributed.LocalCluster(
+            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=40
+        ) as lc,
+        distributed.Client(lc) as client,
+    ):
         yield client
 
 
@@ -276,8 +302,10 @@ def check_scheduler_address(address: str) -> None:
     """`[tcp://]host:port` (port 1-65535), or a UserError saying what was expected."""
     m = _ADDRESS.match(address.strip())
     if m is None or not 1 <= int(m.group(1)) <= 65535:
-        raise UserError(f"--scheduler {address!r}: expected a Dask scheduler address like tcp://host:8786 "
-                        "(protocol optional, a host name or IP and a port 1-65535)")
+        raise UserError(
+            f"--scheduler {address!r}: expected a Dask scheduler address like tcp://host:8786 "
+            "(protocol optional, a host name or IP and a port 1-65535)"
+        )
 
 
 def usable_cores() -> int:
@@ -296,13 +324,17 @@ def check_workers(n: int, *, oversubscribe: bool = False) -> None:
         raise UserError(f"--workers must be >= 1, got {n}")
     cores = usable_cores()
     if n > cores and not oversubscribe:
-        raise UserError(f"--workers {n}: this machine lets rlspaace use {cores} core(s); at most {cores} workers "
-                        "run side by side (each is one single-threaded process). Use --workers "
-                        f"{cores}, or --scheduler to use a cluster")
+        raise UserError(
+            f"--workers {n}: this machine lets rlspaace use {cores} core(s); at most {cores} workers "
+            "run side by side (each is one single-threaded process). Use --workers "
+            f"{cores}, or --scheduler to use a cluster"
+        )
     available = _available_memory_bytes()
     if available is not None and n * WORKER_MEMORY_BYTES > available:
-        raise UserError(f"--workers {n}: each worker process needs about {WORKER_MEMORY_BYTES >> 20} MiB and "
-                        f"{available >> 20} MiB are available; use at most {max(1, available // WORKER_MEMORY_BYTES)}")
+        raise UserError(
+            f"--workers {n}: each worker process needs about {WORKER_MEMORY_BYTES >> 20} MiB and "
+            f"{available >> 20} MiB are available; use at most {max(1, available // WORKER_MEMORY_BYTES)}"
+        )
 
 
 def _available_memory_bytes() -> int | None:

@@ -22,11 +22,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rlspaace import store
-from rlspaace.sim.build import table_shape, trainer_settings
 from rlspaace.engine.simulate import check_record_memory
 from rlspaace.errors import UserError
 from rlspaace.rl.tables import AGENT_SIZE_LIMIT_BYTES
 from rlspaace.scenario.schema import MAX_SEED, Scenario
+from rlspaace.sim.build import table_shape, trainer_settings
 from rlspaace.slots import N_PARADIGMS
 
 #: bytes per (state, action) of the dense tables: q, n_sa, r_sum, head (8 bytes each)
@@ -75,17 +75,21 @@ def _probe_writable(folder: Path, need_bytes: int) -> None:
             os.close(fd)
             os.unlink(probe)
     except OSError as exc:
-        raise PreflightError(f"{folder}: the results folder cannot be written ({exc.strerror or exc}); "
-                             "choose another --results-dir or fix its permissions before training") from None
+        raise PreflightError(
+            f"{folder}: the results folder cannot be written ({exc.strerror or exc}); "
+            "choose another --results-dir or fix its permissions before training"
+        ) from None
     free = shutil.disk_usage(folder).free
     if free < need_bytes + _SPACE_MARGIN_BYTES:
         raise PreflightError(
             f"{folder}: {free / 2**20:.1f} MiB free, but the training file can take up to "
-            f"{need_bytes / 2**20:.1f} MiB (+{_SPACE_MARGIN_BYTES / 2**20:.0f} MiB margin); free space first")
+            f"{need_bytes / 2**20:.1f} MiB (+{_SPACE_MARGIN_BYTES / 2**20:.0f} MiB margin); free space first"
+        )
 
 
-def check_training(s: Scenario, *, results_dir: Path, max_episodes: int | None = None,
-                   settings=None) -> TrainingEstimate:
+def check_training(
+    s: Scenario, *, results_dir: Path, max_episodes: int | None = None, settings=None
+) -> TrainingEstimate:
     """Everything a `train` of `s` could fail on at write time, checked now (PreflightError);
     `settings`: the run's trainer settings (rlspaace.sim.build.trainer_settings)."""
     if isinstance(s.seed, bool) or not isinstance(s.seed, int) or not 0 <= s.seed <= MAX_SEED:
@@ -97,7 +101,8 @@ def check_training(s: Scenario, *, results_dir: Path, max_episodes: int | None =
         raise PreflightError(
             f"scenario {s.name!r}: one agent's tables would take {est.dense_bytes / 2**20:.1f} MiB "
             f"({rl.n_e_bins} x {rl.n_de_bins} states, 3 paradigms), above the "
-            f"{AGENT_SIZE_LIMIT_BYTES / 2**20:.0f} MiB limit: reduce n_e_bins * n_de_bins or the action count")
+            f"{AGENT_SIZE_LIMIT_BYTES / 2**20:.0f} MiB limit: reduce n_e_bins * n_de_bins or the action count"
+        )
     comm = min(s.comm_interval_of(inv.name) for inv in s.supervised_inverters)
     t_ep = s.training.t_end_s
     check_record_memory(int(round(t_ep / comm)) + 1, len(s.inverters), 0, comm, t_ep)

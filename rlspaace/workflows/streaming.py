@@ -20,21 +20,28 @@ import shutil
 import signal
 import threading
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Callable, Iterator
 
 import numpy as np
 
 from rlspaace import store
-from rlspaace.store import provenance
+from rlspaace.engine import loop as K
+from rlspaace.engine.simulate import (
+    MEMORY_LIMIT_ENV,
+    SIGNAL_UNITS,
+    SIGNALS,
+    MemoryLimitError,
+    Trace,
+    memory_limit_bytes,
+    record_bytes,
+)
+from rlspaace.errors import UserError
+from rlspaace.scenario.schema import Scenario
 from rlspaace.sim.build import controller_rows
 from rlspaace.sim.controllers import CONTROLLERS, controller
-from rlspaace.engine import loop as K
-from rlspaace.engine.simulate import (MEMORY_LIMIT_ENV, SIGNAL_UNITS, SIGNALS, MemoryLimitError, Trace,
-                                      memory_limit_bytes, record_bytes)
-from rlspaace.errors import UserError
 from rlspaace.sim.runner import Runner
-from rlspaace.scenario.schema import Scenario
+from rlspaace.store import provenance
 from rlspaace.store.errors import ResultFileError
 from rlspaace.store.h5 import write_provenance
 from rlspaace.store.results import write_metrics
@@ -124,7 +131,8 @@ def check_streaming(s: Scenario, out: Path, n_runs: int, controllers=()) -> None
             f"scenario {s.name!r}: its runs exceed the memory limit ({record_estimate_bytes(s) / 2**30:.2f} GiB "
             f"> {memory_limit_bytes() / 2**30:.2f} GiB) and stream to disk, which controller(s) {other} do not "
             f"support (only {list(STREAMED_CONTROLLERS)}); shorten the run, raise simulation.record_interval_s, "
-            f"or set {MEMORY_LIMIT_ENV} higher")
+            f"or set {MEMORY_LIMIT_ENV} higher"
+        )
     n = record_samples(s)
     raw = n_runs * 8 * n * (1 + len(s.inverters) * (K.N_REC + 1))  # time + signals + error per inverter
     free = _free_bytes(out)
@@ -133,13 +141,15 @@ def check_streaming(s: Scenario, out: Path, n_runs: int, controllers=()) -> None
             f"{out}: {n_runs} run(s) of {s.simulation.t_end_s:g} s recorded every "
             f"{s.simulation.record_interval_effective_s:g} s stream up to {raw / 2**30:.2f} GiB (uncompressed) to "
             f"disk, but {free / 2**30:.2f} GiB are free (+{DISK_MARGIN_BYTES / 2**20:.0f} MiB margin); raise "
-            f"simulation.record_interval_s, shorten the run, or free space")
+            f"simulation.record_interval_s, shorten the run, or free space"
+        )
     need, limit = window_bytes(s), memory_limit_bytes()
     if need > limit:
         raise MemoryLimitError(
             f"scenario {s.name!r}: the run streams to disk, but its longest metric window is read back whole: "
             f"{need / 2**20:.1f} MiB, above the limit of {limit / 2**20:.1f} MiB; set simulation.metric_window_s "
-            f"(seconds scored after each event), raise simulation.record_interval_s, or set {MEMORY_LIMIT_ENV} higher")
+            f"(seconds scored after each event), raise simulation.record_interval_s, or set {MEMORY_LIMIT_ENV} higher"
+        )
 
 
 @contextlib.contextmanager
@@ -153,8 +163,9 @@ def _interrupts_between_writes() -> Iterator[Callable[[], None]]:
         yield lambda: None
         return
     noted: list[int] = []
-    old = {sig: signal.signal(sig, lambda signum, frame: noted.append(signum))
-           for sig in (signal.SIGINT, signal.SIGTERM)}
+    old = {
+        sig: signal.signal(sig, lambda signum, frame: noted.append(signum)) for sig in (signal.SIGINT, signal.SIGTERM)
+    }
 
     def check() -> None:
         if noted:
@@ -171,11 +182,13 @@ def _interrupts_between_writes() -> Iterator[Callable[[], None]]:
 def stream_run(f, out: Path, runner: Runner, s: Scenario, controller: str, tables) -> RunWindow:
     """Run the evaluation events with `controller` straight into /runs/<controller> of `f`."""
     run = s.evaluation_run()
-    sim = runner.simulation(run, controller_rows(s, controller), tables,
-                            record_interval_s=s.simulation.record_interval_effective_s)
+    sim = runner.simulation(
+        run, controller_rows(s, controller), tables, record_interval_s=s.simulation.record_interval_effective_s
+    )
     names = list(sim.inv_names)
     writer = RunWriter(f, controller, _columns(names), path=out)
     with _interrupts_between_writes() as check:
+
         def sink(t, inv, v):
             writer.append(t, _chunk_columns(names, inv))
             check()
@@ -214,8 +227,11 @@ def _streamed_file(out: Path):
         with store.atomic_h5(out) as f:
             yield f
     except OSError as exc:
-        raise ResultFileError(out, f"cannot be written while the run streams to it ({exc})",
-                              "free disk space, or choose another --output / --results-dir") from None
+        raise ResultFileError(
+            out,
+            f"cannot be written while the run streams to it ({exc})",
+            "free disk space, or choose another --output / --results-dir",
+        ) from None
 
 
 def simulate(s: Scenario, *, controller: str, tables, out: Path, t0: float) -> list[dict]:
@@ -225,8 +241,9 @@ def simulate(s: Scenario, *, controller: str, tables, out: Path, t0: float) -> l
     with _streamed_file(out) as f:
         window = stream_run(f, out, runner, s, controller, tables)
         rows = window_metrics(s, runner, window, controller)
-        write_provenance(f, provenance.from_scenario(s, command=f"simulate {controller}", wall_time_start_s=t0),
-                         "simulation")
+        write_provenance(
+            f, provenance.from_scenario(s, command=f"simulate {controller}", wall_time_start_s=t0), "simulation"
+        )
         write_metrics(f, rows)
     return rows
 

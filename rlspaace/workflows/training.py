@@ -24,13 +24,13 @@ from dataclasses import asdict
 from pathlib import Path
 
 from rlspaace import store
-from rlspaace.sim import library as api
-from rlspaace.sim.build import trainer_settings
-from rlspaace.workflows import parallel, preflight
-from rlspaace.store import provenance
-from rlspaace.sim import table_fit
 from rlspaace.errors import ClusterError, Interrupted, UserError
 from rlspaace.rl.trainer import STOP_BUDGET, TrainingState
+from rlspaace.sim import library as api
+from rlspaace.sim import table_fit
+from rlspaace.sim.build import trainer_settings
+from rlspaace.store import provenance
+from rlspaace.workflows import parallel, preflight
 
 
 class StopRequest:
@@ -64,15 +64,23 @@ def resume_key(s, settings) -> dict:
 
 
 def _hyper(s, settings, state: TrainingState, floor_failures=()) -> dict:
-    return {"trainer": json.dumps(asdict(settings)), "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
-            "converged": int(state.converged), "episodes": len(state.curve["episode"]),
-            **validation_attrs(state.stop_rule, state.kept_episode, state.validations, floor_failures)}
+    return {
+        "trainer": json.dumps(asdict(settings)),
+        "rl_spaace": s.controllers.rl_spaace.model_dump_json(),
+        "converged": int(state.converged),
+        "episodes": len(state.curve["episode"]),
+        **validation_attrs(state.stop_rule, state.kept_episode, state.validations, floor_failures),
+    }
 
 
 def validation_attrs(stop_rule: str, kept_episode: int, validations: list, floor_failures=()) -> dict:
     """What a training file records about how the run ended and which policy it kept."""
-    return {"stop_rule": stop_rule or STOP_BUDGET, "kept_episode": int(kept_episode),
-            "validation": json.dumps(validations), "floor_failures": json.dumps(list(floor_failures))}
+    return {
+        "stop_rule": stop_rule or STOP_BUDGET,
+        "kept_episode": int(kept_episode),
+        "validation": json.dumps(validations),
+        "floor_failures": json.dumps(list(floor_failures)),
+    }
 
 
 def kept_file(ckpt: Path) -> Path:
@@ -80,19 +88,43 @@ def kept_file(ckpt: Path) -> Path:
     return ckpt.with_name(ckpt.stem + ".kept.h5")
 
 
-def _write(path: Path, s, settings, tables, state: TrainingState, t0: float, command: str, checkpoint=None,
-           floor_failures=()):
-    prov = provenance.from_scenario(s, command=command, wall_time_start_s=t0,
-                                    extra={"episodes": len(state.curve["episode"]), "converged": int(state.converged),
-                                           "stop_rule": state.stop_rule or STOP_BUDGET})
+def _write(
+    path: Path, s, settings, tables, state: TrainingState, t0: float, command: str, checkpoint=None, floor_failures=()
+):
+    prov = provenance.from_scenario(
+        s,
+        command=command,
+        wall_time_start_s=t0,
+        extra={
+            "episodes": len(state.curve["episode"]),
+            "converged": int(state.converged),
+            "stop_rule": state.stop_rule or STOP_BUDGET,
+        },
+    )
     tables.check_size()
-    store.write_training(path, provenance=prov, hyperparameters=_hyper(s, settings, state, floor_failures),
-                         tables=tables,
-                         agents=table_fit.scenario_agent_metas(s), curve=state.curve, checkpoint=checkpoint)
+    store.write_training(
+        path,
+        provenance=prov,
+        hyperparameters=_hyper(s, settings, state, floor_failures),
+        tables=tables,
+        agents=table_fit.scenario_agent_metas(s),
+        curve=state.curve,
+        checkpoint=checkpoint,
+    )
 
 
-def train(s, *, results_dir: Path, max_episodes: int | None = None, progress=None, workers: int | None = None,
-          scheduler: str | None = None, resume: bool = False, client=None, command: str = "train") -> Path:
+def train(
+    s,
+    *,
+    results_dir: Path,
+    max_episodes: int | None = None,
+    progress=None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    client=None,
+    command: str = "train",
+) -> Path:
     """Train RL-SPAACE on `s` into results_dir/<name>/training.h5 (module docstring), after
     the pre-flight checks (rlspaace.workflows.preflight)."""
     t0 = time.time()
@@ -109,18 +141,22 @@ def train(s, *, results_dir: Path, max_episodes: int | None = None, progress=Non
                 raise UserError(f"{ckpt}: no checkpoint to resume from (run `rlspaace train` without --resume)")
             cp = store.read_checkpoint(ckpt)
             if cp.resume_key != json.loads(json.dumps(key)):
-                raise UserError(f"{ckpt}: the checkpoint was written for another scenario, seed or trainer settings "
-                                f"({cp.resume_key} vs now {key}); train again without --resume")
+                raise UserError(
+                    f"{ckpt}: the checkpoint was written for another scenario, seed or trainer settings "
+                    f"({cp.resume_key} vs now {key}); train again without --resume"
+                )
             tables = cp.tables
-            state = TrainingState(cp.next_episode, cp.curve, tables.decision_matrices(), cp.unchanged_episodes,
-                                  cp.converged)
+            state = TrainingState(
+                cp.next_episode, cp.curve, tables.decision_matrices(), cp.unchanged_episodes, cp.converged
+            )
             rec = json.loads((cp.extra or {}).get("validation_state", "{}"))
             kept = None
             if rec.get("kept_episode", -1) >= 0:
                 kf = kept_file(ckpt)
                 if not kf.exists() or int(store.read_provenance(kf).get("kept_episode", -2)) != rec["kept_episode"]:
-                    raise UserError(f"{ckpt}: its kept tables {kf} are missing or of another episode; train again "
-                                    "without --resume")
+                    raise UserError(
+                        f"{ckpt}: its kept tables {kf} are missing or of another episode; train again without --resume"
+                    )
                 kept = store.read_tables(kf)
             state.restore_validation(rec, kept)
         stop = StopRequest()
@@ -129,23 +165,47 @@ def train(s, *, results_dir: Path, max_episodes: int | None = None, progress=Non
         def checkpoint(st: TrainingState, tab) -> None:
             if st.kept is not None and written.get("kept") != st.kept_episode:
                 # the kept tables first: a checkpoint never names kept tables that are not on disk
-                kprov = provenance.from_scenario(s, command=f"{command} (kept tables)", wall_time_start_s=t0,
-                                                 extra={"kept_episode": int(st.kept_episode)})
-                store.write_training(kept_file(ckpt), provenance=kprov, hyperparameters=_hyper(s, settings, st),
-                                     tables=st.kept, agents=table_fit.scenario_agent_metas(s), curve=st.curve)
+                kprov = provenance.from_scenario(
+                    s,
+                    command=f"{command} (kept tables)",
+                    wall_time_start_s=t0,
+                    extra={"kept_episode": int(st.kept_episode)},
+                )
+                store.write_training(
+                    kept_file(ckpt),
+                    provenance=kprov,
+                    hyperparameters=_hyper(s, settings, st),
+                    tables=st.kept,
+                    agents=table_fit.scenario_agent_metas(s),
+                    curve=st.curve,
+                )
                 written["kept"] = st.kept_episode
-            _write(ckpt, s, settings, tab, st, t0, f"{command} (checkpoint)",
-                   checkpoint={"next_episode": st.next_episode, "unchanged_episodes": st.unchanged,
-                               "converged": int(st.converged), "resume_key": json.dumps(key),
-                               "validation_state": json.dumps(st.validation_record())})
+            _write(
+                ckpt,
+                s,
+                settings,
+                tab,
+                st,
+                t0,
+                f"{command} (checkpoint)",
+                checkpoint={
+                    "next_episode": st.next_episode,
+                    "unchanged_episodes": st.unchanged,
+                    "converged": int(st.converged),
+                    "resume_key": json.dumps(key),
+                    "validation_state": json.dumps(st.validation_record()),
+                },
+            )
             written["episode"] = st.next_episode
 
         def after_round(st: TrainingState, tab) -> None:
             if stop.requested is not None:
                 checkpoint(st, tab)
-                raise Interrupted(f"{stop.requested}: training stopped after episode {st.next_episode}; checkpoint "
-                                  f"{ckpt} written; run `rlspaace train {s.source_path or s.name} --resume` to "
-                                  "continue (same seed, same result)")
+                raise Interrupted(
+                    f"{stop.requested}: training stopped after episode {st.next_episode}; checkpoint "
+                    f"{ckpt} written; run `rlspaace train {s.source_path or s.name} --resume` to "
+                    "continue (same seed, same result)"
+                )
             if st.next_episode // every > written["episode"] // every:
                 checkpoint(st, tab)
 
@@ -158,31 +218,55 @@ def train(s, *, results_dir: Path, max_episodes: int | None = None, progress=Non
         try:
             with stop.installed(), _map_round(s, settings, workers, scheduler, client) as map_round:
                 # validation runs go to the same workers as the episodes (one task per run)
-                map_validation = (parallel.DaskValidation(map_round.client, s, s.seed, s.training.validation_events)
-                                  if map_round is not None and s.training.validation_events else None)
-                tables, result, _ = api.train_tables(s, max_episodes=max_episodes, progress=progress,
-                                                     map_round=map_round, tables=tables, state=state,
-                                                     after_round=after_round_kept, settings=settings,
-                                                     map_validation=map_validation)
+                map_validation = (
+                    parallel.DaskValidation(map_round.client, s, s.seed, s.training.validation_events)
+                    if map_round is not None and s.training.validation_events
+                    else None
+                )
+                tables, result, _ = api.train_tables(
+                    s,
+                    max_episodes=max_episodes,
+                    progress=progress,
+                    map_round=map_round,
+                    tables=tables,
+                    state=state,
+                    after_round=after_round_kept,
+                    settings=settings,
+                    map_validation=map_validation,
+                )
         except ClusterError as exc:
             if not last:
                 raise ClusterError(f"{exc}; no round had finished, nothing to keep") from None
             checkpoint(last["state"], last["tables"])
-            raise ClusterError(f"{exc}; checkpoint {ckpt} written after episode {last['state'].next_episode}; run "
-                               f"`rlspaace train {s.source_path or s.name} --resume` to continue (same seed, same "
-                               "result)") from None
-        final = TrainingState(result.episodes, {k: list(v) for k, v in result.curve.items()},
-                              result.decision_matrices, 0, result.converged, stop_rule=result.stop_rule,
-                              kept_episode=result.kept_episode, validations=result.validations,
-                              kept=result.kept_tables)
+            raise ClusterError(
+                f"{exc}; checkpoint {ckpt} written after episode {last['state'].next_episode}; run "
+                f"`rlspaace train {s.source_path or s.name} --resume` to continue (same seed, same "
+                "result)"
+            ) from None
+        final = TrainingState(
+            result.episodes,
+            {k: list(v) for k, v in result.curve.items()},
+            result.decision_matrices,
+            0,
+            result.converged,
+            stop_rule=result.stop_rule,
+            kept_episode=result.kept_episode,
+            validations=result.validations,
+            kept=result.kept_tables,
+        )
         if written["episode"] != final.next_episode:
             checkpoint(final, tables)  # the tables survive a failing final write
         _write(out, s, settings, tables, final, t0, command, floor_failures=result.floor_failures)
         ckpt.unlink(missing_ok=True)
         kept_file(ckpt).unlink(missing_ok=True)
         if s.source_path:
-            store.write_last_scenario(results_dir, scenario_path=s.source_path, scenario_name=s.name,
-                                      scenario_sha256=s.source_sha256, results_file=out)
+            store.write_last_scenario(
+                results_dir,
+                scenario_path=s.source_path,
+                scenario_name=s.name,
+                scenario_sha256=s.source_sha256,
+                results_file=out,
+            )
     return out
 
 

@@ -9,22 +9,21 @@ mean comparable peak wins, the mean S_e breaking ties.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
 from rlspaace import store
-from rlspaace.sim import library as api
-from rlspaace.sim.build import controller_rows
 from rlspaace.errors import UserError
 from rlspaace.rl.tables import AgentTables
-from rlspaace.sim.runner import TrainingEpisodes
 from rlspaace.scenario.schema import Scenario
+from rlspaace.sim import library as api
+from rlspaace.sim.build import controller_rows
+from rlspaace.sim.runner import TrainingEpisodes
 
 # m stops at 0.8, the reach of RL-SPAACE's disturbance actions (x'_sp down to 0.2 x_sp)
 GRID_M = (0.1, 0.2, 0.4, 0.6, 0.8)
-GRID_T_PRED_S = (100e-6, 200e-6, 400e-6, 800e-6, 1600e-6, 3200e-6, 6400e-6, 12800e-6, 25600e-6,
-                 51200e-6, 102400e-6)
+GRID_T_PRED_S = (100e-6, 200e-6, 400e-6, 800e-6, 1600e-6, 3200e-6, 6400e-6, 12800e-6, 25600e-6, 51200e-6, 102400e-6)
 #: the tuner's events come from a generator apart from training's (seed + this)
 SEED_OFFSET = 7919
 TUNED = "spaace-tuned"
@@ -49,8 +48,11 @@ def grid_search(s: Scenario, *, n_events: int = 8, progress: Callable[[int, int]
         by = {}
         for p in dict.fromkeys(r["paradigm"] for r in got):
             mine = [r for r in got if r["paradigm"] == p]
-            by[p] = {"mean_peak_pct": float(np.mean([r["peak"] for r in mine])),
-                     "mean_s_e": float(np.mean([r["s_e"] for r in mine])), "n": len(mine)}
+            by[p] = {
+                "mean_peak_pct": float(np.mean([r["peak"] for r in mine])),
+                "mean_s_e": float(np.mean([r["s_e"] for r in mine])),
+                "n": len(mine),
+            }
         return float(np.mean([r["peak"] for r in got])), float(np.mean([r["s_e"] for r in got])), by
 
     # recorded for context: a long horizon brakes on the sign of dx/dt alone, and its S_e
@@ -69,8 +71,15 @@ def grid_search(s: Scenario, *, n_events: int = 8, progress: Callable[[int, int]
     for p in results[0]["by_paradigm"]:
         flat = [{"m": r["m"], "t_pred_s": r["t_pred_s"], **r["by_paradigm"][p]} for r in results]
         by_paradigm[p] = _best(flat)
-    return {"best": best, "best_by_paradigm": by_paradigm, "grid": results, "n_events": n_events,
-            "seed": s.seed + SEED_OFFSET, "scenario_sha256": s.source_sha256, "baseline_mean_s_e": s_e_baseline}
+    return {
+        "best": best,
+        "best_by_paradigm": by_paradigm,
+        "grid": results,
+        "n_events": n_events,
+        "seed": s.seed + SEED_OFFSET,
+        "scenario_sha256": s.source_sha256,
+        "baseline_mean_s_e": s_e_baseline,
+    }
 
 
 def summary_rows(record: dict, s: Scenario) -> list[dict]:
@@ -89,11 +98,15 @@ def format_summary(rows: list[dict]) -> str:
     lines = [head, "-" * len(head)]
     for r in rows:
         n = r.get("n", "")
-        lines.append(f"{r['paradigm']:<12} {r['m']:>5g} {r['t_pred_s'] * 1e6:>10.0f} {r['mean_peak_pct']:>12.2f} "
-                     f"{r['mean_s_e']:>9.3g} {n:>7}")
+        lines.append(
+            f"{r['paradigm']:<12} {r['m']:>5g} {r['t_pred_s'] * 1e6:>10.0f} {r['mean_peak_pct']:>12.2f} "
+            f"{r['mean_s_e']:>9.3g} {n:>7}"
+        )
     sp = rows[0]
-    lines.append(f"(case file: m = {sp['scenario_m']:g}, t_pred = {sp['scenario_t_pred_s'] * 1e6:.0f} us; peak in % "
-                 "of the step for set point changes, of the pre-event value for disturbances)")
+    lines.append(
+        f"(case file: m = {sp['scenario_m']:g}, t_pred = {sp['scenario_t_pred_s'] * 1e6:.0f} us; peak in % "
+        "of the step for set point changes, of the pre-event value for disturbances)"
+    )
     return "\n".join(lines)
 
 
@@ -114,8 +127,11 @@ def tuned_rows(s: Scenario, results_dir, runner=None) -> tuple[list[dict], list]
         raise UserError(f"scenario {s.name!r} has no SPAACE settings (controllers.spaace is null)")
     record = store.read_tuning(results_dir, s.name)
     run = s.evaluation_run()
-    paradigms = {(inv.name, ev.display_name, ev.t_s): ev.paradigm(run, inv.name, inv.tracked_variable)
-                 for inv in s.supervised_inverters for ev, _ in run.windows()}
+    paradigms = {
+        (inv.name, ev.display_name, ev.t_s): ev.paradigm(run, inv.name, inv.tracked_variable)
+        for inv in s.supervised_inverters
+        for ev, _ in run.windows()
+    }
     settings = {}
     for p in paradigms.values():
         if p is not None:

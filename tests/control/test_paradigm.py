@@ -4,21 +4,18 @@ restart, lock."""
 import pytest
 
 from rlspaace import slots as L
+from rlspaace.control.paradigm import STATUS_ACTIVE as A
+from rlspaace.control.paradigm import STATUS_IDLE as I
+from rlspaace.control.paradigm import STATUS_SETTLED as S
+from rlspaace.control.paradigm import STATUS_VIOLATION_END as V
+from rlspaace.control.paradigm import classify
 from tests.rows import row
-from rlspaace.control.paradigm import (
-    STATUS_ACTIVE as A,
-    STATUS_IDLE as I,
-    STATUS_SETTLED as S,
-    STATUS_VIOLATION_END as V,
-    classify,
-)
 
 T = 1e-3
 
 
 def make(**kw):
-    base = dict(comm_interval_s=T, settle_band=0.02, settle_count=3, trigger_band=0.05,
-                limit_band=0.2, scale_floor=0.1)
+    base = dict(comm_interval_s=T, settle_band=0.02, settle_count=3, trigger_band=0.05, limit_band=0.2, scale_floor=0.1)
     base.update(kw)
     return row("rl_spaace", **base)
 

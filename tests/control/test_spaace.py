@@ -6,10 +6,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as hs
 
 from rlspaace import slots as L
-from tests.rows import row
 from rlspaace.control.spaace import spaace_predict, spaace_setpoint
 from rlspaace.control.supplementary import decide
 from rlspaace.rl.tables import AgentTables
+from tests.rows import row
 
 
 def twin_setpoint(x_sp, x, x_prev, T, t_pred, m, relative, x_min, x_max):
@@ -58,8 +58,12 @@ def test_switching_relative_to_setpoint():
 
 @settings(max_examples=200, deadline=None)
 @given(
-    x_sp=hs.floats(-2, 2), x=hs.floats(-2, 2), x_prev=hs.floats(-2, 2),
-    t_pred=hs.floats(0, 1e-3), m=hs.floats(0, 1), relative=hs.booleans(),
+    x_sp=hs.floats(-2, 2),
+    x=hs.floats(-2, 2),
+    x_prev=hs.floats(-2, 2),
+    t_pred=hs.floats(0, 1e-3),
+    m=hs.floats(0, 1),
+    relative=hs.booleans(),
 )
 def test_setpoint_matches_twin(x_sp, x, x_prev, t_pred, m, relative):
     args = (x_sp, x, x_prev, 100e-6, t_pred, m, relative, 0.8, 1.2)

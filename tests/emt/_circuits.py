@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from rlspaace.emt.assemble import Assembly
 from rlspaace.emt.elements import ElementTable
 from rlspaace.emt.plant import Plant
 from rlspaace.engine.simulate import Simulation
-from rlspaace.emt.assemble import Assembly
 
 EYE = np.eye(3)
 
 
-def dc_plant(kind: str, v_step: float, r_ohm: float, l_h: float, c_f: float, dt_s: float,
-             r_load_ohm: float = 0.0):
+def dc_plant(kind: str, v_step: float, r_ohm: float, l_h: float, c_f: float, dt_s: float, r_load_ohm: float = 0.0):
     """DC (f_hz = 0) source stepping into a series circuit, from rest.
 
     kind "rl":  EMF behind R-L into node n, n to ground through r_load (series R+r_load, L);
@@ -82,8 +81,7 @@ def fundamental_fit(t_s: np.ndarray, x: np.ndarray, omega: float, dt_s: float):
     with an odd step spacing so (-1)^n is not collinear with the constant.
     """
     n = np.round(t_s / dt_s)
-    m = np.column_stack([np.cos(omega * t_s), -np.sin(omega * t_s), np.ones_like(t_s),
-                         t_s - t_s.mean(), (-1.0) ** n])
+    m = np.column_stack([np.cos(omega * t_s), -np.sin(omega * t_s), np.ones_like(t_s), t_s - t_s.mean(), (-1.0) ** n])
     c, *_ = np.linalg.lstsq(m, x, rcond=None)
     resid = np.abs(x - m @ c).max(axis=0)
     return c[0] + 1j * c[1], {"dc": c[2], "ramp": c[3], "alt": c[4]}, resid

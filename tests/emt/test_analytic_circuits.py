@@ -21,9 +21,9 @@ V = 100.0
 PHASE = np.array([1.0, -0.5, -0.5])
 DT = 1e-5
 
-RL = dict(r_ohm=1.0, r_load_ohm=1.0, l_h=10e-3)      # tau = L/(R+R_load) = 5 ms
-RC = dict(r_ohm=10.0, c_f=100e-6)                    # tau = RC = 1 ms
-RLC = dict(r_ohm=2.0, l_h=10e-3, c_f=100e-6)         # w0 = 1000 rad/s, zeta = 0.1
+RL = dict(r_ohm=1.0, r_load_ohm=1.0, l_h=10e-3)  # tau = L/(R+R_load) = 5 ms
+RC = dict(r_ohm=10.0, c_f=100e-6)  # tau = RC = 1 ms
+RLC = dict(r_ohm=2.0, l_h=10e-3, c_f=100e-6)  # w0 = 1000 rad/s, zeta = 0.1
 
 
 def _rel(x, ref):
@@ -110,8 +110,8 @@ def test_rlc_second_order_convergence_orders_2p00():
     """dt = 40, 20, 10, 5 us on the RLC circuit, errors on the common 40 us grid.
 
     Measured log2 ratios: voltage 2.000, 2.000, 2.000; current 2.000, 2.000, 2.000
-    (voltage errors 2.84e-4 ... 4.44e-6, current 5.74e-4 ... 8.96e-6). Assert 1.8..2.2: a first-order error anywhere (a wrong history
-    term, a half-step offset of the source) would give 1.0.
+    (voltage errors 2.84e-4 ... 4.44e-6, current 5.74e-4 ... 8.96e-6). Assert 1.8..2.2: a first-order
+    error anywhere (a wrong history term, a half-step offset of the source) would give 1.0.
     """
     errs_v, errs_i = [], []
     for dt in (4e-5, 2e-5, 1e-5, 5e-6):

@@ -16,9 +16,9 @@ import math
 import numpy as np
 import pytest
 
+from rlspaace.emt.assemble import SWITCH_R_ON_OHM, FaultShunt, assemble
 from rlspaace.emt.plant import Plant
 from rlspaace.engine.simulate import SwitchEvent
-from rlspaace.emt.assemble import SWITCH_R_ON_OHM, FaultShunt, assemble
 from rlspaace.network.cigre_mv_na import cigre_mv_na
 from tests.emt._circuits import PassiveSimulation, fundamental_fit, with_breaker_in_source
 from tests.reference.phasor import solve_network

@@ -10,17 +10,17 @@ import numpy as np
 import pytest
 
 from rlspaace import slots as L
-from rlspaace.sim.build import controller_rows, new_tables
 from rlspaace.emt import inverter_control as ic
-from rlspaace.emt.plant import InverterControl, PlantInverter, Plant
+from rlspaace.emt.assemble import InverterSite, SwitchedLoad, assemble
+from rlspaace.emt.plant import InverterControl, Plant, PlantInverter
 from rlspaace.engine import loop as K
 from rlspaace.engine.simulate import SIGNAL_UNITS, SIGNALS, SetpointEvent, Simulation, SwitchEvent
-from rlspaace.sim.runner import TrainingEpisodes
-from rlspaace.emt.assemble import InverterSite, SwitchedLoad, assemble
 from rlspaace.network.cigre_mv_na import CABLE
 from rlspaace.network.data import Bus, GridSource, Line, NetworkData
 from rlspaace.rl.trainer import TransientsEnded
 from rlspaace.scenario.load import load_scenario
+from rlspaace.sim.build import new_tables
+from rlspaace.sim.runner import TrainingEpisodes
 from tests.rows import row
 
 DT = 1e-5
@@ -32,8 +32,12 @@ def small_plant() -> Plant:
     """Slack + 1 km cable + one grid-following inverter (6 MVA-class controls on 1 MVA) and a
     switchable 0.5 MW load at the inverter's MV bus."""
     net = NetworkData(
-        name="small", f_hz=60.0, buses=(Bus(0, "slack", 12.47), Bus(1, "pcc", 12.47)),
-        lines=(Line("line", 0, 1, 1.0, CABLE),), transformers=(), loads=(),
+        name="small",
+        f_hz=60.0,
+        buses=(Bus(0, "slack", 12.47), Bus(1, "pcc", 12.47)),
+        lines=(Line("line", 0, 1, 1.0, CABLE),),
+        transformers=(),
+        loads=(),
         grid=GridSource(bus=0, v_kv=12.47, v_pu=1.0, sc_mva=500.0, r_over_x=0.1),
     )
     site = InverterSite("IBR", 1, 1.0, "S1")
@@ -63,8 +67,9 @@ def _learning_episode(s, runner, ev, chunk_steps, stop):
     tables = new_tables(s)
     tables.ensure_capacity(5000)
     sim = runner.simulation(ev, runner.rows, tables)
-    tr = sim.run(runner.t_end_s, rng=np.random.default_rng(7), learn=True, epsilon=0.3, stop=stop,
-                 chunk_steps=chunk_steps)
+    tr = sim.run(
+        runner.t_end_s, rng=np.random.default_rng(7), learn=True, epsilon=0.3, stop=stop, chunk_steps=chunk_steps
+    )
     sim.finish()
     return sim, tr, tables
 
@@ -234,7 +239,7 @@ def test_v_pcc_against_recorded_node_voltages():
     n = 20
     coarse = Simulation(plant, ev, comm_interval_s=T, record_interval_s=n * DT, record_nodes=True).run(0.01)
     win = fine.signal("IBR", "v_pcc")[: len(coarse.t_s) * n].reshape(-1, n)  # steps 1..n, n+1..2n, ...
-    np.testing.assert_array_equal(coarse.t_s, fine.t_s[n - 1::n])
+    np.testing.assert_array_equal(coarse.t_s, fine.t_s[n - 1 :: n])
     np.testing.assert_array_equal(coarse.signal("IBR", "v_pcc"), win[:, -1])
     np.testing.assert_array_equal(coarse.signal("IBR", "v_pcc_min"), win.min(axis=1))
     np.testing.assert_array_equal(coarse.signal("IBR", "v_pcc_max"), win.max(axis=1))
@@ -280,6 +285,7 @@ def test_phase_channels_are_the_node_voltages_and_the_converter_currents():
     np.testing.assert_allclose(np.abs(i).max(axis=1), tr.signal("IBR", "i_abc_max"), rtol=1e-13)
     alpha = (2 * i[:, 0] - i[:, 1] - i[:, 2]) / 3
     beta = (i[:, 1] - i[:, 2]) / math.sqrt(3)
-    np.testing.assert_allclose(np.hypot(alpha, beta), np.hypot(tr.signal("IBR", "i_d"), tr.signal("IBR", "i_q")),
-                               rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(
+        np.hypot(alpha, beta), np.hypot(tr.signal("IBR", "i_d"), tr.signal("IBR", "i_q")), rtol=1e-9, atol=1e-12
+    )
     assert np.abs(i).max() > 0.5  # the converter carries current (i_d 0.5 -> 1.0 pu)

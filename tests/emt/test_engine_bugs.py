@@ -8,9 +8,9 @@ import math
 
 import numpy as np
 
-from rlspaace.emt.plant import InverterControl, PlantInverter, Plant
-from rlspaace.engine.simulate import Simulation
 from rlspaace.emt.assemble import assemble
+from rlspaace.emt.plant import InverterControl, Plant, PlantInverter
+from rlspaace.engine.simulate import Simulation
 from rlspaace.network.cigre_mv_na import cigre_mv_na
 from tests.emt._circuits import PassiveSimulation, dc_plant, run_sampled
 from tests.emt.test_inverter_vs_ode import NET, SITE, ode_case

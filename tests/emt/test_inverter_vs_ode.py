@@ -21,9 +21,9 @@ import math
 import numpy as np
 import pytest
 
-from rlspaace.emt.plant import InverterControl, PlantInverter, Plant
-from rlspaace.engine.simulate import SetpointEvent, Simulation
 from rlspaace.emt.assemble import SWITCH_R_ON_OHM, InverterSite, assemble
+from rlspaace.emt.plant import InverterControl, Plant, PlantInverter
+from rlspaace.engine.simulate import SetpointEvent, Simulation
 from rlspaace.network.data import Bus, GridSource, NetworkData
 from tests.reference import inverter_ode as ode
 from tests.reference.phasor import grid_emf, grid_z
@@ -43,15 +43,30 @@ def ode_case(site: InverterSite, ctl: InverterControl) -> ode.GflCase:
     zg = grid_z(NET, W, W)
     zb = site.z_base_ohm()
     return ode.GflCase(
-        f_hz=F, emf_peak_v=abs(grid_emf(NET)[0]), r_g_ohm=zg.real + 2 * SWITCH_R_ON_OHM, l_g_h=zg.imag / W,
-        v_hv_kv=NET.v_base_kv(site.bus), v_lv_kv=site.v_lv_kv, connection=site.xfmr_connection,
-        r_t_ohm=site.xfmr_r_pu * zb, l_t_h=site.xfmr_x_pu * zb / W, c_f_f=site.c_pu / (W * zb),
-        r_1_ohm=site.r1_pu * zb, l_1_h=site.l1_pu * zb / W, rating_mva=site.rating_mva,
-        kp_i_pu=ctl.current_kp_pu, ki_i_pu_per_s=ctl.current_ki_pu_per_s,
-        kp_pll=ctl.pll_kp_rad_per_s_per_pu, ki_pll=ctl.pll_ki_rad_per_s2_per_pu,
-        pll_dmax_rad_s=ctl.pll_max_deviation_rad_s, feedforward=ctl.voltage_feedforward,
-        decoupling=ctl.decoupling, v_dc_v=ctl.v_dc_kv * 1e3, m_max=ctl.modulation_limit,
-        i_limit_pu=ctl.current_limit_pu)
+        f_hz=F,
+        emf_peak_v=abs(grid_emf(NET)[0]),
+        r_g_ohm=zg.real + 2 * SWITCH_R_ON_OHM,
+        l_g_h=zg.imag / W,
+        v_hv_kv=NET.v_base_kv(site.bus),
+        v_lv_kv=site.v_lv_kv,
+        connection=site.xfmr_connection,
+        r_t_ohm=site.xfmr_r_pu * zb,
+        l_t_h=site.xfmr_x_pu * zb / W,
+        c_f_f=site.c_pu / (W * zb),
+        r_1_ohm=site.r1_pu * zb,
+        l_1_h=site.l1_pu * zb / W,
+        rating_mva=site.rating_mva,
+        kp_i_pu=ctl.current_kp_pu,
+        ki_i_pu_per_s=ctl.current_ki_pu_per_s,
+        kp_pll=ctl.pll_kp_rad_per_s_per_pu,
+        ki_pll=ctl.pll_ki_rad_per_s2_per_pu,
+        pll_dmax_rad_s=ctl.pll_max_deviation_rad_s,
+        feedforward=ctl.voltage_feedforward,
+        decoupling=ctl.decoupling,
+        v_dc_v=ctl.v_dc_kv * 1e3,
+        m_max=ctl.modulation_limit,
+        i_limit_pu=ctl.current_limit_pu,
+    )
 
 
 def emt_run(ctl: InverterControl, dt: float, site: InverterSite = SITE, t_end: float = T_END):

@@ -22,14 +22,22 @@ import math
 import numpy as np
 import pytest
 
-from rlspaace.sim.build import build_plant, network_of
+from rlspaace.analysis.operating_point import (
+    LIMIT_MARGIN,
+    PCC_BAND_PU,
+    as_dict,
+    check_start,
+    feasibility,
+    format_text,
+    operating_point,
+    verdict,
+)
+from rlspaace.emt.assemble import SWITCH_R_ON_OHM
 from rlspaace.engine.simulate import Simulation
 from rlspaace.errors import UserError
-from rlspaace.emt.assemble import SWITCH_R_ON_OHM
 from rlspaace.network.data import Bus, Transformer
-from rlspaace.analysis.operating_point import (LIMIT_MARGIN, PCC_BAND_PU, as_dict, check_start, feasibility, format_text,
-                                      operating_point, verdict)
 from rlspaace.scenario.load import load_scenario
+from rlspaace.sim.build import build_plant, network_of
 from tests.emt._circuits import with_breaker_in_source
 from tests.reference.phasor import A_OP, solve_network, trapezoidal_omega
 
@@ -85,8 +93,19 @@ def _reference(s, plant, dt_s: float | None):
         r_pu = site.xfmr_r_pu + SWITCH_R_ON_OHM * site.rating_mva / v_hv**2
         lv = 100 + k
         buses.append(Bus(lv, f"{site.name}.lv", site.v_lv_kv))
-        trafos.append(Transformer(f"{site.name}.T", site.bus, lv, site.rating_mva, v_hv, site.v_lv_kv,
-                                  math.hypot(site.xfmr_x_pu, r_pu), r_pu, "YNyn0"))
+        trafos.append(
+            Transformer(
+                f"{site.name}.T",
+                site.bus,
+                lv,
+                site.rating_mva,
+                v_hv,
+                site.v_lv_kv,
+                math.hypot(site.xfmr_x_pu, r_pu),
+                r_pu,
+                "YNyn0",
+            )
+        )
         z_base = site.v_lv_kv**2 / site.rating_mva
         w_el = W if dt_s is None else trapezoidal_omega(W, dt_s)
         i_base = math.sqrt(2.0) * site.rating_mva * 1e6 / (math.sqrt(3.0) * site.v_lv_kv * 1e3)

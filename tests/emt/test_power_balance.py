@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from rlspaace.emt.elements import KIND_G, KIND_RL
-from rlspaace.emt.plant import InverterControl, PlantInverter, Plant
-from rlspaace.engine.simulate import Simulation
 from rlspaace.emt.assemble import InverterSite, assemble
+from rlspaace.emt.elements import KIND_G, KIND_RL
+from rlspaace.emt.plant import InverterControl, Plant, PlantInverter
+from rlspaace.engine.simulate import Simulation
 from rlspaace.network.cigre_mv_na import IBR_SITES, cigre_mv_na
 
 DT = 1e-5

@@ -7,11 +7,11 @@ import re
 import numpy as np
 import pytest
 
+from rlspaace.emt.assemble import Assembly, InverterSite, assemble
 from rlspaace.emt.elements import ElementTable
-from rlspaace.emt.plant import InverterControl, PlantInverter, Plant
+from rlspaace.emt.plant import InverterControl, Plant, PlantInverter
 from rlspaace.engine.simulate import SetpointEvent, Simulation
 from rlspaace.errors import DivergenceError, NetworkError, UserError
-from rlspaace.emt.assemble import Assembly, InverterSite, assemble
 from rlspaace.network.cigre_mv_na import IBR_SITES, cigre_mv_na
 
 DT = 1e-5
@@ -31,10 +31,14 @@ def _plant(names, switches, ctl=None, dt=DT):
 
 
 # ------------------------------------------------------------------------ 7. steady start
-@pytest.mark.parametrize("names,switches", [
-    (("IBR1",), {"S1": True, "S4": True}),
-    (("IBR2", "IBR3"), {"S1": False, "S2": True, "S3": True, "S4": True}),
-], ids=["case1_IBR1", "case2_IBR2_IBR3"])
+@pytest.mark.parametrize(
+    "names,switches",
+    [
+        (("IBR1",), {"S1": True, "S4": True}),
+        (("IBR2", "IBR3"), {"S1": False, "S2": True, "S3": True, "S4": True}),
+    ],
+    ids=["case1_IBR1", "case2_IBR2_IBR3"],
+)
 def test_no_event_run_shows_no_transient(names, switches):
     """0.1 s without events from the engine's initial state at i_d = 1.0 pu: measured
     max |i_d - 1| 1.2e-13 (IBR1) and 4e-13 (IBR2/3), |v_q| < 1e-12, omega = omega0 to
@@ -66,10 +70,14 @@ def test_floating_network_names_the_node():
     assert not re.search(r"\bA\b", msg.split(":", 1)[1])
 
 
-@pytest.mark.parametrize("ctl", [
-    InverterControl(current_kp_pu=1e4, modulation_limit=1e9),
-    InverterControl(current_ki_pu_per_s=1e9, modulation_limit=1e9),
-], ids=["kp_1e4", "ki_1e9"])
+@pytest.mark.parametrize(
+    "ctl",
+    [
+        InverterControl(current_kp_pu=1e4, modulation_limit=1e9),
+        InverterControl(current_ki_pu_per_s=1e9, modulation_limit=1e9),
+    ],
+    ids=["kp_1e4", "ki_1e9"],
+)
 def test_divergent_current_gain_raises_with_time_and_quantity(ctl):
     """Absurd current gains (stable needs kp << x_L1 / (w0 dt) ~ 20) with the modulation
     limit out of the way: roundoff grows by ~kp/x_L1 per step and the run must stop with
@@ -98,10 +106,13 @@ def test_absurd_gain_within_modulation_limit_saturates_and_says_so():
     assert np.abs(tr.signal("IBR1", "i_d")[late] - 0.5).max() < 0.1
 
 
-@pytest.mark.parametrize("kw", [
-    {"comm_interval_s": 1.5e-5},
-    {"record_interval_s": 2.5e-5},
-])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"comm_interval_s": 1.5e-5},
+        {"record_interval_s": 2.5e-5},
+    ],
+)
 def test_interval_not_a_multiple_of_dt_is_a_user_error(kw):
     plant = _plant(("IBR1",), {"S1": True, "S4": True})
     with pytest.raises(UserError, match="not an integer multiple of dt_s"):

@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 
 from rlspaace.engine.simulate import Simulation
-from rlspaace.sim.runner import Runner
 from rlspaace.scenario.load import load_scenario
+from rlspaace.sim.runner import Runner
 
 CASE4 = Path(__file__).resolve().parents[2] / "scenarios" / "case4.yaml"
 

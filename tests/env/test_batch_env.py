@@ -23,8 +23,7 @@ def _actions(space, n_steps, seed):
     return [space.sample() for _ in range(n_steps)]
 
 
-@pytest.mark.parametrize("scenario, action, n_steps",
-                         [(CASE1, "discrete", 1500), (CASE3, "continuous", 400)])
+@pytest.mark.parametrize("scenario, action, n_steps", [(CASE1, "discrete", 1500), (CASE3, "continuous", 400)])
 def test_equals_sync_vector_env_of_single_envs(scenario, action, n_steps):
     n = 3
     batch = SetpointBatchEnv(scenario, num_envs=n, action=action)
@@ -44,8 +43,9 @@ def test_equals_sync_vector_env_of_single_envs(scenario, action, n_steps):
 def test_same_step_autoreset_returns_the_final_observation():
     n = 2
     batch = SetpointBatchEnv(CASE1, num_envs=n, autoreset_mode="same_step")
-    sync = gym.vector.SyncVectorEnv([lambda: SetpointEnv(CASE1) for _ in range(n)],
-                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    sync = gym.vector.SyncVectorEnv(
+        [lambda: SetpointEnv(CASE1) for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP
+    )
     batch.reset(seed=4)
     sync.reset(seed=4)
     finals = 0

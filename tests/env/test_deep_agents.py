@@ -15,7 +15,9 @@ from tests.env.test_setpoint_env import CASE1
 
 def test_without_the_extra_train_agent_is_a_clean_user_error(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # import fails as if not installed
-    out = CliRunner().invoke(app, ["train", CASE1, "--agent", "dqn", "--timesteps", "10", "--results-dir", str(tmp_path)])
+    out = CliRunner().invoke(
+        app, ["train", CASE1, "--agent", "dqn", "--timesteps", "10", "--results-dir", str(tmp_path)]
+    )
     assert out.exit_code == 2 and "pip install -e '.[deep]'" in out.output
     assert not (tmp_path / "case1").exists() or not list((tmp_path / "case1").glob("policy-*"))
     out = CliRunner().invoke(app, ["train", CASE1, "--agent", "a2c", "--results-dir", str(tmp_path)])
@@ -30,7 +32,9 @@ def test_dqn_smoke_training_is_seeded_and_compares_beside_rl_spaace(tmp_path):
     r = CliRunner()
     params = []
     for d in ("a", "b"):
-        out = r.invoke(app, ["train", CASE1, "--agent", "dqn", "--timesteps", "400", "--results-dir", str(tmp_path / d)])
+        out = r.invoke(
+            app, ["train", CASE1, "--agent", "dqn", "--timesteps", "400", "--results-dir", str(tmp_path / d)]
+        )
         assert out.exit_code == 0, out.output
         zp = tmp_path / d / "case1" / "policy-dqn.zip"
         prov = json.loads(zp.with_suffix(".json").read_text())
@@ -115,8 +119,9 @@ def test_tune_deep_records_its_search_space_trials_and_best(tmp_path):
     pytest.importorskip("stable_baselines3")
     pytest.importorskip("optuna")
     out_file = tmp_path / "tune.json"
-    out = CliRunner().invoke(app, ["tune", "deep", CASE1, "--agent", "ppo", "--trials", "2", "--timesteps", "300",
-                                   "--output", str(out_file)])
+    out = CliRunner().invoke(
+        app, ["tune", "deep", CASE1, "--agent", "ppo", "--trials", "2", "--timesteps", "300", "--output", str(out_file)]
+    )
     assert out.exit_code == 0, out.output
     rec = json.loads(out_file.read_text())
     assert rec["n_trials"] == 2 and len(rec["trials"]) == 2 and rec["timesteps_per_trial"] == 300

@@ -10,9 +10,14 @@ from rlspaace.report.plots import deep_curve_figures
 
 
 def _prov(path, agent, seed, peaks):
-    curve = [{"env_steps": 25_000 * (i + 1), "train_wall_s": 20.0 * (i + 1),
-              "events": [{"event": "increase", "inverter": "IBR1", "peak_excursion_pct": p, "s_e": 4.0}]}
-             for i, p in enumerate(peaks)]
+    curve = [
+        {
+            "env_steps": 25_000 * (i + 1),
+            "train_wall_s": 20.0 * (i + 1),
+            "events": [{"event": "increase", "inverter": "IBR1", "peak_excursion_pct": p, "s_e": 4.0}],
+        }
+        for i, p in enumerate(peaks)
+    ]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps({"agent": agent, "seed": seed, "curve": json.dumps(curve)}))
 

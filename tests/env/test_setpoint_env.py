@@ -113,7 +113,9 @@ def test_run_policy_with_m_zero_records_the_baseline_trace_bit_for_bit():
 
     s = load_scenario(CASE1)
     run = s.evaluation_run()
-    base, _ = Runner(s).run(run, controller_rows(s, "baseline"), record_interval_s=s.simulation.record_interval_effective_s)
+    base, _ = Runner(s).run(
+        run, controller_rows(s, "baseline"), record_interval_s=s.simulation.record_interval_effective_s
+    )
     rl = s.rl_spaace_of("IBR1").paradigms
     zero = [list(getattr(rl, p).actions_m).index(0.0) for p in ("increase", "decrease", "disturbance")]
     got = run_policy(s, run, lambda obs: zero[int(obs[4])], record_interval_s=s.simulation.record_interval_effective_s)
@@ -127,19 +129,23 @@ def test_run_policy_driven_by_the_exported_greedy_tables_reproduces_rl_spaace(tm
     greedy policy (rlspaace.export.policy) through run_policy gives RL-SPAACE's trace."""
     from typer.testing import CliRunner
 
-    from rlspaace.sim import library as api
     from rlspaace.cli.commands import app
     from rlspaace.env import run_policy
     from rlspaace.export.policy import read_policies
     from rlspaace.scenario.load import load_scenario
+    from rlspaace.sim import library as api
 
     out = CliRunner().invoke(app, ["train", CASE1, "--max-episodes", "12", "--results-dir", str(tmp_path)])
     assert out.exit_code == 0, out.output
     s = load_scenario(CASE1)
     pol = read_policies(tmp_path / "case1" / "training.h5")[0]
     want = api.run_scenario(s, "rl-spaace", api.load_tables(s, tmp_path))
-    got = run_policy(s, s.evaluation_run(), lambda o: pol.action_index(int(o[4]), o[0], o[1]),
-                     record_interval_s=s.simulation.record_interval_effective_s)
+    got = run_policy(
+        s,
+        s.evaluation_run(),
+        lambda o: pol.action_index(int(o[4]), o[0], o[1]),
+        record_interval_s=s.simulation.record_interval_effective_s,
+    )
     x_sp, issued = want.signal("IBR1", "x_sp"), want.signal("IBR1", "x_sp_issued")
     assert np.count_nonzero(issued != x_sp) > 20  # the policy acts
     np.testing.assert_array_equal(got.inv, want.inv)

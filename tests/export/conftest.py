@@ -17,7 +17,8 @@ def results(tmp_path_factory):
     r = CliRunner()
     out = r.invoke(app, ["train", str(CASE1), "--max-episodes", "12", "--results-dir", str(d)])
     assert out.exit_code == 0, out.output
-    out = r.invoke(app, ["simulate", str(CASE1), "-c", "spaace", "--results-dir", str(d),
-                         "--output", str(d / "sim.h5")])
+    out = r.invoke(
+        app, ["simulate", str(CASE1), "-c", "spaace", "--results-dir", str(d), "--output", str(d / "sim.h5")]
+    )
     assert out.exit_code == 0, out.output
     return {"training": d / "case1" / "training.h5", "simulation": d / "sim.h5", "dir": d}

@@ -19,8 +19,18 @@ from tests.export.conftest import CASE1  # noqa: E402
 
 @pytest.mark.parametrize("revision,ascii_dat", [("1999", False), ("2013", True)])
 def test_every_channel_reads_back_within_the_quantisation(results, tmp_path, revision, ascii_dat):
-    args = ["export", str(results["simulation"]), "--format", "comtrade", "--run", "spaace", "--out", str(tmp_path),
-            "--revision", revision] + (["--ascii"] if ascii_dat else [])
+    args = [
+        "export",
+        str(results["simulation"]),
+        "--format",
+        "comtrade",
+        "--run",
+        "spaace",
+        "--out",
+        str(tmp_path),
+        "--revision",
+        revision,
+    ] + (["--ascii"] if ascii_dat else [])
     out = CliRunner().invoke(app, args)
     assert out.exit_code == 0, out.output
     cfg = next(tmp_path.glob("*.cfg"))
@@ -32,10 +42,26 @@ def test_every_channel_reads_back_within_the_quantisation(results, tmp_path, rev
     inv = s.inverter("IBR1")
     i_base = math.sqrt(2.0) * inv.rating_mva * 1e6 / (math.sqrt(3.0) * inv.v_lv_kv * 1e3)  # peak phase A
     v_base = math.sqrt(2.0 / 3.0) * inv.v_lv_kv * 1e3  # peak phase V
-    factor = {"i_d": i_base, "i_q": i_base, "i_abc_max": i_base, "x": i_base, "x_sp": i_base,
-              "x_sp_issued": i_base, "x_ref": i_base, "error": i_base, "v_d": v_base, "v_q": v_base,
-              "p": inv.rating_mva * 1e6, "q": inv.rating_mva * 1e6, "omega": 1.0, "m": 1.0, "sat": 1.0,
-              "i_a": i_base, "i_b": i_base, "i_c": i_base}
+    factor = {
+        "i_d": i_base,
+        "i_q": i_base,
+        "i_abc_max": i_base,
+        "x": i_base,
+        "x_sp": i_base,
+        "x_sp_issued": i_base,
+        "x_ref": i_base,
+        "error": i_base,
+        "v_d": v_base,
+        "v_q": v_base,
+        "p": inv.rating_mva * 1e6,
+        "q": inv.rating_mva * 1e6,
+        "omega": 1.0,
+        "m": 1.0,
+        "sat": 1.0,
+        "i_a": i_base,
+        "i_b": i_base,
+        "i_c": i_base,
+    }
     ids = list(rec.analog_channel_ids)
     assert len(ids) == len(run.signals) == 24
     # the phase waveforms: MV bus voltages (V) and converter currents (A), instantaneous

@@ -57,17 +57,26 @@ def test_c_header_matches_the_python_policy_on_a_dense_sweep(results, tmp_path):
         states += [(p, pol.settle_band, 0.0), (p, -pol.settle_band, 0.0), (p, np.nextafter(pol.settle_band, 1), 0.0)]
     states += [(-1, 0.3, 0.0), (3, 0.3, 0.0)]
     src = tmp_path / "main.c"
-    src.write_text(f'#include <stdio.h>\n#include <stdlib.h>\n#include "{header.name}"\n'
-                   "int main(void) { int p; char e[64], d[64];\n"
-                   "  while (scanf(\"%d %63s %63s\", &p, e, d) == 3) {\n"
-                   "    double ev = strtod(e, NULL), dv = strtod(d, NULL);\n"
-                   "    printf(\"%d %.17g\\n\", rlspaace_IBR1_action(p, ev, dv), rlspaace_IBR1_m(p, ev, dv)); }\n"
-                   "  return 0; }\n")
+    src.write_text(
+        f'#include <stdio.h>\n#include <stdlib.h>\n#include "{header.name}"\n'
+        "int main(void) { int p; char e[64], d[64];\n"
+        '  while (scanf("%d %63s %63s", &p, e, d) == 3) {\n'
+        "    double ev = strtod(e, NULL), dv = strtod(d, NULL);\n"
+        '    printf("%d %.17g\\n", rlspaace_IBR1_action(p, ev, dv), rlspaace_IBR1_m(p, ev, dv)); }\n'
+        "  return 0; }\n"
+    )
     exe = tmp_path / "policy"
-    subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-o", str(exe), str(src)],
-                   check=True, cwd=tmp_path, capture_output=True)
-    text = "\n".join(f"{p} {float(e).hex() if math.isfinite(e) else repr(float(e))} "
-                     f"{float(d).hex() if math.isfinite(d) else repr(float(d))}" for p, e, d in states)
+    subprocess.run(
+        ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-o", str(exe), str(src)],
+        check=True,
+        cwd=tmp_path,
+        capture_output=True,
+    )
+    text = "\n".join(
+        f"{p} {float(e).hex() if math.isfinite(e) else repr(float(e))} "
+        f"{float(d).hex() if math.isfinite(d) else repr(float(d))}"
+        for p, e, d in states
+    )
     res = subprocess.run([str(exe)], input=text, capture_output=True, text=True, check=True).stdout.split("\n")
     assert len(states) > 5000
     for (p, e, d), line in zip(states, res):
@@ -88,10 +97,15 @@ def test_c_header_builds_in_a_program_that_calls_one_function(results, tmp_path,
     assert out.exit_code == 0, out.output
     header = next(tmp_path.glob("*.h"))
     src = tmp_path / "one.c"
-    src.write_text(f'#include "{header.name}"\n'
-                   f"int main(void) {{ {ctype} r = rlspaace_IBR1_{fn}(0, 0.5, -3.0); return r < 0; }}\n")
-    res = subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-o",
-                          str(tmp_path / "one"), str(src)], cwd=tmp_path, capture_output=True, text=True)
+    src.write_text(
+        f'#include "{header.name}"\nint main(void) {{ {ctype} r = rlspaace_IBR1_{fn}(0, 0.5, -3.0); return r < 0; }}\n'
+    )
+    res = subprocess.run(
+        ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-o", str(tmp_path / "one"), str(src)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+    )
     assert res.returncode == 0, res.stderr
 
 
@@ -119,8 +133,9 @@ def test_inverter_names_equal_after_sanitising_are_refused(results, tmp_path, mo
     assert "IBR-1" in out.output and "IBR_1" in out.output and "Traceback" not in out.output
     assert not list(tmp_path.glob("*.h"))
     # distinct after sanitising: accepted
-    monkeypatch.setattr("rlspaace.export.policy.read_policies",
-                        lambda path: [twins[0], dataclasses.replace(pol, inverter="IBR2")])
+    monkeypatch.setattr(
+        "rlspaace.export.policy.read_policies", lambda path: [twins[0], dataclasses.replace(pol, inverter="IBR2")]
+    )
     out = CliRunner().invoke(app, ["export", str(results["training"]), "--format", "c", "--out", str(tmp_path)])
     assert out.exit_code == 0, out.output
 

@@ -24,8 +24,17 @@ def _held(t, values_per_decision):
 
 
 def _m(t, x_sp, issued, t_ev, window, paradigm, comm=T_COMM, **kw):
-    return event_metrics(t, x_sp, x_sp, t_event_s=t_ev, window_s=window, paradigm=paradigm,
-                         comm_interval_s=comm, x_sp_issued=issued, **kw)
+    return event_metrics(
+        t,
+        x_sp,
+        x_sp,
+        t_event_s=t_ev,
+        window_s=window,
+        paradigm=paradigm,
+        comm_interval_s=comm,
+        x_sp_issued=issued,
+        **kw,
+    )
 
 
 def test_baseline_following_a_step_between_decisions_makes_no_move():
@@ -99,16 +108,21 @@ def test_saturation_fraction_counts_the_window_edges():
     x = np.ones(20)
     m = event_metrics(t, x, x, t_event_s=10 * h, window_s=10 * h, paradigm="disturbance", saturation=sat)
     assert m.saturation_time_frac == pytest.approx(0.3)
-    m0 = event_metrics(t, x, x, t_event_s=10 * h, window_s=10 * h, paradigm="disturbance",
-                       saturation=np.zeros(20))
+    m0 = event_metrics(t, x, x, t_event_s=10 * h, window_s=10 * h, paradigm="disturbance", saturation=np.zeros(20))
     assert m0.saturation_time_frac == 0.0
-    m1 = event_metrics(t, x, x, t_event_s=10 * h, window_s=10 * h, paradigm="disturbance",
-                       saturation=np.ones(20))
+    m1 = event_metrics(t, x, x, t_event_s=10 * h, window_s=10 * h, paradigm="disturbance", saturation=np.ones(20))
     assert m1.saturation_time_frac == 1.0
     # uneven sampling: samples at 0, 1, 3, 4 ms (holds 1, 2, 1, 1 ms); flag on at 1 ms -> 2 / 5
     t2 = np.array([0.0, 1e-3, 3e-3, 4e-3])
-    m2 = event_metrics(t2, np.ones(4), np.ones(4), t_event_s=0.0, window_s=5e-3, paradigm="disturbance",
-                       saturation=np.array([0.0, 1.0, 0.0, 0.0]))
+    m2 = event_metrics(
+        t2,
+        np.ones(4),
+        np.ones(4),
+        t_event_s=0.0,
+        window_s=5e-3,
+        paradigm="disturbance",
+        saturation=np.array([0.0, 1.0, 0.0, 0.0]),
+    )
     assert m2.saturation_time_frac == pytest.approx(0.4)
 
 
@@ -118,8 +132,7 @@ def test_saturation_outside_0_1_is_rejected(bad):
     sat = np.zeros(10)
     sat[4] = bad
     with pytest.raises(ValueError, match="saturation"):
-        event_metrics(t, np.ones(10), np.ones(10), t_event_s=0.0, window_s=0.01, paradigm="disturbance",
-                      saturation=sat)
+        event_metrics(t, np.ones(10), np.ones(10), t_event_s=0.0, window_s=0.01, paradigm="disturbance", saturation=sat)
 
 
 def test_peak_current_and_pcc_voltage_only_inside_the_window():
@@ -142,5 +155,6 @@ def test_peak_current_and_pcc_voltage_only_inside_the_window():
 def test_optional_signal_of_the_wrong_length_is_rejected():
     t = np.arange(10) * 1e-3
     with pytest.raises(ValueError, match="i_max_pu.*10"):
-        event_metrics(t, np.ones(10), np.ones(10), t_event_s=0.0, window_s=0.01, paradigm="disturbance",
-                      i_max_pu=np.ones(9))
+        event_metrics(
+            t, np.ones(10), np.ones(10), t_event_s=0.0, window_s=0.01, paradigm="disturbance", i_max_pu=np.ones(9)
+        )

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from rlspaace.report.tables import format_table
 from rlspaace.analysis.metrics import EventMetrics, event_metrics
+from rlspaace.report.tables import format_table
 
 H = 1e-3
 K_EV = 2
@@ -18,8 +18,9 @@ K_EV = 2
 def _metrics(x, x_sp, paradigm, **kw):
     x = np.asarray(x, dtype=float)
     t = np.arange(x.size) * H
-    return event_metrics(t, x, np.asarray(x_sp, dtype=float), t_event_s=K_EV * H,
-                         window_s=(x.size - K_EV) * H, paradigm=paradigm, **kw)
+    return event_metrics(
+        t, x, np.asarray(x_sp, dtype=float), t_event_s=K_EV * H, window_s=(x.size - K_EV) * H, paradigm=paradigm, **kw
+    )
 
 
 def _steps(before, after, n):
@@ -164,16 +165,37 @@ def test_new_signals_leave_todays_fields_unchanged_and_default_to_nan():
     x_sp = _steps(0.1, 0.9, len(x))
     plain = _metrics(x, x_sp, "increase")
     n = len(x)
-    full = _metrics(x, x_sp, "increase", x_sp_issued=x_sp, saturation=np.zeros(n), i_max_pu=np.ones(n),
-                    v_pcc_pu=np.ones(n))
-    today = ("paradigm", "target", "step", "x_pre", "peak_value", "t_peak_s", "peak_excursion_pct",
-             "peak_excursion_step_pct", "s_e", "settling_time_s", "rise_time_s", "iae",
-             "limit_violation_count", "limit_violation_time_s", "n_samples")
+    full = _metrics(
+        x, x_sp, "increase", x_sp_issued=x_sp, saturation=np.zeros(n), i_max_pu=np.ones(n), v_pcc_pu=np.ones(n)
+    )
+    today = (
+        "paradigm",
+        "target",
+        "step",
+        "x_pre",
+        "peak_value",
+        "t_peak_s",
+        "peak_excursion_pct",
+        "peak_excursion_step_pct",
+        "s_e",
+        "settling_time_s",
+        "rise_time_s",
+        "iae",
+        "limit_violation_count",
+        "limit_violation_time_s",
+        "n_samples",
+    )
     a, b = plain.as_dict(), full.as_dict()
     assert {k: a[k] for k in today} == {k: b[k] for k in today}
-    assert list(a)[:len(today)] == list(today)  # today's fields keep their place
-    for k in ("actuator_moves", "actuator_travel_pu", "saturation_time_frac", "max_current_pu",
-              "pcc_voltage_min_pu", "pcc_voltage_max_pu"):
+    assert list(a)[: len(today)] == list(today)  # today's fields keep their place
+    for k in (
+        "actuator_moves",
+        "actuator_travel_pu",
+        "saturation_time_frac",
+        "max_current_pu",
+        "pcc_voltage_min_pu",
+        "pcc_voltage_max_pu",
+    ):
         assert math.isnan(a[k]), k
         assert not math.isnan(b[k]), k
     assert isinstance(full, EventMetrics)

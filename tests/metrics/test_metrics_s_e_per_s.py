@@ -32,8 +32,7 @@ def test_same_waveform_at_50_100_200_us(recorded_dt):
     for comm in (50e-6, 100e-6, 200e-6):
         # recorded every 10 us and sampled at comm, or recorded at comm itself
         t, x, x_sp = _trace(recorded_dt or comm)
-        m = event_metrics(t, x, x_sp, t_event_s=T_EV, window_s=WINDOW, paradigm="disturbance",
-                          comm_interval_s=comm)
+        m = event_metrics(t, x, x_sp, t_event_s=T_EV, window_s=WINDOW, paradigm="disturbance", comm_interval_s=comm)
         got[comm], s_e[comm] = m.s_e_per_s, m.s_e
     # S_e^2 = sum e_k^2 = (integral + T e(0)^2 / 2 + O(T^2)) / T (Euler-Maclaurin for the plain sum):
     # 2.756, 1.989, 1.462 at 50, 100, 200 us; it depends on T, by nearly sqrt(2) per halving

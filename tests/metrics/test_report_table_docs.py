@@ -69,10 +69,17 @@ def test_every_field_key_and_header_is_documented():
 
 
 def test_rows_by_event_time_then_inverter_then_controller():
-    want = [("baseline", "IBR2", 0.2), ("spaace", "IBR2", 0.2), ("rl-spaace", "IBR2", 0.2), ("other", "IBR2", 0.2),
-            ("baseline", "IBR3", 0.2), ("rl-spaace", "IBR3", 0.2),
-            ("baseline", "IBR2", 0.25), ("rl-spaace", "IBR2", 0.25),
-            ("baseline", "IBR1", None)]  # a row without an event time comes last
+    want = [
+        ("baseline", "IBR2", 0.2),
+        ("spaace", "IBR2", 0.2),
+        ("rl-spaace", "IBR2", 0.2),
+        ("other", "IBR2", 0.2),
+        ("baseline", "IBR3", 0.2),
+        ("rl-spaace", "IBR3", 0.2),
+        ("baseline", "IBR2", 0.25),
+        ("rl-spaace", "IBR2", 0.25),
+        ("baseline", "IBR1", None),
+    ]  # a row without an event time comes last
     rows = [_row(c, inv, f"ev{t}", t) for c, inv, t in want]
     for r in rows:
         if r["t_event_s"] is None:
@@ -82,7 +89,7 @@ def test_rows_by_event_time_then_inverter_then_controller():
     got = [(r["controller"], r["inverter"], r.get("t_event_s")) for r in json.loads(format_json(shuffled))]
     assert got == want
     body = [l.split()[:3] for l in format_table(shuffled).splitlines()[2:] if l.startswith("IBR")]
-    assert [(b[2], b[0]) for b in body[:len(want)]] == [(c, inv) for c, inv, _ in want]
+    assert [(b[2], b[0]) for b in body[: len(want)]] == [(c, inv) for c, inv, _ in want]
 
 
 def test_unrecorded_signals_print_na_and_say_so():

@@ -30,9 +30,9 @@ import math
 import numpy as np
 import pytest
 
+from rlspaace.emt.assemble import SWITCH_R_ON_OHM, assemble
 from rlspaace.emt.plant import Plant
 from rlspaace.engine.simulate import Simulation
-from rlspaace.emt.assemble import SWITCH_R_ON_OHM, assemble
 from rlspaace.network.cigre_mv_eu import cigre_mv_eu
 from tests.network._waves import phasors, positive_sequence
 from tests.reference.phasor import solve_network
@@ -62,8 +62,9 @@ def _pandapower_solution(net):
     src = pp.create_bus(ppn, vn_kv=g.v_kv, name="grid EMF")
     ppn.ext_grid.loc[ppn.ext_grid.index[0], ["bus", "vm_pu", "va_degree"]] = [src, g.v_pu, 0.0]
     z_base = g.v_kv**2 / 100.0
-    pp.create_impedance(ppn, src, int(ppn.bus.index[ppn.bus.name == "Bus 0"][0]), rft_pu=r / z_base,
-                        xft_pu=x / z_base, sn_mva=100.0)
+    pp.create_impedance(
+        ppn, src, int(ppn.bus.index[ppn.bus.name == "Bus 0"][0]), rft_pu=r / z_base, xft_pu=x / z_base, sn_mva=100.0
+    )
     # 1e-11 MVA mismatch: Newton converges quadratically, so the answer is exact to ~1e-12 pu
     pp.runpp(ppn, tolerance_mva=1e-11, init="dc", max_iteration=50)
     out = {}
@@ -108,8 +109,11 @@ def _ref_net(net, trafo_z_pu=None):
     x = (g.v_kv**2 / g.sc_mva) / math.sqrt(1.0 + g.r_over_x**2)
     rx = (g.r_over_x * x + SWITCH_R_ON_OHM) / x
     grid = dataclasses.replace(g, r_over_x=rx, sc_mva=g.v_kv**2 / (x * math.sqrt(1 + rx**2)))
-    trafos = net.transformers if trafo_z_pu is None else tuple(
-        dataclasses.replace(t, z_pu=trafo_z_pu) for t in net.transformers)
+    trafos = (
+        net.transformers
+        if trafo_z_pu is None
+        else tuple(dataclasses.replace(t, z_pu=trafo_z_pu) for t in net.transformers)
+    )
     return dataclasses.replace(net, grid=grid, transformers=trafos)
 
 

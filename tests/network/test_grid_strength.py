@@ -14,9 +14,9 @@ import math
 import numpy as np
 import pytest
 
+from rlspaace.emt.assemble import SWITCH_R_ON_OHM, FaultShunt, assemble
 from rlspaace.emt.plant import Plant
 from rlspaace.emt.steady_state import balanced, element_admittances, solve_phasors
-from rlspaace.emt.assemble import SWITCH_R_ON_OHM, FaultShunt, assemble
 from rlspaace.network.registry import NETWORKS, get_network
 from tests.network._waves import positive_sequence
 
@@ -40,8 +40,11 @@ def _short_circuit(name, **options):
     return net, i_f
 
 
-CASES = [dict(), dict(grid_sc_mva=250.0, grid_x_over_r=3.0, grid_voltage_pu=0.97),
-         dict(grid_sc_mva=50.0, grid_x_over_r=20.0, grid_voltage_pu=1.05)]
+CASES = [
+    dict(),
+    dict(grid_sc_mva=250.0, grid_x_over_r=3.0, grid_voltage_pu=0.97),
+    dict(grid_sc_mva=50.0, grid_x_over_r=20.0, grid_voltage_pu=1.05),
+]
 
 
 @pytest.mark.parametrize("options", CASES, ids=["default", "sc250_xr3", "sc50_xr20"])

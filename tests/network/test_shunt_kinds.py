@@ -18,10 +18,10 @@ import math
 import numpy as np
 import pytest
 
+from rlspaace.emt.assemble import SWITCH_R_ON_OHM, FaultShunt, SwitchedLoad, assemble, fault_conductance
 from rlspaace.emt.plant import Plant
 from rlspaace.engine.simulate import Simulation, SwitchEvent
 from rlspaace.errors import NetworkError, UserError
-from rlspaace.emt.assemble import SWITCH_R_ON_OHM, FaultShunt, SwitchedLoad, assemble, fault_conductance
 from rlspaace.network.data import Bus, GridSource, Line, LineType, NetworkData
 from tests.network._waves import A_OP, phasors
 
@@ -31,15 +31,23 @@ DT = 1e-5
 #: trapezoidal reactance warp at DT: (w dt)^2 / 12 = 1.18e-6
 WARP = math.tan(W * DT / 2) / (W * DT / 2) - 1.0
 R_F = 0.01
-LINE = LineType("RL", r1_ohm_per_km=0.3, l1_mh_per_km=1.0, c1_nf_per_km=0.0,
-                r0_ohm_per_km=0.9, l0_mh_per_km=3.5, c0_nf_per_km=0.0)
+LINE = LineType(
+    "RL", r1_ohm_per_km=0.3, l1_mh_per_km=1.0, c1_nf_per_km=0.0, r0_ohm_per_km=0.9, l0_mh_per_km=3.5, c0_nf_per_km=0.0
+)
 KM = 2.0
 GRID = GridSource(bus=0, v_kv=20.0, v_pu=1.0, sc_mva=200.0, r_over_x=1.0 / 3.0)
 
 
 def _fault_net() -> NetworkData:
-    return NetworkData(name="fault-test", f_hz=F, buses=(Bus(0, "Bus 0", 20.0), Bus(1, "Bus 1", 20.0)),
-                       lines=(Line("L01", 0, 1, KM, LINE),), transformers=(), loads=(), grid=GRID)
+    return NetworkData(
+        name="fault-test",
+        f_hz=F,
+        buses=(Bus(0, "Bus 0", 20.0), Bus(1, "Bus 1", 20.0)),
+        lines=(Line("L01", 0, 1, KM, LINE),),
+        transformers=(),
+        loads=(),
+        grid=GRID,
+    )
 
 
 def _sequence_z():
@@ -86,8 +94,12 @@ def fault_plant():
     return plant, plant.initial_state()
 
 
-KINDS = [("three_phase", "abc"), ("single_line_to_ground", "a"), ("line_to_line", "bc"),
-         ("double_line_to_ground", "bc")]
+KINDS = [
+    ("three_phase", "abc"),
+    ("single_line_to_ground", "a"),
+    ("line_to_line", "bc"),
+    ("double_line_to_ground", "bc"),
+]
 
 
 @pytest.mark.parametrize("fault_type, phases", KINDS)
@@ -129,8 +141,9 @@ def test_fault_validation():
         assemble(_fault_net(), {"S4": True}, [], [FaultShunt("F", 1, "three_phase", "ab", 1.0)])
     with pytest.raises(NetworkError, match="bus 7 does not exist"):
         assemble(_fault_net(), {"S4": True}, [], [FaultShunt("F", 7, "three_phase", "abc", 1.0)])
-    assert np.array_equal(fault_conductance("line_to_line", "CA", 2.0),
-                          np.array([[0.5, 0, -0.5], [0, 0, 0], [-0.5, 0, 0.5]]))
+    assert np.array_equal(
+        fault_conductance("line_to_line", "CA", 2.0), np.array([[0.5, 0, -0.5], [0, 0, 0], [-0.5, 0, 0.5]])
+    )
 
 
 # ------------------------------------------------------------------------------ loads
@@ -138,8 +151,15 @@ V_KV = 12.47
 
 
 def _load_plant(p_mw, q_mvar):
-    net = NetworkData(name="load-test", f_hz=F, buses=(Bus(0, "Bus 0", V_KV),), lines=(), transformers=(),
-                      loads=(), grid=GridSource(bus=0, v_kv=V_KV, v_pu=1.0, sc_mva=100.0, r_over_x=1.0 / 3.0))
+    net = NetworkData(
+        name="load-test",
+        f_hz=F,
+        buses=(Bus(0, "Bus 0", V_KV),),
+        lines=(),
+        transformers=(),
+        loads=(),
+        grid=GridSource(bus=0, v_kv=V_KV, v_pu=1.0, sc_mva=100.0, r_over_x=1.0 / 3.0),
+    )
     asm = assemble(net, {"S4": True}, [], [SwitchedLoad("LD", 0, p_mw, q_mvar)])
     return Plant(asm, [], DT, F)
 
@@ -196,8 +216,9 @@ def test_open_switched_load_carries_exactly_nothing():
     assert np.abs(tr.v_node_v[:, plant.bus_node_indices(0)]).max() > 1e4
 
 
-@pytest.mark.parametrize("first, second", [((3.0, 1.5), (6.0, 0.5)), ((2.0, -1.0), (4.0, -0.25)),
-                                           ((5.0, 0.0), (1.0, 0.0))])
+@pytest.mark.parametrize(
+    "first, second", [((3.0, 1.5), (6.0, 0.5)), ((2.0, -1.0), (4.0, -0.25)), ((5.0, 0.0), (1.0, 0.0))]
+)
 def test_set_switched_load_equals_a_fresh_build(first, second):
     """set_switched_load on a plant whose steady state was cached with the load open, then
     the load switched in at 20 ms, against a plant built with the second values: the

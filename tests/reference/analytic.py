@@ -43,7 +43,7 @@ def rc_step_current(t_s, v_step: float, r_ohm: float, c_f: float) -> np.ndarray:
 
 
 def rlc_damping(r_ohm: float, l_h: float, c_f: float) -> str:
-    """"under", "critical" or "over" for a series RLC, from zeta = (R/2) sqrt(C/L).
+    """ "under", "critical" or "over" for a series RLC, from zeta = (R/2) sqrt(C/L).
 
     Critical when |zeta - 1| <= CRITICAL_TOL.
     """
@@ -102,14 +102,14 @@ def rlc_step_current(t_s, v_step: float, r_ohm: float, l_h: float, c_f: float) -
     return np.where(t >= 0.0, v_step / l_h * h, 0.0)
 
 
-def rl_sine_steady_state_phasor(v_peak: float, r_ohm: float, l_h: float, omega: float,
-                                phi_rad: float = 0.0) -> complex:
+def rl_sine_steady_state_phasor(v_peak: float, r_ohm: float, l_h: float, omega: float, phi_rad: float = 0.0) -> complex:
     """Peak current phasor of series RL fed by V cos(omega t + phi): I = V e^{j phi} / (R + j omega L)."""
     return v_peak * complex(math.cos(phi_rad), math.sin(phi_rad)) / complex(r_ohm, omega * l_h)
 
 
-def rl_sine_steady_state_current(t_s, v_peak: float, r_ohm: float, l_h: float, omega: float,
-                                 phi_rad: float = 0.0) -> np.ndarray:
+def rl_sine_steady_state_current(
+    t_s, v_peak: float, r_ohm: float, l_h: float, omega: float, phi_rad: float = 0.0
+) -> np.ndarray:
     """Series RL, steady state of V cos(omega t + phi): i(t) = V/|Z| cos(omega t + phi - theta),
 
     |Z| = sqrt(R^2 + (omega L)^2), theta = atan2(omega L, R). Defined for all t (no switching).
@@ -120,8 +120,9 @@ def rl_sine_steady_state_current(t_s, v_peak: float, r_ohm: float, l_h: float, o
     return v_peak / zmag * np.cos(omega * t + phi_rad - theta)
 
 
-def rl_sine_switch_on_current(t_s, v_peak: float, r_ohm: float, l_h: float, omega: float,
-                              phi_rad: float = 0.0) -> np.ndarray:
+def rl_sine_switch_on_current(
+    t_s, v_peak: float, r_ohm: float, l_h: float, omega: float, phi_rad: float = 0.0
+) -> np.ndarray:
     """Series RL switched onto V cos(omega t + phi) at t = 0 from rest (R > 0):
 
     i(t) = V/|Z| [cos(omega t + phi - theta) - cos(phi - theta) e^{-R t / L}], 0 for t < 0.

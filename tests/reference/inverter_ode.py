@@ -52,16 +52,16 @@ class GflCase:
     """One inverter on a Thevenin grid; every value SI unless the name says pu."""
 
     f_hz: float
-    emf_peak_v: float           # grid EMF, peak phase-to-ground, phase a at angle 0
-    r_g_ohm: float              # MV series resistance (source + switches)
-    l_g_h: float                # MV series inductance
-    v_hv_kv: float              # transformer HV rated line-to-line
-    v_lv_kv: float              # transformer LV rated line-to-line = inverter base
-    connection: str             # "YNyn0" or "Dyn1"
-    r_t_ohm: float              # transformer leakage, LV side
+    emf_peak_v: float  # grid EMF, peak phase-to-ground, phase a at angle 0
+    r_g_ohm: float  # MV series resistance (source + switches)
+    l_g_h: float  # MV series inductance
+    v_hv_kv: float  # transformer HV rated line-to-line
+    v_lv_kv: float  # transformer LV rated line-to-line = inverter base
+    connection: str  # "YNyn0" or "Dyn1"
+    r_t_ohm: float  # transformer leakage, LV side
     l_t_h: float
-    c_f_f: float                # filter capacitance per phase to ground
-    r_1_ohm: float              # converter-side inductor
+    c_f_f: float  # filter capacitance per phase to ground
+    r_1_ohm: float  # converter-side inductor
     l_1_h: float
     rating_mva: float
     kp_i_pu: float
@@ -154,8 +154,16 @@ def steady_state(case: GflCase, i_d_pu: float, i_q_pu: float, tol: float = 1e-13
     x_d = edq.real - ff * vdq.real + dec * x1 * idq.imag
     x_q = edq.imag - ff * vdq.imag - dec * x1 * idq.real
     y0 = np.concatenate([i_t.real, v.real, i_c.real, [theta0, 0.0, x_d, x_q]])
-    return y0, {"v_c": v, "i_c": i_c, "i_t": i_t, "e_conv": e_c, "theta0": theta0, "v_dq": vdq,
-                "i_dq": idq, "e_dq": edq}
+    return y0, {
+        "v_c": v,
+        "i_c": i_c,
+        "i_t": i_t,
+        "e_conv": e_c,
+        "theta0": theta0,
+        "v_dq": vdq,
+        "i_dq": idq,
+        "e_dq": edq,
+    }
 
 
 def _rhs_factory(case: GflCase, refs: tuple[float, float]):
@@ -226,12 +234,24 @@ def dq_signals(case: GflCase, y: np.ndarray) -> dict[str, np.ndarray]:
 
     v_d, v_q = dq(y[3:6])
     i_d, i_q = dq(y[6:9])
-    return {"i_d": i_d / case.i_base, "i_q": i_q / case.i_base,
-            "v_d": v_d / case.v_base, "v_q": v_q / case.v_base, "theta": th}
+    return {
+        "i_d": i_d / case.i_base,
+        "i_q": i_q / case.i_base,
+        "v_d": v_d / case.v_base,
+        "v_q": v_q / case.v_base,
+        "theta": th,
+    }
 
 
-def simulate(case: GflCase, t_eval: np.ndarray, ref_steps: list[tuple[float, float, float]],
-             i_d0_pu: float = 0.0, i_q0_pu: float = 0.0, rtol: float = 1e-10, method: str = "DOP853"):
+def simulate(
+    case: GflCase,
+    t_eval: np.ndarray,
+    ref_steps: list[tuple[float, float, float]],
+    i_d0_pu: float = 0.0,
+    i_q0_pu: float = 0.0,
+    rtol: float = 1e-10,
+    method: str = "DOP853",
+):
     """Integrate from the steady state at (i_d0, i_q0) through reference steps
     [(t_s, i_d*, i_q*), ...] (sorted), sampling at t_eval. Returns dq_signals plus "y".
 
@@ -241,8 +261,9 @@ def simulate(case: GflCase, t_eval: np.ndarray, ref_steps: list[tuple[float, flo
     """
     y0, _ = steady_state(case, i_d0_pu, i_q0_pu)
     t_eval = np.asarray(t_eval, dtype=float)
-    scale = np.concatenate([np.full(3, case.i_base), np.full(3, case.v_base), np.full(3, case.i_base),
-                            [1.0, 1.0, 1.0, 1.0]])
+    scale = np.concatenate(
+        [np.full(3, case.i_base), np.full(3, case.v_base), np.full(3, case.i_base), [1.0, 1.0, 1.0, 1.0]]
+    )
     bounds = [0.0] + [s[0] for s in ref_steps] + [float(t_eval[-1])]
     refs = [(i_d0_pu, i_q0_pu)] + [(s[1], s[2]) for s in ref_steps]
     out = np.empty((13, len(t_eval)))
@@ -255,8 +276,9 @@ def simulate(case: GflCase, t_eval: np.ndarray, ref_steps: list[tuple[float, flo
             raise ValueError("reference beyond the current limit: not modelled")
         sel = (t_eval >= ta) & (t_eval < tb)
         t_seg = np.append(t_eval[sel], tb)  # the end state starts the next interval
-        sol = solve_ivp(_rhs_factory(case, ref), (ta, tb), y, method=method, rtol=rtol,
-                        atol=rtol * scale * 1e-2, t_eval=t_seg)
+        sol = solve_ivp(
+            _rhs_factory(case, ref), (ta, tb), y, method=method, rtol=rtol, atol=rtol * scale * 1e-2, t_eval=t_seg
+        )
         if not sol.success:
             raise RuntimeError(f"solve_ivp failed: {sol.message}")
         out[:, sel] = sol.y[:, :-1]
@@ -265,4 +287,3 @@ def simulate(case: GflCase, t_eval: np.ndarray, ref_steps: list[tuple[float, flo
     sig = dq_signals(case, out)
     sig["y"] = out
     return sig
-

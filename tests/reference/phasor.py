@@ -24,8 +24,8 @@ only the frequency at which they are evaluated.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import numpy as np
 
@@ -54,11 +54,13 @@ def sequence_components(v_abc: np.ndarray) -> np.ndarray:
     V0 = (Va + Vb + Vc)/3, V1 = (Va + a Vb + a^2 Vc)/3, V2 = (Va + a^2 Vb + a Vc)/3.
     """
     va, vb, vc = np.asarray(v_abc, dtype=complex)
-    return np.array([
-        (va + vb + vc) / 3.0,
-        (va + A_OP * vb + A_OP**2 * vc) / 3.0,
-        (va + A_OP**2 * vb + A_OP * vc) / 3.0,
-    ])
+    return np.array(
+        [
+            (va + vb + vc) / 3.0,
+            (va + A_OP * vb + A_OP**2 * vc) / 3.0,
+            (va + A_OP**2 * vb + A_OP * vc) / 3.0,
+        ]
+    )
 
 
 def sequence_to_phase_matrix(x0: complex, x1: complex) -> np.ndarray:
@@ -441,16 +443,36 @@ def solve_network(
     s_inj = sum((0.5 * v[b][p] * np.conj(i) for (b, p), i in inj.items()), 0j)
 
     power = PowerBalance(
-        grid_va=complex(s_grid), injections_va=complex(s_inj), loads_va=complex(s_loads),
-        shunts_va=complex(s_shunts), line_losses_va=complex(s_lines), trafo_losses_va=complex(s_trafos),
-        source_emf_va=complex(s_emf), source_loss_va=complex(s_src_loss),
+        grid_va=complex(s_grid),
+        injections_va=complex(s_inj),
+        loads_va=complex(s_loads),
+        shunts_va=complex(s_shunts),
+        line_losses_va=complex(s_lines),
+        trafo_losses_va=complex(s_trafos),
+        source_emf_va=complex(s_emf),
+        source_loss_va=complex(s_src_loss),
     )
     return PhasorSolution(
-        net=net, omega_rad_s=w, omega_elem_rad_s=w_el, trapezoidal_dt_s=trapezoidal_dt_s,
-        grid_connected=grid_on, v=v, line_i_from=line_i_from, line_i_to=line_i_to,
-        line_i_series=line_i_series, trafo_i_hv=trafo_i_hv, trafo_i_lv=trafo_i_lv,
-        grid_i=grid_i, grid_emf_v=emf, load_i=load_i, shunt_i=shunt_i, injections=inj,
-        nodes=nodes, ybus=ybus, used_lstsq=used_lstsq, power=power,
+        net=net,
+        omega_rad_s=w,
+        omega_elem_rad_s=w_el,
+        trapezoidal_dt_s=trapezoidal_dt_s,
+        grid_connected=grid_on,
+        v=v,
+        line_i_from=line_i_from,
+        line_i_to=line_i_to,
+        line_i_series=line_i_series,
+        trafo_i_hv=trafo_i_hv,
+        trafo_i_lv=trafo_i_lv,
+        grid_i=grid_i,
+        grid_emf_v=emf,
+        load_i=load_i,
+        shunt_i=shunt_i,
+        injections=inj,
+        nodes=nodes,
+        ybus=ybus,
+        used_lstsq=used_lstsq,
+        power=power,
     )
 
 

@@ -71,8 +71,15 @@ def test_rlc_matches_numerical_integration(case):
     r = RLC_CASES[case]
     t_slow, _ = _rlc_time_scale(r)
     t = np.linspace(0, 5 * t_slow, 501)
-    sol = solve_ivp(lambda _, y: [(V - r * y[0] - y[1]) / L, y[0] / C], (0, t[-1]), [0.0, 0.0],
-                    t_eval=t, method="DOP853", rtol=1e-12, atol=1e-14)
+    sol = solve_ivp(
+        lambda _, y: [(V - r * y[0] - y[1]) / L, y[0] / C],
+        (0, t[-1]),
+        [0.0, 0.0],
+        t_eval=t,
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-14,
+    )
     i_ref = an.rlc_step_current(t, V, r, L, C)
     v_ref = an.rlc_step_capacitor_voltage(t, V, r, L, C)
     np.testing.assert_allclose(sol.y[0], i_ref, atol=1e-8 * np.abs(i_ref).max())

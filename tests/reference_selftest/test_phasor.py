@@ -73,8 +73,10 @@ def test_power_balance(base):
     assert abs(p.source_emf_va - (p.grid_va + p.source_loss_va)) < 1e-9 * abs(p.source_emf_va)
     assert p.line_losses_va.real > 0 and p.trafo_losses_va.real > 0
     assert p.line_losses_va.imag < 0 < p.trafo_losses_va.imag  # cable charging, leakage
-    print(f"\ngrid S = {p.grid_va / 1e6:.4f} MVA, loads {p.loads_va / 1e6:.4f}, "
-          f"line losses {p.line_losses_va / 1e6:.4f}, trafo losses {p.trafo_losses_va / 1e6:.4f}")
+    print(
+        f"\ngrid S = {p.grid_va / 1e6:.4f} MVA, loads {p.loads_va / 1e6:.4f}, "
+        f"line losses {p.line_losses_va / 1e6:.4f}, trafo losses {p.trafo_losses_va / 1e6:.4f}"
+    )
 
 
 def test_balanced_network_gives_balanced_voltages(base):
@@ -199,13 +201,10 @@ def test_source_into_resistor_matches_analytic_rl():
     emf = grid_emf(net)
     t = np.linspace(0.0, 1 / 30, 101)
     for k in range(3):
-        i_ref = analytic.rl_sine_steady_state_phasor(abs(emf[k]), zg.real + rf, zg.imag / W60, W60,
-                                                     np.angle(emf[k]))
+        i_ref = analytic.rl_sine_steady_state_phasor(abs(emf[k]), zg.real + rf, zg.imag / W60, W60, np.angle(emf[k]))
         assert abs(sol.grid_i[k] - i_ref) < 1e-12 * abs(i_ref)
-        i_t = analytic.rl_sine_steady_state_current(t, abs(emf[k]), zg.real + rf, zg.imag / W60, W60,
-                                                    np.angle(emf[k]))
-        np.testing.assert_allclose(np.real(sol.grid_i[k] * np.exp(1j * W60 * t)), i_t,
-                                   atol=1e-12 * abs(i_ref))
+        i_t = analytic.rl_sine_steady_state_current(t, abs(emf[k]), zg.real + rf, zg.imag / W60, W60, np.angle(emf[k]))
+        np.testing.assert_allclose(np.real(sol.grid_i[k] * np.exp(1j * W60 * t)), i_t, atol=1e-12 * abs(i_ref))
         assert sol.shunt_i[(0, k)] == pytest.approx(sol.grid_i[k], rel=1e-12)
 
 

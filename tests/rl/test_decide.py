@@ -5,16 +5,17 @@ import numpy as np
 import pytest
 
 from rlspaace import slots as L
-from tests.rows import row
 from rlspaace.control.supplementary import AgentTables, decide, end_run
 from rlspaace.rl.discretise import state_index
+from tests.rows import row
 
 T = 1e-3
 
 
 def par_rl(**kw):
-    base = dict(comm_interval_s=T, settle_count=3, n_e=5, n_de=4,
-                e_range=((-1, 1),) * 3, de_range_per_s=((-500, 500),) * 3)
+    base = dict(
+        comm_interval_s=T, settle_count=3, n_e=5, n_de=4, e_range=((-1, 1),) * 3, de_range_per_s=((-500, 500),) * 3
+    )
     base.update(kw)
     return row("rl_spaace", **base)
 
@@ -66,7 +67,7 @@ def test_rewards_and_model_match_twin():
 
     n = np.zeros_like(t.n_sa[0, 0])
     r_sum = np.zeros_like(t.r_sum[0, 0])
-    for ps, pa, s2, r in trans:
+    for ps, pa, _s2, r in trans:
         n[ps, pa] += 1
         r_sum[ps, pa] += r
     np.testing.assert_array_equal(t.n_sa[0, 0], n)
@@ -102,8 +103,7 @@ def test_greedy_mode_touches_neither_tables_nor_rng():
     before = [a.copy() for a in t.arrays()]
     rng_state = rng.bit_generator.state
     st = L.new_state()
-    out = [decide(par, st, *t.arrays(), x_sp, x, k * T, rng, False, 0.9)
-           for k, (x_sp, x) in enumerate(zip(sp, xs))]
+    out = [decide(par, st, *t.arrays(), x_sp, x, k * T, rng, False, 0.9) for k, (x_sp, x) in enumerate(zip(sp, xs))]
     for b, a in zip(before, t.arrays()):
         np.testing.assert_array_equal(b, a)
     assert rng.bit_generator.state == rng_state

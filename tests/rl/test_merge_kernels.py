@@ -4,8 +4,15 @@ numpy references, on random tables with several agents and grown pools."""
 import numpy as np
 import pytest
 
-from rlspaace.rl.merge import (EpisodeDelta, copy_tables, merge_delta, pack_deltas, same_shapes, unique_pairs,
-                               unpack_deltas)
+from rlspaace.rl.merge import (
+    EpisodeDelta,
+    copy_tables,
+    merge_delta,
+    pack_deltas,
+    same_shapes,
+    unique_pairs,
+    unpack_deltas,
+)
 from rlspaace.rl.model import record_transition
 from rlspaace.rl.tables import AgentTables
 
@@ -16,16 +23,33 @@ def record_random(t: AgentTables, rng, n: int) -> None:
     """n random transitions with rewards, recorded as the kernel records them."""
     for _ in range(n):
         g, p, s, a, s2 = rng.integers(G), rng.integers(3), rng.integers(S), rng.integers(A), rng.integers(S + 1)
-        record_transition(t.n_sa, t.r_sum, t.head, t.succ_state, t.succ_count, t.succ_next, t.pool_used,
-                          g, p, s, a, s2, -float(rng.random()))
+        record_transition(
+            t.n_sa,
+            t.r_sum,
+            t.head,
+            t.succ_state,
+            t.succ_count,
+            t.succ_next,
+            t.pool_used,
+            g,
+            p,
+            s,
+            a,
+            s2,
+            -float(rng.random()),
+        )
 
 
 def reference_delta(start: AgentTables, after: AgentTables) -> dict:
     """What an episode added, by plain numpy and Python loops (the definition)."""
     changed = after.n_sa != start.n_sa
     pair = np.argwhere(changed)
-    old = [(g, k, after.succ_count[g, k] - start.succ_count[g, k]) for g in range(G)
-           for k in range(start.pool_used[g]) if after.succ_count[g, k] != start.succ_count[g, k]]
+    old = [
+        (g, k, after.succ_count[g, k] - start.succ_count[g, k])
+        for g in range(G)
+        for k in range(start.pool_used[g])
+        if after.succ_count[g, k] != start.succ_count[g, k]
+    ]
     new = []
     for g in range(G):
         rows = {}
@@ -35,9 +59,14 @@ def reference_delta(start: AgentTables, after: AgentTables) -> dict:
                 rows[k] = (g, p, s, a, after.succ_state[g, k], after.succ_count[g, k])
                 k = after.succ_next[g, k]
         new += [rows[k] for k in sorted(rows)]
-    return {"pair": pair, "dn": (after.n_sa - start.n_sa)[changed], "dr": (after.r_sum - start.r_sum)[changed],
-            "old_k": np.array([o[:2] for o in old]).reshape(-1, 2), "old_dc": np.array([o[2] for o in old]),
-            "new": np.array(new).reshape(-1, 6)}
+    return {
+        "pair": pair,
+        "dn": (after.n_sa - start.n_sa)[changed],
+        "dr": (after.r_sum - start.r_sum)[changed],
+        "old_k": np.array([o[:2] for o in old]).reshape(-1, 2),
+        "old_dc": np.array([o[2] for o in old]),
+        "new": np.array(new).reshape(-1, 6),
+    }
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -103,11 +132,13 @@ def test_packed_deltas_unpack_to_the_same_deltas_with_aligned_fresh_arrays():
         deltas.append(EpisodeDelta.between(start, after))
     packed = pack_deltas(deltas)
     assert len(packed) == 3 and len(pack_deltas([])) == 0 and unpack_deltas(pack_deltas([])) == []
+
     # as over the network: each array an unaligned view of a byte buffer
     def unaligned(a):
         raw = np.empty(a.nbytes + 1, dtype=np.uint8)[1:]
         raw[:] = np.frombuffer(a.tobytes(), dtype=np.uint8)
         return raw.view(a.dtype).reshape(a.shape)
+
     wire = type(packed)(tuple(unaligned(a) for a in packed.arrays), packed.counts)
     assert not wire.arrays[0].flags.aligned
     for d, got in zip(deltas, unpack_deltas(wire)):

@@ -6,16 +6,25 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
-from rlspaace.slots import ERR_NONE, ERR_POOL_FULL
 from rlspaace.rl.model import backup, decision_matrix, record_transition
 from rlspaace.rl.tables import AgentTables
+from rlspaace.slots import ERR_NONE, ERR_POOL_FULL
 
 G, S, A = 2, 6, 3
 
 
 def random_samples(rng, n):
-    return [(int(rng.integers(G)), int(rng.integers(3)), int(rng.integers(S)), int(rng.integers(A)),
-             int(rng.integers(S + 1)), float(rng.normal())) for _ in range(n)]
+    return [
+        (
+            int(rng.integers(G)),
+            int(rng.integers(3)),
+            int(rng.integers(S)),
+            int(rng.integers(A)),
+            int(rng.integers(S + 1)),
+            float(rng.normal()),
+        )
+        for _ in range(n)
+    ]
 
 
 class DenseTwin:
@@ -32,8 +41,9 @@ class DenseTwin:
 
 def record_all(t, samples):
     for g, p, s, a, s2, r in samples:
-        err = record_transition(t.n_sa, t.r_sum, t.head, t.succ_state, t.succ_count, t.succ_next,
-                                t.pool_used, g, p, s, a, s2, r)
+        err = record_transition(
+            t.n_sa, t.r_sum, t.head, t.succ_state, t.succ_count, t.succ_next, t.pool_used, g, p, s, a, s2, r
+        )
         assert err == ERR_NONE
 
 
@@ -75,18 +85,17 @@ def test_backup_is_eq3_on_empirical_model():
     t.q[:, :, S, :] = 0.0  # terminal row
     gamma, n_a = 0.9, 2  # only the first two actions count in max_a'
     for (g, p, s, a), n in twin.n.items():
-        v_next = sum(c * (0.0 if s2 == S else t.q[g, p, s2, :n_a].max())
-                     for s2, c in twin.succ[g, p, s, a].items())
+        v_next = sum(c * (0.0 if s2 == S else t.q[g, p, s2, :n_a].max()) for s2, c in twin.succ[g, p, s, a].items())
         expected = twin.r[g, p, s, a] / n + gamma * v_next / n
-        got = backup(t.q, t.n_sa, t.r_sum, t.head, t.succ_state, t.succ_count, t.succ_next,
-                     g, p, s, a, n_a, gamma)
+        got = backup(t.q, t.n_sa, t.r_sum, t.head, t.succ_state, t.succ_count, t.succ_next, g, p, s, a, n_a, gamma)
         assert got == pytest.approx(expected, abs=1e-12)
         assert t.q[g, p, s, a] == got
     # a never-visited pair is left alone
     t.n_sa[0, 0, 0, 0] = 0
     before = t.q[0, 0, 0, 0]
-    assert backup(t.q, t.n_sa, t.r_sum, t.head, t.succ_state, t.succ_count, t.succ_next,
-                  0, 0, 0, 0, n_a, gamma) == before
+    assert (
+        backup(t.q, t.n_sa, t.r_sum, t.head, t.succ_state, t.succ_count, t.succ_next, 0, 0, 0, 0, n_a, gamma) == before
+    )
 
 
 def test_pool_growth_preserves_statistics():
@@ -96,8 +105,8 @@ def test_pool_growth_preserves_statistics():
     twin = DenseTwin()
     for chunk in range(0, len(samples), 100):
         t.ensure_capacity(100)  # as the trainer does between episodes
-        record_all(t, samples[chunk:chunk + 100])
-        for smp in samples[chunk:chunk + 100]:
+        record_all(t, samples[chunk : chunk + 100])
+        for smp in samples[chunk : chunk + 100]:
             twin.add(*smp)
         assert_matches(t, twin) if chunk in (0, 1900) else None
     assert t.pool_capacity > 8

@@ -18,8 +18,12 @@ def random_model(seed, n=4000):
         s, a = int(rng.integers(S)), int(rng.integers(A))
         s2 = S if rng.random() < 0.05 else int(np.clip(s + rng.integers(-1, 3) * (a != 2), 0, S - 1))
         r = -abs(s2 - 2) - 0.3 * a - (1000.0 if s2 == 5 and a == 1 else 0.0)
-        assert record_transition(t.n_sa, t.r_sum, t.head, t.succ_state, t.succ_count, t.succ_next, t.pool_used,
-                                 0, 0, s, a, s2, r) == 0
+        assert (
+            record_transition(
+                t.n_sa, t.r_sum, t.head, t.succ_state, t.succ_count, t.succ_next, t.pool_used, 0, 0, s, a, s2, r
+            )
+            == 0
+        )
     return t
 
 

@@ -49,11 +49,23 @@ def run_rtdp(seed, episodes=3000, epsilon=0.5, max_steps=30):
         for _ in range(max_steps):  # the step limit is a truncation: no terminal update
             a, _ = choose_action(t.q, t.n_sa, 0, 0, s, A, 0, rng, True, epsilon)
             s2 = int(rng.choice(S + 1, p=P[s, a]))
-            err = record_transition(t.n_sa, t.r_sum, t.head, t.succ_state, t.succ_count,
-                                    t.succ_next, t.pool_used, 0, 0, s, a, s2, R[s, a, s2])
+            err = record_transition(
+                t.n_sa,
+                t.r_sum,
+                t.head,
+                t.succ_state,
+                t.succ_count,
+                t.succ_next,
+                t.pool_used,
+                0,
+                0,
+                s,
+                a,
+                s2,
+                R[s, a, s2],
+            )
             assert err == 0
-            backup(t.q, t.n_sa, t.r_sum, t.head, t.succ_state, t.succ_count, t.succ_next,
-                   0, 0, s, a, A, GAMMA)
+            backup(t.q, t.n_sa, t.r_sum, t.head, t.succ_state, t.succ_count, t.succ_next, 0, 0, s, a, A, GAMMA)
             if s2 == TERM:
                 break
             s = s2

@@ -5,21 +5,33 @@ import numpy as np
 import pytest
 
 from rlspaace import slots as L
-from tests.rows import row
 from rlspaace.rl.tables import AgentTables
-from tests.rl.toy import ZETA_60_PERCENT, ToyPlant, step_sampler
 from rlspaace.rl.trainer import EpisodeStats, TrainerSettings, train
+from tests.rl.toy import ZETA_60_PERCENT, ToyPlant, step_sampler
+from tests.rows import row
 
 T = 1e-3
 OMEGA = 2 * np.pi * 50  # 20 decisions per oscillation period
 
 
 def toy(kind, n_inv=1, omega=(OMEGA,)):
-    pars = [row(kind, agent=i, comm_interval_s=T, settle_count=10,
-                       e_range=((-1.0, 1.2), (-1.2, 1.0), (-1.0, 1.0)),
-                       de_range_per_s=((-400.0, 400.0),) * 3) for i in range(n_inv)]
-    return ToyPlant(par=np.array(pars), omega_rad_s=np.array(omega, dtype=float),
-                    zeta=np.full(n_inv, ZETA_60_PERCENT), n_decisions=200)
+    pars = [
+        row(
+            kind,
+            agent=i,
+            comm_interval_s=T,
+            settle_count=10,
+            e_range=((-1.0, 1.2), (-1.2, 1.0), (-1.0, 1.0)),
+            de_range_per_s=((-400.0, 400.0),) * 3,
+        )
+        for i in range(n_inv)
+    ]
+    return ToyPlant(
+        par=np.array(pars),
+        omega_rad_s=np.array(omega, dtype=float),
+        zeta=np.full(n_inv, ZETA_60_PERCENT),
+        n_decisions=200,
+    )
 
 
 def overshoot_pct(x, x_sp):
@@ -29,8 +41,7 @@ def overshoot_pct(x, x_sp):
 def trained(seed, n_episodes, n_inv=1, omega=(OMEGA,)):
     plant = toy("rl_spaace", n_inv, omega)
     tables = AgentTables.allocate(n_inv, L.n_states(plant.par[0]), 7, pool_capacity=1024)
-    settings = TrainerSettings(n_episodes=n_episodes, max_decisions_per_episode=250,
-                               patience=n_episodes)
+    settings = TrainerSettings(n_episodes=n_episodes, max_decisions_per_episode=250, patience=n_episodes)
     res = train(tables, plant.run_episode, step_sampler(0.0, 0.1, 1.1, n_inv), seed, settings, par=plant.par)
     return plant, tables, res
 
@@ -84,9 +95,15 @@ def test_convergence_after_patience_unchanged_episodes():
         return EpisodeStats.from_state(L.new_state())
 
     rows = []
-    res = train(tables, run_episode, lambda rng: rng.random(), 0,
-                TrainerSettings(n_episodes=100, patience=5, max_decisions_per_episode=10, round_episodes=1),
-                progress=lambda ep, n, row: rows.append(row), par=np.zeros((1, L.N_PAR)))
+    res = train(
+        tables,
+        run_episode,
+        lambda rng: rng.random(),
+        0,
+        TrainerSettings(n_episodes=100, patience=5, max_decisions_per_episode=10, round_episodes=1),
+        progress=lambda ep, n, row: rows.append(row),
+        par=np.zeros((1, L.N_PAR)),
+    )
     assert res.converged and res.episodes == 8  # 3 changing + 5 unchanged
     assert list(res.curve["dm_changes"]) == [1, 1, 1, 0, 0, 0, 0, 0]
     assert len(rows) == 8 and all(learn for _, _, learn in calls)
@@ -106,10 +123,16 @@ def test_no_convergence_within_budget_and_errors_raise():
         tab.r_sum[0, 0, 0, len(flips) % 2] += 10.0 ** len(flips)
         return EpisodeStats.from_state(L.new_state())
 
-    res = train(tables, changing, lambda rng: None, 0,
-                TrainerSettings(n_episodes=12, patience=3, max_decisions_per_episode=1, round_episodes=1,
-                                planning="visited"),  # no RL rows: nothing to plan, the backups do it
-                par=np.zeros((1, L.N_PAR)))
+    res = train(
+        tables,
+        changing,
+        lambda rng: None,
+        0,
+        TrainerSettings(
+            n_episodes=12, patience=3, max_decisions_per_episode=1, round_episodes=1, planning="visited"
+        ),  # no RL rows: nothing to plan, the backups do it
+        par=np.zeros((1, L.N_PAR)),
+    )
     assert not res.converged and res.episodes == 12
 
     def broken(tab, event, rng, epsilon, learn):
@@ -118,8 +141,14 @@ def test_no_convergence_within_budget_and_errors_raise():
         return EpisodeStats.from_state(st)
 
     with pytest.raises(RuntimeError, match="max_decisions_per_episode"):
-        train(tables, broken, lambda rng: None, 0,
-              TrainerSettings(n_episodes=3, max_decisions_per_episode=1), par=np.zeros((1, L.N_PAR)))
+        train(
+            tables,
+            broken,
+            lambda rng: None,
+            0,
+            TrainerSettings(n_episodes=3, max_decisions_per_episode=1),
+            par=np.zeros((1, L.N_PAR)),
+        )
 
 
 def test_epsilon_schedules():
@@ -137,17 +166,18 @@ def test_epsilon_schedules():
 
 def test_change_tolerance_lets_a_noisy_decision_matrix_converge():
     """With epsilon > 0 a few states keep changing; a tolerance declares convergence, 0 does not."""
-    from tests.rl.toy import ToyPlant, ZETA_60_PERCENT, step_sampler
     from rlspaace.rl.tables import AgentTables
     from rlspaace.rl.trainer import TrainerSettings, train
+    from tests.rl.toy import ZETA_60_PERCENT, ToyPlant, step_sampler
 
     par = row("rl_spaace", comm_interval_s=1e-4, n_e=10, n_de=10)[None, :]
     plant = ToyPlant(par=par, omega_rad_s=np.array([700.0]), zeta=np.array([ZETA_60_PERCENT]))
     results = {}
     for tol in (0, 10_000):
         tables = AgentTables.allocate(1, 100, 7)
-        st = TrainerSettings(n_episodes=120, patience=5, change_tolerance=tol, max_decisions_per_episode=400,
-                             round_episodes=1)
+        st = TrainerSettings(
+            n_episodes=120, patience=5, change_tolerance=tol, max_decisions_per_episode=400, round_episodes=1
+        )
         results[tol] = train(tables, plant.run_episode, step_sampler(0.0, 0.1, 1.1), 0, st, par=plant.par)
     assert results[10_000].converged and results[10_000].episodes == 5
     assert results[0].episodes > 5

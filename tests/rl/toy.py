@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from rlspaace.slots import P_COMM_INTERVAL_S, ST_ACTIVE, ST_TRANSIENTS
 from rlspaace.control.supplementary import decide, end_run
+from rlspaace.slots import P_COMM_INTERVAL_S, ST_ACTIVE, ST_TRANSIENTS
 
 ZETA_60_PERCENT = float(-np.log(0.6) / np.sqrt(np.pi**2 + np.log(0.6) ** 2))
 
@@ -27,9 +27,32 @@ def _deriv(x, v, u, omega, zeta):
 
 
 @numba.njit(cache=True)
-def toy_run(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used,
-            omega_rad_s, zeta, x_sp0, x_sp1, d1, t_event_s, n_decisions, n_sub,
-            rng, learn, epsilon, stop_when_done, x_trace, u_trace):
+def toy_run(
+    par,
+    st,
+    q,
+    n_sa,
+    r_sum,
+    head,
+    succ_state,
+    succ_count,
+    succ_next,
+    pool_used,
+    omega_rad_s,
+    zeta,
+    x_sp0,
+    x_sp1,
+    d1,
+    t_event_s,
+    n_decisions,
+    n_sub,
+    rng,
+    learn,
+    epsilon,
+    stop_when_done,
+    x_trace,
+    u_trace,
+):
     """Run the toy loop; fills x_trace/u_trace[k, i] (pu) and returns decisions simulated.
 
     par, st: (n_inv, N_PAR), (n_inv, N_ST); omega_rad_s, zeta, x_sp0, x_sp1, d1: (n_inv,).
@@ -48,18 +71,31 @@ def toy_run(par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, po
         for i in range(n_inv):
             x_sp = x_sp1[i] if after else x_sp0[i]
             d = d1[i] if after else 0.0
-            u = decide(par[i], st[i], q, n_sa, r_sum, head, succ_state, succ_count,
-                       succ_next, pool_used, x_sp, x[i], t, rng, learn, epsilon)
+            u = decide(
+                par[i],
+                st[i],
+                q,
+                n_sa,
+                r_sum,
+                head,
+                succ_state,
+                succ_count,
+                succ_next,
+                pool_used,
+                x_sp,
+                x[i],
+                t,
+                rng,
+                learn,
+                epsilon,
+            )
             x_trace[k, i] = x[i]
             u_trace[k, i] = u
             for _ in range(n_sub):
                 k1x, k1v = _deriv(x[i], v[i], u + d, omega_rad_s[i], zeta[i])
-                k2x, k2v = _deriv(x[i] + 0.5 * h * k1x, v[i] + 0.5 * h * k1v, u + d,
-                                  omega_rad_s[i], zeta[i])
-                k3x, k3v = _deriv(x[i] + 0.5 * h * k2x, v[i] + 0.5 * h * k2v, u + d,
-                                  omega_rad_s[i], zeta[i])
-                k4x, k4v = _deriv(x[i] + h * k3x, v[i] + h * k3v, u + d, omega_rad_s[i],
-                                  zeta[i])
+                k2x, k2v = _deriv(x[i] + 0.5 * h * k1x, v[i] + 0.5 * h * k1v, u + d, omega_rad_s[i], zeta[i])
+                k3x, k3v = _deriv(x[i] + 0.5 * h * k2x, v[i] + 0.5 * h * k2v, u + d, omega_rad_s[i], zeta[i])
+                k4x, k4v = _deriv(x[i] + h * k3x, v[i] + h * k3v, u + d, omega_rad_s[i], zeta[i])
                 x[i] += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
                 v[i] += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
             if st[i, ST_TRANSIENTS] == 0.0 or st[i, ST_ACTIVE] != 0.0:
@@ -91,11 +127,29 @@ class ToyPlant:
         st = new_state(n_inv)
         x_tr = np.zeros((self.n_decisions, n_inv))
         u_tr = np.zeros((self.n_decisions, n_inv))
-        ev = {k: np.broadcast_to(np.asarray(event.get(k, 0.0), dtype=np.float64), (n_inv,)).copy()
-              for k in ("x_sp0", "x_sp1", "d1")}
-        n = toy_run(self.par, st, *tables.arrays(), self.omega_rad_s, self.zeta, ev["x_sp0"],
-                    ev["x_sp1"], ev["d1"], self.t_event_s, self.n_decisions, self.n_sub, rng,
-                    learn, float(epsilon), stop_when_done, x_tr, u_tr)
+        ev = {
+            k: np.broadcast_to(np.asarray(event.get(k, 0.0), dtype=np.float64), (n_inv,)).copy()
+            for k in ("x_sp0", "x_sp1", "d1")
+        }
+        n = toy_run(
+            self.par,
+            st,
+            *tables.arrays(),
+            self.omega_rad_s,
+            self.zeta,
+            ev["x_sp0"],
+            ev["x_sp1"],
+            ev["d1"],
+            self.t_event_s,
+            self.n_decisions,
+            self.n_sub,
+            rng,
+            learn,
+            float(epsilon),
+            stop_when_done,
+            x_tr,
+            u_tr,
+        )
         return st, x_tr[:n], u_tr[:n]
 
     def run_episode(self, tables, event, rng, epsilon, learn):

@@ -29,7 +29,11 @@ def test_case_settings_match_design_table():
     assert c1.system.is_closed("S1") and c1.system.is_closed("S4")
     assert (c1.controllers.spaace.m, c1.controllers.spaace.t_pred_s) == (0.4, 4e-4)
     assert c1.simulation.comm_interval_s == 1e-4
-    assert (c1b.controllers.spaace.m, c1b.controllers.spaace.t_pred_s, c1b.controllers.spaace.comm_interval_s) == (0.6, 8e-4, 1e-5)
+    assert (c1b.controllers.spaace.m, c1b.controllers.spaace.t_pred_s, c1b.controllers.spaace.comm_interval_s) == (
+        0.6,
+        8e-4,
+        1e-5,
+    )
     assert [i.name for i in c2.supervised_inverters] == ["IBR2", "IBR3"] and c2.controllers.spaace is None
     assert c2.inverter("IBR3").grid_following.current_kp_pu == 0.18
     assert c3.events[0].p_mw == 10.0 and c3.events[0].bus == 5 and c3.simulation.comm_interval_s == 5e-5
@@ -74,10 +78,15 @@ def test_integral_gain_forms():
 
 
 def test_defaults_match_paper():
-    s = Scenario.model_validate({
-        "name": "t", "seed": 0, "simulation": {"t_end_s": 0.1},
-        "inverters": [{"name": "IBR1"}], "system": {"switches": {"S1": "closed"}},
-    })
+    s = Scenario.model_validate(
+        {
+            "name": "t",
+            "seed": 0,
+            "simulation": {"t_end_s": 0.1},
+            "inverters": [{"name": "IBR1"}],
+            "system": {"switches": {"S1": "closed"}},
+        }
+    )
     rl = s.controllers.rl_spaace
     # gamma is not in the paper; 0.99 (see the schema description)
     assert (rl.n_e_bins, rl.n_de_bins, rl.penalty_lambda, rl.gamma) == (25, 100, 0.1, 0.99)
@@ -86,7 +95,9 @@ def test_defaults_match_paper():
     assert rl.paradigms.decrease.actions_m[-1] == 1.75 and len(rl.paradigms.decrease.actions_m) == 5
     assert len(rl.paradigms.disturbance.actions_m) == 7 and rl.paradigms.disturbance.actions_m[0] == -0.8
     assert s.simulation.dt_s == 1e-5 and s.simulation.record_interval_effective_s == s.simulation.comm_interval_s
-    assert s.system.grid_voltage_pu is None and s.system.definition.grid.v_pu == 1.03  # the network is the default's one source
+    assert (
+        s.system.grid_voltage_pu is None and s.system.definition.grid.v_pu == 1.03
+    )  # the network is the default's one source
     kinds = [d.kind for d in s.training.distributions]
     assert kinds == ["setpoint_increase", "setpoint_decrease"]
     assert s.training.distributions[0].to_max_pu == 1.1
@@ -109,7 +120,16 @@ def test_multiple_of():
 
 def test_json_schema_is_json_with_the_fields():
     schema = json.loads(json.dumps(scenario_json_schema()))
-    assert set(schema["properties"]) >= {"name", "seed", "system", "simulation", "inverters", "events", "controllers", "training"}
+    assert set(schema["properties"]) >= {
+        "name",
+        "seed",
+        "system",
+        "simulation",
+        "inverters",
+        "events",
+        "controllers",
+        "training",
+    }
     assert schema["additionalProperties"] is False
     gfl = schema["$defs"]["GridFollowingControl"]["properties"]
     assert "current_ki_pu_per_s" in gfl and "current_ti_s" in gfl  # input (alias) names

@@ -3,7 +3,7 @@
 import inspect
 from pathlib import Path
 
-from rlspaace.scenario.reference import BEGIN, END, markdown_reference, _models
+from rlspaace.scenario.reference import BEGIN, END, _models, markdown_reference
 from rlspaace.scenario.schema import Scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_scenario_format_doc_holds_the_generated_reference():
     text = (ROOT / "docs" / "scenario_format.md").read_text()
-    block = text[text.index(BEGIN):text.index(END) + len(END)] + "\n"
+    block = text[text.index(BEGIN) : text.index(END) + len(END)] + "\n"
     assert block == markdown_reference(), "run: rlspaace schema --markdown, and paste it into docs/scenario_format.md"
 
 
@@ -23,8 +23,22 @@ def test_every_field_is_described():
 def test_make_par_takes_the_schema_owned_settings_without_defaults():
     from rlspaace.slots import make_par
 
-    owned = {"gamma", "lam", "settle_band", "trigger_band", "settle_count", "limit_band", "n_e", "n_de",
-             "e_range", "de_range_per_s", "m_values", "violation_reward", "comm_interval_s", "delay_intervals"}
+    owned = {
+        "gamma",
+        "lam",
+        "settle_band",
+        "trigger_band",
+        "settle_count",
+        "limit_band",
+        "n_e",
+        "n_de",
+        "e_range",
+        "de_range_per_s",
+        "m_values",
+        "violation_reward",
+        "comm_interval_s",
+        "delay_intervals",
+    }
     params = inspect.signature(make_par).parameters
     with_default = sorted(n for n in owned if n in params and params[n].default is not inspect.Parameter.empty)
     assert with_default == [], f"defaults belong to rlspaace/scenario, not make_par: {with_default}"

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from rlspaace.errors import ScenarioError
-from rlspaace.scenario import load_scenario, parse_scenario
 from rlspaace.scenario import events as E
+from rlspaace.scenario import load_scenario, parse_scenario
 from rlspaace.scenario.runs import EpisodeSampler
 
 from .conftest import SCENARIOS
@@ -48,7 +48,7 @@ def test_every_shunt_event_builds_and_refreshes_its_shunt(kind):
 
 @pytest.mark.parametrize("kind", sorted(E.DISTRIBUTION_MODELS))
 def test_every_distribution_kind_samples(kind):
-    assert callable(getattr(E.DISTRIBUTION_MODELS[kind], "sample"))
+    assert callable(E.DISTRIBUTION_MODELS[kind].sample)
 
 
 def test_unknown_event_kind_is_an_error_listing_the_kinds(case1_text):
@@ -118,8 +118,9 @@ def test_staircase_starts_are_drawn_and_the_default_stream_is_unchanged():
     s = load_scenario(SCENARIOS / "examples" / "setpoint_ramp.yaml")
     sampler = EpisodeSampler(s)
     rng = np.random.default_rng(5)
-    starts = {dict(r.initial_pu)["IBR1"] for r in (sampler.sample(rng) for _ in range(40))
-              if r.label == "distribution1"}
+    starts = {
+        dict(r.initial_pu)["IBR1"] for r in (sampler.sample(rng) for _ in range(40)) if r.label == "distribution1"
+    }
     assert len(starts) > 5 and min(starts) >= 0.7 and max(starts) <= 1.0
     # a fixed start draws nothing: the generator stream of format-1 files is unchanged
     c1 = load_scenario(SCENARIOS / "case1.yaml")

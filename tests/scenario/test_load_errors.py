@@ -128,7 +128,9 @@ def test_nonexistent_bus_in_event_and_load_override():
 
 
 def test_negative_impedance_and_resistance(case1_text):
-    msg = _err(_sub(case1_text, "    tracked_variable: i_d", "    transformer: {x_pu: -0.06}\n    tracked_variable: i_d"))
+    msg = _err(
+        _sub(case1_text, "    tracked_variable: i_d", "    transformer: {x_pu: -0.06}\n    tracked_variable: i_d")
+    )
     assert "inverters[0].transformer.x_pu" in msg and "greater than 0" in msg
     c4 = (SCENARIOS / "case4.yaml").read_text()
     msg = _err(c4.replace("resistance_ohm: 0.01", "resistance_ohm: -1"))
@@ -146,7 +148,9 @@ def test_mode_mismatch_event_variable(case1_text):
 
 
 def test_event_inverter_not_in_study(case1_text):
-    msg = _err(_sub(case1_text, "inverter: IBR1, variable: i_d, value_pu: 0.2", "inverter: IBR2, variable: i_d, value_pu: 0.2"))
+    msg = _err(
+        _sub(case1_text, "inverter: IBR1, variable: i_d, value_pu: 0.2", "inverter: IBR2, variable: i_d, value_pu: 0.2")
+    )
     assert "events[1].inverter" in msg and "did you mean 'IBR1'" in msg
 
 

@@ -11,20 +11,46 @@ from rlspaace.scenario import Scenario, parse_scenario
 
 from .conftest import SCENARIOS
 
-VALID = {c: yaml.safe_load((SCENARIOS / f"{c}.yaml").read_text()) for c in ("case1", "case2", "case3", "case4", "case5")}
-FIELD_NAMES = sorted({"kind", "bus", "t_s", "name", "mode", "inverter", "variable", "value_pu", "dt_s", "S4",
-                      "comm_interval_s", "fault_type", "phase", "p_mw", "seed", "current_ti_s", "current_ki_pu_per_s"})
+VALID = {
+    c: yaml.safe_load((SCENARIOS / f"{c}.yaml").read_text()) for c in ("case1", "case2", "case3", "case4", "case5")
+}
+FIELD_NAMES = sorted(
+    {
+        "kind",
+        "bus",
+        "t_s",
+        "name",
+        "mode",
+        "inverter",
+        "variable",
+        "value_pu",
+        "dt_s",
+        "S4",
+        "comm_interval_s",
+        "fault_type",
+        "phase",
+        "p_mw",
+        "seed",
+        "current_ti_s",
+        "current_ki_pu_per_s",
+    }
+)
 
 scalars = st.one_of(
-    st.none(), st.booleans(), st.integers(-10**6, 10**6),
-    st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=12),
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**6), 10**6),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=12),
     st.sampled_from(["IBR1", "IBR9", "closed", "open", "fault", "setpoint_step", "grid_forming", "i_d", "v_q", "1e-5"]),
 )
 values = st.recursive(
     scalars,
     lambda kids: st.one_of(
         st.lists(kids, max_size=4),
-        st.dictionaries(st.one_of(st.text(max_size=8), st.sampled_from(FIELD_NAMES), st.integers(-2, 20)), kids, max_size=4),
+        st.dictionaries(
+            st.one_of(st.text(max_size=8), st.sampled_from(FIELD_NAMES), st.integers(-2, 20)), kids, max_size=4
+        ),
     ),
     max_leaves=20,
 )

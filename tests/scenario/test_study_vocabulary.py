@@ -43,7 +43,9 @@ def test_any_inverter_name_needs_bus_and_rating(case1_text):
 def test_new_inverters_take_their_own_switch_closed():
     s = load_scenario(SCENARIOS / "examples" / "two_agents_bus5_bus10.yaml")
     assert [(i.name, i.bus, i.rating_mva, i.switch) for i in s.inverters] == [
-        ("PV5", 5, 1.0, "S_PV5"), ("BESS10", 10, 2.0, "S_BESS10")]
+        ("PV5", 5, 1.0, "S_PV5"),
+        ("BESS10", 10, 2.0, "S_BESS10"),
+    ]
     assert all(s.system.is_closed(i.switch) for i in s.inverters) and not s.system.islanded
 
 
@@ -73,8 +75,9 @@ def test_seed_beyond_int64_is_refused(case1_text):
 
 
 def test_comm_interval_longer_than_the_run_is_refused(case1_text):
-    msg = _err(case1_text.replace("comm_interval_s: 1.0e-4        # RL-SPAACE and SPAACE, 100 us",
-                                  "comm_interval_s: 1.0"))
+    msg = _err(
+        case1_text.replace("comm_interval_s: 1.0e-4        # RL-SPAACE and SPAACE, 100 us", "comm_interval_s: 1.0")
+    )
     assert "comm_interval_s" in msg
 
 
@@ -84,8 +87,11 @@ def test_metric_window_too_short_for_two_samples_is_refused(case1_text):
 
 
 def test_supervised_inverters_must_share_bin_counts():
-    text = (SCENARIOS / "examples" / "two_agents_bus5_bus10.yaml").read_text().replace(
-        "    rating_mva: 2.0\n", "    rating_mva: 2.0\n    rl_spaace: {n_e_bins: 10}\n")
+    text = (
+        (SCENARIOS / "examples" / "two_agents_bus5_bus10.yaml")
+        .read_text()
+        .replace("    rating_mva: 2.0\n", "    rating_mva: 2.0\n    rl_spaace: {n_e_bins: 10}\n")
+    )
     assert "bin counts" in _err(text)
 
 
@@ -99,8 +105,12 @@ def test_an_inverter_needs_its_own_switch():
 
 def test_empty_choice_lists_are_refused():
     text = (SCENARIOS / "examples" / "ll_fault_cleared.yaml").read_text()
-    assert "bus" in _err(text.replace("- {kind: fault, bus: 5, fault_type: [line_to_line, double_line_to_ground]",
-                                      "- {kind: fault, bus: [], fault_type: [line_to_line, double_line_to_ground]"))
+    assert "bus" in _err(
+        text.replace(
+            "- {kind: fault, bus: 5, fault_type: [line_to_line, double_line_to_ground]",
+            "- {kind: fault, bus: [], fault_type: [line_to_line, double_line_to_ground]",
+        )
+    )
     assert "fault_type" in _err(text.replace("fault_type: [line_to_line, double_line_to_ground]", "fault_type: []"))
 
 

@@ -22,6 +22,12 @@ def trained_tables():
 @pytest.fixture
 def training_h5(tmp_path, trained_tables):
     path = tmp_path / "results" / "case2" / "training.h5"
-    store.write_training(path, provenance=prov("train"), hyperparameters={"gamma": GAMMA, "episodes": 6},
-                         tables=trained_tables, agents=metas(), curve=curve())
+    store.write_training(
+        path,
+        provenance=prov("train"),
+        hyperparameters={"gamma": GAMMA, "episodes": 6},
+        tables=trained_tables,
+        agents=metas(),
+        curve=curve(),
+    )
     return path

@@ -12,8 +12,10 @@ import re
 
 PKG = pathlib.Path(__file__).resolve().parents[2] / "rlspaace"
 
-PATTERN = re.compile(r"(?<![\w])(?:os\.|io\.)?open\(|(?<!store)\.(?:write_text|write_bytes|read_text|read_bytes)\("
-                     r"|h5py\.File\(|(?<!store)\.mkdir\(|tempfile\.")
+PATTERN = re.compile(
+    r"(?<![\w])(?:os\.|io\.)?open\(|(?<!store)\.(?:write_text|write_bytes|read_text|read_bytes)\("
+    r"|h5py\.File\(|(?<!store)\.mkdir\(|tempfile\."
+)
 
 #: (module path relative to the package, the matched text) -> why it is not a result file
 ALLOWED = {
@@ -36,7 +38,8 @@ def offenders() -> list[str]:
             code = line.split("#", 1)[0]
             for m in PATTERN.finditer(code):
                 if (rel, m.group(0)) not in ALLOWED and not any(
-                        rel.endswith(a) and m.group(0) == t for (a, t) in ALLOWED):
+                    rel.endswith(a) and m.group(0) == t for (a, t) in ALLOWED
+                ):
                     found.append(f"{rel}:{lineno}: {line.strip()}")
     return found
 

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from rlspaace import store
-from rlspaace.report import plots
-from rlspaace.errors import UserError
 from rlspaace.analysis.metrics import event_metrics
+from rlspaace.errors import UserError
+from rlspaace.report import plots
 from rlspaace.sim.runner import METRIC_SETTLE_BAND
 
 DT = 1e-4
@@ -17,8 +17,8 @@ def _response(t, t_ev, before, after, zeta):
     """Second-order step response from `before` to `after` at t_ev (a hand-made trace)."""
     tau = np.clip(t - t_ev, 0, None)
     wn = 2 * np.pi * 60
-    wd = wn * np.sqrt(1 - zeta ** 2)
-    y = 1 - np.exp(-zeta * wn * tau) * (np.cos(wd * tau) + zeta / np.sqrt(1 - zeta ** 2) * np.sin(wd * tau))
+    wd = wn * np.sqrt(1 - zeta**2)
+    y = 1 - np.exp(-zeta * wn * tau) * (np.cos(wd * tau) + zeta / np.sqrt(1 - zeta**2) * np.sin(wd * tau))
     return before + (after - before) * np.where(t >= t_ev, y, 0.0)
 
 
@@ -29,17 +29,33 @@ def _evaluation_file(tmp_path):
     runs, rows = [], []
     for c, zeta in (("baseline", 0.15), ("rl-spaace", 0.7)):
         x = np.where(t < 0.2, _response(t, 0.1, 0.2, 1.0, zeta), _response(t, 0.2, 1.0, 0.5, zeta))
-        runs.append(store.RunRecord(c, t, {"IBR1/x": store.Signal(x, "pu"), "IBR1/x_sp": store.Signal(x_sp, "pu"),
-                                           "IBR1/i_d": store.Signal(x.copy(), "pu"),
-                                           "IBR1/i_q": store.Signal(np.zeros_like(x), "pu")}))
+        runs.append(
+            store.RunRecord(
+                c,
+                t,
+                {
+                    "IBR1/x": store.Signal(x, "pu"),
+                    "IBR1/x_sp": store.Signal(x_sp, "pu"),
+                    "IBR1/i_d": store.Signal(x.copy(), "pu"),
+                    "IBR1/i_q": store.Signal(np.zeros_like(x), "pu"),
+                },
+            )
+        )
         for t_ev, name in ((0.1, "increase"), (0.2, "decrease")):
-            m = event_metrics(t, x, x_sp, t_event_s=t_ev, window_s=0.1, paradigm=name, comm_interval_s=DT,
-                              settle_band=METRIC_SETTLE_BAND)
+            m = event_metrics(
+                t,
+                x,
+                x_sp,
+                t_event_s=t_ev,
+                window_s=0.1,
+                paradigm=name,
+                comm_interval_s=DT,
+                settle_band=METRIC_SETTLE_BAND,
+            )
             rows.append({"controller": c, "inverter": "IBR1", "event": name, "t_event_s": t_ev, **m.as_dict()})
     from store_helpers import prov
 
-    path = store.save_results(tmp_path / "evaluation.h5", provenance=prov(), kind="evaluation", runs=runs,
-                              metrics=rows)
+    path = store.save_results(tmp_path / "evaluation.h5", provenance=prov(), kind="evaluation", runs=runs, metrics=rows)
     return path, rows
 
 
@@ -72,7 +88,9 @@ def test_response_figure_one_axis_per_event_shared_limits_target_band_zoom(tmp_p
         # in (axes x, data y): the band spans the axis' width at the band's data heights
         ys = band[0].get_patch_transform().transform(band[0].get_path().vertices)[:, 1]
         target, step = mine[0]["target"], abs(mine[0]["step"])
-        assert np.isclose(ys.min(), target - METRIC_SETTLE_BAND * step) and np.isclose(ys.max(), target + METRIC_SETTLE_BAND * step)
+        assert np.isclose(ys.min(), target - METRIC_SETTLE_BAND * step) and np.isclose(
+            ys.max(), target + METRIC_SETTLE_BAND * step
+        )
         # zoom: up to the slower controller's settling plus the margin, inside this event's window
         slow = max(r["settling_time_s"] for r in mine)
         x_end = max(line.get_xdata().max() for line in ax.get_lines() if len(line.get_xdata()))
@@ -86,8 +104,7 @@ def test_decision_and_training_figures_are_labelled_and_only_trained_paradigms(t
     figs = plots.figures(training_h5)
     trained = {(d.inverter, d.paradigm) for d in store.read_decision_matrices(training_h5) if (d.matrix >= 0).any()}
     names = [n for n, _ in figs]
-    assert sorted(n for n in names if "_decision_" in n) == sorted(
-        f"training_decision_{i}_{p}" for i, p in trained)
+    assert sorted(n for n in names if "_decision_" in n) == sorted(f"training_decision_{i}_{p}" for i, p in trained)
     for _, fig in figs:
         _assert_labelled(fig)
     dm = dict(figs)[next(n for n in names if "_decision_" in n)]
@@ -100,7 +117,7 @@ def test_decision_and_training_figures_are_labelled_and_only_trained_paradigms(t
     viol[[3, 17, 30]] = 1
     ret[viol > 0] = -1000.0
     curve = {"episode": np.arange(n), "ret": ret, "violations": viol, "dm_changes": np.arange(n)[::-1]}
-    (_, fig), = plots.training_figures(training_h5, curve)
+    ((_, fig),) = plots.training_figures(training_h5, curve)
     _assert_labelled(fig)
     ret_ax = fig.axes[0]
     marks = [l for l in ret_ax.get_lines() if l.get_label().startswith("limit violation")]
@@ -136,9 +153,13 @@ def test_sweep_figure_takes_the_registry_styles_and_keeps_the_legend_off_the_dat
     from rlspaace.sim import controllers as registry
 
     col = "param:simulation.comm_interval_s"
-    rows = [{"controller": c, "inverter": "IBR1", "event": ev, col: x, "peak_excursion_pct": 10.0 * k + x * 1e4 + s}
-            for k, c in enumerate(("rl-spaace", "baseline", "spaace")) for ev in ("increase", "decrease")
-            for x in (1e-5, 1e-4) for s in (0, 1)]
+    rows = [
+        {"controller": c, "inverter": "IBR1", "event": ev, col: x, "peak_excursion_pct": 10.0 * k + x * 1e4 + s}
+        for k, c in enumerate(("rl-spaace", "baseline", "spaace"))
+        for ev in ("increase", "decrease")
+        for x in (1e-5, 1e-4)
+        for s in (0, 1)
+    ]
     fig = plots.sweep_figure(rows, param="simulation.comm_interval_s", metric="peak_excursion_pct")
     axes = fig.axes
     assert len(axes) == 2 and all(ax.get_ylabel() == "peak %" for ax in axes)  # the table's header, not the key

@@ -30,8 +30,12 @@ HOLDER = textwrap.dedent("""
 
 
 def _holder(folder):
-    return subprocess.Popen([sys.executable, "-c", HOLDER.format(root=ROOT, folder=str(folder))],
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-c", HOLDER.format(root=ROOT, folder=str(folder))],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
 
 
 def test_a_second_writer_is_refused_and_a_dead_holder_is_taken_over(tmp_path):

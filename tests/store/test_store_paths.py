@@ -11,8 +11,14 @@ from rlspaace.errors import UserError
 
 @pytest.mark.parametrize("name", ["..", ".", "", "a/b", "../escape", "a\\b", "nul\0"])
 def test_scenario_names_that_leave_the_folder_are_refused(tmp_path, name):
-    for build in (store.scenario_dir, store.training_file, store.evaluation_file, store.tuning_file,
-                  store.figures_dir, lambda r, n: store.simulation_file(r, n, "baseline")):
+    for build in (
+        store.scenario_dir,
+        store.training_file,
+        store.evaluation_file,
+        store.tuning_file,
+        store.figures_dir,
+        lambda r, n: store.simulation_file(r, n, "baseline"),
+    ):
         with pytest.raises(UserError, match="scenario name .* cannot name a folder"):
             build(tmp_path, name)
     assert sorted(os.listdir(tmp_path)) == []
@@ -48,8 +54,13 @@ def test_a_directory_at_last_scenario_is_named_clearly(tmp_path):
         store.read_last_scenario(tmp_path)
     training = store.save_results(store.training_file(tmp_path, "c"), provenance=prov(), kind="training")
     with pytest.raises(store.ResultFileError, match="is a directory"):
-        store.write_last_scenario(tmp_path, scenario_path=tmp_path / "c.yaml", scenario_name="c",
-                                  scenario_sha256="0" * 64, results_file=training)
+        store.write_last_scenario(
+            tmp_path,
+            scenario_path=tmp_path / "c.yaml",
+            scenario_name="c",
+            scenario_sha256="0" * 64,
+            results_file=training,
+        )
 
 
 def test_writing_a_file_where_a_directory_sits_is_a_clear_error(tmp_path):

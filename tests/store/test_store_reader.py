@@ -146,8 +146,15 @@ def test_a_missing_dataset_inside_the_block_is_a_result_file_error(training_h5):
 
 def test_readers_of_runs_and_metrics_share_the_checks(tmp_path):
     (tmp_path / "e.h5").write_bytes(b"")
-    for read in (store.read_metrics, store.list_runs, store.read_runs, store.read_provenance, store.list_agents,
-                 store.read_decision_matrices, store.verify):
+    for read in (
+        store.read_metrics,
+        store.list_runs,
+        store.read_runs,
+        store.read_provenance,
+        store.list_agents,
+        store.read_decision_matrices,
+        store.verify,
+    ):
         with pytest.raises(store.ResultFileError, match="is empty"):
             read(tmp_path / "e.h5")
     with pytest.raises(store.ResultFileError, match="has no run 'spaace'"):

@@ -6,13 +6,18 @@ import pytest
 from store_helpers import ACTIONS, INVERTERS, N_DE, N_E, curve, learn, metas, prov
 
 from rlspaace import store
-from rlspaace.slots import PARADIGM_NAMES
 from rlspaace.rl.tables import AgentTables
+from rlspaace.slots import PARADIGM_NAMES
 
 
 def _successors(t: AgentTables) -> dict:
-    return {(g, p, s, a): t.successors(g, p, s, a)
-            for g in range(t.n_agents) for p in range(3) for s in range(t.n_states) for a in range(t.n_actions)}
+    return {
+        (g, p, s, a): t.successors(g, p, s, a)
+        for g in range(t.n_agents)
+        for p in range(3)
+        for s in range(t.n_states)
+        for a in range(t.n_actions)
+    }
 
 
 def test_tables_come_back_exactly(training_h5, trained_tables):
@@ -85,8 +90,9 @@ def test_records_refuse_what_they_cannot_store(tmp_path, trained_tables):
     t.q[:] = q
     t.q[0, 2, 4, 1] = np.nan
     with pytest.raises(ValueError, match="NaN"):
-        store.write_training(tmp_path / "t.h5", provenance=prov(), hyperparameters={}, tables=t, agents=metas(),
-                             curve=curve())
+        store.write_training(
+            tmp_path / "t.h5", provenance=prov(), hyperparameters={}, tables=t, agents=metas(), curve=curve()
+        )
     assert not (tmp_path / "t.h5").exists()
 
 

@@ -29,8 +29,9 @@ def test_result_files_honour_the_umask(tmp_path, umask, mask):
     with store.atomic_path(tmp_path / "report.md") as tmp:
         tmp.write_text("x")
     training = store.save_results(store.training_file(tmp_path, "c"), provenance=prov(), kind="training")
-    ptr = store.write_last_scenario(tmp_path, scenario_path=tmp_path / "c.yaml", scenario_name="c",
-                                    scenario_sha256="0" * 64, results_file=training)
+    ptr = store.write_last_scenario(
+        tmp_path, scenario_path=tmp_path / "c.yaml", scenario_name="c", scenario_sha256="0" * 64, results_file=training
+    )
     for p in (h5, tmp_path / "report.md", training, ptr):
         assert os.stat(p).st_mode & 0o777 == 0o666 & ~mask, p
 
@@ -79,8 +80,9 @@ def test_a_killed_writer_leaves_the_old_file_and_its_temporary_is_cleaned(tmp_pa
     path = tmp_path / "evaluation.h5"
     store.save_results(path, provenance=prov(), kind="evaluation", metrics=[{"controller": "baseline", "s_e": 1.0}])
     before = path.read_bytes()
-    proc = subprocess.Popen([sys.executable, "-c", WRITER.format(root=ROOT, path=str(path))],
-                            stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", WRITER.format(root=ROOT, path=str(path))], stdout=subprocess.PIPE, text=True
+    )
     try:
         assert proc.stdout.readline().strip() == "writing"
         tmps = [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
@@ -100,8 +102,9 @@ def test_the_pointer_is_the_commit_point(tmp_path):
     """A training write that dies leaves last_scenario naming the previous, complete file."""
     training = store.training_file(tmp_path, "c")
     store.save_results(training, provenance=prov(), kind="training")
-    store.write_last_scenario(tmp_path, scenario_path=tmp_path / "c.yaml", scenario_name="c",
-                              scenario_sha256="0" * 64, results_file=training)
+    store.write_last_scenario(
+        tmp_path, scenario_path=tmp_path / "c.yaml", scenario_name="c", scenario_sha256="0" * 64, results_file=training
+    )
     with pytest.raises(RuntimeError):
         with store.atomic_h5(training) as f:
             store.write_dataset(f, "half", np.arange(5))
@@ -111,6 +114,7 @@ def test_the_pointer_is_the_commit_point(tmp_path):
     half = tmp_path / "c" / "half.h5"
     half.write_bytes(b"\x89HDF\r\n\x1a\n")
     with pytest.raises(store.ResultFileError):  # the pointer never names an incomplete file
-        store.write_last_scenario(tmp_path, scenario_path=tmp_path / "c.yaml", scenario_name="c",
-                                  scenario_sha256="0" * 64, results_file=half)
+        store.write_last_scenario(
+            tmp_path, scenario_path=tmp_path / "c.yaml", scenario_name="c", scenario_sha256="0" * 64, results_file=half
+        )
     assert store.read_last_scenario(tmp_path).results_file == last.results_file

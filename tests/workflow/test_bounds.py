@@ -5,12 +5,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlspaace import workflows
-from rlspaace.sim import library as api
-from rlspaace.studies.bounds import LOBE_THRESHOLD, brake_bounds, first_lobe_peak
 from rlspaace.engine.simulate import SetpointEvent
 from rlspaace.scenario.events import SetpointStep
 from rlspaace.scenario.load import load_scenario
+from rlspaace.sim import library as api
+from rlspaace.studies.bounds import LOBE_THRESHOLD, brake_bounds, first_lobe_peak
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 

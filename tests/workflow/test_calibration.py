@@ -5,16 +5,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlspaace import workflows
-from rlspaace.sim import library as api
-from rlspaace.emt.inverter_control import S_VFF_D, S_VD
+from rlspaace.emt.inverter_control import S_VD, S_VFF_D
 from rlspaace.scenario.load import load_scenario, parse_scenario
+from rlspaace.sim import library as api
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
 # paper's "none" peak % per case and event: the baseline must land within 25 % (issue 5)
-PAPER_NONE = {("case1", "increase"): 65.7, ("case1", "decrease"): 265.0,
-              ("case3", "load"): 27.0, ("case4", "fault"): 48.3}
+PAPER_NONE = {
+    ("case1", "increase"): 65.7,
+    ("case1", "decrease"): 265.0,
+    ("case3", "load"): 27.0,
+    ("case4", "fault"): 48.3,
+}
 
 
 @pytest.mark.parametrize("case", ["case3", "case4"])
@@ -39,8 +42,8 @@ def test_unfiltered_feedforward_cancels_the_load_step():
 
 def test_filtered_feedforward_starts_in_steady_state():
     s = load_scenario(SCENARIOS / "case3.yaml")
-    from rlspaace.sim.build import build_plant
     from rlspaace.engine.simulate import Simulation
+    from rlspaace.sim.build import build_plant
 
     plant = build_plant(s)
     sim = Simulation(plant, [], record_interval_s=1e-4, record_nodes=False)

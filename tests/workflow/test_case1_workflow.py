@@ -9,7 +9,6 @@ import pytest
 from typer.testing import CliRunner
 
 from rlspaace import store, workflows
-from rlspaace.sim import library as api
 from rlspaace.cli.commands import app
 from rlspaace.scenario.load import load_scenario
 
@@ -32,7 +31,7 @@ def test_train_evaluate_compare_with_no_further_arguments(trained):
     assert r.exit_code == 0, r.output
     r = runner.invoke(app, ["compare", "spaace", "baseline", "--results-dir", str(trained), "--json"])
     assert r.exit_code == 0, r.output
-    rows = json.loads(r.output[r.output.index("["):])
+    rows = json.loads(r.output[r.output.index("[") :])
     got = {(x["controller"], x["event"]) for x in rows}
     assert got == {(c, e) for c in ("baseline", "spaace", "rl-spaace") for e in ("increase", "decrease")}
     for x in rows:
@@ -72,7 +71,7 @@ def test_evaluate_without_training_is_a_user_error(tmp_path):
 def test_bench_of_a_scenario_prints_json_rows():
     r = CliRunner().invoke(app, ["bench", str(CASE1), "--json"])
     assert r.exit_code == 0, r.output
-    rows = json.loads(r.output[r.output.index("["):])
+    rows = json.loads(r.output[r.output.index("[") :])
     assert rows[0]["name"] == "case1" and rows[0]["us_per_step"] > 0 and rows[0]["n_steps"] == 30000
 
 
@@ -81,6 +80,9 @@ def test_plot_writes_decision_matrices_and_training_curve(trained, tmp_path):
     assert r.exit_code == 0, r.output
     names = sorted(p.name for p in tmp_path.glob("*.png"))
     # Case 1 trains set point steps only: no disturbance matrix
-    assert names == ["training_decision_IBR1_decrease.png", "training_decision_IBR1_increase.png",
-                     "training_training_curve.png"]
+    assert names == [
+        "training_decision_IBR1_decrease.png",
+        "training_decision_IBR1_increase.png",
+        "training_training_curve.png",
+    ]
     assert all(p.stat().st_size > 5000 for p in tmp_path.glob("*.png"))

@@ -22,7 +22,7 @@ def test_example_validates_trains_and_compares(path, tmp_path):
     assert r.exit_code == 0, r.output
     r = runner.invoke(app, ["compare", "spaace", "baseline", "-s", str(path), "--results-dir", str(tmp_path), "--json"])
     assert r.exit_code == 0, r.output
-    rows = json.loads(r.stdout[r.stdout.index("["):])
+    rows = json.loads(r.stdout[r.stdout.index("[") :])
     controllers = {x["controller"] for x in rows}
     assert controllers == {"baseline", "spaace", "rl-spaace"}
     for x in rows:

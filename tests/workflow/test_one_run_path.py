@@ -5,11 +5,11 @@ from pathlib import Path
 
 import numpy as np
 
+from rlspaace.rl.tables import AgentTables
+from rlspaace.scenario.load import load_scenario
 from rlspaace.sim import library as api
 from rlspaace.sim import runner as R
 from rlspaace.sim.build import controller_rows
-from rlspaace.rl.tables import AgentTables
-from rlspaace.scenario.load import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -29,8 +29,9 @@ def test_a_sampled_episode_scores_exactly_as_the_same_event_evaluated():
     (ev,) = run.events
     got = episodes.event_metrics(run, AgentTables.dummy(), controller_rows(s, "baseline"), "baseline")
     # the same concrete event as the scenario's evaluation event, over the same span
-    as_eval = s.model_copy(update={
-        "events": [ev], "simulation": s.simulation.model_copy(update={"t_end_s": run.t_end_s})})
+    as_eval = s.model_copy(
+        update={"events": [ev], "simulation": s.simulation.model_copy(update={"t_end_s": run.t_end_s})}
+    )
     want = api.trace_metrics(as_eval, api.run_scenario(as_eval, "baseline"), "baseline")
     assert len(got) == len(want) == 1
     row = dict(got[0])

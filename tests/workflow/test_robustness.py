@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from rlspaace.studies import seeds as R
 from rlspaace import store, workflows
 from rlspaace.cli.commands import app
 from rlspaace.scenario.load import load_scenario
+from rlspaace.studies import seeds as R
 
 ROOT = Path(__file__).resolve().parents[2]
 CASE1 = ROOT / "scenarios" / "case1.yaml"
@@ -20,8 +20,16 @@ EXAMPLE = ROOT / "scenarios" / "examples" / "setpoint_ramp.yaml"  # not a shippe
 
 
 def _row(seed, peak, rebound, inv="IBR1", event="increase"):
-    return {"seed": seed, "controller": "rl-spaace", "inverter": inv, "event": event, "t_event_s": 0.2,
-            "peak_excursion_pct": peak, "rebound_pct": rebound, "s_e": 1.0}
+    return {
+        "seed": seed,
+        "controller": "rl-spaace",
+        "inverter": inv,
+        "event": event,
+        "t_event_s": 0.2,
+        "peak_excursion_pct": peak,
+        "rebound_pct": rebound,
+        "s_e": 1.0,
+    }
 
 
 def test_outlier_seeds_by_hand():
@@ -42,8 +50,9 @@ def test_outlier_seeds_by_hand():
 def test_seeds_3_and_random_20_through_the_cli(path, tmp_path):
     s = load_scenario(path)
     runner = CliRunner()
-    r = runner.invoke(app, ["train", str(path), "--results-dir", str(tmp_path), "--max-episodes", "2", "--seeds", "3",
-                            "--seed", "40"])
+    r = runner.invoke(
+        app, ["train", str(path), "--results-dir", str(tmp_path), "--max-episodes", "2", "--seeds", "3", "--seed", "40"]
+    )
     assert r.exit_code == 0, r.output
     for seed in (40, 41, 42):  # side by side, each with its own seed in its provenance
         tf = store.seed_training_file(tmp_path, s.name, seed)
@@ -55,7 +64,7 @@ def test_seeds_3_and_random_20_through_the_cli(path, tmp_path):
     assert "outlier seeds:" in r.output and "training summary (seed 40): 2 episodes" in r.output
     r = runner.invoke(app, ["evaluate", str(path), "--results-dir", str(tmp_path), "--random", "20", "--json"])
     assert r.exit_code == 0, r.output
-    res = json.loads(r.stdout[r.stdout.index("{"):])
+    res = json.loads(r.stdout[r.stdout.index("{") :])
     assert res["n_events"] == 20 and res["seed"] == 40 + R.RANDOM_SEED_OFFSET  # apart from the seed trained
     want = {"baseline", "rl-spaace"} | ({"spaace"} if s.controllers.spaace is not None else set())
     assert set(res["controllers"]) == want
@@ -72,15 +81,30 @@ def test_random_evaluation_is_reproducible_and_apart_from_training(tmp_path):
     assert a == b and a != c
     r = CliRunner().invoke(app, ["train", str(EXAMPLE), "--results-dir", str(tmp_path), "--max-episodes", "1"])
     assert r.exit_code == 0, r.output
-    r = CliRunner().invoke(app, ["evaluate", str(EXAMPLE), "--results-dir", str(tmp_path), "--random", "2",
-                                 "--events-seed", str(s.seed)])
+    r = CliRunner().invoke(
+        app, ["evaluate", str(EXAMPLE), "--results-dir", str(tmp_path), "--random", "2", "--events-seed", str(s.seed)]
+    )
     assert r.exit_code == 2 and "training seed" in r.output and "Traceback" not in r.output
     # the old spelling still works, with a deprecation warning; both at once is refused
-    r = CliRunner().invoke(app, ["evaluate", str(EXAMPLE), "--results-dir", str(tmp_path), "--random", "2",
-                                 "--seed", str(s.seed)])
+    r = CliRunner().invoke(
+        app, ["evaluate", str(EXAMPLE), "--results-dir", str(tmp_path), "--random", "2", "--seed", str(s.seed)]
+    )
     assert r.exit_code == 2 and "training seed" in r.output and "--seed is deprecated" in r.stderr
-    r = CliRunner().invoke(app, ["evaluate", str(EXAMPLE), "--results-dir", str(tmp_path), "--random", "2",
-                                 "--seed", "7", "--events-seed", "7"])
+    r = CliRunner().invoke(
+        app,
+        [
+            "evaluate",
+            str(EXAMPLE),
+            "--results-dir",
+            str(tmp_path),
+            "--random",
+            "2",
+            "--seed",
+            "7",
+            "--events-seed",
+            "7",
+        ],
+    )
     assert r.exit_code == 2 and "give one of them" in r.stderr
 
 
@@ -107,7 +131,7 @@ def test_spaace_tuned_per_paradigm_and_not_tuned_says_how(tmp_path):
     assert set(rec["best_by_paradigm"]) == {"increase", "decrease"}  # case 1 trains steps both ways
     r = runner.invoke(app, ["compare", "tuned", "--only", "-s", str(CASE1), "--results-dir", str(tmp_path), "--json"])
     assert r.exit_code == 0, r.output
-    rows = json.loads(r.stdout[r.stdout.index("["):])
+    rows = json.loads(r.stdout[r.stdout.index("[") :])
     assert {x["event"] for x in rows} == {"increase", "decrease"}
     for x in rows:  # each event ran with its own paradigm's tuned setting
         best = rec["best_by_paradigm"][x["paradigm"]]
@@ -153,8 +177,14 @@ def _decrease_row(seed, undershoot_pu, late_pu=0.0):
     bump = (tau >= 9e-3) & (tau < 11e-3)
     x = np.where(bump, 0.2 - late_pu, x)
     m = event_metrics(t, x, x_sp, t_event_s=0.01, window_s=0.02, paradigm="decrease", comm_interval_s=1e-4)
-    return {"seed": seed, "controller": "rl-spaace", "inverter": "IBR1", "event": "decrease", "t_event_s": 0.01,
-            **m.as_dict()}
+    return {
+        "seed": seed,
+        "controller": "rl-spaace",
+        "inverter": "IBR1",
+        "event": "decrease",
+        "t_event_s": 0.01,
+        **m.as_dict(),
+    }
 
 
 def test_outlier_rule_flags_a_real_failure_and_not_a_pass_through_the_band():

@@ -8,19 +8,18 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rlspaace import store
-from rlspaace.sim import library as api
-from rlspaace.workflows import parallel
-from rlspaace.workflows import training as training_run
 from rlspaace.errors import Interrupted
 from rlspaace.rl.merge import EpisodeDelta, copy_tables, merge_delta
 from rlspaace.scenario.load import load_scenario
+from rlspaace.sim import library as api
+from rlspaace.workflows import parallel
+from rlspaace.workflows import training as training_run
 
 ROOT = Path(__file__).resolve().parents[2]
 CASE1 = ROOT / "scenarios" / "case1.yaml"
@@ -32,7 +31,8 @@ def tiny_case(tmp_path: Path, round_episodes=4, checkpoint_every=4) -> Path:
     text = CASE1.read_text().replace(
         "  patience_episodes: 50\n",
         f"  patience_episodes: 50\n  round_episodes: {round_episodes}\n"
-        f"  checkpoint_every_episodes: {checkpoint_every}\n")
+        f"  checkpoint_every_episodes: {checkpoint_every}\n",
+    )
     assert "round_episodes" in text
     p = tmp_path / "case1.yaml"
     p.write_text(text)
@@ -67,8 +67,8 @@ def reference(scenario):
 def test_merged_episode_statistics_equal_the_episode_own(scenario):
     """One episode's delta merged into its start tables gives its own counts and pool, exactly."""
     from rlspaace.rl.trainer import play_episode
-    from rlspaace.sim.runner import TrainingEpisodes
     from rlspaace.sim.build import new_tables
+    from rlspaace.sim.runner import TrainingEpisodes
 
     ep = TrainingEpisodes(scenario)
     start = new_tables(scenario)
@@ -114,8 +114,9 @@ def test_resident_tables_refuse_to_play_on_a_copy_unlike_the_driver(client, scen
     from rlspaace.rl.merge import pack_deltas
 
     tables, _, settings = reference
-    actor = client.submit(parallel.ResidentTables, scenario, scenario.seed, settings.max_decisions_per_episode,
-                          actor=True, pure=False).result()
+    actor = client.submit(
+        parallel.ResidentTables, scenario, scenario.seed, settings.max_decisions_per_episode, actor=True, pure=False
+    ).result()
     good = parallel.digest(tables)
     stats, packed = actor.play(tables, pack_deltas([]), good, [(0, 0.3)]).result()
     assert len(stats) == len(packed) == 1
@@ -127,7 +128,7 @@ def test_resident_tables_refuse_to_play_on_a_copy_unlike_the_driver(client, scen
 def test_digest_sees_bits_not_float_sums():
     """Equal bits give equal digests whatever the alignment; one ulp of Q changes it."""
     t = copy_tables(random_q_tables())
-    buf = np.empty(t.q.nbytes + 8, dtype=np.uint8)[1:1 + t.q.nbytes].view(np.float64).reshape(t.q.shape)
+    buf = np.empty(t.q.nbytes + 8, dtype=np.uint8)[1 : 1 + t.q.nbytes].view(np.float64).reshape(t.q.shape)
     buf[...] = t.q  # an unaligned copy, as Dask may unpickle one
     u = copy_tables(t)
     u.q = buf
@@ -163,8 +164,14 @@ def test_extra_seeds_on_the_cluster_give_the_files_and_rows_of_one_process(clien
     seeds = [7, 8]
     local = robustness.train_seeds(scenario, seeds, results_dir=tmp_path / "one", max_episodes=4)
     seen = []
-    remote = robustness.train_seeds(scenario, seeds, results_dir=tmp_path / "dask", max_episodes=4, client=client,
-                                    progress=lambda seed, info: seen.append((seed, info["episode"], info["of"])))
+    remote = robustness.train_seeds(
+        scenario,
+        seeds,
+        results_dir=tmp_path / "dask",
+        max_episodes=4,
+        client=client,
+        progress=lambda seed, info: seen.append((seed, info["episode"], info["of"])),
+    )
     assert remote == local and {r["seed"] for r in remote} == set(seeds)
     assert seen == [(7, 1, 2), (8, 2, 2)]
     for seed in seeds:
@@ -174,8 +181,8 @@ def test_extra_seeds_on_the_cluster_give_the_files_and_rows_of_one_process(clien
 
 
 def test_a_seed_task_lost_with_its_worker_is_a_cluster_error_naming_the_finished_seeds(scenario, tmp_path):
-    from rlspaace.studies import seeds as robustness
     from rlspaace.errors import ClusterError
+    from rlspaace.studies import seeds as robustness
 
     class Done:
         def result(self):
@@ -196,8 +203,11 @@ def test_a_seed_task_lost_with_its_worker_is_a_cluster_error_naming_the_finished
         robustness.train_seeds(scenario, [7, 8], results_dir=tmp_path, client=Client())
 
 
-@pytest.mark.parametrize("update", [{"planning": "visited", "backup_sweeps": 3}, {"plan_residual": 1e-2}],
-                         ids=["visited-3-sweeps", "coarser-residual"])
+@pytest.mark.parametrize(
+    "update",
+    [{"planning": "visited", "backup_sweeps": 3}, {"plan_residual": 1e-2}],
+    ids=["visited-3-sweeps", "coarser-residual"],
+)
 def test_round_update_settings_change_the_tables_and_stay_exact_on_workers(client, scenario, reference, update):
     """The round's Q update (planning mode, backup_sweeps, plan_residual) is replayed by the
     workers' resident tables: same bits with 2 workers as in one process, and other tables
@@ -215,13 +225,22 @@ def test_round_update_settings_change_the_tables_and_stay_exact_on_workers(clien
 def test_lost_cluster_tells_dask_failures_from_the_work_own_errors():
     import distributed
     from distributed.comm.core import CommClosedError
+
     from rlspaace.errors import DivergenceError
 
-    for exc in (RuntimeError("Worker holding Actor was lost.  Status: error"), CommClosedError("in: closed"),
-                OSError("Timed out trying to connect"), TimeoutError(), distributed.KilledWorker("k", None, 3)):
+    for exc in (
+        RuntimeError("Worker holding Actor was lost.  Status: error"),
+        CommClosedError("in: closed"),
+        OSError("Timed out trying to connect"),
+        TimeoutError(),
+        distributed.KilledWorker("k", None, 3),
+    ):
         assert parallel.lost_cluster(exc), exc
-    for exc in (DivergenceError("training episode 3 (increase): diverged at t = 0.01 s"), ValueError("bug"),
-                RuntimeError("resident tables differ from the driver's: ...")):
+    for exc in (
+        DivergenceError("training episode 3 (increase): diverged at t = 0.01 s"),
+        ValueError("bug"),
+        RuntimeError("resident tables differ from the driver's: ..."),
+    ):
         assert not parallel.lost_cluster(exc), exc
 
 
@@ -242,8 +261,9 @@ def test_interrupt_writes_checkpoint_and_resume_equals_uninterrupted(tmp_path, s
             os.kill(os.getpid(), signal.SIGINT)
 
     with pytest.raises(Interrupted, match=r"--resume") as exc:
-        training_run.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES,
-                           progress=lambda info: progress(info))
+        training_run.train(
+            scenario, results_dir=tmp_path, max_episodes=N_EPISODES, progress=lambda info: progress(info)
+        )
     ckpt = store.checkpoint_file(tmp_path, scenario.name)
     assert str(ckpt) in str(exc.value) and "SIGINT" in str(exc.value)
     cp = store.read_checkpoint(ckpt)
@@ -271,8 +291,7 @@ def test_a_killed_worker_keeps_the_finished_rounds_and_resume_equals_uninterrupt
                     os.kill(pid, signal.SIGKILL)
 
         with pytest.raises(ClusterError, match=r"episodes 12-15.*--resume") as exc:
-            training_run.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES, progress=progress,
-                               client=own)
+            training_run.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES, progress=progress, client=own)
     ckpt = store.checkpoint_file(tmp_path, scenario.name)
     assert str(ckpt) in str(exc.value) and store.read_checkpoint(ckpt).next_episode == 12
     out = training_run.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES, resume=True)
@@ -319,8 +338,9 @@ def test_sigterm_then_sigkill_of_a_real_train_process(tmp_path):
     first = store.read_checkpoint(ckpt).next_episode
     assert first >= 8
     for k in (first + 6, first + 16):  # kill with SIGKILL at later points, resuming each time
-        proc = subprocess.Popen(_cli(*args, "--resume"), env=env, stderr=subprocess.PIPE, stdout=subprocess.PIPE,
-                                text=True)
+        proc = subprocess.Popen(
+            _cli(*args, "--resume"), env=env, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+        )
         assert wait_for_episode(proc, k)
         proc.kill()
         proc.wait(timeout=30)
@@ -348,19 +368,23 @@ def test_workers_and_scheduler_together_is_exit_2(tmp_path):
 
     from rlspaace.cli.commands import app
 
-    r = CliRunner().invoke(app, ["train", str(CASE1), "--results-dir", str(tmp_path), "--workers", "2",
-                                 "--scheduler", "tcp://127.0.0.1:1"])
+    r = CliRunner().invoke(
+        app, ["train", str(CASE1), "--results-dir", str(tmp_path), "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"]
+    )
     assert r.exit_code == 2 and "exclude each other" in r.output
 
 
 def test_train_refuses_a_folder_locked_by_another_process(tmp_path, scenario):
     """A second writer of the same scenario folder gets ResultsLocked (exit 2) naming the holder."""
     folder = store.training_file(tmp_path, scenario.name).parent
-    code = ("import sys, time; from rlspaace import store\n"
-            f"with store.results_lock({str(folder)!r}, 'holder-test'):\n"
-            "    print('locked', flush=True); time.sleep(60)\n")
-    holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
-                              env={**os.environ, "PYTHONPATH": str(ROOT)})
+    code = (
+        "import sys, time; from rlspaace import store\n"
+        f"with store.results_lock({str(folder)!r}, 'holder-test'):\n"
+        "    print('locked', flush=True); time.sleep(60)\n"
+    )
+    holder = subprocess.Popen(
+        [sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)}
+    )
     try:
         assert holder.stdout.readline().strip() == "locked"
         with pytest.raises(store.ResultsLocked, match=rf"pid {holder.pid}.*holder-test"):
@@ -374,13 +398,20 @@ def test_train_refuses_a_folder_locked_by_another_process(tmp_path, scenario):
 def test_validation_on_the_workers_keeps_the_same_policy(client, scenario):
     """The kept policy and every validation score are the same whether the validation runs
     are played in this process or as tasks on the workers (parallel.DaskValidation)."""
-    often = scenario.model_copy(update={"training": scenario.training.model_copy(
-        update={"validation_every_episodes": 8, "validation_events": 3})})
+    often = scenario.model_copy(
+        update={
+            "training": scenario.training.model_copy(update={"validation_every_episodes": 8, "validation_events": 3})
+        }
+    )
     local, res_local, settings = api.train_tables(often, max_episodes=N_EPISODES)
     assert len(res_local.validations) == 3
     mr = parallel.DaskRounds(client, often, often.seed, settings.max_decisions_per_episode)
     mr.n_workers = 2
-    got, res, _ = api.train_tables(often, max_episodes=N_EPISODES, map_round=mr,
-                                   map_validation=parallel.DaskValidation(client, often, often.seed, 3))
+    got, res, _ = api.train_tables(
+        often,
+        max_episodes=N_EPISODES,
+        map_round=mr,
+        map_validation=parallel.DaskValidation(client, often, often.seed, 3),
+    )
     assert arrays_equal(got, local) and res.validations == res_local.validations
     assert res.kept_episode == res_local.kept_episode >= 8

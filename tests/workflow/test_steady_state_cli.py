@@ -14,9 +14,14 @@ CASE1 = ROOT / "scenarios" / "case1.yaml"
 def _moved(tmp_path, v_dc_kv: float) -> Path:
     """Case 1 with IBR1 at the feeder end (bus 14) absorbing 1 pu reactive current (current
     limit 2 pu: i_d 1 pu beside i_q -1 pu is beyond the default 1.2 pu, refused at validation)."""
-    text = CASE1.read_text().replace(
-        "  - name: IBR1                   # bus 1, 6 MVA\n",
-        f"  - name: IBR1\n    bus: 14\n    v_dc_kv: {v_dc_kv}\n").replace("      i_q_pu: 0.0", "      i_q_pu: -1.0")
+    text = (
+        CASE1.read_text()
+        .replace(
+            "  - name: IBR1                   # bus 1, 6 MVA\n",
+            f"  - name: IBR1\n    bus: 14\n    v_dc_kv: {v_dc_kv}\n",
+        )
+        .replace("      i_q_pu: 0.0", "      i_q_pu: -1.0")
+    )
     text = text.replace("      i_d_pu: 0.0", "      i_d_pu: 0.0\n      current_limit_pu: 2.0")
     p = tmp_path / "moved.yaml"
     p.write_text(text)

@@ -7,9 +7,9 @@ import pytest
 import yaml
 
 from rlspaace import store
-from rlspaace.studies import sweep as S
 from rlspaace.errors import Interrupted, UserError
 from rlspaace.scenario.load import load_scenario
+from rlspaace.studies import sweep as S
 
 CASE1 = Path(__file__).resolve().parents[2] / "scenarios" / "case1.yaml"
 
@@ -36,14 +36,14 @@ def test_sweep_interrupted_halfway_resumes_only_the_rest(tmp_path):
             raise KeyboardInterrupt
 
     with pytest.raises(Interrupted, match="1 of 2 runs finished.*--resume"):
-        S.sweep(base, params=params, out_dir=tmp_path, controllers=["baseline", "spaace"],
-                progress=stop_after_first)
+        S.sweep(base, params=params, out_dir=tmp_path, controllers=["baseline", "spaace"], progress=stop_after_first)
     half = store.read_sweep(tmp_path / "sweep.h5")
     assert half["finished"] == {(0, base.seed)}
     with pytest.raises(UserError, match="--resume"):
         S.sweep(base, params=params, out_dir=tmp_path, controllers=["baseline", "spaace"])
-    res = S.sweep(base, params=params, out_dir=tmp_path, controllers=["baseline", "spaace"], resume=True,
-                  progress=seen.append)
+    res = S.sweep(
+        base, params=params, out_dir=tmp_path, controllers=["baseline", "spaace"], resume=True, progress=seen.append
+    )
     assert res["skipped"] == 1 and res["kept"] == 0 and [x["point"] for x in seen[1:]] == [1]
     full = store.read_sweep(tmp_path / "sweep.h5")
     assert full["finished"] == {(0, base.seed), (1, base.seed)}
@@ -62,11 +62,18 @@ def test_sweep_interrupted_halfway_resumes_only_the_rest(tmp_path):
 def test_resume_with_changed_values_runs_the_new_points_and_keeps_the_old(tmp_path):
     # the probe: 1e-4,2e-4 then 1e-4,3e-4 --resume said "skipped 2" and 3e-4 never ran
     base = load_scenario(CASE1)
-    S.sweep(base, params=[S.parse_param("simulation.comm_interval_s=5e-5,1e-4")], out_dir=tmp_path,
-            controllers=["baseline"])
+    S.sweep(
+        base, params=[S.parse_param("simulation.comm_interval_s=5e-5,1e-4")], out_dir=tmp_path, controllers=["baseline"]
+    )
     seen = []
-    res = S.sweep(base, params=[S.parse_param("simulation.comm_interval_s=5e-5,2e-4")], out_dir=tmp_path,
-                  controllers=["baseline"], resume=True, progress=seen.append)
+    res = S.sweep(
+        base,
+        params=[S.parse_param("simulation.comm_interval_s=5e-5,2e-4")],
+        out_dir=tmp_path,
+        controllers=["baseline"],
+        resume=True,
+        progress=seen.append,
+    )
     assert res["skipped"] == 1 and res["kept"] == 1 and [x["simulation.comm_interval_s"] for x in seen] == [2e-4]
     full = store.read_sweep(tmp_path / "sweep.h5")
     by_point = {}
@@ -77,8 +84,13 @@ def test_resume_with_changed_values_runs_the_new_points_and_keeps_the_old(tmp_pa
     for i, vals in by_point.items():  # each point's text is its own value's
         assert {yaml.safe_load(full["point_texts"][i])["simulation"]["comm_interval_s"]} == vals
     with pytest.raises(UserError, match="same parameters"):
-        S.sweep(base, params=[S.parse_param("simulation.dt_s=1e-5")], out_dir=tmp_path, controllers=["baseline"],
-                resume=True)
+        S.sweep(
+            base,
+            params=[S.parse_param("simulation.dt_s=1e-5")],
+            out_dir=tmp_path,
+            controllers=["baseline"],
+            resume=True,
+        )
 
 
 def test_a_swept_seed_is_the_seed_of_the_point(tmp_path):
@@ -87,7 +99,9 @@ def test_a_swept_seed_is_the_seed_of_the_point(tmp_path):
     full = store.read_sweep(tmp_path / "sweep.h5")
     seeds = {int(r["point"]): int(r["seed"]) for r in full["rows"]}
     assert {seeds[i]: float(r["param:seed"]) for i in seeds for r in full["rows"] if int(r["point"]) == i} == {
-        1: 1.0, 2: 2.0}
+        1: 1.0,
+        2: 2.0,
+    }
     assert {i: "seed: 2" in t for i, t in full["point_texts"].items()} == {0: False, 1: True}
     with pytest.raises(UserError, match="seed"):
         S.point_seed(1, {"seed": -3}, 0)
@@ -95,14 +109,23 @@ def test_a_swept_seed_is_the_seed_of_the_point(tmp_path):
 
 def test_a_string_axis_is_plotted(tmp_path):
     base = load_scenario(CASE1)
-    res = S.sweep(base, params=[S.parse_param("controllers.rl_spaace.limit_reference=setpoint,setpoint_or_step")],
-                  out_dir=tmp_path, controllers=["baseline"])
+    res = S.sweep(
+        base,
+        params=[S.parse_param("controllers.rl_spaace.limit_reference=setpoint,setpoint_or_step")],
+        out_dir=tmp_path,
+        controllers=["baseline"],
+    )
     assert Path(res["figure"]).stat().st_size > 0
 
 
 def test_an_unknown_metric_is_refused_before_any_run(tmp_path):
     base = load_scenario(CASE1)
     with pytest.raises(UserError, match="not a numeric metric"):
-        S.sweep(base, params=[S.parse_param("simulation.comm_interval_s=1e-4")], out_dir=tmp_path,
-                controllers=["baseline"], metric="peak_percent")
+        S.sweep(
+            base,
+            params=[S.parse_param("simulation.comm_interval_s=1e-4")],
+            out_dir=tmp_path,
+            controllers=["baseline"],
+            metric="peak_percent",
+        )
     assert not (tmp_path / "sweep.h5").exists()

@@ -4,9 +4,8 @@ import json
 from pathlib import Path
 
 from rlspaace import workflows
-from rlspaace.workflows import tuning
-from rlspaace.sim import library as api
 from rlspaace.scenario.load import load_scenario
+from rlspaace.workflows import tuning
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -22,7 +21,9 @@ def test_tuning_picks_the_grid_minimum_and_beats_the_case_file_setting(tmp_path)
     # per paradigm present in the training distribution (case 3: load steps only)
     assert set(saved["best_by_paradigm"]) == {"disturbance"}
     for p, chosen in saved["best_by_paradigm"].items():
-        mine = min(grid, key=lambda r: (round(r["by_paradigm"][p]["mean_peak_pct"], 6), r["by_paradigm"][p]["mean_s_e"]))
+        mine = min(
+            grid, key=lambda r: (round(r["by_paradigm"][p]["mean_peak_pct"], 6), r["by_paradigm"][p]["mean_s_e"])
+        )
         assert (chosen["m"], chosen["t_pred_s"]) == (mine["m"], mine["t_pred_s"])
         assert chosen["mean_peak_pct"] == mine["by_paradigm"][p]["mean_peak_pct"]
     case_file = [r for r in grid if (r["m"], r["t_pred_s"]) == (0.6, 1.0e-4)]
