@@ -42,8 +42,8 @@ def install(name, path, text):
 import rlspaace.scenario.events as real
 install(real.__name__, Path(real.__file__), patched(Path(real.__file__), [
     ("\nEvent = Annotated[", "\n" + event_block + "\n\nEvent = Annotated["),
-    ("Union[SetpointStep, SetpointRamp, LoadEnergisation, Fault]",
-     "Union[SetpointStep, SetpointRamp, LoadEnergisation, Fault, CapacitorSwitching]"),
+    ("SetpointStep | SetpointRamp | LoadEnergisation | Fault,",
+     "SetpointStep | SetpointRamp | LoadEnergisation | Fault | CapacitorSwitching,"),
     ('    "fault": Fault,\n}', '    "fault": Fault,\n    "capacitor_switching": CapacitorSwitching,\n}'),
 ]))
 import rlspaace.scenario
