@@ -349,21 +349,8 @@ class Simulation:
             acc=self.acc,
         )
         watch = np.array(getattr(stop, "watch_slots", ()) if stop is not None else (), dtype=np.int64)
-        sup = K.Supervision(
-            var=self.sup_var,
-            every=self.sup_every,
-            delay=self.sup_delay,
-            xsp=self.xsp,
-            issued=self.issued,
-            par=self.sup_par,
-            st=self.sup_st,
-            ring=self.ring,
-            n_dec=self.n_dec,
-            watch=watch,
-        )
-        ev = K.Events(
-            step=self.ev_step, kind=self.ev_kind, i0=self.ev_i0, i1=self.ev_i1, val=self.ev_val, next=self.ev_next
-        )
+        sup = self.engine_supervision(watch)
+        ev = self.engine_events()
         diag = np.zeros(4)
         self.stopped_early = False
         t0 = time.perf_counter()
@@ -447,35 +434,46 @@ class Simulation:
         return reports
 
     # -- lean stepping (rlspaace.env): no recording, arguments built once per reset --------
+    def engine_supervision(self, watch: np.ndarray | None = None) -> K.Supervision:
+        """The engine's view of the supervisory state (the arrays themselves, not copies)."""
+        if watch is None:
+            watch = np.zeros(0, dtype=np.int64)
+        return K.Supervision(
+            var=self.sup_var,
+            every=self.sup_every,
+            delay=self.sup_delay,
+            xsp=self.xsp,
+            issued=self.issued,
+            par=self.sup_par,
+            st=self.sup_st,
+            ring=self.ring,
+            n_dec=self.n_dec,
+            watch=watch,
+        )
+
+    def engine_events(self) -> K.Events:
+        """The engine's view of the event schedule (the arrays themselves)."""
+        return K.Events(
+            step=self.ev_step, kind=self.ev_kind, i0=self.ev_i0, i1=self.ev_i1, val=self.ev_val, next=self.ev_next
+        )
+
+    def lean_recorder(self) -> K.Recorder:
+        """A recorder with no rows: the divergence checks run, nothing is kept (training, envs)."""
+        return K.Recorder(
+            every=self.rec_every,
+            t=np.zeros(0),
+            inv=np.zeros((0, len(self.plant.inverters), K.N_REC)),
+            v=np.zeros((0, 0)),
+            next=np.zeros(1, dtype=np.int64),
+            acc=self.acc,
+        )
+
     def advance(self, n_steps: int, rng: np.random.Generator, learn: bool = False, epsilon: float = 0.0) -> None:
         """Simulate the next `n_steps` steps without recording; the divergence checks run
         at every record interval as in run(). Raises DivergenceError or NetworkError."""
         p = self.plant
         if self._lean is None:
-            n_inv = len(p.inverters)
-            rec = K.Recorder(
-                every=self.rec_every,
-                t=np.zeros(0),
-                inv=np.zeros((0, n_inv, K.N_REC)),
-                v=np.zeros((0, 0)),
-                next=np.zeros(1, dtype=np.int64),
-                acc=self.acc,
-            )
-            sup = K.Supervision(
-                var=self.sup_var,
-                every=self.sup_every,
-                delay=self.sup_delay,
-                xsp=self.xsp,
-                issued=self.issued,
-                par=self.sup_par,
-                st=self.sup_st,
-                ring=self.ring,
-                n_dec=self.n_dec,
-                watch=np.zeros(0, dtype=np.int64),
-            )
-            ev = K.Events(
-                step=self.ev_step, kind=self.ev_kind, i0=self.ev_i0, i1=self.ev_i1, val=self.ev_val, next=self.ev_next
-            )
+            rec, sup, ev = self.lean_recorder(), self.engine_supervision(), self.engine_events()
             self._lean = (rec, sup, ev, K.Tables(*self.tables.arrays()), np.zeros(4), None)
         rec, sup, ev, tab, diag, entry = self._lean
         args = (

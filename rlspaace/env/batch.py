@@ -28,28 +28,7 @@ from rlspaace.env.setpoint import OBS_HIGH, OBS_LOW, SetpointEnv
 def _plant_args(sim) -> tuple:
     """Simulation.advance's engine arguments of `sim` (no recording), as one tuple."""
     p = sim.plant
-    n_inv = len(p.inverters)
-    rec = K.Recorder(
-        every=sim.rec_every,
-        t=np.zeros(0),
-        inv=np.zeros((0, n_inv, K.N_REC)),
-        v=np.zeros((0, 0)),
-        next=np.zeros(1, dtype=np.int64),
-        acc=sim.acc,
-    )
-    sup = K.Supervision(
-        var=sim.sup_var,
-        every=sim.sup_every,
-        delay=sim.sup_delay,
-        xsp=sim.xsp,
-        issued=sim.issued,
-        par=sim.sup_par,
-        st=sim.sup_st,
-        ring=sim.ring,
-        n_dec=sim.n_dec,
-        watch=np.zeros(0, dtype=np.int64),
-    )
-    ev = K.Events(step=sim.ev_step, kind=sim.ev_kind, i0=sim.ev_i0, i1=sim.ev_i1, val=sim.ev_val, next=sim.ev_next)
+    rec, sup, ev = sim.lean_recorder(), sim.engine_supervision(), sim.engine_events()
     return (
         p.net,
         sim.state,
