@@ -720,3 +720,32 @@ def test_workers_beyond_memory_are_refused(monkeypatch):
     parallel.check_workers(3)
     with pytest.raises(parallel.UserError, match="use at most 3"):
         parallel.check_workers(4)
+
+
+# -- seeds near the largest seed (issue 21: `train --seeds` overflowed an int64 column) -----------
+@pytest.mark.parametrize(
+    "args,words",
+    [
+        (("--seed", 2**63 - 2, "--seeds", 3), ("--seeds 3", "9223372036854775806", "1..2", "2**63 - 1")),
+        (("--seed", 2**63, "--seeds", 1), ("--seed 9223372036854775808", "[0, 2**63 - 1]")),
+    ],
+    ids=["seeds-past-the-maximum", "seed-past-the-maximum"],
+)
+def test_train_seeds_past_the_largest_seed_are_refused_up_front(trained, tmp_path, args, words):
+    t0 = time.monotonic()
+    results = tmp_path / "r"
+    r = invoke("train", trained["scenario"], "--results-dir", results, "--max-episodes", 1, *args)
+    check(r, 2, "error:", *words)
+    assert time.monotonic() - t0 < 20.0 and "trained:" not in r.output
+    assert not results.exists() or not [p for p in results.rglob("*") if p.is_file()]
+    intact(trained)
+
+
+def test_train_seeds_up_to_the_largest_seed_run(trained, tmp_path):
+    # the last allowed K: the seeds end exactly at 2**63 - 1, and the int64 seed column holds them
+    results = tmp_path / "r"
+    r = invoke("train", trained["scenario"], "--results-dir", results, "--max-episodes", 1, "--seed", 2**63 - 2, "--seeds", 2)
+    check(r, 0, f"seed {2**63 - 1}")
+    rows = store.read_metrics(store.seed_evaluation_file(results, "case1", 2**63 - 1))
+    assert {int(row["seed"]) for row in rows} == {2**63 - 1}
+    intact(trained)

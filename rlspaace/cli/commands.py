@@ -316,6 +316,10 @@ def train(
         )
         typer.echo(f"trained: {out}")
         return
+    if seeds is not None:
+        from rlspaace.studies.seeds import check_seed_count
+
+        check_seed_count(s.seed, seeds)  # before the first episode, not at the last seed's table
     _warn_start(s)
     scale = _scale_options(workers, scheduler, resume)
     for line in workflows.parallel_notes(s, workers):

@@ -13,7 +13,7 @@ from rlspaace.errors import UserError
 from rlspaace.rl.tables import AgentTables
 from rlspaace.rl.trainer import TrainerSettings
 from rlspaace.rl.trainer import train as rtdp_train
-from rlspaace.scenario.schema import Scenario
+from rlspaace.scenario.schema import MAX_SEED, Scenario
 from rlspaace.sim import table_fit
 from rlspaace.sim.build import controller_rows, new_tables, trainer_settings
 from rlspaace.sim.runner import Runner, TrainingEpisodes, Validation
@@ -49,8 +49,8 @@ def trace_metrics(s: Scenario, trace, controller: str) -> list[dict]:
 def with_seed(s: Scenario, seed: int) -> Scenario:
     """The scenario with its seed replaced (provenance then records `seed`; the file's text
     and sha256 stay, so a stale check still compares against the file)."""
-    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
-        raise UserError(f"--seed {seed!r}: expected an integer >= 0")
+    if isinstance(seed, bool) or int(seed) != seed or not 0 <= seed <= MAX_SEED:
+        raise UserError(f"--seed {seed!r}: expected an integer in [0, 2**63 - 1]")
     return s.model_copy(update={"seed": int(seed)})
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from rlspaace import store
 from rlspaace.errors import ClusterError, UserError
-from rlspaace.scenario.schema import Scenario
+from rlspaace.scenario.schema import MAX_SEED, Scenario
 from rlspaace.sim import library as api
 from rlspaace.sim import table_fit
 from rlspaace.sim.build import controller_rows
@@ -38,6 +38,17 @@ OUTLIER_PEAK_FACTOR = 2.0
 
 
 # -- seeds ------------------------------------------------------------------------------------
+def check_seed_count(base_seed: int, k: int, option: str = "--seeds") -> None:
+    """Refuse (UserError) `k` seeds base_seed .. base_seed + k - 1 that do not all fit the
+    seed range [0, 2**63 - 1] (the int64 seed columns of the result files)."""
+    most = MAX_SEED - base_seed + 1
+    if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= most:
+        raise UserError(
+            f"{option} {k!r} with seed {base_seed}: expected {option} in 1..{most} "
+            f"(the seeds {base_seed}.. must not pass the largest seed, 2**63 - 1 = {MAX_SEED})"
+        )
+
+
 def train_to(s: Scenario, out: Path, *, max_episodes: int | None = None, progress=None) -> Path:
     """Train the scenario (its own seed) and write the training file `out` (a store path)."""
     t0 = time.time()
@@ -428,8 +439,7 @@ def seed_study(
     `scheduler`); every seed evaluated on the scenario's events. {"rows", "spread"}."""
     from rlspaace.workflows import parallel
 
-    if k < 1:
-        raise UserError(f"--seeds {k}: expected at least 1")
+    check_seed_count(s.seed, k)
     base = store.copy_result(trained_file, store.seed_training_file(results_dir, s.name, s.seed), "training")
     rows = seed_rows(s, base, store.seed_evaluation_file(results_dir, s.name, s.seed))
     others = [s.seed + j for j in range(1, k)]
