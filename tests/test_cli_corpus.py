@@ -744,7 +744,9 @@ def test_train_seeds_past_the_largest_seed_are_refused_up_front(trained, tmp_pat
 def test_train_seeds_up_to_the_largest_seed_run(trained, tmp_path):
     # the last allowed K: the seeds end exactly at 2**63 - 1, and the int64 seed column holds them
     results = tmp_path / "r"
-    r = invoke("train", trained["scenario"], "--results-dir", results, "--max-episodes", 1, "--seed", 2**63 - 2, "--seeds", 2)
+    r = invoke(
+        "train", trained["scenario"], "--results-dir", results, "--max-episodes", 1, "--seed", 2**63 - 2, "--seeds", 2
+    )
     check(r, 0, f"seed {2**63 - 1}")
     rows = store.read_metrics(store.seed_evaluation_file(results, "case1", 2**63 - 1))
     assert {int(row["seed"]) for row in rows} == {2**63 - 1}
