@@ -28,9 +28,9 @@ LEVELS = {
     "rlspaace.network": 3,  # pure data: test systems and the registry
     "rlspaace.emt": 4,  # numba physics: elements, assembly, solve, inverter model, steady state
     "rlspaace.engine": 5,  # the closed loop, Simulation
+    "rlspaace.analysis": 5,  # metrics of a trace (and their units, which the store writes), operating point
     "rlspaace.scenario": 6,  # schema, event vocabulary, loading, migration
     "rlspaace.store": 6,  # all HDF5, provenance
-    "rlspaace.analysis": 6,  # metrics of a trace, operating point
     "rlspaace.sim": 7,  # scenario -> plant, runner, table fit, library functions
     "rlspaace.env": 8,  # Gymnasium environment
     "rlspaace.export": 8,  # COMTRADE and policy export

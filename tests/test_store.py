@@ -118,6 +118,22 @@ def test_round_trip(tmp_path):
     assert math.isnan(rows[1]["settling_time_s"]) and rows[1]["limit_violation_count"] == 2
 
 
+def test_metric_units_are_the_metrics_own(tmp_path):
+    """The metric table's units attribute names every column that has a unit, with the unit
+    analysis.metrics gives it (one table, no copy in the store), and nothing else."""
+    import json
+
+    from rlspaace.analysis.metrics import FIELD_UNITS
+
+    rows = [{"controller": "spaace", "paradigm": "increase", "overshoot_pct": 3.0, "s_e_per_s": 0.1, "reached": 1}]
+    path = tmp_path / "m.h5"
+    store.save_results(path, provenance=_prov(), kind="evaluation", metrics=rows)
+    with h5py.File(path) as f:
+        units = json.loads(f["metrics"].attrs["units"])
+    assert units == {"overshoot_pct": "%", "s_e_per_s": "pu*sqrt(s)", "reached": "1"}
+    assert all(FIELD_UNITS[k] == u for k, u in units.items())
+
+
 def test_provenance_on_the_file(tmp_path):
     text = "name: t\nseed: 7\n"
     path = store.save_results(tmp_path / "p.h5", provenance=_prov(text), kind="evaluation")

@@ -171,18 +171,16 @@ class SetpointBatchEnv(VectorEnv):
                     final[i] = self._obs[i].astype(np.float32)
                     self._reset_one(int(i))
                 infos = {"final_obs": final, "_final_obs": done.copy()}
-            return (
-                self._obs.astype(np.float32),
-                self._reward.copy(),
-                self._terminated.copy(),
-                self._truncated.copy(),
-                infos,
-            )
+            return self._step_result(infos)
         for i in np.flatnonzero(self._autoreset):
             self._reset_one(int(i))
             self._reward[i] = 0.0
             self._terminated[i] = self._truncated[i] = False
         self._autoreset = self._terminated | self._truncated
+        return self._step_result(infos)
+
+    def _step_result(self, infos: dict) -> tuple:
+        """(obs, reward, terminated, truncated, infos) of the step just taken, as copies."""
         return (
             self._obs.astype(np.float32),
             self._reward.copy(),

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from rlspaace.rl.model import backup
+from rlspaace.rl.model import backup, successor_entry
 from rlspaace.rl.tables import AgentTables
 
 
@@ -91,23 +91,15 @@ def _new_rows(pair, pu0, pu1, head, succ_state, succ_count, succ_next):
 
 @numba.njit(cache=True)
 def _add_successors(head, succ_state, succ_count, succ_next, pool_used, new):
-    """Add each (g, p, s, a, s_next, count) row: to its entry if the list has s_next, else
-    as a new entry prepended to the list (the order record_transition would give)."""
+    """Add each (g, p, s, a, s_next, count) row to its successor entry (found or prepended,
+    as record_transition does). False if a pool filled up (the caller ensured room)."""
     for i in range(new.shape[0]):
         g, p, s, a, s_next, c = new[i, 0], new[i, 1], new[i, 2], new[i, 3], new[i, 4], new[i, 5]
-        k = head[g, p, s, a]
-        while k >= 0:
-            if succ_state[g, k] == s_next:
-                break
-            k = succ_next[g, k]
+        k = successor_entry(head, succ_state, succ_count, succ_next, pool_used, g, p, s, a, s_next)
         if k < 0:
-            k = pool_used[g]
-            succ_state[g, k] = s_next
-            succ_count[g, k] = 0
-            succ_next[g, k] = head[g, p, s, a]
-            head[g, p, s, a] = k
-            pool_used[g] = k + 1
+            return False
         succ_count[g, k] += c
+    return True
 
 
 def merge_delta(tables: AgentTables, d: EpisodeDelta) -> None:
@@ -123,14 +115,15 @@ def merge_delta(tables: AgentTables, d: EpisodeDelta) -> None:
         tables.r_sum[g, p, s, a] += d.dr
     if d.old_k.size:
         tables.succ_count[d.old_k[:, 0], d.old_k[:, 1]] += d.old_dc
-    _add_successors(
+    if not _add_successors(
         tables.head,
         tables.succ_state,
         tables.succ_count,
         tables.succ_next,
         tables.pool_used,
         np.ascontiguousarray(d.new),
-    )
+    ):
+        raise RuntimeError("successor pool full while merging, after ensure_capacity")
 
 
 @numba.njit(cache=True)

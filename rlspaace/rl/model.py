@@ -24,24 +24,37 @@ import numpy as np
 from rlspaace.slots import ERR_NONE, ERR_POOL_FULL
 
 
-@numba.njit(cache=True)
-def record_transition(n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used, g, p, s, a, s_next, r):
-    """Add one observed (s, a, r, s_next) to the statistics; ERR_POOL_FULL writes nothing."""
+@numba.njit(cache=True, inline="always")
+def successor_entry(head, succ_state, succ_count, succ_next, pool_used, g, p, s, a, s_next):
+    """Pool entry of s_next in the successor list of (s, a): the existing one, else a new
+    entry with count 0 prepended to the list; -1 if the agent's pool is full (nothing written).
+
+    The one walk of a successor list that adds: record_transition and the merge of episode
+    deltas (rl/merge.py) both go through it, so a merged table has the list order one
+    table that recorded every transition would have."""
     k = head[g, p, s, a]
     while k >= 0:
         if succ_state[g, k] == s_next:
-            break
+            return k
         k = succ_next[g, k]
+    k = pool_used[g]
+    if k >= succ_state.shape[1]:
+        return -1
+    # prepend: the list order is fixed by arrival order, so results are reproducible
+    succ_state[g, k] = s_next
+    succ_count[g, k] = 0
+    succ_next[g, k] = head[g, p, s, a]
+    head[g, p, s, a] = k
+    pool_used[g] = k + 1
+    return k
+
+
+@numba.njit(cache=True)
+def record_transition(n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used, g, p, s, a, s_next, r):
+    """Add one observed (s, a, r, s_next) to the statistics; ERR_POOL_FULL writes nothing."""
+    k = successor_entry(head, succ_state, succ_count, succ_next, pool_used, g, p, s, a, s_next)
     if k < 0:
-        k = pool_used[g]
-        if k >= succ_state.shape[1]:
-            return ERR_POOL_FULL
-        # prepend: the list order is fixed by arrival order, so results are reproducible
-        succ_state[g, k] = s_next
-        succ_count[g, k] = 0
-        succ_next[g, k] = head[g, p, s, a]
-        head[g, p, s, a] = k
-        pool_used[g] = k + 1
+        return ERR_POOL_FULL
     succ_count[g, k] += 1
     n_sa[g, p, s, a] += 1
     r_sum[g, p, s, a] += r

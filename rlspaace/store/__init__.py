@@ -63,7 +63,6 @@ from rlspaace.store.paths import (
 )
 from rlspaace.store.records import AgentMeta, AgentRecord, RunRecord, Signal, SparseTransitions
 from rlspaace.store.results import (
-    DEFAULT_METRIC_UNITS,
     append_results,
     list_runs,
     read_metrics,
@@ -139,7 +138,6 @@ __all__ = [
     "RunRecord",
     "Signal",
     "SparseTransitions",
-    "DEFAULT_METRIC_UNITS",
     "append_results",
     "list_runs",
     "read_metrics",

@@ -9,6 +9,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from rlspaace.analysis.metrics import FIELD_UNITS
 from rlspaace.store.errors import ResultFileError
 from rlspaace.store.h5 import (
     atomic_h5,
@@ -22,22 +23,6 @@ from rlspaace.store.h5 import (
     write_provenance,
 )
 from rlspaace.store.records import AgentRecord, RunRecord, Signal
-
-DEFAULT_METRIC_UNITS = {
-    "peak_excursion_pct": "%",
-    "peak_excursion_step_pct": "%",
-    "s_e": "pu",
-    "settling_time_s": "s",
-    "rise_time_s": "s",
-    "iae": "pu*s",
-    "limit_violation_count": "1",
-    "limit_violation_time_s": "s",
-    "peak_value": "pu",
-    "t_peak_s": "s",
-    "target": "pu",
-    "step": "pu",
-    "x_pre": "pu",
-}
 
 
 # -- writing ---------------------------------------------------------------------------------
@@ -92,15 +77,18 @@ def _metrics_table(rows: list[Mapping]) -> np.ndarray:
     return table
 
 
-def write_metrics(f: h5py.File, rows: Iterable[Mapping], units: Mapping[str, str] | None = None) -> None:
-    """Write (replacing) the file's metric table: one row per controller, inverter and event."""
+def write_metrics(f: h5py.File, rows: Iterable[Mapping]) -> None:
+    """Write (replacing) the file's metric table: one row per controller, inverter and event,
+    with the unit of every column that has one (analysis.metrics.FIELD_UNITS) as JSON."""
     rows = list(rows)
     if "metrics" in f:
         del f["metrics"]
     if not rows:
         return
-    ds = write_dataset(f, "metrics", _metrics_table(rows))
-    ds.attrs["units"] = json.dumps(dict(units or DEFAULT_METRIC_UNITS), sort_keys=True)
+    table = _metrics_table(rows)
+    ds = write_dataset(f, "metrics", table)
+    units = {k: FIELD_UNITS[k] for k in table.dtype.names if FIELD_UNITS.get(k)}
+    ds.attrs["units"] = json.dumps(units, sort_keys=True)
 
 
 def save_results(
