@@ -21,6 +21,7 @@ from rlspaace.store.atomic import (
     write_text,
 )
 from rlspaace.store.checkpoint import CHECKPOINT_FILE, Checkpoint, checkpoint_file, read_checkpoint
+from rlspaace.store.deep import file_sha256, read_deep_policy, read_deep_provenance, write_deep_normaliser
 from rlspaace.store.errors import ResultFileError, ResultsLocked
 from rlspaace.store.h5 import (
     DIGEST_ATTR,
@@ -91,6 +92,10 @@ from rlspaace.store.training import (
 from rlspaace.store.tuning import NotTuned, read_tuning, write_tuning
 
 __all__ = [
+    "file_sha256",
+    "read_deep_policy",
+    "read_deep_provenance",
+    "write_deep_normaliser",
     "read_sweep",
     "write_sweep",
     "CHECKPOINT_FILE",

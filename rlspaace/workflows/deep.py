@@ -18,7 +18,6 @@ distribution (never the evaluation events).
 from __future__ import annotations
 
 import json
-import pickle
 import time
 from pathlib import Path
 
@@ -290,9 +289,10 @@ def train_agent(
             zipped = Path(str(tmp) + ".zip")
             if zipped.exists():
                 zipped.replace(tmp)
+        policy_sha256 = store.file_sha256(out)
         venv.training = False
         inner, venv.venv = venv.venv, None  # the statistics alone: the plants stay here
-        store.write_bytes(store.deep_normaliser_file(results_dir, s.name, agent), pickle.dumps(venv))
+        normaliser_sha256 = store.write_deep_normaliser(results_dir, s.name, agent, venv)
         venv.venv = inner
         prov = provenance.from_scenario(
             s,
@@ -313,6 +313,9 @@ def train_agent(
                 "stable_baselines3": sb3.__version__,
                 "torch": torch.__version__,
                 "policy_file": out.name,
+                # the reader (store.read_deep_policy) loads neither file unless both match
+                "policy_sha256": policy_sha256,
+                "normaliser_sha256": normaliser_sha256,
             },
         )
         store.write_text(
@@ -325,24 +328,12 @@ def train_agent(
 
 
 def load_agent(s: Scenario, agent: str, results_dir: Path):
-    """(model, normaliser) of the saved `agent` of the scenario."""
+    """(model, normaliser) of the saved `agent` of the scenario (both files verified first)."""
     cls = _model_class(agent)
-    path = store.deep_policy_file(results_dir, s.name, agent)
-    norm = store.deep_normaliser_file(results_dir, s.name, agent)
-    if not path.exists():
-        raise UserError(
-            f"no {agent} policy for scenario {s.name!r}: {path} does not exist "
-            f"(run `rlspaace train --agent {agent}` on the scenario first)"
-        )
-    if not norm.exists():
-        raise UserError(
-            f"{norm} does not exist: the {agent} policy {path.name} was trained on normalised "
-            f"observations and cannot be evaluated without its statistics (retrain it)"
-        )
+    path, normaliser = store.read_deep_policy(results_dir, s.name, agent)
     try:
         model = cls.load(str(path), device="cpu")
-        normaliser = pickle.loads(norm.read_bytes())
-    except Exception as exc:  # a broken file: the user's file, not a bug
+    except Exception as exc:  # a verified file that still does not load: the user's file, not a bug
         raise UserError(f"{path}: cannot load the {agent} policy ({type(exc).__name__}: {exc})") from None
     return model, normaliser
 

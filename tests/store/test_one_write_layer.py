@@ -2,7 +2,8 @@
 
 Parsed as text: any ``open(`` (built-in, ``os.open``, ``io.open``), ``.write_text(``,
 ``.write_bytes(``, ``.read_text(``, ``.read_bytes(``, ``h5py.File(``, ``.mkdir(`` or
-``tempfile.`` outside ``rlspaace/store/`` fails, except the few listed below with the reason.
+``tempfile.``, or a ``pickle.load(`` / ``pickle.loads(`` of a file's bytes, outside
+``rlspaace/store/`` fails, except the few listed below with the reason.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ PKG = pathlib.Path(__file__).resolve().parents[2] / "rlspaace"
 
 PATTERN = re.compile(
     r"(?<![\w])(?:os\.|io\.)?open\(|(?<!store)\.(?:write_text|write_bytes|read_text|read_bytes)\("
-    r"|h5py\.File\(|(?<!store)\.mkdir\(|tempfile\."
+    r"|h5py\.File\(|(?<!store)\.mkdir\(|tempfile\.|pickle\.loads?\("
 )
 
 #: (module path relative to the package, the matched text) -> why it is not a result file
@@ -24,7 +25,6 @@ ALLOWED = {
     ("workflows/preflight.py", ".mkdir("): "training's pre-flight probes the folder before any write",
     ("workflows/preflight.py", "tempfile."): "training's pre-flight probes the folder before any write",
     ("workflows/parallel.py", ".read_text("): "/proc/meminfo, for the workers' memory estimate",
-    ("workflows/deep.py", ".read_bytes("): "SB3's VecNormalize pickle beside a deep policy (not yet a store reader)",
 }
 
 
@@ -52,3 +52,5 @@ def test_the_check_finds_an_offender(tmp_path, monkeypatch):
     assert PATTERN.search("with open(path) as fh:") and PATTERN.search("h5py.File(p, 'r')")
     assert PATTERN.search("p.write_text(x)") and not PATTERN.search("store.open_result(p)")
     assert not PATTERN.search("store.write_text(p, x)")
+    assert PATTERN.search("pickle.loads(data)") and PATTERN.search("pickle.load(fh)")
+    assert not PATTERN.search("store.read_deep_policy(results, name, agent)")
