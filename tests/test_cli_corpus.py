@@ -2,7 +2,10 @@
 
 Every case asserts: exit 0 or 2 (never 1, never a traceback), the words of its message,
 and that the results trained before the case are intact (the training file verifies and
-holds the same tables, bit for bit).
+holds the same tables, bit for bit). Every CLI call of every case also asserts that it
+wrote no file outside its output locations (issue 21): the test's folder, the trained
+results' folder, the working directory (an empty folder per test) and the temporary
+directory (one per test) are snapshot before and after the call (see `invoke`).
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import re
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -29,14 +33,87 @@ CASE1_TEXT = (ROOT / "scenarios" / "case1.yaml").read_text()
 runner = CliRunner()
 
 
+#: the folders every CLI call of a case is watched in (module: the trained results' base;
+#: test: the test's tmp_path, which holds its working and temporary directories)
+WATCHED: dict[str, list[Path]] = {"module": [], "test": []}
+#: options whose value is an output location of the call (a folder or a file)
+OUTPUT_OPTIONS = ("--results-dir", "--output", "-o", "--out")
+
+
+def _snapshot(roots) -> dict[Path, tuple]:
+    """Every file and folder below `roots`: (is a folder, size, mtime_ns, inode)."""
+    seen = {}
+    for root in roots:
+        if not root.exists():
+            continue
+        for p in [root, *root.rglob("*")]:
+            with contextlib.suppress(FileNotFoundError):
+                st = p.lstat()
+                seen[p] = (p.is_dir() and not p.is_symlink(), st.st_size, st.st_mtime_ns, st.st_ino)
+    return seen
+
+
+def _outputs(args: list[str]) -> list[Path]:
+    """Where the call `args` may write: its output options, else the defaults they stand for."""
+    out = [Path(args[i + 1]).absolute() for i, a in enumerate(args[:-1]) if a in OUTPUT_OPTIONS]
+    if "--results-dir" not in args:
+        out.append(Path.cwd() / "results")  # the default results folder
+    positional = [Path(a).absolute() for a in args[1:] if not a.startswith("-") and Path(a).suffix == ".h5"]
+    if args and args[0] in ("plot", "export") and "--out" not in args:
+        for f in positional:  # figures/ and export/ beside the result file (or in its folder)
+            out += [f.parent / "figures", f.parent / "export", f / "figures"]
+    if args and args[0] == "migrate" and ("--in-place" in args or "-i" in args):
+        out.append(Path(args[1]).absolute())
+    return out
+
+
+def _stray(before: dict, after: dict, allowed: list[Path]) -> list[str]:
+    def inside(p: Path, is_dir: bool) -> bool:  # an output, or a folder made on the way to one
+        return any(p == a or a in p.parents or (is_dir and p in a.parents) for a in allowed)
+
+    found = []
+    for p, (is_dir, *stat) in after.items():
+        old = before.get(p)
+        if inside(p, is_dir):
+            continue
+        if old is None:
+            found.append(f"created {p}")
+        elif not is_dir and (old[0] or list(old[1:]) != stat):
+            found.append(f"changed {p}")
+    return found
+
+
 def invoke(*args, env=None):
-    return runner.invoke(cli.app, [str(a) for a in args], env=env)
+    """The CLI call, which must write nothing outside its output locations (`_outputs`)."""
+    args = [str(a) for a in args]
+    roots = [*WATCHED["module"], *WATCHED["test"]]
+    before = _snapshot(roots)
+    r = runner.invoke(cli.app, args, env=env)
+    stray = _stray(before, _snapshot(roots), _outputs(args))
+    assert not stray, f"`rlspaace {' '.join(args)}` wrote outside its output locations:\n" + "\n".join(stray)
+    return r
+
+
+@pytest.fixture(autouse=True)
+def _watched_folders(tmp_path, monkeypatch):
+    """Each test runs in an empty working directory and temporary directory of its own,
+    both below its tmp_path, which every CLI call watches."""
+    cwd, tmp = tmp_path / "cwd", tmp_path / "tmp"
+    cwd.mkdir()
+    tmp.mkdir()
+    monkeypatch.chdir(cwd)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    monkeypatch.setenv("TMPDIR", str(tmp))
+    WATCHED["test"] = [tmp_path]
+    yield
+    WATCHED["test"] = []
 
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     """A results folder with case1 trained for one episode, and a snapshot of its tables."""
     base = tmp_path_factory.mktemp("corpus")
+    WATCHED["module"] = [base]
     scen = base / "case1.yaml"
     scen.write_text(CASE1_TEXT)
     results = base / "results"
@@ -751,3 +828,21 @@ def test_train_seeds_up_to_the_largest_seed_run(trained, tmp_path):
     rows = store.read_metrics(store.seed_evaluation_file(results, "case1", 2**63 - 1))
     assert {int(row["seed"]) for row in rows} == {2**63 - 1}
     intact(trained)
+
+
+# -- the harness itself: a call that writes outside its outputs fails its case -------------------
+def test_a_write_outside_the_outputs_fails_the_case(tmp_path, monkeypatch):
+    from rlspaace.scenario import load
+
+    real = load.scenario_json_schema_text
+
+    def leaky():
+        (Path(tempfile.gettempdir()) / "stray.json").write_text("{}")
+        return real()
+
+    monkeypatch.setattr(load, "scenario_json_schema_text", leaky)
+    with pytest.raises(AssertionError, match=r"wrote outside its output locations:\n\s*created .*stray.json"):
+        invoke("schema", "-o", tmp_path / "schema.json")
+    monkeypatch.setattr(load, "scenario_json_schema_text", real)
+    os.unlink(Path(tempfile.gettempdir()) / "stray.json")
+    check(invoke("schema", "-o", tmp_path / "out" / "schema.json"), 0)  # into its -o: clean
