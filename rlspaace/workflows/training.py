@@ -162,7 +162,25 @@ def train(
         stop = StopRequest()
         written = {"episode": state.next_episode if state else 0}
 
+        def write_refused(exc: store.ResultFileError) -> store.ResultFileError:
+            """A write refused mid-run (a full disk): the refusal, with what is kept and how to go on."""
+            if written["episode"] > 0 and ckpt.exists():
+                hint = (
+                    f"training stopped; the checkpoint {ckpt} written after episode {written['episode']} is "
+                    f"whole: free the disk (or fix the folder), then run `rlspaace train "
+                    f"{s.source_path or s.name} --resume` to continue (same seed, same result)"
+                )
+            else:
+                hint = "training stopped before any checkpoint: free the disk (or fix the folder), then train again"
+            return store.ResultFileError(exc.path, exc.problem, hint)
+
         def checkpoint(st: TrainingState, tab) -> None:
+            try:
+                write_checkpoint(st, tab)
+            except store.ResultFileError as exc:
+                raise write_refused(exc) from None
+
+        def write_checkpoint(st: TrainingState, tab) -> None:
             if st.kept is not None and written.get("kept") != st.kept_episode:
                 # the kept tables first: a checkpoint never names kept tables that are not on disk
                 kprov = provenance.from_scenario(
@@ -256,7 +274,10 @@ def train(
         )
         if written["episode"] != final.next_episode:
             checkpoint(final, tables)  # the tables survive a failing final write
-        _write(out, s, settings, tables, final, t0, command, floor_failures=result.floor_failures)
+        try:
+            _write(out, s, settings, tables, final, t0, command, floor_failures=result.floor_failures)
+        except store.ResultFileError as exc:
+            raise write_refused(exc) from None
         ckpt.unlink(missing_ok=True)
         kept_file(ckpt).unlink(missing_ok=True)
         if s.source_path:
