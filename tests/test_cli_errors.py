@@ -93,7 +93,7 @@ def fake_workflows(monkeypatch, tmp_path):
         return [dict(r, controller=c) for c in controllers for r in ROWS[:1]]
 
     mod.train, mod.evaluate = train, evaluate
-    mod.start_warnings = lambda scenario: []  # the start-feasibility check the commands print
+    mod.start_warnings = lambda scenario, **kw: []  # the start-feasibility check the commands print
     mod.parallel_notes = lambda scenario, workers: []  # train's note on rounds per worker
     return mod, calls
 

@@ -147,10 +147,11 @@ def operating_point(plant: Plant, group_closed: np.ndarray | None = None) -> Ope
     return OperatingPoint(f_hz=f_hz, dt_s=plant.dt_s, buses=tuple(buses), inverters=tuple(invs))
 
 
-def feasibility(op: OperatingPoint, plant: Plant) -> list[Finding]:
+def feasibility(op: OperatingPoint, plant: Plant, at: str = "at the start") -> list[Finding]:
     """Findings of the start, infeasible ones first: modulation or current above its limit
     (infeasible; Plant.initial_state refuses with the same message), within LIMIT_MARGIN
-    of it (warning), PCC voltage outside PCC_BAND_PU (warning)."""
+    of it (warning), PCC voltage outside PCC_BAND_PU (warning). `at` names the operating
+    point in the messages (rlspaace.sim.targets checks the points a scenario commands)."""
     controls = {s.site.name: s.control for s in plant.inverters}
     out: list[Finding] = []
     lo, hi = PCC_BAND_PU
@@ -169,7 +170,7 @@ def feasibility(op: OperatingPoint, plant: Plant) -> list[Finding]:
                 level = "warning"
             else:
                 continue
-            out.append(Finding(level, ip.name, chk.quantity, chk.value, chk.limit, chk.message()))
+            out.append(Finding(level, ip.name, chk.quantity, chk.value, chk.limit, chk.message(at)))
         if not lo <= ip.v_pcc_pu <= hi:
             edge = hi if ip.v_pcc_pu > hi else lo
             side = "above" if edge == hi else "below"
@@ -186,16 +187,16 @@ def feasibility(op: OperatingPoint, plant: Plant) -> list[Finding]:
                     "pcc_voltage",
                     ip.v_pcc_pu,
                     edge,
-                    f"inverter {ip.name}: PCC voltage (bus {ip.bus}) at the start {ip.v_pcc_pu:.3f} pu, "
+                    f"inverter {ip.name}: PCC voltage (bus {ip.bus}) {at} {ip.v_pcc_pu:.3f} pu, "
                     f"{side} the {lo:g}-{hi:g} pu band{why}",
                 )
             )
     return sorted(out, key=lambda f: -LEVELS.index(f.level))
 
 
-def check_start(plant: Plant) -> list[Finding]:
-    """feasibility(operating_point(plant), plant): the start's findings in one call."""
-    return feasibility(operating_point(plant), plant)
+def check_start(plant: Plant, at: str = "at the start") -> list[Finding]:
+    """feasibility(operating_point(plant), plant, at): the start's findings in one call."""
+    return feasibility(operating_point(plant), plant, at)
 
 
 def verdict(findings: list[Finding]) -> str:

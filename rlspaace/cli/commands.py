@@ -93,12 +93,13 @@ def _note_compiling() -> None:
         )
 
 
-def _warn_start(s) -> None:
-    """The scenario's start-feasibility findings on stderr (the `steady-state` verdict)."""
+def _warn_start(s, training: bool = False) -> None:
+    """The feasibility findings of the scenario's start and commanded operating points on
+    stderr (the `steady-state --all-targets` verdict; `training`: with the distributions')."""
     from rlspaace import workflows
 
     _note_compiling()
-    for line in workflows.start_warnings(s):
+    for line in workflows.start_warnings(s, training=training):
         typer.echo(line, err=True)
 
 
@@ -302,7 +303,7 @@ def train(
     if agent.strip().lower() in workflows.DEEP_AGENTS:  # one line per report, no bar
         if seeds is not None:
             raise UserError(f"--seeds: an option of the tabular RL-SPAACE trainer, not of --agent {agent}")
-        _warn_start(s)
+        _warn_start(s, training=True)
         out = workflows.train(
             s,
             results_dir=results_dir,
@@ -320,7 +321,7 @@ def train(
         from rlspaace.studies.seeds import check_seed_count
 
         check_seed_count(s.seed, seeds)  # before the first episode, not at the last seed's table
-    _warn_start(s)
+    _warn_start(s, training=True)
     scale = _scale_options(workers, scheduler, resume)
     for line in workflows.parallel_notes(s, workers):
         typer.echo(line, err=True)
@@ -630,13 +631,19 @@ def sweep(
 def steady_state(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     as_json: bool = typer.Option(False, "--json", help="print JSON instead of tables"),
+    all_targets: bool = typer.Option(
+        False,
+        "--all-targets",
+        help="also check every operating point the scenario commands: each event's set point "
+        "and the training distributions' extremes",
+    ),
 ) -> None:
     """Print the initial operating point (bus voltages, inverter P, Q, modulation, current) and its feasibility."""
     from rlspaace import workflows
 
     s = _load(scenario)
     _note_compiling()
-    out = workflows.steady_state(s)
+    out = workflows.steady_state(s, all_targets=all_targets)
     typer.echo(json.dumps(out["dict"], indent=2) if as_json else out["text"])
 
 

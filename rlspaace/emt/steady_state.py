@@ -130,14 +130,14 @@ class LimitCheck:
         """True when the limiter would act at t = 0: no steady-state start exists."""
         return self.value > self.limit * (1.0 + LIMIT_REL_TOL)
 
-    def message(self) -> str:
-        """One line: the value, the limit and how far apart they are."""
+    def message(self, at: str = "at the start") -> str:
+        """One line: the value `at` the operating point, the limit and how far apart they are."""
         if self.exceeded:
             rel = f"above its limit {self.limit:.3f}"
         else:
             rel = f"{100.0 * (1.0 - self.value / self.limit):.1f} % below its limit {self.limit:.3f}"
         what = "modulation index |e_conv|/(v_dc/2)" if self.quantity == "modulation" else "current |i| (pu)"
-        return f"inverter {self.inverter}: {what} at the start {self.value:.3f}, {rel} ({self.settings})"
+        return f"inverter {self.inverter}: {what} {at} {self.value:.3f}, {rel} ({self.settings})"
 
 
 def limit_checks(

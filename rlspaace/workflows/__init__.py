@@ -245,27 +245,36 @@ def simulate(
 
 
 # -- operating point ---------------------------------------------------------------------------
-def steady_state(s: Scenario) -> dict:
+def steady_state(s: Scenario, all_targets: bool = False) -> dict:
     """The initial operating point of the scenario's plant and its feasibility findings:
-    {"text": tables, "dict": JSON-ready, "findings": [...], "verdict": ok/warning/infeasible}."""
+    {"text": tables, "dict": JSON-ready, "findings": [...], "verdict": ok/warning/infeasible};
+    with `all_targets` also every operating point the scenario commands (rlspaace.sim.targets):
+    its findings join "findings" and "verdict", the points are "dict"["targets"]."""
     from rlspaace.analysis import operating_point as op
+    from rlspaace.sim import targets
 
     plant = build_plant(s)
     point = op.operating_point(plant)
     findings = op.feasibility(point, plant)
-    return {
-        "findings": findings,
-        "verdict": op.verdict(findings),
-        "dict": op.as_dict(point, findings),
-        "text": op.format_text(point, findings),
-    }
+    out = {"dict": op.as_dict(point, findings), "text": op.format_text(point, findings)}
+    if all_targets:
+        points = targets.check_targets(s)
+        findings = findings + [f for p in points for f in p.findings]
+        out["dict"]["targets"] = targets.targets_as_dict(points)
+        out["dict"]["targets_verdict"] = op.verdict([f for p in points for f in p.findings])
+        out["text"] += "\n\n" + targets.format_targets(points)
+    return {"findings": findings, "verdict": op.verdict(findings), **out}
 
 
-def start_warnings(s: Scenario) -> list[str]:
-    """One line per feasibility finding of the scenario's start (train/evaluate/simulate print them)."""
+def start_warnings(s: Scenario, training: bool = False) -> list[str]:
+    """One line per feasibility finding of the scenario's start and of the operating points
+    its events command (with `training`, also its training distributions' extremes); train,
+    evaluate and simulate print them before any work."""
     from rlspaace.analysis import operating_point as op
+    from rlspaace.sim import targets
 
-    return [f"{f.level}: {f.message}" for f in op.check_start(build_plant(s))]
+    found = op.check_start(build_plant(s)) + targets.target_findings(s, distributions=training)
+    return [f"{f.level}: {f.message}" for f in found]
 
 
 def parallel_notes(s: Scenario, workers: int | None) -> list[str]:

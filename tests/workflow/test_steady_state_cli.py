@@ -54,3 +54,75 @@ def test_modulation_saturated_start_is_infeasible_and_runs_refuse_with_the_same_
     r = CliRunner().invoke(app, ["train", str(p), "--results-dir", str(tmp_path), "--max-episodes", "2"])
     assert r.exit_code == 2 and "Traceback" not in r.output
     assert f["message"] in r.stderr
+
+
+# -- issue 21: every operating point the scenario commands, not the start alone ------------------
+def _bus14(tmp_path, v_dc_kv: float | None = None) -> Path:
+    """The issue's example: Case 1 with IBR1 moved to bus 14 (the feeder end), steps unchanged."""
+    extra = "" if v_dc_kv is None else f"    v_dc_kv: {v_dc_kv}\n"
+    text = CASE1.read_text().replace(
+        "  - name: IBR1                   # bus 1, 6 MVA\n", f"  - name: IBR1\n    bus: 14\n{extra}"
+    )
+    assert "bus: 14" in text
+    p = tmp_path / "bus14.yaml"
+    p.write_text(text)
+    return p
+
+
+def test_all_targets_warns_about_the_step_that_the_start_check_passes(tmp_path):
+    p = _bus14(tmp_path)
+    r = CliRunner().invoke(app, ["steady-state", str(p)])
+    assert r.exit_code == 0 and "Feasibility: ok" in r.stdout and "Commanded" not in r.stdout
+    r = CliRunner().invoke(app, ["steady-state", str(p), "--all-targets"])
+    assert r.exit_code == 0, r.output
+    assert "Feasibility: ok" in r.stdout  # the start is fine ...
+    # ... the step to 1 pu is not, in the start check's words
+    assert (
+        "WARNING: inverter IBR1: PCC voltage (bus 14) after event 'increase' (t = 0.2 s) 1.160 pu, "
+        "above the 0.9-1.1 pu band" in r.stdout
+    )
+    assert "after event 'decrease' (t = 0.25 s): IBR1 i_d = 0.2: ok" in r.stdout
+    assert "at training.distributions[0].to_max_pu = 1.1 (setpoint_increase): IBR1 i_d = 1.1: warning" in r.stdout
+    assert "training.distributions[0].from_pu" not in r.stdout  # 0 pu is the start itself
+    assert r.stdout.rstrip().endswith("Feasibility of the commanded points: warning")
+    d = json.loads(CliRunner().invoke(app, ["steady-state", str(p), "--all-targets", "--json"]).stdout)
+    assert d["verdict"] == "ok" and d["targets_verdict"] == "warning"
+    (inc,) = [t for t in d["targets"] if "'increase'" in t["where"]]
+    assert inc["setpoints"] == [{"inverter": "IBR1", "variable": "i_d", "value_pu": 1.0}]
+    assert [f["quantity"] for f in inc["findings"]] == ["pcc_voltage"] and abs(
+        inc["findings"][0]["value"] - 1.16
+    ) < 5e-3
+
+
+def test_a_step_into_modulation_saturation_is_infeasible_and_simulate_and_train_warn_first(tmp_path):
+    # a lower dc voltage: m 0.87 at the start (ok), 1.01 after the step to 1 pu (over the limit)
+    p = _bus14(tmp_path, v_dc_kv=0.92)
+    r = CliRunner().invoke(app, ["steady-state", str(p), "--all-targets", "--json"])
+    d = json.loads(r.stdout)
+    assert d["verdict"] == "ok" and d["targets_verdict"] == "infeasible"  # the start is fine
+    assert [f["level"] for f in d["findings"] if "at the start" in f["message"]] == []
+    (inc,) = [t for t in d["targets"] if "'increase'" in t["where"]]
+    (f,) = [f for f in inc["findings"] if f["level"] == "infeasible"]
+    assert f["quantity"] == "modulation" and f["value"] > f["limit"] == 1.0
+    assert (
+        "modulation index |e_conv|/(v_dc/2) after event 'increase' (t = 0.2 s) 1.013, above its limit" in f["message"]
+    )
+    r = CliRunner().invoke(app, ["simulate", str(p), "--results-dir", str(tmp_path / "r")])
+    assert r.exit_code == 0, r.output
+    assert f"infeasible: {f['message']}" in r.stderr
+    assert "training.distributions" not in r.stderr  # simulate runs the events only
+    from rlspaace import workflows
+    from rlspaace.scenario.load import load_scenario
+
+    lines = workflows.start_warnings(load_scenario(p), training=True)
+    assert f"infeasible: {f['message']}" in lines
+    assert any("at training.distributions[0].to_max_pu = 1.1" in x and x.startswith("infeasible:") for x in lines)
+
+
+def test_the_shipped_cases_command_no_infeasible_point():
+    from rlspaace.scenario.load import load_scenario
+    from rlspaace.sim import targets
+
+    for f in sorted((ROOT / "scenarios").rglob("*.yaml")):
+        points = targets.check_targets(load_scenario(f))
+        assert [p.where for p in points if p.verdict == "infeasible"] == [], f
