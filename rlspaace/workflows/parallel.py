@@ -27,6 +27,8 @@ import contextlib
 import hashlib
 import os
 import re
+import signal
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -285,14 +287,30 @@ def cluster(workers: int | None = None, scheduler: str | None = None, *, oversub
     # loop (which holds it) at every return to Python, and halved the workers' speed here.
     import dask
 
-    with (
-        dask.config.set(PROFILER_OFF),
-        distributed.LocalCluster(
+    with dask.config.set(PROFILER_OFF), _workers_ignore_sigint():
+        lc = distributed.LocalCluster(
             n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=40
-        ) as lc,
-        distributed.Client(lc) as client,
-    ):
+        )
+    with lc, distributed.Client(lc) as client:
         yield client
+
+
+@contextlib.contextmanager
+def _workers_ignore_sigint() -> Iterator[None]:
+    """SIGINT ignored while the local workers are spawned, so that they start with it
+    ignored (an ignored signal stays ignored through exec, and Python then installs no
+    KeyboardInterrupt handler): a terminal's Ctrl-C goes to the whole process group, and
+    only the driver may take it (it finishes the round, checkpoints, exits 130). Before,
+    the workers died of it and the run ended as "the Dask cluster failed" (exit 3). A
+    Ctrl-C during the few seconds of the start is ignored."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signal dispositions can only be changed from the main thread
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 _ADDRESS = re.compile(r"^(?:(?:tcp|tls|inproc|ucx|ws|wss)://)?(?:\[[0-9A-Fa-f:]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
