@@ -20,6 +20,7 @@ KIND_SPAACE = 1  # eq. 4, linear predictor
 KIND_RL_SPAACE = 2  # eq. 1, tabular model-based RTDP
 KIND_EXTERNAL = 3  # eq. 1 with m chosen outside the kernel (control.supplementary.external_act)
 
+#: every kernel kind by name: the one list (make_par's check and the registry's kernel_kind read it)
 KIND_NAMES = {"baseline": KIND_BASELINE, "spaace": KIND_SPAACE, "rl_spaace": KIND_RL_SPAACE, "external": KIND_EXTERNAL}
 
 # --- paradigms (index of the Q-table inside an agent) --------------------------------------
@@ -248,8 +249,8 @@ def _kind_number(kind: int | str) -> int:
         if kind not in KIND_NAMES:
             raise ValueError(f"unknown controller kind {kind!r}; valid: {sorted(KIND_NAMES)}")
         kind = KIND_NAMES[kind]
-    if kind not in (KIND_BASELINE, KIND_SPAACE, KIND_RL_SPAACE, KIND_EXTERNAL):
-        raise ValueError(f"kind must be 0, 1, 2 or 3, got {kind}")
+    if kind not in KIND_NAMES.values():
+        raise ValueError(f"kind must be one of {sorted(KIND_NAMES.values())}, got {kind}")
     return kind
 
 

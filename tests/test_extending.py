@@ -1,12 +1,16 @@
 """docs/extending.md's worked examples run: the capacitor-bank event kind and the gentle-SPAACE
 controller, each added by the edits the document describes to ONE module (made to a copy of
-the module's text, in a fresh process) and then run through the ordinary paths."""
+the module's text, in a fresh process) and then run through the ordinary paths; and the
+new kernel kind, added by the document's edit list (one new file, three edits) to a copy of
+the package, whose rows and compiled decide() then run."""
 
 from __future__ import annotations
 
 import json
+import os
 import pathlib
 import re
+import shutil
 import subprocess
 import sys
 
@@ -116,3 +120,90 @@ def test_the_worked_event_kind_and_controller_run(tmp_path):
     assert by["spaace-gentle"]["peak_excursion_pct"] != by["spaace"]["peak_excursion_pct"]  # its own settings
     assert "t_s = 0.5" in out["late"] and "t_end_s" in out["late"]  # its time rule, from _Event
     assert out["refresh_same"] and out["sizes_differ"]
+
+
+KIND_SCRIPT = r"""
+import json, sys
+from pathlib import Path
+
+import numpy as np
+
+copy, root = Path(sys.argv[1]), Path(sys.argv[2])
+import rlspaace
+from rlspaace.control.supplementary import decide
+from rlspaace.rl.tables import AgentTables
+from rlspaace.sim.build import controller_rows
+from rlspaace.sim.controllers import CONTROLLERS, controller
+from rlspaace.slots import ERR_NONE, KIND_BOOST, P_KIND, ST_ERROR, new_state
+
+assert Path(rlspaace.__file__).is_relative_to(copy), rlspaace.__file__
+s = rlspaace.load_scenario(root / "scenarios" / "case1.yaml")
+rows = controller_rows(s, "boost")
+k = [inv.name for inv in s.inverters].index(s.supervised_inverters[0].name)
+tables = AgentTables.dummy().arrays()
+st, rng = new_state(), np.random.default_rng(0)
+decide(rows[k], st, *tables, 1.0, 0.2, 0.0, rng, False, 0.0)  # the first call only stores x_sp and x
+out = [decide(rows[k], st, *tables, x_sp, x, 1e-4, rng, False, 0.0) for x_sp, x in ((1.0, 0.2), (0.5, 0.9))]
+out = {"kind": float(rows[k][P_KIND]), "boost": KIND_BOOST, "out": out, "error": bool(st[ST_ERROR] != ERR_NONE)}
+print(json.dumps({**out, "listed": "boost" in CONTROLLERS, "display": controller("boost").display_name}))
+"""
+
+
+def _kind_blocks() -> dict[str, str]:
+    """The new-kernel-kind code blocks of docs/extending.md, by what they hold."""
+    text = (ROOT / "docs" / "extending.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+
+    def find(needle):
+        (b,) = [b for b in blocks if needle in b]
+        return "\n".join(line[3:] if line.startswith("   ") else line for line in b.splitlines()) + "\n"
+
+    return {
+        "kernel": find("def boost_setpoint"),
+        "number": find("KIND_BOOST = 4"),
+        "branch": find("elif kind == KIND_BOOST"),
+        "entry": find("BOOST = Controller("),
+    }
+
+
+def _edit(path: pathlib.Path, old: str, new: str) -> None:
+    text = path.read_text()
+    assert text.count(old) == 1, (path, old)
+    path.write_text(text.replace(old, new))
+
+
+def test_a_new_kernel_kind_is_the_documented_edit_list(tmp_path):
+    """The doc's list is complete: a copy of the package with one new file and the three
+    edits builds the kind's rows through the registry and runs it in the compiled decide()."""
+    from rlspaace.slots import KIND_NAMES
+
+    assert "boost" not in KIND_NAMES  # the real tree has no such kind: the copy's edits add it
+    b = _kind_blocks()
+    pkg = tmp_path / "rlspaace"
+    shutil.copytree(ROOT / "rlspaace", pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    (pkg / "control" / "boost.py").write_text(b["kernel"])
+    _edit(pkg / "slots.py", "\n\n#: every kernel kind by name", "\n" + b["number"] + "\n#: every kernel kind by name")
+    _edit(pkg / "slots.py", '"external": KIND_EXTERNAL}', '"external": KIND_EXTERNAL, "boost": KIND_BOOST}')
+    sup = pkg / "control" / "supplementary.py"
+    spaace_import = "from rlspaace.control.spaace import"
+    _edit(sup, spaace_import, "from rlspaace.control.boost import boost_setpoint\n" + spaace_import)
+    _edit(sup, "    KIND_BASELINE,\n", "    KIND_BASELINE,\n    KIND_BOOST,\n")
+    unknown = "    else:\n        _set_error(st, ERR_BAD_KIND)"
+    _edit(sup, unknown, b["branch"] + unknown)
+    ctl = pkg / "sim" / "controllers.py"
+    _edit(ctl, "\n#: in display order", "\n" + b["entry"] + "\n\n#: in display order")
+    _edit(ctl, "\n)\nCONTROLLERS: tuple", "\n    BOOST,\n)\nCONTROLLERS: tuple")
+    env = {**os.environ, "PYTHONPATH": str(tmp_path), "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    r = subprocess.run(
+        [sys.executable, "-c", KIND_SCRIPT, str(tmp_path), str(ROOT)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["listed"] and out["display"] == "pre-emphasis"
+    assert out["kind"] == out["boost"] == 4
+    assert out["out"] == [1.0 + 0.5 * (1.0 - 0.2), 0.5 + 0.5 * (0.5 - 0.9)] and not out["error"]

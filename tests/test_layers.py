@@ -275,8 +275,9 @@ def test_named_layer_rules(low, high):
 
 
 def test_the_readme_layout_matches_the_tree():
-    """Every package and top-level module has its line in the README's layout section, and
-    every file that section names exists where it says."""
+    """Every package and top-level module has its line in the README's layout section, every
+    module of a package is named in its package's entry, and every file that section names
+    exists where it says."""
     text = (PKG.parent / "README.md").read_text()
     section = text.split("## Layout", 1)[1].split("\n## ", 1)[0]
     entries: dict[str, str] = {}
@@ -291,8 +292,11 @@ def test_the_readme_layout_matches_the_tree():
     assert set(entries) == tree
     for head, body in entries.items():
         if head.endswith("/"):
-            for name in set(re.findall(r"\b(\w+\.py)\b", body)):
+            named = set(re.findall(r"\b(\w+\.py)\b", body))
+            for name in named:
                 assert (PKG.parent / head / name).exists(), f"README layout: {head}{name} does not exist"
+            modules = {p.name for p in (PKG.parent / head).glob("*.py")} - {"__init__.py"}
+            assert modules <= named, f"README layout: {head} does not name {sorted(modules - named)}"
 
 
 def test_modules_find_the_checkout_from_their_folder():

@@ -266,6 +266,9 @@ def decide(
         st[ST_X_SP_ISSUED] = x_sp
         return x_sp
 
+    # one branch per kernel kind (slots.KIND_NAMES), written out: numba must see every
+    # callee at compile time to type and inline it; a table of kernels would be an
+    # indirect call per decision that it cannot inline (docs/extending.md)
     kind = int(par[P_KIND])
     if kind == KIND_BASELINE:
         out = x_sp

@@ -5,8 +5,9 @@ accepted on input), says which kernel kind its supervised inverters run
 (rlspaace.slots.KIND_NAMES), where the scenario keeps its settings, how its settings row
 is built (`row_keywords`, used by rlspaace.sim.build.controller_rows), what it needs to
 run (trained tables, a tuning record), whether a run of it can stream to its file above
-the memory limit, and how tables and figures show it. Adding a controller is one entry
-here plus its kernel branch (docs/extending.md).
+the memory limit, and how tables and figures show it. A controller of an existing kernel
+kind is one entry here; a new kernel kind is its kernel file plus three small edits, listed
+and tested in docs/extending.md.
 """
 
 from __future__ import annotations
