@@ -65,8 +65,16 @@ def commanded_setpoints(
             continue
         now = {**now, target: float(ev.value_pu)}
         out.append((f"after event {ev.display_name!r} (t = {ev.t_s:g} s)", dict(now)))
+    if distributions:
+        out += [(where, sp) for _, where, sp in _distribution_points(s)]
+    return out
+
+
+def _distribution_points(s: Scenario):
+    """(field, where, setpoints) of every distinct extreme of the set-point distributions
+    that is not the start itself (the start check's)."""
     supervised = [inv.name for inv in s.supervised_inverters]
-    for j, d in enumerate(s.training.distributions if distributions else ()):
+    for j, d in enumerate(s.training.distributions):
         if d.kind not in _STEP_DISTRIBUTIONS:
             continue
         names = d.inverters or supervised
@@ -80,7 +88,21 @@ def commanded_setpoints(
             if all(float(value) == s.inverter(n).initial_tracked_pu for n in names):
                 continue  # the start itself: the start check reports it
             where = f"at training.distributions[{j}].{field} = {value:g} ({d.kind})"
-            out.append((where, {(n, s.inverter(n).tracked_variable): float(value) for n in names}))
+            yield field, where, {(n, s.inverter(n).tracked_variable): float(value) for n in names}
+
+
+#: distribution fields whose value is where a training episode starts (the plant's t = 0)
+START_FIELDS = ("from_pu", "from_max_pu")
+
+
+def infeasible_training_starts(s: Scenario) -> list[op.Finding]:
+    """The "infeasible" findings at the start of training episodes (a distribution's from_pu
+    or from_max_pu): the plant refuses every run that starts there (no steady-state start),
+    so training would stop at the first such episode."""
+    out = []
+    for field, where, sp in _distribution_points(s):
+        if field in START_FIELDS:
+            out += [f for f in check_point(s, where, sp).findings if f.level == "infeasible"]
     return out
 
 

@@ -9,7 +9,9 @@ that write one scenario's results (evaluate, simulate, tune).
   (rl.tables.AGENT_SIZE_LIMIT_BYTES), known from the bin and action counts;
 * a results folder that cannot be created or written (a probe file is written and removed),
   or whose file system has less free space than the largest the training file can be;
-* a training episode whose recorded waveforms exceed the memory limit.
+* a training episode whose recorded waveforms exceed the memory limit;
+* a set-point distribution whose start (from_pu, from_max_pu) has no steady state within
+  the inverter's limits (rlspaace.sim.targets): the plant refuses every such episode.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from rlspaace.engine.simulate import check_record_memory
 from rlspaace.errors import UserError
 from rlspaace.rl.tables import AGENT_SIZE_LIMIT_BYTES
 from rlspaace.scenario.schema import MAX_SEED, Scenario
+from rlspaace.sim import targets
 from rlspaace.sim.build import table_shape, trainer_settings
 from rlspaace.slots import N_PARADIGMS
 
@@ -102,6 +105,13 @@ def check_training(
             f"scenario {s.name!r}: one agent's tables would take {est.dense_bytes / 2**20:.1f} MiB "
             f"({rl.n_e_bins} x {rl.n_de_bins} states, 3 paradigms), above the "
             f"{AGENT_SIZE_LIMIT_BYTES / 2**20:.0f} MiB limit: reduce n_e_bins * n_de_bins or the action count"
+        )
+    starts = targets.infeasible_training_starts(s)
+    if starts:
+        raise PreflightError(
+            f"{starts[0].message}: every training episode of that distribution starts there, and the plant has "
+            "no steady-state start (`rlspaace steady-state --all-targets` lists every point); lower the "
+            "distribution's start or change the inverter"
         )
     comm = min(s.comm_interval_of(inv.name) for inv in s.supervised_inverters)
     t_ep = s.training.t_end_s

@@ -126,3 +126,27 @@ def test_the_shipped_cases_command_no_infeasible_point():
     for f in sorted((ROOT / "scenarios").rglob("*.yaml")):
         points = targets.check_targets(load_scenario(f))
         assert [p.where for p in points if p.verdict == "infeasible"] == [], f
+
+
+def test_a_training_distribution_that_starts_beyond_a_limit_is_refused_before_the_first_episode(tmp_path):
+    # the decrease distribution starts at i_d = 1 pu, where the modulation is 1.013 (limit 1):
+    # the plant refuses every such episode, and training stopped at the first one, naming no field
+    p = _bus14(tmp_path, v_dc_kv=0.92)
+    results = tmp_path / "r"
+    r = CliRunner().invoke(app, ["train", str(p), "--results-dir", str(results), "--max-episodes", "30"])
+    assert r.exit_code == 2 and "Traceback" not in r.output, r.output
+    assert (
+        "error: inverter IBR1: modulation index |e_conv|/(v_dc/2) at training.distributions[1].from_pu = 1 "
+        "(setpoint_decrease) 1.013, above its limit 1.000" in r.stderr
+    )
+    assert "every training episode of that distribution starts there" in r.stderr
+    assert not [f for f in results.rglob("*.h5")]
+    # starts within the limits train; a target beyond them (to_max_pu 1.1: m 1.007) is warned, not refused
+    ok = _bus14(tmp_path, v_dc_kv=0.937)
+    r = CliRunner().invoke(app, ["train", str(ok), "--results-dir", str(results), "--max-episodes", "2"])
+    assert r.exit_code == 0, r.output
+    assert (
+        "infeasible: inverter IBR1: modulation index |e_conv|/(v_dc/2) at training.distributions[0].to_max_pu"
+        in r.stderr
+    )
+    assert "training.distributions[1].from_pu = 1 (setpoint_decrease) 0.994, 0.6 % below its limit" in r.stderr
