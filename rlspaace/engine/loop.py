@@ -47,6 +47,22 @@ Events = namedtuple("Events", ["step", "kind", "i0", "i1", "val", "next"])
 #: max since the last record instant.
 Recorder = namedtuple("Recorder", ["every", "t", "inv", "v", "next", "acc"])
 
+#: How decide() runs in one call: rng its random numbers (epsilon-greedy), learn (record
+#: transitions, back up, explore) or evaluate, epsilon the exploration rate.
+Learning = namedtuple("Learning", ["rng", "learn", "epsilon"])
+
+#: The steps of one call: from step index step0 at most n_steps steps of dt_s; damp_first
+#: takes step step0 as two damped half steps (a start from rest).
+Span = namedtuple("Span", ["step0", "n_steps", "dt_s", "damp_first"])
+
+#: The divergence check: v_bound float64[n_nodes] node voltage bounds (V), i_bound_pu the
+#: inverter current bound (pu), diag float64[4] the diagnosis written on failure.
+Guard = namedtuple("Guard", ["v_bound", "i_bound_pu", "diag"])
+
+#: The inverter current bound of every run (pu): a current this far beyond any rating is a
+#: runaway, never a transient
+I_BOUND_PU = 50.0
+
 STATUS_OK = 0
 STATUS_DIVERGED = 1
 STATUS_SINGULAR = 2
@@ -308,21 +324,19 @@ def _diverged(step, n, v, v_bound, inv_st, i_bound_pu, diag):
 
 
 @njit(cache=True)
-def run(
-    net, st, inv, sup, tab, ev, rec, rng, learn, epsilon, step0, n_steps, dt_s, damp_first, v_bound, i_bound_pu, diag
-):
-    """Advance at most `n_steps` steps from step index `step0`; returns a status code.
+def run(net, st, inv, sup, tab, ev, rec, learning, span, guard):
+    """Advance at most `span.n_steps` steps from step index `span.step0`; returns a status code.
 
-    net, st: rlspaace.emt.kernel Net and State; inv, sup, tab, ev, rec: the namedtuples
-    above. Every sup.every[k] steps the supplementary controller of inverter k (settings
+    net, st: rlspaace.emt.kernel Net and State; inv, sup, tab, ev, rec, learning, span,
+    guard: the namedtuples above. Every sup.every[k] steps the supplementary controller of inverter k (settings
     sup.par[k], state sup.st[k], tables tab) sees the secondary set point and the measured
     tracked variable and issues x'_sp; it reaches the primary controller sup.delay[k]
-    decisions later and is held until the next arrival. learn/epsilon/rng go to decide().
+    decisions later and is held until the next arrival. learning goes to decide().
 
     Events are applied at the start of their step; a switch event re-stamps and
     re-factorises the nodal matrix, and that step is taken as two damped half steps, as is
     step `step0` when damp_first (a start from rest). Every rec.every steps one record row
-    is written and the state is checked for NaN or runaway values; on failure diag = [step,
+    is written and the state is checked for NaN or runaway values (guard); on failure diag = [step,
     kind (0 node voltage, 1 inverter current, 2 singular), index, value]. On return
     st.step[0] is the next step to run; a call may end early with STATUS_WATCH. ev.next,
     rec.next, rec.acc, sup.ring and sup.n_dec are updated in place (resumable runs).
@@ -330,6 +344,9 @@ def run(
     # every array of the per-step path, unpacked once: a tuple field read inside the loop
     # costs a reference-count pair (two atomic operations), some 40 of them per step
     # (multi-index arrays as flat views: see kernel.step_arrays)
+    rng, learn, epsilon = learning
+    step0, n_steps, dt_s, damp_first = span
+    v_bound, i_bound_pu, diag = guard
     n = net.n_nodes
     omega0 = net.omega0
     y, hv, hi, na, nb = flat(net.y), flat(net.hv), flat(net.hi), net.na, net.nb

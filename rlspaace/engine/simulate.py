@@ -352,6 +352,7 @@ class Simulation:
         sup = self.engine_supervision(watch)
         ev = self.engine_events()
         diag = np.zeros(4)
+        guard = K.Guard(p.v_bound, K.I_BOUND_PU, diag)
         self.stopped_early = False
         t0 = time.perf_counter()
         try:
@@ -367,16 +368,9 @@ class Simulation:
                     tab,
                     ev,
                     rec,
-                    rng,
-                    bool(learn),
-                    float(epsilon),
-                    self.step,
-                    n,
-                    p.dt_s,
-                    bool(self.from_rest and self.step == 1),
-                    p.v_bound,
-                    50.0,
-                    diag,
+                    K.Learning(rng, bool(learn), float(epsilon)),
+                    K.Span(self.step, n, p.dt_s, bool(self.from_rest and self.step == 1)),
+                    guard,
                 )
                 if status in (K.STATUS_OK, K.STATUS_WATCH):
                     self.step = int(self.state.step[0])
@@ -474,8 +468,10 @@ class Simulation:
         p = self.plant
         if self._lean is None:
             rec, sup, ev = self.lean_recorder(), self.engine_supervision(), self.engine_events()
-            self._lean = (rec, sup, ev, K.Tables(*self.tables.arrays()), np.zeros(4), None)
-        rec, sup, ev, tab, diag, entry = self._lean
+            guard = K.Guard(p.v_bound, K.I_BOUND_PU, np.zeros(4))
+            self._lean = (rec, sup, ev, K.Tables(*self.tables.arrays()), guard, None)
+        rec, sup, ev, tab, guard, entry = self._lean
+        diag = guard.diag
         args = (
             p.net,
             self.state,
@@ -484,16 +480,9 @@ class Simulation:
             tab,
             ev,
             rec,
-            rng,
-            bool(learn),
-            float(epsilon),
-            int(self.step),
-            int(n_steps),
-            float(p.dt_s),
-            bool(self.from_rest and self.step == 1),
-            p.v_bound,
-            50.0,
-            diag,
+            K.Learning(rng, bool(learn), float(epsilon)),
+            K.Span(int(self.step), int(n_steps), float(p.dt_s), bool(self.from_rest and self.step == 1)),
+            guard,
         )
         if entry is None:
             status = K.run(*args)
@@ -502,7 +491,7 @@ class Simulation:
             sig = tuple(K.run.typeof_pyval(a) for a in args)
             cres = K.run.overloads.get(sig)
             # (numba's CompileResult.entry_point; the dispatcher itself if a numba lacks it)
-            self._lean = (rec, sup, ev, tab, diag, getattr(cres, "entry_point", None) or K.run)
+            self._lean = (rec, sup, ev, tab, guard, getattr(cres, "entry_point", None) or K.run)
         else:
             status = entry(*args)
         if status in (K.STATUS_OK, K.STATUS_WATCH):

@@ -100,16 +100,9 @@ def step_batch(
             tab,
             ev,
             rec,
-            rng,
-            learn,
-            0.0,
-            step_next[i],
-            steps_per_interval,
-            dt_s,
-            False,
-            v_bound,
-            50.0,
-            diag,
+            K.Learning(rng, learn, 0.0),
+            K.Span(step_next[i], steps_per_interval, dt_s, False),
+            K.Guard(v_bound, K.I_BOUND_PU, diag),
         )
         status[i] = code
         if code != K.STATUS_OK and code != K.STATUS_WATCH:
