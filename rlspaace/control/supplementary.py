@@ -140,6 +140,25 @@ def _scaled_setpoint(par, st, base, m, x_sp):
     return (1.0 + par[base + PB_SIGN] * m) * x_sp
 
 
+@numba.njit(cache=True, inline="always")
+def _passes_in_band(par, st):
+    """Eq. 1's 'otherwise': with pass-in-band, inside the settle band x'_sp = x_sp, taken
+    as the forced default (smallest |m|) action."""
+    return par[P_PASS_IN_BAND] != 0.0 and abs(st[ST_E_NORM]) <= par[P_SETTLE_BAND]
+
+
+@numba.njit(cache=True, inline="always")
+def _pend(st, s, a, m):
+    """Action m (index a, -1 if chosen outside the kernel) taken in state s: the pair whose
+    reward and successor the next decision sees, and the decision counted."""
+    st[ST_PEND_STATE] = s
+    st[ST_PEND_ACTION] = a
+    st[ST_PEND_DM] = abs(m - st[ST_M_PREV])
+    st[ST_M_PREV] = m
+    st[ST_HAS_PENDING] = 1.0
+    st[ST_DECISIONS] += 1.0
+
+
 @numba.njit(cache=True)
 def _rl_spaace(
     par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used, x_sp, x, t_s, rng, learn, epsilon
@@ -184,7 +203,7 @@ def _rl_spaace(
     if terminal:
         return x_sp
 
-    if par[P_PASS_IN_BAND] != 0.0 and abs(st[ST_E_NORM]) <= par[P_SETTLE_BAND]:
+    if _passes_in_band(par, st):
         # eq. 1: x'_sp = x_sp once |e| ~ 0. Recorded as the m = 0 action so the values
         # upstream see what really follows (the response may leave the band again).
         a = int(par[base + PB_DEFAULT_ACTION])
@@ -192,12 +211,7 @@ def _rl_spaace(
     else:
         a, explored = choose_action(q, n_sa, g, p, s, n_a, int(par[base + PB_DEFAULT_ACTION]), rng, learn, epsilon)
     m = par[base + PB_M0 + a]
-    st[ST_PEND_STATE] = s
-    st[ST_PEND_ACTION] = a
-    st[ST_PEND_DM] = abs(m - st[ST_M_PREV])
-    st[ST_M_PREV] = m
-    st[ST_HAS_PENDING] = 1.0
-    st[ST_DECISIONS] += 1.0
+    _pend(st, s, a, m)
     if explored:
         st[ST_EXPLORATORY] += 1.0
     # m in units of the transient's scale (the step size), if so: the same (e_norm, de_norm)
@@ -235,14 +249,9 @@ def external_act(par, st, m):
         return st[ST_X_SP_ISSUED]
     x_sp = st[ST_X_SP_PREV]  # decide() stored this decision's x_sp there
     base = P_PARADIGM_BASE + int(st[ST_PARADIGM]) * PB_SIZE
-    if par[P_PASS_IN_BAND] != 0.0 and abs(st[ST_E_NORM]) <= par[P_SETTLE_BAND]:
+    if _passes_in_band(par, st):
         m = par[base + PB_M0 + int(par[base + PB_DEFAULT_ACTION])]
-    st[ST_PEND_STATE] = st[ST_STATE]
-    st[ST_PEND_ACTION] = -1.0
-    st[ST_PEND_DM] = abs(m - st[ST_M_PREV])
-    st[ST_M_PREV] = m
-    st[ST_HAS_PENDING] = 1.0
-    st[ST_DECISIONS] += 1.0
+    _pend(st, st[ST_STATE], -1.0, m)
     st[ST_STATE] = -1.0  # this decision is answered
     out = _scaled_setpoint(par, st, base, m, x_sp)
     st[ST_X_SP_ISSUED] = out
