@@ -76,7 +76,8 @@ P_LIMIT_OF_STEP = 20  # 1: set point steps measure the limit band on max(|x_sp|,
 P_PASS_IN_BAND = 21  # 1: inside the settle band x'_sp = x_sp (eq. 1 'otherwise'), as forced action m = 0
 P_VIOLATION_TERMINAL = 22  # 1: a limit violation ends the transient while learning (paper); 0: reward only
 P_DELAY_INTERVALS = 23  # communication intervals between decide() and the primary controller (>= 0)
-P_PARADIGM_BASE = 24  # first slot of the per-paradigm blocks
+P_TRIGGER_T_PRED_S = 24  # s, disturbance trigger and in-band test on e + t_pred de/dt (0: on e)
+P_PARADIGM_BASE = 25  # first slot of the per-paradigm blocks
 
 # --- par: per-paradigm block, at P_PARADIGM_BASE + p * PB_SIZE + PB_* -----------------------
 PB_E_LO = 0  # 1, lower edge of the e_norm range
@@ -123,8 +124,9 @@ ST_RESTARTS = 26  # transients cut short by a new set point change
 ST_TERMINAL_REASON = 27  # REASON_* of the most recent transient end
 ST_ERROR = 28  # ERR_* (first error wins)
 ST_N_UPDATES = 29  # model updates (recorded transitions)
+ST_QUIET_RUN = 30  # decisions, consecutive idle decisions with the predicted error in the settle band
 
-N_ST = 30
+N_ST = 31
 
 #: Engine constants that are not scenario settings: a set point change is any move of x_sp
 #: above SP_CHANGE_TOL_PU; the disturbance scale and the limit band use |x_sp| no smaller
@@ -152,6 +154,7 @@ def make_par(
     spaace_x_min: float | None,
     spaace_x_max: float | None,
     trigger_band: float,
+    trigger_t_pred_s: float,
     settle_band: float,
     settle_count: int,
     limit_band: float,
@@ -200,6 +203,7 @@ def make_par(
             "spaace_x_min <= spaace_x_max": spaace_x_min <= spaace_x_max,
             "sp_change_tol > 0": sp_change_tol > 0,
             "0 <= settle_band < trigger_band": 0 <= settle_band < trigger_band,
+            "trigger_t_pred_s >= 0": trigger_t_pred_s >= 0,
             "settle_band < limit_band": settle_band < limit_band,
             "settle_count >= 1": settle_count >= 1,
             "scale_floor > 0": scale_floor > 0,
@@ -225,6 +229,7 @@ def make_par(
     par[P_SPAACE_X_MAX] = spaace_x_max
     par[P_SP_CHANGE_TOL] = sp_change_tol
     par[P_TRIGGER_BAND] = trigger_band
+    par[P_TRIGGER_T_PRED_S] = trigger_t_pred_s
     par[P_SETTLE_BAND] = settle_band
     par[P_SETTLE_COUNT] = settle_count
     par[P_LIMIT_BAND] = limit_band

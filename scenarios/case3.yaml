@@ -43,6 +43,14 @@ controllers:
     # settings) 19.4 %, none 21.0 %.
     violation_terminal: false
     trigger_band: 0.025
+    # Predictive trigger (issue 18): the agent sees e + t_pred de/dt, so the 10 MW load is met
+    # at its 2nd sample instead of its 4th (clairvoyant brake bound from the 1st / 2nd / 3rd /
+    # 4th sample: 19.3 / 20.2 / 21.0 / 21.8 %). Chosen on the training distribution (20
+    # random loads per seed, seed + 7000001, seeds 101-105, rounds of 16), never on the
+    # evaluation event: mean peak 17.6 % with t_pred 0, 15.0 % with 0.4 ms; 0.8 and 1.2 ms
+    # broke small loads (worst random event 41-50 % and 27-43 %: a small load's mid-rise
+    # then looks like a large one's onset). docs/results.md, "Predictive trigger".
+    trigger_t_pred_s: 4.0e-4
     paradigms:
       disturbance: {actions_m: [-0.8, -0.5333333333, -0.2666666667, 0.0, 0.2666666667, 0.5333333333, 0.8],
                     e_range: [-0.3, 0.3], de_dt_range_per_s: [-2000.0, 2000.0], normalise_by: setpoint}

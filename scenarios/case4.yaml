@@ -46,6 +46,14 @@ controllers:
     # released x'_sp mid-rise in never-visited states).
     violation_terminal: false
     trigger_band: 0.025
+    # Predictive trigger (issue 18): the agent sees e + t_pred de/dt, so the 0.01 ohm fault is
+    # met at its 1st sample instead of its 3rd (clairvoyant brake bound from the 1st / 2nd /
+    # 3rd sample: 31.6 / 32.5 / 33.3 %; SPAACE acts at the 2nd, 32.5 %). Chosen on the training
+    # distribution (20 random faults per seed, seed + 7000001, seeds 101-105, rounds of 16),
+    # never on the evaluation event: mean peak 28.57 % (t_pred 0), 27.97 (0.4 ms: acts at the
+    # 2nd sample), 28.44 (0.6 ms), 27.94 (0.8 ms), 28.8 (1.0 ms, 3 seeds), 31.1 (1.2 ms, 3 seeds).
+    # docs/results.md, "Predictive trigger".
+    trigger_t_pred_s: 8.0e-4
     paradigms:
       disturbance: {actions_m: [-0.8, -0.5333333333, -0.2666666667, 0.0, 0.2666666667, 0.5333333333, 0.8],
                     e_range: [-0.5, 0.5], de_dt_range_per_s: [-2000.0, 2000.0], normalise_by: setpoint}

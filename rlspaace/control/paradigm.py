@@ -5,8 +5,10 @@ normalisation scale, and whether it ended (settled) or crossed the limit band.
 
 * |x_sp - x_sp_prev| > sp_change_tol starts (or restarts) a transient: INCREASE if the
   change is positive, DECREASE if negative; scale = |change|.
-* otherwise an idle, unlocked controller with |x_sp - x| > trigger_band * dscale starts
-  DISTURBANCE with scale = dscale, dscale = max(|x_sp|, floor) or floor (dist_scale_mode).
+* otherwise an idle, unlocked controller with |x_sp - x_hat| > trigger_band * dscale starts
+  DISTURBANCE with scale = dscale, dscale = max(|x_sp|, floor) or floor (dist_scale_mode);
+  x_hat = x + t_pred (x - x_prev)/T is SPAACE's predictor (eq. 4) with t_pred =
+  trigger_t_pred_s (0: x itself), so a fast disturbance starts in its first sample.
 * violation, beyond the target, ref = max(|x_sp|, floor):
   increase x > x_sp + band*ref; decrease x < x_sp - band*ref; disturbance |e| > band*ref.
   While learning it ends the transient (terminal) and locks the controller idle until the
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import numba
 
+from rlspaace.control.spaace import spaace_predict
 from rlspaace.slots import (
     DIST_SCALE_FIXED,
     P_COMM_INTERVAL_S,
@@ -31,6 +34,7 @@ from rlspaace.slots import (
     P_SETTLE_COUNT,
     P_SP_CHANGE_TOL,
     P_TRIGGER_BAND,
+    P_TRIGGER_T_PRED_S,
     P_VIOLATION_TERMINAL,
     PARADIGM_DECREASE,
     PARADIGM_DISTURBANCE,
@@ -45,6 +49,7 @@ from rlspaace.slots import (
     ST_LOCKED,
     ST_M_PREV,
     ST_PARADIGM,
+    ST_QUIET_RUN,
     ST_RESTARTS,
     ST_SCALE,
     ST_SETTLE_RUN,
@@ -73,6 +78,22 @@ def disturbance_scale(par, x_sp):
     return max(abs(x_sp), floor)
 
 
+@numba.njit(cache=True, inline="always")
+def observed_e_norm(par, st):
+    """The e_norm the agent sees: measured, or for a disturbance the predicted e_norm +
+    trigger_t_pred_s de_norm/dt (a fast rise that has barely begun is not 'in band')."""
+    e = st[ST_E_NORM]
+    if st[ST_PARADIGM] == PARADIGM_DISTURBANCE:
+        e += par[P_TRIGGER_T_PRED_S] * st[ST_DE_NORM_PER_S]
+    return e
+
+
+@numba.njit(cache=True, inline="always")
+def in_settle_band(par, st):
+    """|observed e_norm| <= settle_band."""
+    return abs(observed_e_norm(par, st)) <= par[P_SETTLE_BAND]
+
+
 @numba.njit(cache=True)
 def is_violation(paradigm, x_sp, x, band, floor):
     """True if x is beyond the limit band on the far side of the target."""
@@ -97,6 +118,27 @@ def start_transient(st, paradigm, scale, t_s):
     st[ST_M_PREV] = 0.0
     st[ST_T_START_S] = t_s
     st[ST_TRANSIENTS] += 1.0
+    st[ST_QUIET_RUN] = 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def _disturbance_starts(par, st, x_sp, x, dscale):
+    """|e| > trigger_band, or, with trigger_t_pred_s, the predicted |e| once the response has
+    been quiet (predicted |e| within the settle band) for settle_hold_decisions idle
+    decisions: a disturbance from steady state is met in its first sample, while the
+    ring-down after a transient (small e, steep slope) does not start a new one."""
+    band = par[P_TRIGGER_BAND] * dscale
+    if abs(x_sp - x) > band:
+        return True
+    if par[P_TRIGGER_T_PRED_S] == 0.0:
+        return False
+    x_hat = spaace_predict(x, st[ST_X_PREV], par[P_COMM_INTERVAL_S], par[P_TRIGGER_T_PRED_S])
+    armed = st[ST_QUIET_RUN] >= par[P_SETTLE_COUNT]
+    if abs(x_sp - x_hat) <= par[P_SETTLE_BAND] * dscale:
+        st[ST_QUIET_RUN] += 1.0
+    else:
+        st[ST_QUIET_RUN] = 0.0
+    return armed and abs(x_sp - x_hat) > band
 
 
 @numba.njit(cache=True)
@@ -115,7 +157,7 @@ def classify(par, st, x_sp, x, t_s, learn):
         start_transient(st, paradigm, abs(change), t_s)
     elif st[ST_ACTIVE] == 0.0 and st[ST_LOCKED] == 0.0:
         dscale = disturbance_scale(par, x_sp)
-        if abs(x_sp - x) > par[P_TRIGGER_BAND] * dscale:
+        if _disturbance_starts(par, st, x_sp, x, dscale):
             start_transient(st, PARADIGM_DISTURBANCE, dscale, t_s)
     if st[ST_ACTIVE] == 0.0:
         st[ST_VIOLATED] = 0.0

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from rlspaace.control.paradigm import STATUS_ACTIVE, STATUS_IDLE, classify
+from rlspaace.control.paradigm import STATUS_ACTIVE, STATUS_IDLE, classify, in_settle_band, observed_e_norm
 from rlspaace.control.spaace import spaace_setpoint
 from rlspaace.rl.discretise import state_index
 from rlspaace.rl.model import backup, choose_action, decision_matrix, record_transition
@@ -52,7 +52,6 @@ from rlspaace.slots import (
     P_N_E,
     P_PARADIGM_BASE,
     P_PASS_IN_BAND,
-    P_SETTLE_BAND,
     P_SPAACE_M,
     P_SPAACE_RELATIVE,
     P_SPAACE_T_PRED_S,
@@ -120,7 +119,7 @@ def _reward(par, st):
 def _state(par, st, base):
     """The discretised state of the classified transient (paradigm slots at `base`)."""
     return state_index(
-        st[ST_E_NORM],
+        observed_e_norm(par, st),
         st[ST_DE_NORM_PER_S],
         par[base + PB_E_LO],
         par[base + PB_E_HI],
@@ -142,9 +141,10 @@ def _scaled_setpoint(par, st, base, m, x_sp):
 
 @numba.njit(cache=True, inline="always")
 def _passes_in_band(par, st):
-    """Eq. 1's 'otherwise': with pass-in-band, inside the settle band x'_sp = x_sp, taken
-    as the forced default (smallest |m|) action."""
-    return par[P_PASS_IN_BAND] != 0.0 and abs(st[ST_E_NORM]) <= par[P_SETTLE_BAND]
+    """Eq. 1's 'otherwise': with pass-in-band, inside the settle band (on the predicted e for
+    a disturbance with trigger_t_pred_s, paradigm.in_settle_band) x'_sp = x_sp, taken as the
+    forced default (smallest |m|) action."""
+    return par[P_PASS_IN_BAND] != 0.0 and in_settle_band(par, st)
 
 
 @numba.njit(cache=True, inline="always")

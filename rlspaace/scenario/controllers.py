@@ -129,6 +129,17 @@ class RlSpaaceSettings(Model):
         lt=1,
         description="a disturbance transient starts when |e| exceeds this fraction of |x_sp| (above settle_band)",
     )
+    trigger_t_pred_s: float = Field(
+        0.0,
+        ge=0,
+        le=0.1,
+        description=(
+            "disturbances only: the agent's state, its settle-band pass-through and the trigger (once the "
+            "response has been quiet for settle_hold_decisions) use the predicted error e + t_pred de/dt "
+            "(SPAACE's linear predictor, eq. 4), so a fast disturbance is met in its first sample; the "
+            "reward and the settle rule keep the measured e. 0: the measured e everywhere"
+        ),
+    )
     settle_hold_decisions: StrictInt = Field(
         10, ge=1, description="decisions inside the band before the transient ends"
     )

@@ -35,6 +35,7 @@ def rl_spaace_keywords(rl) -> dict:
     return dict(
         settle_band=rl.settle_band,
         trigger_band=rl.trigger_band,
+        trigger_t_pred_s=rl.trigger_t_pred_s,
         settle_count=rl.settle_hold_decisions,
         limit_band=rl.limit_band,
         limit_of_step=rl.limit_reference == "setpoint_or_step",

@@ -126,3 +126,29 @@ def test_change_below_tolerance_is_ignored():
     status, snaps, _ = run(par, [1, 1.002, 1.002], [1, 1, 1])
     assert status[1] == A and snaps[1][L.ST_SCALE] == pytest.approx(0.002)
     assert snaps[1][L.ST_E_NORM] == pytest.approx(1.0)
+
+
+def test_predictive_trigger_meets_a_fast_disturbance_in_its_first_sample():
+    """Case 4's fault moves i_d 0.21 % in the first 50 us; the measured |e| crosses the
+    trigger two samples later. The predicted e = e + t_pred de/dt crosses it at once."""
+    sp = [1.0] * 8
+    xs = [1.0, 1.0, 1.0, 1.0, 1.0021, 1.0112, 1.0307, 1.0616]  # quiet for 3 decisions first
+    status, snaps, _ = run(make(trigger_band=0.025), sp, xs)
+    assert status.index(A) == 6  # measured: 3.07 % > 2.5 %
+    status, snaps, _ = run(make(trigger_band=0.025, trigger_t_pred_s=16 * T), sp, xs)
+    assert status.index(A) == 4  # 0.21 % + 16 T x 0.21 % per T = 3.6 % > 2.5 %
+    assert snaps[4][L.ST_PARADIGM] == L.PARADIGM_DISTURBANCE
+    assert snaps[4][L.ST_E_NORM] == pytest.approx(-0.0021)  # the reward's e stays the measured one
+
+
+def test_predictive_trigger_waits_for_quiet_after_a_transient():
+    """A ring-down (small e, steep slope) right after a settled transient does not start a
+    new one: the predictive trigger arms after settle_count quiet idle decisions."""
+    par = make(trigger_band=0.025, trigger_t_pred_s=16 * T, settle_count=3)
+    sp = [1.0] * 6
+    quiet_then_ring = [1.0, 1.0, 1.0, 1.0, 1.0, 1.003]
+    status, _, _ = run(par, sp, quiet_then_ring)
+    assert status[-1] == A  # armed after 3 quiet decisions: 0.3 % + 16 x 0.3 % > 2.5 %
+    ringing = [1.0, 1.003, 1.0, 1.003, 1.0, 1.003]  # slope every decision: never quiet
+    status, _, st = run(par, sp, ringing)
+    assert status == [I] * 6 and st[L.ST_QUIET_RUN] == 0

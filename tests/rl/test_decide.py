@@ -160,3 +160,28 @@ def test_action_reference_setpoint_is_eq1_and_scale_is_in_step_units(of_scale, e
     out = decide(par, st, *t.arrays(), 0.2, 1.0, T, rng, False, 0.0)  # step 1.0 -> 0.2 pu
     assert st[L.ST_PARADIGM] == L.PARADIGM_DECREASE and st[L.ST_SCALE] == pytest.approx(0.8)
     assert out == pytest.approx(expected, rel=1e-12)
+
+
+def test_disturbance_state_and_pass_through_use_the_predicted_error():
+    """With trigger_t_pred_s the disturbance agent sees e + t_pred de/dt: the first sample of
+    a fast rise is out of the settle band (it acts there) and lands in the predicted e's bin,
+    while the reward stays on the measured e."""
+    t_pred = 32 * T
+    par = par_rl(trigger_band=0.025, trigger_t_pred_s=t_pred, n_e=20, e_range=((-0.5, 0.5),) * 3)
+    st = L.new_state()
+    t = AgentTables.allocate(1, L.n_states(par), L.n_actions_max(par), 64)
+    xs = [1.0] * 5 + [1.0021, 1.0112]
+    for k, x in enumerate(xs):
+        out = decide(par, st, *t.arrays(), 1.0, x, k * T, np.random.default_rng(1), False, 0.0)
+        if k == 5:
+            e, de = -0.0021, -0.0021 / T
+            assert st[L.ST_E_NORM] == pytest.approx(e)
+            assert st[L.ST_STATE] == state_index(e + t_pred * de, de, -0.5, 0.5, -500, 500, 20, 4)
+            assert st[L.ST_STATE] != state_index(e, de, -0.5, 0.5, -500, 500, 20, 4)
+            assert st[L.ST_DECISIONS] == 1  # acted: |e| = 0.21 % alone is inside the 2 % band
+    assert out == pytest.approx(1.0)  # greedy in never-visited states: the m = 0 action
+    par0 = par_rl(trigger_band=0.025, n_e=20, e_range=((-0.5, 0.5),) * 3)
+    st = L.new_state()
+    for k, x in enumerate(xs):
+        decide(par0, st, *t.arrays(), 1.0, x, k * T, np.random.default_rng(1), False, 0.0)
+    assert st[L.ST_TRANSIENTS] == 0  # measured trigger: 1.12 % is still below 2.5 %
