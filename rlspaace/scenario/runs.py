@@ -97,10 +97,31 @@ class EpisodeSampler:
         w = np.array([d.weight for d in tr.distributions], dtype=float)
         self.weights = w / w.sum()
 
+    def strata(self, n: int) -> list[int]:
+        """Distribution of each of `n` stratified draws: every distribution gets its weight's
+        share of n (largest remainders, ties to the earlier one), interleaved in turn, so a
+        small validation set still covers each kind of event (a set point decrease as well as
+        an increase) instead of as many as the draws happen to give."""
+        quota = n * self.weights
+        count = np.floor(quota).astype(int)
+        for j in np.argsort(-(quota - count), kind="stable")[: n - int(count.sum())]:
+            count[j] += 1
+        out = []
+        while len(out) < n:
+            for j in range(len(count)):
+                if count[j] > 0:
+                    out.append(j)
+                    count[j] -= 1
+        return out
+
     def tracked_variable(self, inverter: str) -> str:
         return self.scenario.inverter(inverter).tracked_variable
 
-    def sample(self, rng: np.random.Generator) -> Run:
-        j = int(rng.choice(len(self.weights), p=self.weights))
+    def sample(self, rng: np.random.Generator, distribution: int | None = None) -> Run:
+        """A run drawn from distribution `distribution`, or from one chosen by weight. The
+        choice is drawn either way, so a given distribution leaves the generator's stream as
+        it was (a one-distribution scenario draws the same runs)."""
+        drawn = int(rng.choice(len(self.weights), p=self.weights))
+        j = drawn if distribution is None else int(distribution)
         draw = self.scenario.training.distributions[j].sample(rng, self, j)
         return Run(self.scenario, draw.events, self.t_end_s, initial_pu=draw.initial_pu, label=f"distribution{j}")

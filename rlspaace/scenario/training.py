@@ -80,9 +80,10 @@ class TrainingSpec(Model):
         ge=0,
         le=10_000,
         description="events of the fixed validation set (drawn from the training distribution with generator "
-        "seed + 3000017, never the evaluation events) on which the greedy policy is scored during "
-        "training; the best policy is kept, and a kept policy worse than the baseline on any of them "
-        "is reported by name and never called converged. 0: no validation, the last tables are kept",
+        "seed + 3000017, each training distribution its weight's share, never the evaluation events) on "
+        "which the greedy policy is scored during training; the best policy is kept, and a kept policy "
+        "worse than the baseline on any of them is reported by name and never called converged. 0: no "
+        "validation, the last tables are kept",
     )
     validation_every_episodes: StrictInt = Field(
         100,

@@ -159,8 +159,8 @@ class TrainingEpisodes(Runner):
         self.t_event_s = self.sampler.t_event_s
         self.t_end_s = self.sampler.t_end_s
 
-    def sample(self, rng: np.random.Generator) -> Run:
-        return self.sampler.sample(rng)
+    def sample(self, rng: np.random.Generator, distribution: int | None = None) -> Run:
+        return self.sampler.sample(rng, distribution)
 
     def run_episode(self, tables, run: Run, rng: np.random.Generator, epsilon: float, learn: bool) -> EpisodeStats:
         try:
@@ -190,7 +190,8 @@ VALIDATION_SEED_OFFSET = 3_000_017
 
 class Validation:
     """The fixed validation set of a training run (rlspaace.rl.trainer's `validator`): `n`
-    runs of the training distribution drawn with generator seed + VALIDATION_SEED_OFFSET,
+    runs of the training distribution drawn with generator seed + VALIDATION_SEED_OFFSET
+    (each distribution its weight's share, validation_runs),
     and each event's baseline peak and settling, the safety floor.
 
     Called with tables: (comparable peak % per event row, whether that row is no worse than
@@ -234,9 +235,10 @@ class Validation:
 
 
 def validation_runs(episodes: TrainingEpisodes, seed: int, n: int) -> list:
-    """The `n` validation runs of training seed `seed` (generator seed + VALIDATION_SEED_OFFSET)."""
+    """The `n` validation runs of training seed `seed` (generator seed + VALIDATION_SEED_OFFSET),
+    stratified over the training distributions (EpisodeSampler.strata)."""
     rng = np.random.default_rng(int(seed) + VALIDATION_SEED_OFFSET)
-    return [episodes.sample(rng) for _ in range(int(n))]
+    return [episodes.sample(rng, j) for j in episodes.sampler.strata(int(n))]
 
 
 def _run_text(run: Run) -> str:
