@@ -197,6 +197,29 @@ def _after_training(s, out: Path, results_dir: Path, max_episodes, seeds, verbos
         typer.echo(R.format_seed_spread(study["spread"]))
 
 
+def _train_seeds_side_by_side(s, results_dir: Path, max_episodes, seeds: int, verbose: bool, scale: dict) -> None:
+    """--seeds K on a cluster: every seed a task at once, then the summary and the spread."""
+    from rlspaace.studies import seeds as R
+
+    out, study = _with_bar(
+        f"seeds {s.seed}..{s.seed + seeds - 1}",
+        verbose,
+        lambda bar: R.seeds_side_by_side(
+            s,
+            seeds,
+            results_dir=results_dir,
+            max_episodes=max_episodes,
+            progress=lambda seed, info: bar.episode({"seed": seed, **info}),
+            **scale,
+        ),
+    )
+    typer.echo(f"trained: {out}")
+    summary = R.training_summary(s, out)
+    if summary is not None:
+        typer.echo(R.format_training_summary(summary), err=True)
+    typer.echo(R.format_seed_spread(study["spread"]))
+
+
 def _scale_options(workers: Optional[int], scheduler: Optional[str], resume: bool = False) -> dict:
     """The keyword arguments of --workers / --scheduler / --resume that were given."""
     if workers is not None and scheduler is not None:
@@ -296,6 +319,7 @@ def train(
     """Learn RL-SPAACE policies for the scenario's supervised inverters; ends with a summary."""
     from rlspaace import workflows
     from rlspaace.sim.library import with_seed
+    from rlspaace.workflows.parallel import wants_cluster
 
     s = _load(scenario)
     if seed is not None:
@@ -323,6 +347,9 @@ def train(
         check_seed_count(s.seed, seeds)  # before the first episode, not at the last seed's table
     _warn_start(s, training=True)
     scale = _scale_options(workers, scheduler, resume)
+    if seeds is not None and seeds > 1 and not resume and wants_cluster(workers, scheduler):
+        _train_seeds_side_by_side(s, results_dir, max_episodes, seeds, verbose, scale)
+        return
     for line in workflows.parallel_notes(s, workers):
         typer.echo(line, err=True)
     out = Path(
@@ -489,13 +516,20 @@ def bench(
     scenario: Optional[Path] = typer.Argument(None, help="scenario to time (default: the engine's own)"),
     n_steps: int = typer.Option(20000, "--steps", min=1, help="EMT steps to time"),
     as_json: bool = typer.Option(False, "--json", help="print JSON"),
+    only: Optional[list[str]] = typer.Option(
+        None, "--only", help="benchmark groups to run: engine, scaling, training, env, parallel (default: all)"
+    ),
 ) -> None:
     """Time the EMT engine: us per step, real-time factor, decisions per second."""
     from rlspaace.studies import bench as benchmarks
 
+    groups = tuple(only) if only else benchmarks.GROUPS
+    bad = sorted(set(groups) - set(benchmarks.GROUPS))
+    if bad:
+        raise UserError(f"--only {', '.join(bad)}: expected one of {', '.join(benchmarks.GROUPS)}")
     s = _load(scenario) if scenario is not None else None
     _note_compiling()
-    rows: list[dict[str, Any]] = list(benchmarks.bench(scenario=s, n_steps=n_steps))
+    rows: list[dict[str, Any]] = list(benchmarks.bench(scenario=s, n_steps=n_steps, only=groups))
     if as_json:
         typer.echo(json.dumps(rows, indent=2, default=str))
     else:

@@ -337,3 +337,12 @@ def results_lock(scenario_dir: str | Path, command: str) -> Iterator[Path]:
 def lock_holder(scenario_dir: str | Path) -> dict | None:
     """The record in ``<scenario_dir>/.lock`` (None if there is none or it is unreadable)."""
     return _read_record(Path(scenario_dir) / LOCK_FILE)
+
+
+@contextlib.contextmanager
+def scratch_results() -> Iterator[Path]:
+    """A throwaway results folder, removed on exit (benchmarks' trainings)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="rlspaace-scratch-") as tmp:
+        yield Path(tmp)

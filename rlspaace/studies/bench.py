@@ -390,18 +390,32 @@ def scaling(
     return rows
 
 
-def run_all(n_steps: int = 20000, pairs: int = 5) -> list[dict]:
-    """Every benchmark in one run: the alternated engine cases and DPsim, the scaling,
-    training, the env, and parallel training."""
-    rows = alternated(n_steps, pairs)
-    rows += scaling()
-    rows.append(training_rate())
-    rows.append(env_rate())
-    rows.append(batch_env_rate())
-    # the scenario's rounds (16 since issue 18, with the ceiling), then the other sizes
-    rows.append(parallel_training())
-    rows.append(parallel_training(round_episodes=64, ceiling=False))
-    rows.append(parallel_training(round_episodes=4, ceiling=False))
+#: the benchmark groups of run_all, in their order (`rlspaace bench --only GROUP`)
+GROUPS = ("engine", "scaling", "training", "env", "parallel")
+
+
+def run_all(n_steps: int = 20000, pairs: int = 5, only: tuple[str, ...] = GROUPS) -> list[dict]:
+    """Every benchmark of the groups `only` in one run: the alternated engine cases and
+    DPsim, the scaling, training, the env, and parallel training and seeds."""
+    unknown = sorted(set(only) - set(GROUPS))
+    if unknown:
+        raise ValueError(f"unknown benchmark groups {unknown}; valid: {', '.join(GROUPS)}")
+    rows = []
+    if "engine" in only:
+        rows += alternated(n_steps, pairs)
+    if "scaling" in only:
+        rows += scaling()
+    if "training" in only:
+        rows.append(training_rate())
+    if "env" in only:
+        rows.append(env_rate())
+        rows.append(batch_env_rate())
+    if "parallel" in only:
+        # the scenario's rounds (16 since issue 18, with the ceiling), then the other sizes
+        rows.append(parallel_training())
+        rows.append(parallel_training(round_episodes=64, ceiling=False))
+        rows.append(parallel_training(round_episodes=4, ceiling=False))
+        rows.append(parallel_seeds())
     return rows
 
 
@@ -556,12 +570,69 @@ def parallel_training(
     return out
 
 
+def _cli_wall_s(args: list[str]) -> subprocess.Popen:
+    """`rlspaace ARGS` in a fresh interpreter (start-up, imports and numba cache included)."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "rlspaace.cli.commands", *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+
+
+def _timed(*procs_args: list[str]) -> float:
+    """Wall time of the commands started together, all waited for; RuntimeError if one fails."""
+    t = time.perf_counter()
+    procs = [_cli_wall_s(a) for a in procs_args]
+    for p, a in zip(procs, procs_args):
+        _, err = p.communicate()
+        if p.returncode != 0:
+            raise RuntimeError(f"rlspaace {' '.join(a)} exited {p.returncode}: {err.decode()[-400:]}")
+    return time.perf_counter() - t
+
+
+def parallel_seeds(case: str = "case1", n_seeds: int = 2, max_episodes: int | None = None, repeats: int = 2) -> dict:
+    """`rlspaace train --seeds K --workers 2` against `--workers 1` on `case`, each a fresh
+    command (interpreter, cluster start and the workers' cache loading included), beside the
+    machine's two-process ceiling: `train --seed k` for each seed as two commands side by
+    side against one after the other. Each repeat times the three in turn; `efficiency_2w`
+    is the median speed-up over the median ceiling."""
+    from rlspaace import store
+
+    scenario = str(Path(__file__).resolve().parents[2] / "scenarios" / f"{case}.yaml")
+    from rlspaace.scenario.load import load_scenario
+
+    seed = load_scenario(scenario).seed
+    budget = [] if max_episodes is None else ["--max-episodes", str(max_episodes)]
+    out = {"name": f"parallel-seeds-{case}-{n_seeds}", "seeds": n_seeds, "max_episodes": max_episodes}
+    out["load_average_1min_start"] = os.getloadavg()[0]
+    one, two, ceiling = [], [], []
+    with store.scratch_results() as tmp:
+
+        def train(tag: str, *extra: str) -> list[str]:
+            return ["train", scenario, "--results-dir", f"{tmp}/{tag}", *budget, *extra]
+
+        _timed(train("warm", "--max-episodes", "16"))  # numba cache written before any timing
+        for r in range(repeats):
+            many = ["--seed", str(seed), "--seeds", str(n_seeds)]
+            one.append(_timed(train(f"w1-{r}", *many, "--workers", "1")))
+            two.append(_timed(train(f"w2-{r}", *many, "--workers", "2")))
+            solo = sum(_timed(train(f"solo-{r}-{k}", "--seed", str(seed + k))) for k in range(n_seeds))
+            pair = _timed(*(train(f"pair-{r}-{k}", "--seed", str(seed + k)) for k in range(n_seeds)))
+            ceiling.append(solo / pair)
+    out["wall_s_1w"], out["wall_s_2w"] = one, two
+    out["speedup_2w_rounds"] = [a / b for a, b in zip(one, two)]
+    out["speedup_2w"] = float(np.median(out["speedup_2w_rounds"]))
+    out["ceiling_2w_rounds"] = ceiling
+    out["ceiling_2w"] = float(np.median(ceiling))
+    out["efficiency_2w"] = out["speedup_2w"] / out["ceiling_2w"]
+    out["load_average_1min_end"] = os.getloadavg()[0]
+    return out
+
+
 # `rlspaace bench` (was rlspaace.workflows.bench: a study, above the workflows)
-def bench(*, scenario=None, n_steps: int = 20000) -> list[dict]:
-    """The engine benchmarks (run_all), or with a scenario the timing of its own
-    plant over its whole run (baseline, best of 3); one JSON object per benchmark."""
+def bench(*, scenario=None, n_steps: int = 20000, only: tuple[str, ...] = GROUPS) -> list[dict]:
+    """The benchmarks of the groups `only` (run_all), or with a scenario the timing of its
+    own plant over its whole run (baseline, best of 3); one JSON object per benchmark."""
     if scenario is None:
-        return run_all(n_steps)
+        return run_all(n_steps, only=only)
     from rlspaace.sim import library as api
     from rlspaace.sim.runner import Runner
 

@@ -453,6 +453,69 @@ def seed_study(
     return {"rows": rows, "spread": seed_spread(s, rows)}
 
 
+def _train_own_seed(s: Scenario, results_dir: Path, max_episodes: int | None) -> tuple[Path, list[dict]]:
+    """Dask task of seeds_side_by_side: the scenario's own seed into the run's training file
+    (rlspaace.workflows.training.train: pre-flight, lock, checkpoints, the same bits as in
+    one process), copied to seeds/<seed>/ and evaluated there."""
+    from rlspaace.workflows.training import train as train_run
+
+    out = train_run(s, results_dir=results_dir, max_episodes=max_episodes)
+    base = store.copy_result(out, store.seed_training_file(results_dir, s.name, s.seed), "training")
+    return out, seed_rows(s, base, store.seed_evaluation_file(results_dir, s.name, s.seed))
+
+
+def seeds_side_by_side(
+    s: Scenario,
+    k: int,
+    *,
+    results_dir: Path,
+    max_episodes: int | None = None,
+    progress: Callable | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> tuple[Path, dict]:
+    """``train --seeds K --workers W`` (or ``--scheduler``): the K seeds as K independent
+    tasks on one cluster at once, the scenario's own seed among them, so the trainings fill
+    every worker from the start (training the own seed first, its rounds spread over the
+    workers, then the others, left the workers to wait on the rounds' merges and
+    a second cluster start). The same files as seed_study after a one-process training.
+    (the run's training file, {"rows", "spread"})."""
+    from rlspaace.sim.build import trainer_settings
+    from rlspaace.workflows import parallel, preflight
+
+    if k < 2:
+        raise UserError(f"--seeds {k}: side by side needs at least 2 seeds")
+    # refused here, before a cluster starts (the task checks again where it writes)
+    preflight.check_training(
+        s, results_dir=results_dir, max_episodes=max_episodes, settings=trainer_settings(s, max_episodes)
+    )
+    others = [s.seed + j for j in range(1, k)]
+    with parallel.cluster(workers=workers, scheduler=scheduler) as client:
+        own = client.submit(_train_own_seed, s, results_dir, max_episodes, pure=False)
+        rest = [
+            client.submit(train_seed, s, seed, results_dir=results_dir, max_episodes=max_episodes, pure=False)
+            for seed in others
+        ]
+        rows, done = [], []
+        for i, (seed, fut) in enumerate(zip([s.seed, *others], [own, *rest])):  # in seed order
+            try:
+                got = fut.result()
+            except Exception as exc:
+                if not parallel.lost_cluster(exc):
+                    raise
+                raise ClusterError(
+                    f"seed {seed}: the Dask cluster failed ({type(exc).__name__}: {exc}); seeds "
+                    f"{done or 'none'} finished (their files under seeds/<seed>/ are whole)"
+                ) from exc
+            if i == 0:
+                out, got = got
+            rows += got
+            done.append(seed)
+            if progress is not None:
+                progress(seed, {"episode": i + 1, "of": k, "seeds_trained": i + 1})
+    return Path(out), {"rows": rows, "spread": seed_spread(s, rows)}
+
+
 def evaluate_random(
     s: Scenario,
     *,

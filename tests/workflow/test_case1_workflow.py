@@ -75,6 +75,12 @@ def test_bench_of_a_scenario_prints_json_rows():
     assert rows[0]["name"] == "case1" and rows[0]["us_per_step"] > 0 and rows[0]["n_steps"] == 30000
 
 
+def test_bench_only_refuses_an_unknown_group():
+    r = CliRunner().invoke(app, ["bench", "--only", "engine", "--only", "speed"])
+    assert r.exit_code == 2
+    assert "--only speed: expected one of engine, scaling, training, env, parallel" in r.output
+
+
 def test_plot_writes_decision_matrices_and_training_curve(trained, tmp_path):
     r = CliRunner().invoke(app, ["plot", str(trained / "case1" / "training.h5"), "--out", str(tmp_path)])
     assert r.exit_code == 0, r.output

@@ -415,3 +415,29 @@ def test_validation_on_the_workers_keeps_the_same_policy(client, scenario):
     )
     assert arrays_equal(got, local) and res.validations == res_local.validations
     assert res.kept_episode == res_local.kept_episode >= 8
+
+
+def test_seeds_side_by_side_on_two_workers_give_the_files_of_one_process(scenario, tmp_path):
+    """`train --seeds 2 --workers 2` trains both seeds as tasks at once (the run's own seed
+    among them), and writes what `--seeds 2` writes in one process, bit for bit."""
+    from typer.testing import CliRunner
+
+    from rlspaace.cli.commands import app
+
+    (tmp_path / "scn").mkdir()
+    path = tiny_case(tmp_path / "scn")
+    outs = {}
+    for tag, extra in (("one", []), ("two", ["--workers", "2"])):
+        args = ["train", str(path), "--seeds", "2", "--max-episodes", "4", "--results-dir", str(tmp_path / tag)]
+        r = CliRunner().invoke(app, args + extra)
+        assert r.exit_code == 0, r.output
+        outs[tag] = r.output
+    name, seed = scenario.name, scenario.seed
+    pairs = [(store.training_file(tmp_path / t, name)) for t in ("one", "two")]
+    assert arrays_equal(store.read_tables(pairs[0]), store.read_tables(pairs[1]))
+    for k in (seed, seed + 1):
+        a = store.read_tables(store.seed_training_file(tmp_path / "one", name, k))
+        b = store.read_tables(store.seed_training_file(tmp_path / "two", name, k))
+        assert arrays_equal(a, b)
+    spread = [line for line in outs["one"].splitlines() if "seed" in line and "%" in line]
+    assert spread and all(line in outs["two"] for line in spread)
