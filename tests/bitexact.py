@@ -41,6 +41,8 @@ SIGNALS_V1 = ("x_sp", "x_sp_issued", "x", "i_d", "i_q", "v_d", "v_q", "p", "q", 
 PINNED_ENV = {"OPENBLAS_CORETYPE": "Nehalem", "NUMBA_CPU_NAME": "generic"}
 TABLE_FIELDS = ("q", "n_sa", "r_sum", "head", "succ_state", "succ_count", "succ_next", "pool_used")
 N_EPISODES = 30
+#: supervisory state slots when the file was recorded (rlspaace.slots ST_* 0..29)
+N_ST_V1 = 30
 
 
 def _sha(a: np.ndarray) -> str:
@@ -88,7 +90,8 @@ def compute() -> dict:
         tr = sim.run(s.simulation.t_end_s)
         sim.finish()
         out[c] = _trace_hashes(tr)
-        out[c]["sup_st"] = _sha(sim.sup_st)
+        # the columns that existed then (later slots, e.g. ST_QUIET_RUN of issue 18, widen it)
+        out[c]["sup_st"] = _sha(sim.sup_st[..., :N_ST_V1])
     return out
 
 

@@ -602,16 +602,36 @@ def reproduce(
         None, "--workers", min=1, help="run the cases side by side on a local Dask cluster of this many processes"
     ),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a running Dask scheduler"),
+    round_sizes: Optional[str] = typer.Option(
+        None,
+        "--round-sizes",
+        help="also train every case at these training.round_episodes (e.g. 4,16,64) with --round-seeds seeds "
+        "and report the spread per round size",
+    ),
+    round_seed: Optional[int] = typer.Option(
+        None, "--round-seed", min=0, help="first seed of --round-sizes (default 101, rlspaace.studies.reproduce)"
+    ),
+    round_seeds: Optional[int] = typer.Option(None, "--round-seeds", min=1, help="seeds per round size (default 5)"),
 ) -> None:
     """Train, tune, evaluate and report all five case studies (results/report.md)."""
     from rlspaace.studies import reproduce as reproduction
 
+    sizes = None
+    if round_sizes is not None:
+        try:
+            sizes = [int(v) for v in round_sizes.split(",")]
+        except ValueError:
+            raise UserError(
+                f"--round-sizes {round_sizes!r}: expected integers separated by commas, e.g. 4,16,64"
+            ) from None
     out = reproduction.reproduce_all(
         scenarios_dir=scenarios_dir,
         results_dir=results_dir,
         max_episodes=max_episodes,
         progress=_progress,
         extra_seeds=extra_seeds,
+        round_sizes=sizes,
+        **{k: v for k, v in (("round_seed", round_seed), ("round_seeds", round_seeds)) if v is not None},
         **_scale_options(workers, scheduler),
     )
     typer.echo(f"report: {out}")

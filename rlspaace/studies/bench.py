@@ -596,7 +596,7 @@ def parallel_seeds(case: str = "case1", n_seeds: int = 2, max_episodes: int | No
     is the median speed-up over the median ceiling."""
     from rlspaace import store
 
-    scenario = str(Path(__file__).resolve().parents[2] / "scenarios" / f"{case}.yaml")
+    scenario = str(bench_scenario_path(f"{case}.yaml"))
     from rlspaace.scenario.load import load_scenario
 
     seed = load_scenario(scenario).seed

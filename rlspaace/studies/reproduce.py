@@ -18,6 +18,7 @@ from rlspaace.report import plots
 from rlspaace.rl.tables import AgentTables
 from rlspaace.scenario.load import load_scenario
 from rlspaace.sim import library as api
+from rlspaace.studies import round_sizes as round_size_study
 from rlspaace.studies import seeds as R
 from rlspaace.studies.bounds import brake_bounds
 from rlspaace.workflows.tuning import GRID_M, GRID_T_PRED_S, tuned_rows
@@ -40,6 +41,7 @@ CASES = ("case1", "case1b", "case2", "case3", "case4", "case5")
 #: report order, case5 began only when a worker came free, ~100 s in, and bounded the run.
 LONGEST_FIRST = ("case5", "case2", "case4", "case1", "case3", "case1b")
 N_GENERALISATION = 50
+ROUND_SIZES_FIRST_SEED, ROUND_SIZES_SEEDS = 101, 5  # --round-sizes: seeds nobody tuned for (issue 18)
 N_EXTRA_SEEDS = 2  # RL-SPAACE retrained with seed + 1 and seed + 2: the spread one seed hides
 
 
@@ -74,12 +76,50 @@ def reproduce_all(
     extra_seeds: int | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
+    round_sizes: list[int] | None = None,
+    round_seed: int = ROUND_SIZES_FIRST_SEED,
+    round_seeds: int = ROUND_SIZES_SEEDS,
 ) -> Path:
     """Every case file of the paper in `scenarios_dir` (the CLI's `rlspaace reproduce`);
-    with `workers` > 1 or a `scheduler` the cases run in parallel on Dask."""
+    with `workers` > 1 or a `scheduler` the cases run in parallel on Dask. With
+    `round_sizes`, each case is also trained with `round_seeds` seeds from `round_seed` at
+    every round size (rlspaace.studies.round_sizes) and the report gets their tables."""
     missing = [c for c in CASES if not (Path(scenarios_dir) / f"{c}.yaml").exists()]
     if missing:
         raise UserError(f"{scenarios_dir}: missing case files {missing}")
+    if round_sizes is not None and (not round_sizes or min(round_sizes) < 1 or round_seeds < 1 or round_seed < 0):
+        raise UserError(
+            f"--round-sizes {round_sizes} with {round_seeds} seeds from {round_seed}: expected round sizes >= 1, "
+            "at least one seed and a first seed >= 0"
+        )
+    appendix = []
+    if round_sizes:
+        t0 = time.time()
+        summary = []
+        for case in sorted({c for c, _, _ in round_size_study.SEQUENTIAL_MEAN_PCT}):
+            if progress:
+                progress({"case": case, "step": f"round sizes {list(round_sizes)}"})
+            f = round_size_study.run(
+                Path(scenarios_dir) / f"{case}.yaml",
+                Path(results_dir),
+                list(round_sizes),
+                round_seed,
+                round_seeds,
+                workers=workers,
+                scheduler=scheduler,
+                max_episodes=max_episodes,
+            )
+            summary += round_size_study.summarise_file(case, f)
+        appendix = [
+            "",
+            f"## Learning per round size (seeds {round_seed}-{round_seed + round_seeds - 1})",
+            "",
+            "RL-SPAACE peak % on each evaluation event at every `training.round_episodes`, against the "
+            "earlier sequential trainer's 3-seed mean (rlspaace.studies.round_sizes; the sweeps are under "
+            f"round-sizes/). Wall time of this part {time.time() - t0:.0f} s.",
+            "",
+            *round_size_study.markdown(summary),
+        ]
     return reproduce(
         Path(scenarios_dir),
         Path(results_dir),
@@ -88,6 +128,7 @@ def reproduce_all(
         n_extra_seeds=N_EXTRA_SEEDS if extra_seeds is None else extra_seeds,
         workers=workers,
         scheduler=scheduler,
+        appendix=appendix,
     )
 
 
@@ -100,7 +141,9 @@ def reproduce(
     n_extra_seeds: int = N_EXTRA_SEEDS,
     workers: int | None = None,
     scheduler: str | None = None,
+    appendix: list[str] = (),
 ) -> Path:
+    """The report of `cases` (reproduce_all), `appendix` lines at its end."""
     from rlspaace.workflows import parallel
 
     t_start = time.time()
@@ -131,7 +174,7 @@ def reproduce(
         done = [run_case(scenarios_dir, results_dir, case, progress, max_episodes, n_extra_seeds) for case in cases]
     sections = [sec for sec, _ in done]
     summary = [(case, wall) for case, (_, wall) in zip(cases, done)]
-    return _write_report(results_dir, t_start, sections, summary)
+    return _write_report(results_dir, t_start, [*sections, *appendix], summary)
 
 
 def run_case(
