@@ -85,6 +85,12 @@ class TrainingSpec(Model):
         "worse than the baseline on any of them is reported by name and never called converged. 0: no "
         "validation, the last tables are kept",
     )
+    validation_strata: Literal["distribution", "none"] = Field(
+        "distribution",
+        description="distribution: each training distribution gets its weight's share of the validation events "
+        "(Case 1 validates on 4 increases and 4 decreases for every seed); none: each event's distribution is "
+        "drawn by weight, as before issue 18's second pass (docs/results.md has both)",
+    )
     validation_every_episodes: StrictInt = Field(
         100,
         ge=1,

@@ -236,8 +236,11 @@ class Validation:
 
 def validation_runs(episodes: TrainingEpisodes, seed: int, n: int) -> list:
     """The `n` validation runs of training seed `seed` (generator seed + VALIDATION_SEED_OFFSET),
-    stratified over the training distributions (EpisodeSampler.strata)."""
+    stratified over the training distributions (EpisodeSampler.strata) unless
+    training.validation_strata is "none"."""
     rng = np.random.default_rng(int(seed) + VALIDATION_SEED_OFFSET)
+    if episodes.s.training.validation_strata == "none":
+        return [episodes.sample(rng) for _ in range(int(n))]
     return [episodes.sample(rng, j) for j in episodes.sampler.strata(int(n))]
 
 

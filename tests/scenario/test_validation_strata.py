@@ -40,3 +40,16 @@ def test_a_one_distribution_scenario_draws_the_runs_of_unstratified_sampling():
     before = [ep.sample(rng) for _ in range(8)]
     after = validation_runs(ep, 101, 8)
     assert [r.events for r in after] == [r.events for r in before]
+
+
+def test_strata_none_draws_each_distribution_by_weight_as_before():
+    s = load_scenario(SCENARIOS / "case1.yaml")
+    s = s.model_copy(update={"training": s.training.model_copy(update={"validation_strata": "none"})})
+    ep = TrainingEpisodes(s)
+    rng = np.random.default_rng(105 + VALIDATION_SEED_OFFSET)
+    before = [ep.sample(rng) for _ in range(8)]
+    after = validation_runs(ep, 105, 8)
+    assert [r.events for r in after] == [r.events for r in before]
+    assert [r.label for r in after] != [
+        r.label for r in validation_runs(TrainingEpisodes(load_scenario(SCENARIOS / "case1.yaml")), 105, 8)
+    ]
