@@ -449,7 +449,8 @@ def parallel_ceiling(
 
     workers = sorted(client.scheduler_info()["workers"])[:2]
     jobs = [(first_episode + k, 0.2) for k in range(n_jobs)]
-    t_f, s_f = client.scatter(tables, broadcast=True), client.scatter(s, broadcast=True)
+    t_f = client.scatter(tables, broadcast=True, hash=False)  # own keys (DaskValidation)
+    s_f = client.scatter(s, broadcast=True, hash=False)
 
     def on(ws):
         t = _time.perf_counter()

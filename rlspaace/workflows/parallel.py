@@ -213,7 +213,9 @@ class DaskValidation:
 
     def __call__(self, tables) -> list[list[dict]]:
         try:
-            ref = self.client.scatter(tables, broadcast=True)
+            # hash=False: equal tables would share a content key, and an earlier call's release of
+            # it cancels this call's tasks ("lost dependencies", dask/distributed#4612)
+            ref = self.client.scatter(tables, broadcast=True, hash=False)
             futures = [
                 self.client.submit(validation_rows, self.s, self.seed, self.n, k, ref, pure=False)
                 for k in range(self.n)

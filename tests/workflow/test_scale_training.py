@@ -4,6 +4,7 @@ checkpoints resume to the uninterrupted result, SIGINT / SIGTERM / SIGKILL of a 
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -441,3 +442,14 @@ def test_seeds_side_by_side_on_two_workers_give_the_files_of_one_process(scenari
         assert arrays_equal(a, b)
     spread = [line for line in outs["one"].splitlines() if "seed" in line and "%" in line]
     assert spread and all(line in outs["two"] for line in spread)
+
+
+def test_validating_the_same_tables_again_and_again_on_the_workers(client, scenario, reference):
+    """Equal tables scattered with a content key share it: the first call's release then
+    cancelled the next call's tasks ('lost dependencies', seen in `rlspaace bench`, where
+    repeated trainings validate identical tables). Each scatter has its own key now."""
+    tables = reference[0]
+    val = parallel.DaskValidation(client, scenario, scenario.seed, 2)
+    first = json.dumps(val(tables))  # NaN (a response that never settles) equal to NaN
+    for _ in range(6):
+        assert json.dumps(val(copy_tables(tables))) == first
