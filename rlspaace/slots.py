@@ -76,7 +76,7 @@ P_LIMIT_OF_STEP = 20  # 1: set point steps measure the limit band on max(|x_sp|,
 P_PASS_IN_BAND = 21  # 1: inside the settle band x'_sp = x_sp (eq. 1 'otherwise'), as forced action m = 0
 P_VIOLATION_TERMINAL = 22  # 1: a limit violation ends the transient while learning (paper); 0: reward only
 P_DELAY_INTERVALS = 23  # communication intervals between decide() and the primary controller (>= 0)
-P_TRIGGER_T_PRED_S = 24  # s, disturbance trigger and in-band test on e + t_pred de/dt (0: on e)
+P_TRIGGER_T_PRED_S = 24  # s, disturbance state, in-band test and trigger on e + t_pred de/dt (0: on e)
 P_PARADIGM_BASE = 25  # first slot of the per-paradigm blocks
 
 # --- par: per-paradigm block, at P_PARADIGM_BASE + p * PB_SIZE + PB_* -----------------------

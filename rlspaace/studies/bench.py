@@ -596,10 +596,9 @@ def parallel_seeds(case: str = "case1", n_seeds: int = 2, max_episodes: int | No
     side against one after the other. Each repeat times the three in turn; `efficiency_2w`
     is the median speed-up over the median ceiling."""
     from rlspaace import store
-
-    scenario = str(bench_scenario_path(f"{case}.yaml"))
     from rlspaace.scenario.load import load_scenario
 
+    scenario = str(bench_scenario_path(f"{case}.yaml"))
     seed = load_scenario(scenario).seed
     budget = [] if max_episodes is None else ["--max-episodes", str(max_episodes)]
     out = {"name": f"parallel-seeds-{case}-{n_seeds}", "seeds": n_seeds, "max_episodes": max_episodes}

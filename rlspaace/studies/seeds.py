@@ -138,23 +138,29 @@ def train_seeds(
         client.submit(train_seed, s, seed, results_dir=results_dir, max_episodes=max_episodes, pure=False)
         for seed in seeds
     ]
+    return [r for got in _gathered(seeds, futures, progress) for r in got]
+
+
+def _gathered(seeds: list[int], futures: list, progress: Callable | None) -> list:
+    """The seeds' task results in seed order (they run side by side); a lost cluster is a
+    ClusterError naming the seeds finished before it (their files are whole on disk), the
+    seed's own error (bad input, divergence, a bug) comes back as itself."""
     from rlspaace.workflows import parallel
 
-    rows = []
-    for i, (seed, fut) in enumerate(zip(seeds, futures)):  # gathered in seed order; they run side by side
+    out = []
+    for i, (seed, fut) in enumerate(zip(seeds, futures)):
         try:
-            rows += fut.result()
+            out.append(fut.result())
         except Exception as exc:
             if not parallel.lost_cluster(exc):
-                raise  # the seed's own error (bad input, divergence, a bug)
-            # the seeds before it are whole on disk
+                raise
             raise ClusterError(
                 f"seed {seed}: the Dask cluster failed ({type(exc).__name__}: {exc}); seeds "
                 f"{seeds[:i] or 'none'} finished (their files under seeds/<seed>/ are whole)"
             ) from exc
         if progress is not None:
             progress(seed, {"episode": i + 1, "of": len(seeds), "seeds_trained": i + 1})
-    return rows
+    return out
 
 
 def seed_spread(s: Scenario, rows: list[dict]) -> dict:
@@ -496,23 +502,8 @@ def seeds_side_by_side(
             client.submit(train_seed, s, seed, results_dir=results_dir, max_episodes=max_episodes, pure=False)
             for seed in others
         ]
-        rows, done = [], []
-        for i, (seed, fut) in enumerate(zip([s.seed, *others], [own, *rest])):  # in seed order
-            try:
-                got = fut.result()
-            except Exception as exc:
-                if not parallel.lost_cluster(exc):
-                    raise
-                raise ClusterError(
-                    f"seed {seed}: the Dask cluster failed ({type(exc).__name__}: {exc}); seeds "
-                    f"{done or 'none'} finished (their files under seeds/<seed>/ are whole)"
-                ) from exc
-            if i == 0:
-                out, got = got
-            rows += got
-            done.append(seed)
-            if progress is not None:
-                progress(seed, {"episode": i + 1, "of": k, "seeds_trained": i + 1})
+        (out, rows), *rest_rows = _gathered([s.seed, *others], [own, *rest], progress)
+    rows = rows + [r for got in rest_rows for r in got]
     return Path(out), {"rows": rows, "spread": seed_spread(s, rows)}
 
 
