@@ -15,31 +15,80 @@ rlspaace.env.batch_kernel.step_batch.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba import typed
 
 from rlspaace.engine import loop as K
-from rlspaace.env.batch_kernel import step_batch
+from rlspaace.env.batch_kernel import DO_START, DO_STEP, step_batch
 from rlspaace.env.setpoint import OBS_HIGH, OBS_LOW, SetpointEnv
+from rlspaace.sim.build import build_plant
+from rlspaace.sim.runner import PLANT_CACHE_SIZE, Runner
 
 
-def _plant_args(sim) -> tuple:
-    """Simulation.advance's engine arguments of `sim` (no recording), as one tuple."""
+class _Prototypes:
+    """Built plants shared by the sub-environments: one (plant, steady state) per run structure."""
+
+    def __init__(self, s):
+        self.s = s
+        self.built: dict[tuple, tuple] = {}
+
+    def get(self, run) -> tuple:
+        key = run.structure()
+        if key not in self.built:
+            shunts = [ev.shunt(run.shunt_name(i)) for i, ev in enumerate(run.events) if ev.shunt_key() is not None]
+            plant = build_plant(self.s, dict(run.initial_pu), shunts)
+            self.built[key] = (plant, plant.initial_state())
+        return self.built[key]
+
+
+class _SharedRunner(Runner):
+    """A Runner whose plants come from shared prototypes instead of being built: a run
+    structure without event shunts shares the prototype itself (its runs never change
+    it), one with shunts gets its own deep copy (each run sets its shunt values on it);
+    the cache and its eviction are Runner.plant's, so every sub-environment's plant has
+    the history, and the bits, of a single environment's own."""
+
+    def __init__(self, s, prototypes: _Prototypes):
+        super().__init__(s)
+        self.prototypes = prototypes
+
+    def plant(self, run):
+        key = run.structure()
+        if key in self._plants:
+            self._plants.move_to_end(key)
+        else:
+            plant, st0 = self.prototypes.get(run)
+            self._plants[key] = (copy.deepcopy(plant) if key[1] else plant, st0)
+            if len(self._plants) > PLANT_CACHE_SIZE:
+                self._plants.popitem(last=False)
+        plant, st0 = self._plants[key]
+        for i, ev in enumerate(run.events):
+            ev.refresh(plant, run.shunt_name(i))
+        return plant, st0
+
+
+def _plant_args(sim, rng) -> tuple:
+    """The engine arguments of `sim` (Simulation.advance's, no recording) as one tuple."""
     p = sim.plant
     rec, sup, ev = sim.lean_recorder(), sim.engine_supervision(), sim.engine_events()
+    tab = K.Tables(*sim.tables.arrays())
     return (
         p.net,
         sim.state,
         sim.inverters,
         sup,
-        K.Tables(*sim.tables.arrays()),
+        tab,
         ev,
         rec,
         np.zeros(4),
         float(p.dt_s),
         p.v_bound,
+        bool(sim.from_rest),
+        rng,
     )
 
 
@@ -68,25 +117,31 @@ class SetpointBatchEnv(VectorEnv):
             raise UserError(f"autoreset_mode must be 'next_step' or 'same_step', received {autoreset_mode!r}")
         self.autoreset_mode = modes[key]
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
-        self.num_envs = int(num_envs)
+        self.num_envs = n = int(num_envs)
         first = SetpointEnv(scenario, inverter, action=action, learn=learn)
-        self.envs = [first] + [
-            SetpointEnv(first.s, first.inverter, action=action, learn=learn) for _ in range(self.num_envs - 1)
-        ]
+        self.envs = [first] + [SetpointEnv(first.s, first.inverter, action=action, learn=learn) for _ in range(n - 1)]
+        prototypes = _Prototypes(first.s)
+        for env in self.envs:
+            env.runner = _SharedRunner(first.s, prototypes)
         self.single_observation_space = first.observation_space
         self.single_action_space = first.action_space
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
         self.k, self.learn, self.discrete = first.k, bool(learn), action == "discrete"
         ms = first.m_values
         width = max(len(m) for m in ms)
-        self._m_table = np.array([np.concatenate([m, np.full(width - len(m), m[-1])]) for m in ms])
-        self._m_count = np.array([len(m) for m in ms], dtype=np.int64)
-        self._m_lo = np.array([m.min() for m in ms])
-        self._m_hi = np.array([m.max() for m in ms])
-        self._obs_lo, self._obs_hi = OBS_LOW.astype(np.float64), OBS_HIGH.astype(np.float64)
-        n = self.num_envs
+        self._m = (
+            np.array([np.concatenate([m, np.full(width - len(m), m[-1])]) for m in ms]),
+            np.array([len(m) for m in ms], dtype=np.int64),
+            np.array([m.min() for m in ms]),
+            np.array([m.max() for m in ms]),
+            OBS_LOW.astype(np.float64),
+            OBS_HIGH.astype(np.float64),
+        )
         self._plants = None  # typed List of _plant_args, filled at reset
+        self._agent = None  # (k, var, delay, steps per interval, learn, discrete), at reset
+        self._todo = np.zeros(n, dtype=np.int64)
+        self._actions = np.zeros(n)
         self._step_next = np.zeros(n, dtype=np.int64)
         self._n_end = np.zeros(n, dtype=np.int64)
         self._obs = np.zeros((n, 5))
@@ -94,22 +149,41 @@ class SetpointBatchEnv(VectorEnv):
         self._terminated = np.zeros(n, dtype=np.bool_)
         self._truncated = np.zeros(n, dtype=np.bool_)
         self._status = np.zeros(n, dtype=np.int64)
+        self._out = (self._step_next, self._n_end, self._obs, self._reward, self._terminated, self._truncated)
+        self._out += (self._status,)
         self._autoreset = np.zeros(n, dtype=np.bool_)
         self._rng = np.random.default_rng(0)  # the engine draws only for RL-SPAACE rows, none here
-        self._var = self._delay = 0
+        self._entry = None  # step_batch's compiled entry point, after its first call
 
-    def _started(self, i: int, obs: np.ndarray) -> None:
-        """Sub-environment i has a new simulation: take its arguments and observation."""
-        sim = self.envs[i].sim
-        args = _plant_args(sim)
+    def _begin(self, i: int, seed: int | None = None) -> None:
+        """Sub-environment i draws and builds its next run; the next compiled call starts it."""
+        env = self.envs[i]
+        env.begin(env.draw(seed))
+        sim = env.sim
+        args = _plant_args(sim, self._rng)
         if self._plants is None:
             self._plants = typed.List([args] * self.num_envs)
-            self._var, self._delay = int(sim.sup_var[self.k]), int(sim.sup_delay[self.k])
+            var, delay = int(sim.sup_var[self.k]), int(sim.sup_delay[self.k])
+            self._agent = (self.k, var, delay, env.steps_per_interval, self.learn, self.discrete)
         else:
             self._plants[i] = args
         self._step_next[i] = sim.step
-        self._n_end[i] = self.envs[i].n_end
-        self._obs[i] = obs
+        self._n_end[i] = env.n_end
+        self._todo[i] = DO_START
+
+    def _call(self) -> None:
+        """One compiled call over the plants marked in _todo; raises a sub-environment's error."""
+        args = (self._plants, self._todo, self._agent, self._actions, *self._m, self._out)
+        if self._entry is None:
+            failed = step_batch(*args)
+            # the compiled code for exactly these argument types (always the same ones):
+            # calling it directly skips the dispatcher's type resolution of every argument
+            cres = step_batch.overloads.get(tuple(step_batch.typeof_pyval(a) for a in args))
+            self._entry = getattr(cres, "entry_point", None) or step_batch
+        else:
+            failed = self._entry(*args)
+        if failed >= 0:
+            self.envs[failed].sim._raise_on(int(self._status[failed]), self._plants[failed][7])
 
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
         super().reset(seed=seed if seed is None or isinstance(seed, (int, np.integer)) else None)
@@ -121,63 +195,38 @@ class SetpointBatchEnv(VectorEnv):
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments")
-        for i, (env, s) in enumerate(zip(self.envs, seeds)):
-            obs, _ = env.reset(seed=s, options=options)
-            self._started(i, env._obs64())
+        for i, s in enumerate(seeds):
+            self._begin(i, s)
+        self._call()
         self._autoreset[:] = False
         return self._obs.astype(np.float32), {}
 
     def step(self, actions):
         if self._plants is None:
             raise RuntimeError("call reset() before step()")
-        acts = np.asarray(actions, dtype=np.float64).reshape(self.num_envs)
-        live = ~self._autoreset
-        step_batch(
-            self._plants,
-            live,
-            self.k,
-            self._var,
-            self._delay,
-            self.envs[0].steps_per_interval,
-            self._step_next,
-            self._n_end,
-            self.learn,
-            self._rng,
-            self.discrete,
-            acts,
-            self._m_table,
-            self._m_count,
-            self._m_lo,
-            self._m_hi,
-            self._obs_lo,
-            self._obs_hi,
-            self._obs,
-            self._reward,
-            self._terminated,
-            self._truncated,
-            self._status,
-        )
-        bad = np.flatnonzero(live & (self._status != K.STATUS_OK) & (self._status != K.STATUS_WATCH))
-        if bad.size:
-            i = int(bad[0])
-            sim = self.envs[i].sim
-            sim._raise_on(int(self._status[i]), self._plants[i][7])
-        infos: dict = {}
+        self._actions[:] = np.asarray(actions, dtype=np.float64).reshape(self.num_envs)
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            self._todo[:] = DO_STEP
+            self._call()
             done = self._terminated | self._truncated
-            if done.any():
-                final = np.full(self.num_envs, None, dtype=object)
-                for i in np.flatnonzero(done):
-                    final[i] = self._obs[i].astype(np.float32)
-                    self._reset_one(int(i))
-                infos = {"final_obs": final, "_final_obs": done.copy()}
-            return self._step_result(infos)
-        for i in np.flatnonzero(self._autoreset):
-            self._reset_one(int(i))
-            self._reward[i] = 0.0
-            self._terminated[i] = self._truncated[i] = False
-        self._autoreset = self._terminated | self._truncated
-        return self._step_result(infos)
+            if not done.any():
+                return self._step_result({})
+            final = np.full(self.num_envs, None, dtype=object)
+            for i in np.flatnonzero(done):
+                final[i] = self._obs[i].astype(np.float32)
+                self._begin(int(i))
+            self._call()
+            return self._step_result({"final_obs": final, "_final_obs": done})
+        self._todo[:] = DO_STEP
+        if self._autoreset.any():
+            for i in np.flatnonzero(self._autoreset):
+                self._begin(int(i))
+            self._reward[self._autoreset] = 0.0
+            self._terminated[self._autoreset] = False
+            self._truncated[self._autoreset] = False
+        self._call()
+        np.logical_or(self._terminated, self._truncated, out=self._autoreset)
+        return self._step_result({})
 
     def _step_result(self, infos: dict) -> tuple:
         """(obs, reward, terminated, truncated, infos) of the step just taken, as copies."""
@@ -189,13 +238,9 @@ class SetpointBatchEnv(VectorEnv):
             infos,
         )
 
-    def _reset_one(self, i: int) -> None:
-        env = self.envs[i]
-        env.reset()
-        self._started(i, env._obs64())
-
     def close_extras(self, **kwargs):
         self._plants = None
+        self._entry = None
 
 
 def make_batch(scenario, num_envs: int = 8, **kwargs) -> SetpointBatchEnv:

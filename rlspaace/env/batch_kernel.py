@@ -1,10 +1,13 @@
-"""One compiled call that steps N plants one communication interval each (numba).
+"""One compiled call that steps N plants one communication interval each, or starts them (numba).
 
-Per plant i it does what SetpointEnv.step does, in the same order: read the return, answer
-an awaited decision with the action's m (rlspaace.engine.loop.act_external), advance the
-interval through the engine's own loop (rlspaace.engine.loop.run, no recording), then the
-reward, termination, truncation and observation. The plants' arguments are those of
-Simulation.advance, one tuple per plant in a numba typed List.
+Per plant i with todo[i] == DO_STEP it does what SetpointEnv.step does, in the same order:
+read the return, answer an awaited decision with the action's m
+(rlspaace.engine.loop.act_external), advance the interval through the engine's own loop
+(rlspaace.engine.loop.run, no recording), then the reward, termination, truncation and
+observation. With todo[i] == DO_START it does what SetpointEnv.start does after building
+the simulation: advance whole intervals until the first awaited decision or the run's end,
+then the observation (the caller sets the reward and flags autoreset gives). The plants' arguments
+are those of Simulation.advance, one tuple per plant in a numba typed List.
 """
 
 from __future__ import annotations
@@ -26,6 +29,10 @@ from rlspaace.slots import (
     ST_X_SP_PREV,
 )
 
+DO_NOTHING = 0
+DO_STEP = 1
+DO_START = 2
+
 
 @njit(cache=True)
 def _clip(v, lo, hi):
@@ -44,68 +51,95 @@ def observe(st, obs_lo, obs_hi, out):
 
 
 @njit(cache=True)
-def step_batch(
-    plants,
-    live,
-    k,
-    var,
-    delay,
-    steps_per_interval,
-    step_next,
-    n_end,
-    learn,
-    rng,
-    discrete,
-    actions,
-    m_table,
-    m_count,
-    m_lo,
-    m_hi,
-    obs_lo,
-    obs_hi,
-    obs,
-    reward,
-    terminated,
-    truncated,
-    status,
-):
-    """Step every plant i with live[i] one interval under actions[i]; writes obs[i] (float64,
-    clipped), reward[i], terminated[i], truncated[i] and status[i] (the engine's code).
+def _interval(plant, step0, n_steps, learn):
+    """One Simulation.advance(n_steps) of `plant` from step step0; the engine's status code."""
+    net, state, inv, sup, tab, ev, rec, diag, dt_s, v_bound, from_rest, rng = plant
+    return K.run(
+        net,
+        state,
+        inv,
+        sup,
+        tab,
+        ev,
+        rec,
+        K.Learning(rng, learn, 0.0),
+        K.Span(step0, n_steps, dt_s, from_rest and step0 == 1),
+        K.Guard(v_bound, K.I_BOUND_PU, diag),
+    )
 
-    plants[i] = (net, state, inverters, sup, tables, events, recorder, diag, dt_s, v_bound);
-    step_next[i] is the plant's next step (Simulation.step), advanced here;
-    k, var, delay: the agent inverter's index, tracked variable and channel delay. discrete:
-    actions[i] indexes m_table[paradigm] (an index beyond the paradigm's m_count takes its
-    last m); otherwise actions[i] is m, clipped to [m_lo, m_hi] of the paradigm.
+
+@njit(cache=True)
+def _failed(code):
+    return code != K.STATUS_OK and code != K.STATUS_WATCH
+
+
+@njit(cache=True)
+def _start(plant, k, steps_per_interval, step_next, n_end, learn):
+    """SetpointEnv.start's advance to the first awaited decision; the last status code."""
+    st = plant[3].st[k]
+    state = plant[1]
+    code = K.STATUS_OK
+    while not st[ST_STATE] >= 0.0 and not step_next - 1 >= n_end:
+        code = _interval(plant, step_next, steps_per_interval, learn)
+        if _failed(code):
+            return code, step_next
+        step_next = state.step[0]
+    return code, step_next
+
+
+@njit(cache=True)
+def _act(sup, state, k, var, delay, discrete, action, m_table, m_count, m_lo, m_hi):
+    """Answer inverter k's awaited decision with `action`'s m (SetpointEnv._m_of, act_external)."""
+    p = int(sup.st[k, ST_PARADIGM])
+    if discrete:
+        a = int(action)
+        m = m_table[p, min(max(a, 0), m_count[p] - 1)]
+    else:
+        m = _clip(action, m_lo[p], m_hi[p])
+    K.act_external(sup.par, sup.st, m, state.inv_st, sup.issued, sup.ring, sup.n_dec, k, var, delay)
+
+
+@njit(cache=True)
+def step_batch(plants, todo, agent, actions, m_table, m_count, m_lo, m_hi, obs_lo, obs_hi, out):
+    """Step (todo[i] == DO_STEP) or start (DO_START) every plant i; the first plant whose
+    engine failed, or -1. A step writes obs[i] (float64, clipped), reward[i],
+    terminated[i], truncated[i] and status[i] (the engine's code); a start obs[i], status[i].
+
+    plants[i] = (net, state, inverters, sup, tables, events, recorder, diag, dt_s, v_bound,
+    from_rest, rng); agent = (k, var, delay, steps_per_interval, learn, discrete): the agent
+    inverter's index, tracked variable and channel delay, the interval's steps, learning,
+    the action kind; out = (step_next, n_end, obs, reward, terminated, truncated, status):
+    step_next[i] is the plant's next step (Simulation.step), advanced here, n_end[i] its last.
+    discrete: actions[i] indexes m_table[paradigm] (an index beyond the paradigm's m_count
+    takes its last m); otherwise actions[i] is m, clipped to [m_lo, m_hi] of the paradigm.
+    todo[i] is DO_NOTHING afterwards.
     """
+    k, var, delay, steps_per_interval, learn, discrete = agent
+    step_next, n_end, obs, reward, terminated, truncated, status = out
+    failed = -1
     for i in range(len(plants)):
-        if not live[i]:
+        do = todo[i]
+        if do == DO_NOTHING:
             continue
-        net, state, inv, sup, tab, ev, rec, diag, dt_s, v_bound = plants[i]
+        todo[i] = DO_NOTHING
+        plant = plants[i]
+        state, sup = plant[1], plant[3]
         st = sup.st[k]
+        if do == DO_START:
+            code, step_next[i] = _start(plant, k, steps_per_interval, step_next[i], n_end[i], learn)
+            status[i] = code
+            if _failed(code) and failed < 0:
+                failed = i
+            observe(st, obs_lo, obs_hi, obs[i])
+            continue
         ret0 = st[ST_RETURN]
         if st[ST_STATE] >= 0.0:  # awaits the agent's m (Simulation.awaits_action)
-            p = int(st[ST_PARADIGM])
-            if discrete:
-                a = int(actions[i])
-                m = m_table[p, min(max(a, 0), m_count[p] - 1)]
-            else:
-                m = _clip(actions[i], m_lo[p], m_hi[p])
-            K.act_external(sup.par, sup.st, m, state.inv_st, sup.issued, sup.ring, sup.n_dec, k, var, delay)
-        code = K.run(
-            net,
-            state,
-            inv,
-            sup,
-            tab,
-            ev,
-            rec,
-            K.Learning(rng, learn, 0.0),
-            K.Span(step_next[i], steps_per_interval, dt_s, False),
-            K.Guard(v_bound, K.I_BOUND_PU, diag),
-        )
+            _act(sup, state, k, var, delay, discrete, actions[i], m_table, m_count, m_lo, m_hi)
+        code = _interval(plant, step_next[i], steps_per_interval, learn)
         status[i] = code
-        if code != K.STATUS_OK and code != K.STATUS_WATCH:
+        if _failed(code):
+            if failed < 0:
+                failed = i
             continue
         step_next[i] = state.step[0]
         reward[i] = st[ST_RETURN] - ret0
@@ -114,3 +148,4 @@ def step_batch(
         terminated[i] = ended and (reason == REASON_SETTLED or reason == REASON_VIOLATION)
         truncated[i] = (not terminated[i]) and step_next[i] - 1 >= n_end[i]
         observe(st, obs_lo, obs_hi, obs[i])
+    return failed

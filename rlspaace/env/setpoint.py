@@ -155,20 +155,28 @@ class SetpointEnv(gym.Env):
         return self.sim.step_done >= self.n_end
 
     # -- gymnasium API ---------------------------------------------------------------------------
-    def start(self, run: Run) -> tuple[np.ndarray, dict]:
-        """Begin `run` (any Run of the scenario) and advance to its first awaited decision."""
+    def begin(self, run: Run) -> None:
+        """Build the simulation of `run` (any Run of the scenario) at its first step."""
         self.run_spec = run
         self.sim = self.runner.simulation(run, self.rows)
         self.n_end = int(round(run.t_end_s / self.s.simulation.dt_s))
         self._rng = np.random.default_rng(0)  # decide() draws only for RL-SPAACE rows
+
+    def start(self, run: Run) -> tuple[np.ndarray, dict]:
+        """Begin `run` and advance to its first awaited decision."""
+        self.begin(run)
         while not self.sim.awaits_action(self.k) and not self._time_up():
             self._interval()
         return self._obs(), {"t_s": self.sim.step_done * self.s.simulation.dt_s, "run": run.label}
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def draw(self, seed: int | None = None) -> Run:
+        """reset()'s run: seed np_random (gymnasium's rule), count the episode, sample a run."""
         super().reset(seed=seed)
         self.episodes_started += 1
-        return self.start(self.sampler.sample(self.np_random))
+        return self.sampler.sample(self.np_random)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        return self.start(self.draw(seed))
 
     def step(self, action):
         if self.sim is None:
