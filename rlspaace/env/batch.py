@@ -23,7 +23,7 @@ from gymnasium.vector.utils import batch_space
 from numba import typed
 
 from rlspaace.engine import loop as K
-from rlspaace.env.batch_kernel import DO_START, DO_STEP, step_batch
+from rlspaace.env.batch_kernel import DO_START, DO_STEP, put, step_batch
 from rlspaace.env.setpoint import OBS_HIGH, OBS_LOW, SetpointEnv
 from rlspaace.sim.build import build_plant
 from rlspaace.sim.runner import PLANT_CACHE_SIZE, Runner
@@ -71,7 +71,7 @@ class _SharedRunner(Runner):
         return plant, st0
 
 
-def _plant_args(sim, rng) -> tuple:
+def _plant_args(sim) -> tuple:
     """The engine arguments of `sim` (Simulation.advance's, no recording) as one tuple."""
     p = sim.plant
     rec, sup, ev = sim.lean_recorder(), sim.engine_supervision(), sim.engine_events()
@@ -88,7 +88,6 @@ def _plant_args(sim, rng) -> tuple:
         float(p.dt_s),
         p.v_bound,
         bool(sim.from_rest),
-        rng,
     )
 
 
@@ -139,7 +138,7 @@ class SetpointBatchEnv(VectorEnv):
             OBS_HIGH.astype(np.float64),
         )
         self._plants = None  # typed List of _plant_args, filled at reset
-        self._agent = None  # (k, var, delay, steps per interval, learn, discrete), at reset
+        self._ctx = None  # step_batch's typed List of its other arguments, made at reset
         self._todo = np.zeros(n, dtype=np.int64)
         self._actions = np.zeros(n)
         self._step_next = np.zeros(n, dtype=np.int64)
@@ -154,26 +153,40 @@ class SetpointBatchEnv(VectorEnv):
         self._autoreset = np.zeros(n, dtype=np.bool_)
         self._rng = np.random.default_rng(0)  # the engine draws only for RL-SPAACE rows, none here
         self._entry = None  # step_batch's compiled entry point, after its first call
+        self._put_entry: dict = {}  # put's, per run structure
 
     def _begin(self, i: int, seed: int | None = None) -> None:
         """Sub-environment i draws and builds its next run; the next compiled call starts it."""
         env = self.envs[i]
         env.begin(env.draw(seed))
         sim = env.sim
-        args = _plant_args(sim, self._rng)
+        args = _plant_args(sim)
         if self._plants is None:
             self._plants = typed.List([args] * self.num_envs)
             var, delay = int(sim.sup_var[self.k]), int(sim.sup_delay[self.k])
-            self._agent = (self.k, var, delay, env.steps_per_interval, self.learn, self.discrete)
+            agent = (self.k, var, delay, env.steps_per_interval, self.learn, self.discrete)
+            self._ctx = typed.List([(agent, self._todo, self._actions, *self._m, self._out, self._rng)])
         else:
-            self._plants[i] = args
+            self._put(env.run_spec, i, args)
         self._step_next[i] = sim.step
         self._n_end[i] = env.n_end
         self._todo[i] = DO_START
 
+    def _put(self, run, i: int, args: tuple) -> None:
+        """plants[i] = args through put's compiled entry point for the arguments' types, found
+        once per run structure (resolving the types of a plant's ~75 arrays takes ~5 ms)."""
+        key = run.structure()
+        entry = self._put_entry.get(key)
+        if entry is None:
+            put(self._plants, i, args)
+            cres = put.overloads.get(tuple(put.typeof_pyval(a) for a in (self._plants, i, args)))
+            self._put_entry[key] = getattr(cres, "entry_point", None) or put
+        else:
+            entry(self._plants, i, args)
+
     def _call(self) -> None:
         """One compiled call over the plants marked in _todo; raises a sub-environment's error."""
-        args = (self._plants, self._todo, self._agent, self._actions, *self._m, self._out)
+        args = (self._plants, self._ctx)
         if self._entry is None:
             failed = step_batch(*args)
             # the compiled code for exactly these argument types (always the same ones):

@@ -50,10 +50,10 @@ def observe(st, obs_lo, obs_hi, out):
     out[4] = _clip(st[ST_PARADIGM] if active else -1.0, obs_lo[4], obs_hi[4])
 
 
-@njit(cache=True)
-def _interval(plant, step0, n_steps, learn):
+@njit(inline="always")
+def _interval(plant, step0, n_steps, rng, learn):
     """One Simulation.advance(n_steps) of `plant` from step step0; the engine's status code."""
-    net, state, inv, sup, tab, ev, rec, diag, dt_s, v_bound, from_rest, rng = plant
+    net, state, inv, sup, tab, ev, rec, diag, dt_s, v_bound, from_rest = plant
     return K.run(
         net,
         state,
@@ -73,21 +73,21 @@ def _failed(code):
     return code != K.STATUS_OK and code != K.STATUS_WATCH
 
 
-@njit(cache=True)
-def _start(plant, k, steps_per_interval, step_next, n_end, learn):
+@njit(inline="always")
+def _start(plant, k, steps_per_interval, step_next, n_end, rng, learn):
     """SetpointEnv.start's advance to the first awaited decision; the last status code."""
     st = plant[3].st[k]
     state = plant[1]
     code = K.STATUS_OK
     while not st[ST_STATE] >= 0.0 and not step_next - 1 >= n_end:
-        code = _interval(plant, step_next, steps_per_interval, learn)
+        code = _interval(plant, step_next, steps_per_interval, rng, learn)
         if _failed(code):
             return code, step_next
         step_next = state.step[0]
     return code, step_next
 
 
-@njit(cache=True)
+@njit(inline="always")
 def _act(sup, state, k, var, delay, discrete, action, m_table, m_count, m_lo, m_hi):
     """Answer inverter k's awaited decision with `action`'s m (SetpointEnv._m_of, act_external)."""
     p = int(sup.st[k, ST_PARADIGM])
@@ -100,20 +100,29 @@ def _act(sup, state, k, var, delay, discrete, action, m_table, m_count, m_lo, m_
 
 
 @njit(cache=True)
-def step_batch(plants, todo, agent, actions, m_table, m_count, m_lo, m_hi, obs_lo, obs_hi, out):
+def put(plants, i, plant):
+    """plants[i] = plant (typed List.__setitem__ without resolving the tuple's type per call)."""
+    plants[i] = plant
+
+
+@njit(cache=True)
+def step_batch(plants, ctx):
     """Step (todo[i] == DO_STEP) or start (DO_START) every plant i; the first plant whose
     engine failed, or -1. A step writes obs[i] (float64, clipped), reward[i],
     terminated[i], truncated[i] and status[i] (the engine's code); a start obs[i], status[i].
 
     plants[i] = (net, state, inverters, sup, tables, events, recorder, diag, dt_s, v_bound,
-    from_rest, rng); agent = (k, var, delay, steps_per_interval, learn, discrete): the agent
-    inverter's index, tracked variable and channel delay, the interval's steps, learning,
-    the action kind; out = (step_next, n_end, obs, reward, terminated, truncated, status):
-    step_next[i] is the plant's next step (Simulation.step), advanced here, n_end[i] its last.
+    from_rest); ctx[0] = (agent, todo, actions, m_table, m_count, m_lo, m_hi, obs_lo, obs_hi,
+    out, rng) (a typed List, so a call unboxes no array): agent = (k, var, delay,
+    steps_per_interval, learn, discrete): the agent inverter's index, tracked variable and
+    channel delay, the interval's steps, learning, the action kind; out = (step_next, n_end,
+    obs, reward, terminated, truncated, status): step_next[i] is the plant's next step
+    (Simulation.step), advanced here, n_end[i] its last; rng the engine's generator.
     discrete: actions[i] indexes m_table[paradigm] (an index beyond the paradigm's m_count
     takes its last m); otherwise actions[i] is m, clipped to [m_lo, m_hi] of the paradigm.
     todo[i] is DO_NOTHING afterwards.
     """
+    agent, todo, actions, m_table, m_count, m_lo, m_hi, obs_lo, obs_hi, out, rng = ctx[0]
     k, var, delay, steps_per_interval, learn, discrete = agent
     step_next, n_end, obs, reward, terminated, truncated, status = out
     failed = -1
@@ -126,7 +135,7 @@ def step_batch(plants, todo, agent, actions, m_table, m_count, m_lo, m_hi, obs_l
         state, sup = plant[1], plant[3]
         st = sup.st[k]
         if do == DO_START:
-            code, step_next[i] = _start(plant, k, steps_per_interval, step_next[i], n_end[i], learn)
+            code, step_next[i] = _start(plant, k, steps_per_interval, step_next[i], n_end[i], rng, learn)
             status[i] = code
             if _failed(code) and failed < 0:
                 failed = i
@@ -135,7 +144,7 @@ def step_batch(plants, todo, agent, actions, m_table, m_count, m_lo, m_hi, obs_l
         ret0 = st[ST_RETURN]
         if st[ST_STATE] >= 0.0:  # awaits the agent's m (Simulation.awaits_action)
             _act(sup, state, k, var, delay, discrete, actions[i], m_table, m_count, m_lo, m_hi)
-        code = _interval(plant, step_next[i], steps_per_interval, learn)
+        code = _interval(plant, step_next[i], steps_per_interval, rng, learn)
         status[i] = code
         if _failed(code):
             if failed < 0:
