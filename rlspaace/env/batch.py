@@ -166,6 +166,7 @@ class SetpointBatchEnv(VectorEnv):
             var, delay = int(sim.sup_var[self.k]), int(sim.sup_delay[self.k])
             agent = (self.k, var, delay, env.steps_per_interval, self.learn, self.discrete)
             self._ctx = typed.List([(agent, self._todo, self._actions, *self._m, self._out, self._rng)])
+            self._put(env.run_spec, i, args)  # load put now, not at the first autoreset
         else:
             self._put(env.run_spec, i, args)
         self._step_next[i] = sim.step

@@ -126,12 +126,14 @@ def step_batch(plants, ctx):
     k, var, delay, steps_per_interval, learn, discrete = agent
     step_next, n_end, obs, reward, terminated, truncated, status = out
     failed = -1
-    for i in range(len(plants)):
+    i = -1
+    # iterated, not indexed: plants[i] costs a reference-count pair per array (~75, 1.4 us)
+    for plant in plants:
+        i += 1
         do = todo[i]
         if do == DO_NOTHING:
             continue
         todo[i] = DO_NOTHING
-        plant = plants[i]
         state, sup = plant[1], plant[3]
         st = sup.st[k]
         if do == DO_START:
