@@ -252,7 +252,11 @@ def batch_env_rate(n_envs: int = 64, n_steps: int = 200, seed: int = 0, rounds: 
         "name": f"env-batch-vector-case1-n{n_envs}",
         "env_steps_per_s": n / min(walls["batch"]),
         "env_steps_per_s_median": n / float(np.median(walls["batch"])),
+        # every round: a random policy's run ends after at most 600 decisions, so each
+        # sub-environment resets within the rounds, and the best round may hold none
+        "env_steps_per_s_all_rounds": n * rounds / sum(walls["batch"]),
         "sync_env_steps_per_s": n / min(walls["sync"]),
+        "sync_env_steps_per_s_all_rounds": n * rounds / sum(walls["sync"]),
         "speedup_vs_sync_median": float(np.median(ratios)),
         "speedup_vs_sync_min": float(min(ratios)),
         "n_envs": n_envs,
@@ -409,7 +413,7 @@ def run_all(n_steps: int = 20000, pairs: int = 5, only: tuple[str, ...] = GROUPS
         rows.append(training_rate())
     if "env" in only:
         rows.append(env_rate())
-        rows.append(batch_env_rate())
+        rows += [batch_env_rate(n_envs=n) for n in (1, 8, 64)]
     if "parallel" in only:
         # the scenario's rounds (16 since issue 18, with the ceiling), then the other sizes
         rows.append(parallel_training())
