@@ -81,3 +81,24 @@ def test_bad_arguments_are_user_errors():
         SetpointBatchEnv(CASE1, num_envs=0)
     with pytest.raises(UserError, match="autoreset_mode"):
         SetpointBatchEnv(CASE1, num_envs=1, autoreset_mode="sometimes")
+
+
+def test_sub_environments_share_built_plants(monkeypatch):
+    # a plant is built once per run structure for the whole batch, not once per sub-env;
+    # structures with event shunts (Case 3's loads) give each sub-env its own copy
+    import rlspaace.env.batch as batch_mod
+
+    built = []
+    real = batch_mod.build_plant
+    monkeypatch.setattr(batch_mod, "build_plant", lambda *a, **k: built.append(1) or real(*a, **k))
+    b1 = SetpointBatchEnv(CASE1, num_envs=6)
+    b1.reset(seed=0)
+    structures = {env.run_spec.structure() for env in b1.envs}
+    assert len(built) == len(structures) < 6
+    nets = {id(env.sim.plant.net) for env in b1.envs}
+    assert len(nets) == len(structures)  # no event shunt: the prototype itself
+    built.clear()
+    b3 = SetpointBatchEnv(CASE3, num_envs=3, action="continuous")
+    b3.reset(seed=0)
+    assert len(built) == 1
+    assert len({id(env.sim.plant.net) for env in b3.envs}) == 3
