@@ -29,6 +29,10 @@ from rlspaace.slots import (
     ST_X_SP_PREV,
 )
 
+#: engine.loop.run itself (the same Python function), inlined into step_batch so numba can
+#: prune the reference counts of the ~60 arrays it unpacks from the plant on every call
+_run = njit(inline="always")(K.run.py_func)
+
 DO_NOTHING = 0
 DO_STEP = 1
 DO_START = 2
@@ -54,7 +58,7 @@ def observe(st, obs_lo, obs_hi, out):
 def _interval(plant, step0, n_steps, rng, learn):
     """One Simulation.advance(n_steps) of `plant` from step step0; the engine's status code."""
     net, state, inv, sup, tab, ev, rec, diag, dt_s, v_bound, from_rest = plant
-    return K.run(
+    return _run(
         net,
         state,
         inv,
