@@ -346,7 +346,7 @@ def flat(a):
     return a.reshape(a.size)
 
 
-@njit(inline="always")
+@njit(cache=True, _nrt=False)
 def step_arrays(
     t_s,
     n,

@@ -207,7 +207,7 @@ def _apply_events(step, ev_step, ev_kind, ev_i0, ev_i1, ev_val, ev_next, xsp, va
     return refactor
 
 
-@njit(inline="always")
+@njit(cache=True, _nrt=False)
 def _primary(k, dt_s, par, conv, cap, pcc, pcc_v_base_v, v, cur, e_src, inv_st, acc, v_buf, i_buf, e_buf):
     """Inverter k's measurements (cur, e_src flat) at t_n (record-interval extremes into acc) and its
     primary control, whose EMF the network applies at t_{n+1}."""
