@@ -140,7 +140,7 @@ def space_vector_magnitude(a, b, c):
     return math.sqrt(alpha * alpha + beta * beta)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def reset_acc(acc):
     """Start a new record interval: no current seen, v_pcc min/max empty."""
     for k in range(acc.shape[0]):
@@ -229,42 +229,34 @@ def _primary(k, dt_s, par, conv, cap, pcc, pcc_v_base_v, v, cur, e_src, inv_st, 
         e_src[3 * el + p] = e_buf[p]
 
 
-@njit(inline="always")
-def _supervise(k, t_s, sup, tab, inv_st, rng, learn, epsilon, watch_old):
-    """Inverter k's decision: decide() on the set point and the measured variable, x'_sp on
-    the command channel; True if it changed a watched st slot."""
+@njit(cache=True, _nrt=False)
+def _save_watched(st, k, watch, old):
+    """Inverter k's watched st slots into old (before its decision)."""
+    for w in range(watch.shape[0]):
+        old[w] = st[k, watch[w]]
+
+
+@njit(cache=True, _nrt=False)
+def _issue(k, x_issued, sup, inv_st, watch_old):
+    """Inverter k's decision x'_sp on the command channel; True if decide() changed a
+    watched st slot."""
     var = sup.var[k]
-    watch = sup.watch
-    for w in range(watch.shape[0]):
-        watch_old[w] = sup.st[k, watch[w]]
-    x_now = _meas(inv_st[k], var)
-    sup.issued[k] = decide(
-        sup.par[k],
-        sup.st[k],
-        tab.q,
-        tab.n_sa,
-        tab.r_sum,
-        tab.head,
-        tab.succ_state,
-        tab.succ_count,
-        tab.succ_next,
-        tab.pool_used,
-        sup.xsp[k, var],
-        x_now,
-        t_s,
-        rng,
-        learn,
-        epsilon,
-    )
-    _set_ref(inv_st[k], var, transmit(sup.ring, sup.n_dec, k, sup.delay[k], sup.issued[k]))
+    sup.issued[k] = x_issued
+    _set_ref(inv_st[k], var, transmit(sup.ring, sup.n_dec, k, sup.delay[k], x_issued))
     woke = False
-    for w in range(watch.shape[0]):
-        if sup.st[k, watch[w]] != watch_old[w]:
+    for w in range(sup.watch.shape[0]):
+        if sup.st[k, sup.watch[w]] != watch_old[w]:
             woke = True
     return woke
 
 
-@njit(inline="always")
+@njit(cache=True, _nrt=False)
+def _measured(inv_st, k, var):
+    """Inverter k's measured tracked variable (pu)."""
+    return _meas(inv_st[k], var)
+
+
+@njit(cache=True, _nrt=False)
 def _record_row(t_s, inv, sup, rec, st, acc):
     """One record row at t_s, if the recorder has room (a lean run has none)."""
     r = rec.next[0]
@@ -296,12 +288,12 @@ def _record_row(t_s, inv, sup, rec, st, acc):
         for p in range(3):  # instantaneous phase waveforms (COMTRADE, oscillography)
             rec.inv[r, k, R_V_PCC_A + p] = st.v[inv.pcc[k, p]] / inv.pcc_v_base_v[k]
             rec.inv[r, k, R_I_A + p] = st.i_el[inv.conv[k], p] / inv.par[k, ic.P_I_BASE_PEAK_A]
-    if rec.v.shape[1] > 0:
-        rec.v[r, :] = st.v[: rec.v.shape[1]]
+    for j in range(rec.v.shape[1]):  # (a slice assignment would allocate for its overlap check)
+        rec.v[r, j] = st.v[j]
     rec.next[0] = r + 1
 
 
-@njit(inline="always")
+@njit(cache=True, _nrt=False)
 def _diverged(step, n, v, v_bound, inv_st, i_bound_pu, diag):
     """True (diag filled) if a node voltage or an inverter current is NaN or out of bound."""
     bad = first_out_of_bound(v[:n], v_bound)
@@ -359,6 +351,8 @@ def run(net, st, inv, sup, tab, ev, rec, learning, span, guard):
     inv_st, group_closed = st.inv_st, st.group_closed
     par, conv, cap, pcc, pcc_v_base_v = inv.par, inv.conv, inv.cap, inv.pcc, inv.pcc_v_base_v
     every, xsp, var = sup.every, sup.xsp, sup.var
+    sup_par, sup_st, watch = sup.par, sup.st, sup.watch
+    q_tab, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used = tab
     ev_step, ev_kind, ev_i0, ev_i1, ev_val, ev_next = ev.step, ev.kind, ev.i0, ev.i1, ev.val, ev.next
     rec_every = rec.every
     acc = rec.acc
@@ -423,7 +417,28 @@ def run(net, st, inv, sup, tab, ev, rec, learning, span, guard):
             _primary(k, dt_s, par, conv, cap, pcc, pcc_v_base_v, v, cur, e_src, inv_st, acc, v_buf, i_buf, e_buf)
             if to_dec[k] == 0:
                 to_dec[k] = every[k]
-                woke |= _supervise(k, t_s, sup, tab, inv_st, rng, learn, epsilon, watch_old)
+                # decide() itself counts references (its random draws allocate): called
+                # here with arrays unpacked once, its only cost beyond its own is par/st's rows
+                _save_watched(sup_st, k, watch, watch_old)
+                x_issued = decide(
+                    sup_par[k],
+                    sup_st[k],
+                    q_tab,
+                    n_sa,
+                    r_sum,
+                    head,
+                    succ_state,
+                    succ_count,
+                    succ_next,
+                    pool_used,
+                    xsp[k, var[k]],
+                    _measured(inv_st, k, var[k]),
+                    t_s,
+                    rng,
+                    learn,
+                    epsilon,
+                )
+                woke |= _issue(k, x_issued, sup, inv_st, watch_old)
             to_dec[k] -= 1
         if to_rec == 0:
             to_rec = rec_every
