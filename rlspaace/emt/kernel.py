@@ -383,9 +383,11 @@ def step_arrays(
     h = h_el, cur = i_el), every multi-index array as its flat view (element e's 3 x 3
     blocks at 9 e, its phases at 3 e, its nodes at 6 e, its incidence at 18 e).
 
-    For a loop that unpacks its tuples once per call: a tuple field read costs a
-    reference-count pair, and every distinct array dimension a stride to keep live, which
-    in a loop of some 30 arrays spills to the stack.
+    For a loop that unpacks its tuples once per call (every distinct array dimension is a
+    stride to keep live, which in a loop of some 30 arrays spills to the stack). Compiled
+    without numba's reference counting (_nrt=False; it allocates nothing): with it, each of
+    its ~25 array arguments cost an atomic incref / decref pair per step, which numba's
+    pruning did not remove inside the loop that calls it.
     """
     _sources(t_s, omega0, src_el, src_amp, src_phase, y, nb, e_src, rhs)
     solve(l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, rhs, v)  # leaves rhs[:n] = 0
