@@ -382,6 +382,66 @@ def local_rounds(run_episode: Callable, sample_event: Callable, seed: int, max_d
     return map_round
 
 
+def round_jobs(settings: TrainerSettings, first: int) -> list:
+    """[(episode, epsilon)] of the round that starts at episode `first` ([] past the budget)."""
+    last = min(first + settings.round_episodes, settings.n_episodes)
+    return [(ep, settings.epsilon(ep)) for ep in range(first, last)]
+
+
+def _round(st, tables, map_round, ahead, settings, n_actions, gamma, update, validator, progress) -> None:
+    """One round of train(): play, merge and plan, the curve, validation and the stop rules.
+    With `ahead` (a map_round that can start the next round early, rlspaace.workflows.parallel)
+    the next round's episodes start as soon as this round's deltas are in: the workers merge
+    them themselves while this process does, so its planning no longer idles them."""
+    first = st.next_episode
+    jobs = round_jobs(settings, first)
+    tables.ensure_capacity(settings.max_decisions_per_episode)
+    outcomes = map_round(tables, jobs)
+    for (ep, _), (stats, _) in zip(jobs, outcomes):
+        if any(e != ERR_NONE for e in stats.errors):
+            raise RuntimeError(
+                f"episode {ep}: controller error codes {stats.errors} (see rlspaace.slots ERR_*); "
+                "a pool overflow means max_decisions_per_episode is too small"
+            )
+    if ahead is not None and (nxt := round_jobs(settings, jobs[-1][0] + 1)):
+        ahead(nxt)  # wasted, and discarded, if a stop rule ends the run after this round
+    report = merge_round(tables, [d for _, d in outcomes], n_actions, gamma, update)
+    sweeps = int(report[..., 0].max()) if report is not None and report.size else settings.backup_sweeps
+
+    dm = tables.decision_matrices()
+    changes = int(np.count_nonzero(dm != st.dm_prev))
+    st.dm_prev = dm
+    st.unchanged = st.unchanged + len(jobs) if changes <= settings.change_tolerance else 0
+    for (ep, eps), (stats, _) in zip(jobs, outcomes):
+        row = {
+            "episode": ep,
+            "epsilon": eps,
+            "ret": stats.ret,
+            "dm_changes": changes,
+            "decisions": stats.decisions,
+            "violations": stats.violations,
+            "settled": stats.settled,
+            "plan_sweeps": sweeps,
+        }
+        for k in CURVE_FIELDS:
+            st.curve[k].append(row[k])
+        if progress is not None:
+            progress(ep, settings.n_episodes, row)
+    st.next_episode = jobs[-1][0] + 1
+    every = settings.validation_every_episodes
+    late = st.next_episode >= settings.min_episodes
+    dm_rule = st.unchanged >= settings.patience and late
+    if validator is not None and (
+        dm_rule or st.next_episode // every > first // every or st.next_episode >= settings.n_episodes
+    ):
+        validate_round(st, tables, validator, settings.validation_min_gain_pct)
+    if dm_rule:
+        st.stop_rule = STOP_DECISIONS
+    elif validator is not None and st.since_kept >= settings.validation_patience and late:
+        st.stop_rule = STOP_PLATEAU
+    st.converged = bool(st.stop_rule) and (validator is None or st.kept_failures == 0)
+
+
 def train(
     tables: AgentTables,
     run_episode: Callable,
@@ -422,58 +482,14 @@ def train(
     n_actions, gamma = backup_spec(par, tables.n_agents)
     update = settings.round_update()
     st = state or TrainingState.fresh(tables)
-    every = settings.validation_every_episodes
-
-    while not st.stop_rule and st.next_episode < settings.n_episodes:
-        first = st.next_episode
-        jobs = [
-            (ep, settings.epsilon(ep)) for ep in range(first, min(first + settings.round_episodes, settings.n_episodes))
-        ]
-        tables.ensure_capacity(settings.max_decisions_per_episode)
-        outcomes = map_round(tables, jobs)
-        for (ep, _), (stats, _) in zip(jobs, outcomes):
-            if any(e != ERR_NONE for e in stats.errors):
-                raise RuntimeError(
-                    f"episode {ep}: controller error codes {stats.errors} (see rlspaace.slots ERR_*); "
-                    "a pool overflow means max_decisions_per_episode is too small"
-                )
-        report = merge_round(tables, [d for _, d in outcomes], n_actions, gamma, update)
-        sweeps = int(report[..., 0].max()) if report is not None and report.size else settings.backup_sweeps
-
-        dm = tables.decision_matrices()
-        changes = int(np.count_nonzero(dm != st.dm_prev))
-        st.dm_prev = dm
-        st.unchanged = st.unchanged + len(jobs) if changes <= settings.change_tolerance else 0
-        for (ep, eps), (stats, _) in zip(jobs, outcomes):
-            row = {
-                "episode": ep,
-                "epsilon": eps,
-                "ret": stats.ret,
-                "dm_changes": changes,
-                "decisions": stats.decisions,
-                "violations": stats.violations,
-                "settled": stats.settled,
-                "plan_sweeps": sweeps,
-            }
-            for k in CURVE_FIELDS:
-                st.curve[k].append(row[k])
-            if progress is not None:
-                progress(ep, settings.n_episodes, row)
-        st.next_episode = jobs[-1][0] + 1
-        late = st.next_episode >= settings.min_episodes
-        dm_rule = st.unchanged >= settings.patience and late
-        if validator is not None and (
-            dm_rule or st.next_episode // every > first // every or st.next_episode >= settings.n_episodes
-        ):
-            validate_round(st, tables, validator, settings.validation_min_gain_pct)
-        if dm_rule:
-            st.stop_rule = STOP_DECISIONS
-        elif validator is not None and st.since_kept >= settings.validation_patience and late:
-            st.stop_rule = STOP_PLATEAU
-        st.converged = bool(st.stop_rule) and (validator is None or st.kept_failures == 0)
-        if after_round is not None:
-            after_round(st, tables)
-
+    ahead = getattr(map_round, "ahead", None)
+    try:
+        while not st.stop_rule and st.next_episode < settings.n_episodes:
+            _round(st, tables, map_round, ahead, settings, n_actions, gamma, update, validator, progress)
+            if after_round is not None:
+                after_round(st, tables)
+    finally:
+        getattr(map_round, "settle", lambda: None)()
     failures = []
     if validator is not None and st.kept_failures > 0:
         peaks, ok = validator(st.kept)

@@ -524,6 +524,11 @@ def parallel_training(
             spent["rounds"] += 1
             return res
 
+        # a round started ahead (DaskRounds.ahead) as `train` does; its wait counts as play
+        for name in ("ahead", "settle"):
+            if hasattr(map_round, name):
+                setattr(wrapped, name, getattr(map_round, name))
+
         t = _time.perf_counter()
         tables, result, _ = api.train_tables(
             s, max_episodes=n_episodes, map_round=wrapped, map_validation=map_validation

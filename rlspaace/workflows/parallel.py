@@ -86,10 +86,11 @@ class ResidentTables:
         self.tables = None
         self.scratch = None
 
-    def play(self, tables, update: PackedDeltas, expect: tuple, jobs: list) -> tuple[list, PackedDeltas]:
+    def play(self, tables, update: PackedDeltas, expect: tuple | None, jobs: list) -> tuple:
         """Take a copy of `tables` (not None) or apply the previous round's deltas `update`;
-        check the copy against the driver's digest `expect`; play `jobs` [(episode,
-        epsilon)]. Returns the episodes' stats and their deltas, packed."""
+        check the copy against the driver's digest `expect` (None: the driver checks the
+        returned digest itself, DaskRounds.ahead); play `jobs` [(episode, epsilon)]. Returns
+        the episodes' stats, their deltas packed, and the copy's digest."""
         ep = training_episodes(self.s)
         if tables is not None:
             # a copy: arrays unpickled by Dask are views of the message, possibly unaligned,
@@ -102,7 +103,7 @@ class ResidentTables:
             n_actions, gamma = backup_spec(ep.rows, self.tables.n_agents)
             merge_round(self.tables, deltas, n_actions, gamma, self.update)
         got = digest(self.tables)
-        if got != tuple(expect):
+        if expect is not None and got != tuple(expect):
             raise RuntimeError(f"resident tables differ from the driver's: {got} against {tuple(expect)}")
         self.tables.ensure_capacity(self.max_decisions)
         if self.scratch is None or not same_shapes(self.scratch, self.tables):
@@ -111,7 +112,7 @@ class ResidentTables:
             play_episode(self.tables, ep.run_episode, ep.sample, self.seed, e, eps, self.max_decisions, self.scratch)
             for e, eps in jobs
         ]
-        return [stats for stats, _ in played], pack_deltas([d for _, d in played])
+        return [stats for stats, _ in played], pack_deltas([d for _, d in played]), got
 
 
 def split(jobs: list, n: int) -> list[list]:
@@ -137,6 +138,7 @@ class DaskRounds:
         self.n_workers: int | None = None  # blocks per round; None: one per worker
         self.actors: list = []
         self._last = None  # (tables, expected visit count, packed deltas) after the previous call
+        self._ahead = None  # (jobs, actor futures) of a round started early (ahead)
 
     def _start_actors(self) -> None:
         # one actor per worker, pinned to it: each block of a round runs on its own core
@@ -160,20 +162,57 @@ class DaskRounds:
     def __call__(self, tables, jobs: list) -> list:
         if not self.actors:
             self._start_actors()
+        ahead, self._ahead = self._ahead, None
         last = self._last
         # the previous round's deltas are enough when `tables` are the driver's same tables,
         # merged since with exactly them (a new or resumed training sends its tables whole)
         update = last is not None and last[0] is tables and int(tables.n_sa.sum()) == last[1]
         expect = digest(tables)
+        if ahead is not None and not (update and ahead[0] == jobs):
+            self._wait(ahead[1])  # not the round asked for: its actors merged `last`, so
+            update = False  # they get the tables whole
+            ahead = None
+        if ahead is None:
+            futures = self._submit(tables if not update else None, last[2] if update else pack_deltas([]), expect, jobs)
+        else:
+            futures = ahead[1]
+        results = self._results(futures, jobs)
+        for _, _, got in results:
+            if got != expect:  # an early round's actors checked nothing (ahead)
+                self._last = None
+                raise RuntimeError(f"resident tables differ from the driver's: {got} against {expect}")
+        out = []
+        for stats, packed, _ in results:
+            out.extend(zip(stats, unpack_deltas(packed)))
+        # the next round's update: this round's deltas in episode order, packed once
+        update_next = pack_deltas([d for _, d in out])
+        self._last = (tables, expect[1] + sum(d.decisions for _, d in out), update_next)
+        return out
+
+    def ahead(self, jobs: list) -> None:
+        """Start the round `jobs` now, on the tables the driver is about to have: the actors
+        merge the last round's deltas with the driver's own update while the driver does, and
+        the next call with these `jobs` collects the results (after checking the actors'
+        digests against the driver's merged tables). Results bit for bit those of a call."""
+        if self._last is None or not self.actors:
+            return
+        self._ahead = (list(jobs), self._submit(None, self._last[2], None, jobs))
+
+    def settle(self) -> None:
+        """Wait for a round started ahead that nobody collected (the run stopped after the
+        previous round); its results are dropped and the next call sends the tables whole."""
+        if self._ahead is not None:
+            self._wait(self._ahead[1])
+            self._ahead, self._last = None, None
+
+    def _submit(self, tables, update, expect, jobs: list) -> list:
         blocks = split(jobs, len(self.actors))
         blocks += [[]] * (len(self.actors) - len(blocks))  # every actor takes the update
-        out = []
+        return [actor.play(tables, update, expect, block) for actor, block in zip(self.actors, blocks)]
+
+    def _results(self, futures: list, jobs: list) -> list:
         try:
-            futures = [
-                actor.play(None if update else tables, last[2] if update else pack_deltas([]), expect, block)
-                for actor, block in zip(self.actors, blocks)
-            ]
-            results = [f.result() for f in futures]
+            return [f.result() for f in futures]
         except Exception as exc:
             if not lost_cluster(exc):
                 raise  # the work's own error (a diverged episode, a bug): not the cluster's
@@ -182,12 +221,12 @@ class DaskRounds:
                 f"the Dask cluster failed during the round of episodes {jobs[0][0]}-{jobs[-1][0]} "
                 f"({type(exc).__name__}: {exc})"
             ) from exc
-        for stats, packed in results:
-            out.extend(zip(stats, unpack_deltas(packed)))
-        # the next round's update: this round's deltas in episode order, packed once
-        update_next = pack_deltas([d for _, d in out])
-        self._last = (tables, expect[1] + sum(d.decisions for _, d in out), update_next)
-        return out
+
+    @staticmethod
+    def _wait(futures: list) -> None:
+        for f in futures:
+            with contextlib.suppress(Exception):  # dropped work: its outcome does not matter
+                f.result()
 
 
 def validation_rows(s, seed: int, n: int, k: int, tables) -> list[dict]:

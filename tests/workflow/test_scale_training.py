@@ -119,11 +119,45 @@ def test_resident_tables_refuse_to_play_on_a_copy_unlike_the_driver(client, scen
         parallel.ResidentTables, scenario, scenario.seed, settings.max_decisions_per_episode, actor=True, pure=False
     ).result()
     good = parallel.digest(tables)
-    stats, packed = actor.play(tables, pack_deltas([]), good, [(0, 0.3)]).result()
-    assert len(stats) == len(packed) == 1
+    stats, packed, got = actor.play(tables, pack_deltas([]), good, [(0, 0.3)]).result()
+    assert len(stats) == len(packed) == 1 and got == good
     bad = good[:1] + (good[1] + 1,) + good[2:]  # one visit more on the driver
     with pytest.raises(RuntimeError, match="differ from the driver's"):
         actor.play(None, pack_deltas([]), bad, [(1, 0.3)]).result()
+
+
+def test_a_round_started_ahead_is_that_of_a_call(client, scenario, reference):
+    """DaskRounds.ahead starts the next round before the driver merged the last one: the
+    collected round equals a plain call's, a round asked for with other jobs falls back to
+    the tables sent whole, and a driver whose tables moved refuses the early results."""
+    from rlspaace.rl.trainer import backup_spec, merge_round, round_jobs
+    from rlspaace.sim.build import controller_rows, new_tables
+
+    _, _, settings = reference
+    n_actions, gamma = backup_spec(controller_rows(scenario, "rl-spaace"), 1)
+    update = settings.round_update()
+
+    def two_rounds(early: str):
+        mr = parallel.DaskRounds(client, scenario, scenario.seed, settings.max_decisions_per_episode)
+        tables = new_tables(scenario)
+        tables.ensure_capacity(settings.max_decisions_per_episode)
+        first = mr(tables, round_jobs(settings, 0))
+        nxt = round_jobs(settings, len(first))
+        if early != "none":
+            mr.ahead(nxt[1:] if early == "other" else nxt)
+        merge_round(tables, [d for _, d in first], n_actions, gamma, update)
+        if early == "moved":
+            tables.q.flat[0] = np.nextafter(tables.q.flat[0], np.inf)
+        tables.ensure_capacity(settings.max_decisions_per_episode)
+        out = mr(tables, nxt)
+        mr.settle()
+        return [(s.ret, s.decisions, d.pair.tobytes()) for s, d in out]
+
+    plain = two_rounds("none")
+    assert two_rounds("same") == plain
+    assert two_rounds("other") == plain
+    with pytest.raises(RuntimeError, match="differ from the driver's"):
+        two_rounds("moved")
 
 
 def test_digest_sees_bits_not_float_sums():
