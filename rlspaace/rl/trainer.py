@@ -348,16 +348,29 @@ def backup_spec(par: np.ndarray, n_agents: int) -> tuple[np.ndarray, np.ndarray]
 
 
 def merge_round(
-    tables: AgentTables, deltas: list, n_actions: np.ndarray, gamma: np.ndarray, update: RoundUpdate = RoundUpdate()
+    tables: AgentTables,
+    deltas: list,
+    n_actions: np.ndarray,
+    gamma: np.ndarray,
+    update: RoundUpdate = RoundUpdate(),
+    solved: Callable | None = None,
 ) -> np.ndarray | None:
     """End of a round: add the episodes' `deltas` in episode order, then update Q: planning
     "converge" solves eq. 3 on the whole model to `update.plan_residual` (rl.planning: every
     known pair, deterministic order) and returns its per-(agent, paradigm) report; "visited"
     backs up every pair the round visited, `update.backup_sweeps` times over (ascending
     (agent, paradigm, s, a) each time). The one definition of a round's update: the driver
-    and the workers holding resident tables both call it."""
+    and the workers holding resident tables both call it.
+
+    `solved() -> (q, report)` gives the Q and report that another process computed with this
+    very function from the same tables and deltas (DaskRounds.ahead): they are taken instead
+    of computing them again."""
     for delta in deltas:
         merge_delta(tables, delta)
+    if solved is not None:
+        q, report = solved()
+        tables.q[...] = q
+        return report
     if update.planning == "converge":
         return plan(tables, n_actions, gamma, update.plan_residual, update.plan_max_sweeps)
     pairs = unique_pairs([d.pair for d in deltas], tables.n_sa.shape)
@@ -392,7 +405,8 @@ def _round(st, tables, map_round, ahead, settings, n_actions, gamma, update, val
     """One round of train(): play, merge and plan, the curve, validation and the stop rules.
     With `ahead` (a map_round that can start the next round early, rlspaace.workflows.parallel)
     the next round's episodes start as soon as this round's deltas are in: the workers merge
-    them themselves while this process does, so its planning no longer idles them."""
+    and plan them themselves, and `ahead` returns how to fetch their Q (merge_round's
+    `solved`), so this process neither idles them nor plans the same model a third time."""
     first = st.next_episode
     jobs = round_jobs(settings, first)
     tables.ensure_capacity(settings.max_decisions_per_episode)
@@ -403,9 +417,10 @@ def _round(st, tables, map_round, ahead, settings, n_actions, gamma, update, val
                 f"episode {ep}: controller error codes {stats.errors} (see rlspaace.slots ERR_*); "
                 "a pool overflow means max_decisions_per_episode is too small"
             )
+    solved = None
     if ahead is not None and (nxt := round_jobs(settings, jobs[-1][0] + 1)):
-        ahead(nxt)  # wasted, and discarded, if a stop rule ends the run after this round
-    report = merge_round(tables, [d for _, d in outcomes], n_actions, gamma, update)
+        solved = ahead(nxt)  # wasted, and discarded, if a stop rule ends the run after this round
+    report = merge_round(tables, [d for _, d in outcomes], n_actions, gamma, update, solved)
     sweeps = int(report[..., 0].max()) if report is not None and report.size else settings.backup_sweeps
 
     dm = tables.decision_matrices()

@@ -23,13 +23,14 @@ environment by a LocalCluster), never compiled per task.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import hashlib
 import os
 import re
 import signal
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -85,12 +86,14 @@ class ResidentTables:
         self.update = trainer_settings(s).round_update()
         self.tables = None
         self.scratch = None
+        self.solved = (-1, None, None)  # (token, Q, report) of the last update applied
 
-    def play(self, tables, update: PackedDeltas, expect: tuple | None, jobs: list) -> tuple:
+    def play(self, tables, update: PackedDeltas, expect: tuple | None, jobs: list, token: int = -1) -> tuple:
         """Take a copy of `tables` (not None) or apply the previous round's deltas `update`;
         check the copy against the driver's digest `expect` (None: the driver checks the
         returned digest itself, DaskRounds.ahead); play `jobs` [(episode, epsilon)]. Returns
-        the episodes' stats, their deltas packed, and the copy's digest."""
+        the episodes' stats, their deltas packed, and the copy's digest; the update's Q and
+        report are kept under `token` for `solution`."""
         ep = training_episodes(self.s)
         if tables is not None:
             # a copy: arrays unpickled by Dask are views of the message, possibly unaligned,
@@ -101,7 +104,9 @@ class ResidentTables:
             if self.tables is None:
                 raise RuntimeError("resident tables: a round update arrived before the tables")
             n_actions, gamma = backup_spec(ep.rows, self.tables.n_agents)
-            merge_round(self.tables, deltas, n_actions, gamma, self.update)
+            report = merge_round(self.tables, deltas, n_actions, gamma, self.update)
+            # a copy: the driver may read it (solution) while the episodes below run
+            self.solved = (int(token), self.tables.q.copy(), report)
         got = digest(self.tables)
         if expect is not None and got != tuple(expect):
             raise RuntimeError(f"resident tables differ from the driver's: {got} against {tuple(expect)}")
@@ -113,6 +118,18 @@ class ResidentTables:
             for e, eps in jobs
         ]
         return [stats for stats, _ in played], pack_deltas([d for _, d in played]), got
+
+    async def solution(self, token: int, timeout_s: float = 600.0) -> tuple:
+        """(Q, report) of the update that play was given with `token`, as soon as play has
+        applied it (DaskRounds.ahead). A coroutine: Dask runs it on the worker's
+        event loop, beside the episodes that play runs on the actor's thread."""
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + timeout_s
+        while self.solved[0] != token:
+            if loop.time() > deadline:
+                raise RuntimeError(f"resident tables: update {token} not applied within {timeout_s:g} s")
+            await asyncio.sleep(0.0005)
+        return self.solved[1], self.solved[2]
 
 
 def split(jobs: list, n: int) -> list[list]:
@@ -139,6 +156,7 @@ class DaskRounds:
         self.actors: list = []
         self._last = None  # (tables, expected visit count, packed deltas) after the previous call
         self._ahead = None  # (jobs, actor futures) of a round started early (ahead)
+        self._token = 0  # numbers the updates sent ahead (ResidentTables.solution)
 
     def _start_actors(self) -> None:
         # one actor per worker, pinned to it: each block of a round runs on its own core
@@ -189,14 +207,29 @@ class DaskRounds:
         self._last = (tables, expect[1] + sum(d.decisions for _, d in out), update_next)
         return out
 
-    def ahead(self, jobs: list) -> None:
+    def ahead(self, jobs: list) -> Callable | None:
         """Start the round `jobs` now, on the tables the driver is about to have: the actors
-        merge the last round's deltas with the driver's own update while the driver does, and
-        the next call with these `jobs` collects the results (after checking the actors'
-        digests against the driver's merged tables). Results bit for bit those of a call."""
+        merge and plan the last round's deltas with the trainer's own update, and the next
+        call with these `jobs` collects the results (after checking the actors' digests
+        against the driver's merged tables). Returns merge_round's `solved`: the first
+        actor's Q and report of that update, so the driver need not plan the same model
+        again (None if nothing was started). Results bit for bit those of a call."""
         if self._last is None or not self.actors:
-            return
-        self._ahead = (list(jobs), self._submit(None, self._last[2], None, jobs))
+            return None
+        self._token += 1
+        token, actor = self._token, self.actors[0]
+        self._ahead = (list(jobs), self._submit(None, self._last[2], None, jobs, token))
+
+        def solved() -> tuple:
+            try:
+                return actor.solution(token).result()
+            except Exception as exc:
+                if not lost_cluster(exc):
+                    raise
+                self.actors, self._last = [], None
+                raise ClusterError(f"the Dask cluster failed while planning ({type(exc).__name__}: {exc})") from exc
+
+        return solved
 
     def settle(self) -> None:
         """Wait for a round started ahead that nobody collected (the run stopped after the
@@ -205,10 +238,10 @@ class DaskRounds:
             self._wait(self._ahead[1])
             self._ahead, self._last = None, None
 
-    def _submit(self, tables, update, expect, jobs: list) -> list:
+    def _submit(self, tables, update, expect, jobs: list, token: int = -1) -> list:
         blocks = split(jobs, len(self.actors))
         blocks += [[]] * (len(self.actors) - len(blocks))  # every actor takes the update
-        return [actor.play(tables, update, expect, block) for actor, block in zip(self.actors, blocks)]
+        return [actor.play(tables, update, expect, block, token) for actor, block in zip(self.actors, blocks)]
 
     def _results(self, futures: list, jobs: list) -> list:
         try:

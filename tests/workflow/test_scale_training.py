@@ -128,8 +128,9 @@ def test_resident_tables_refuse_to_play_on_a_copy_unlike_the_driver(client, scen
 
 def test_a_round_started_ahead_is_that_of_a_call(client, scenario, reference):
     """DaskRounds.ahead starts the next round before the driver merged the last one: the
-    collected round equals a plain call's, a round asked for with other jobs falls back to
-    the tables sent whole, and a driver whose tables moved refuses the early results."""
+    collected round equals a plain call's, the actor's Q it hands back (solved) is the one
+    the driver's own planning gives, a round asked for with other jobs falls back to the
+    tables sent whole, and a driver whose tables moved refuses the early results."""
     from rlspaace.rl.trainer import backup_spec, merge_round, round_jobs
     from rlspaace.sim.build import controller_rows, new_tables
 
@@ -143,9 +144,9 @@ def test_a_round_started_ahead_is_that_of_a_call(client, scenario, reference):
         tables.ensure_capacity(settings.max_decisions_per_episode)
         first = mr(tables, round_jobs(settings, 0))
         nxt = round_jobs(settings, len(first))
-        if early != "none":
-            mr.ahead(nxt[1:] if early == "other" else nxt)
-        merge_round(tables, [d for _, d in first], n_actions, gamma, update)
+        solved = mr.ahead(nxt[1:] if early == "other" else nxt) if early != "none" else None
+        merge_round(tables, [d for _, d in first], n_actions, gamma, update, solved if early == "same" else None)
+        planned.append(tables.q.copy())
         if early == "moved":
             tables.q.flat[0] = np.nextafter(tables.q.flat[0], np.inf)
         tables.ensure_capacity(settings.max_decisions_per_episode)
@@ -153,8 +154,10 @@ def test_a_round_started_ahead_is_that_of_a_call(client, scenario, reference):
         mr.settle()
         return [(s.ret, s.decisions, d.pair.tobytes()) for s, d in out]
 
+    planned = []
     plain = two_rounds("none")
     assert two_rounds("same") == plain
+    assert np.array_equal(planned[1], planned[0])  # the actor's Q (solved) is the driver's own plan
     assert two_rounds("other") == plain
     with pytest.raises(RuntimeError, match="differ from the driver's"):
         two_rounds("moved")
