@@ -87,6 +87,8 @@ class ResidentTables:
         self.tables = None
         self.scratch = None
         self.solved = (-1, None, None)  # (token, Q, report) of the last update applied
+        self._lock = threading.Lock()  # solved and _waiters: play's thread, solution's event loop
+        self._waiters: dict = {}  # token -> (event loop, future) of a solution waiting for it
 
     def play(self, tables, update: PackedDeltas, expect: tuple | None, jobs: list, token: int = -1) -> tuple:
         """Take a copy of `tables` (not None) or apply the previous round's deltas `update`;
@@ -106,7 +108,7 @@ class ResidentTables:
             n_actions, gamma = backup_spec(ep.rows, self.tables.n_agents)
             report = merge_round(self.tables, deltas, n_actions, gamma, self.update)
             # a copy: the driver may read it (solution) while the episodes below run
-            self.solved = (int(token), self.tables.q.copy(), report)
+            self._solve(int(token), self.tables.q.copy(), report)
         got = digest(self.tables)
         if expect is not None and got != tuple(expect):
             raise RuntimeError(f"resident tables differ from the driver's: {got} against {tuple(expect)}")
@@ -119,17 +121,35 @@ class ResidentTables:
         ]
         return [stats for stats, _ in played], pack_deltas([d for _, d in played]), got
 
+    def _solve(self, token: int, q, report) -> None:
+        """Keep an update's result and wake the solution waiting for it (if any)."""
+        with self._lock:
+            self.solved = (token, q, report)
+            waiter = self._waiters.pop(token, None)
+        if waiter is not None:
+            loop, fut = waiter
+            loop.call_soon_threadsafe(_resolve, fut, (q, report))
+
     async def solution(self, token: int, timeout_s: float = 600.0) -> tuple:
         """(Q, report) of the update that play was given with `token`, as soon as play has
-        applied it (DaskRounds.ahead). A coroutine: Dask runs it on the worker's
-        event loop, beside the episodes that play runs on the actor's thread."""
+        applied it (DaskRounds.ahead). A coroutine: Dask runs it on the worker's event loop,
+        beside the episodes that play runs on the actor's thread; it waits on a future that
+        play resolves, never polling (a polling loop took the GIL from the episodes)."""
         loop = asyncio.get_running_loop()
-        deadline = loop.time() + timeout_s
-        while self.solved[0] != token:
-            if loop.time() > deadline:
-                raise RuntimeError(f"resident tables: update {token} not applied within {timeout_s:g} s")
-            await asyncio.sleep(0.0005)
-        return self.solved[1], self.solved[2]
+        with self._lock:
+            if self.solved[0] == token:
+                return self.solved[1], self.solved[2]
+            fut = loop.create_future()
+            self._waiters[token] = (loop, fut)
+        try:
+            return await asyncio.wait_for(fut, timeout_s)
+        except TimeoutError:
+            raise RuntimeError(f"resident tables: update {token} not applied within {timeout_s:g} s") from None
+
+
+def _resolve(fut, value) -> None:
+    if not fut.done():
+        fut.set_result(value)
 
 
 def split(jobs: list, n: int) -> list[list]:
