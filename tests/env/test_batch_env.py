@@ -102,3 +102,13 @@ def test_sub_environments_share_built_plants(monkeypatch):
     b3.reset(seed=0)
     assert len(built) == 1
     assert len({id(env.sim.plant.net) for env in b3.envs}) == 3
+
+
+def test_a_diverging_plant_raises_the_engine_error():
+    from rlspaace.errors import DivergenceError
+
+    b = SetpointBatchEnv(CASE1, num_envs=2)
+    b.reset(seed=1)
+    b.envs[1].sim.plant.v_bound[:] = 1e-9  # every node voltage is now out of bound
+    with pytest.raises(DivergenceError, match="simulation diverged at t = .* node .* voltage"):
+        b.step(np.zeros(2, dtype=np.int64))
