@@ -23,7 +23,7 @@ from gymnasium.vector.utils import batch_space
 from numba import typed
 
 from rlspaace.engine import loop as K
-from rlspaace.env.batch_kernel import DO_START, DO_STEP, put, step_batch
+from rlspaace.env.batch_kernel import DO_NOTHING, DO_START, put, step_batch
 from rlspaace.env.setpoint import OBS_HIGH, OBS_LOW, SetpointEnv
 from rlspaace.sim.build import build_plant
 from rlspaace.sim.runner import PLANT_CACHE_SIZE, Runner
@@ -139,7 +139,7 @@ class SetpointBatchEnv(VectorEnv):
         )
         self._plants = None  # typed List of _plant_args, filled at reset
         self._ctx = None  # step_batch's typed List of its other arguments, made at reset
-        self._todo = np.zeros(n, dtype=np.int64)
+        self._todo = np.full(n, DO_NOTHING, dtype=np.int64)  # DO_STEP after every call
         self._actions = np.zeros(n)
         self._step_next = np.zeros(n, dtype=np.int64)
         self._n_end = np.zeros(n, dtype=np.int64)
@@ -148,9 +148,10 @@ class SetpointBatchEnv(VectorEnv):
         self._terminated = np.zeros(n, dtype=np.bool_)
         self._truncated = np.zeros(n, dtype=np.bool_)
         self._status = np.zeros(n, dtype=np.int64)
+        self._done = np.zeros(n, dtype=np.bool_)  # ended at the last step: next step's autoresets
         self._out = (self._step_next, self._n_end, self._obs, self._reward, self._terminated, self._truncated)
-        self._out += (self._status,)
-        self._autoreset = np.zeros(n, dtype=np.bool_)
+        self._out += (self._done, self._status)
+        self._n_done = 0  # how many of _done
         self._rng = np.random.default_rng(0)  # the engine draws only for RL-SPAACE rows, none here
         self._entry = None  # step_batch's compiled entry point, after its first call
         self._put_entry: dict = {}  # put's, per run structure
@@ -185,19 +186,22 @@ class SetpointBatchEnv(VectorEnv):
         else:
             entry(self._plants, i, args)
 
-    def _call(self) -> None:
-        """One compiled call over the plants marked in _todo; raises a sub-environment's error."""
+    def _call(self) -> int:
+        """One compiled call over the plants marked in _todo: how many stepped plants ended;
+        raises a sub-environment's error."""
         args = (self._plants, self._ctx)
         if self._entry is None:
-            failed = step_batch(*args)
+            n_done = step_batch(*args)
             # the compiled code for exactly these argument types (always the same ones):
             # calling it directly skips the dispatcher's type resolution of every argument
             cres = step_batch.overloads.get(tuple(step_batch.typeof_pyval(a) for a in args))
             self._entry = getattr(cres, "entry_point", None) or step_batch
         else:
-            failed = self._entry(*args)
-        if failed >= 0:
-            self.envs[failed].sim._raise_on(int(self._status[failed]), self._plants[failed][7])
+            n_done = self._entry(*args)
+        if n_done < 0:
+            i = -1 - n_done
+            self.envs[i].sim._raise_on(int(self._status[i]), self._plants[i][7])
+        return n_done
 
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
         super().reset(seed=seed if seed is None or isinstance(seed, (int, np.integer)) else None)
@@ -211,35 +215,35 @@ class SetpointBatchEnv(VectorEnv):
                 raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments")
         for i, s in enumerate(seeds):
             self._begin(i, s)
-        self._call()
-        self._autoreset[:] = False
+        self._n_done = self._call()
         return self._obs.astype(np.float32), {}
 
     def step(self, actions):
         if self._plants is None:
             raise RuntimeError("call reset() before step()")
-        self._actions[:] = np.asarray(actions, dtype=np.float64).reshape(self.num_envs)
+        if isinstance(actions, np.ndarray):
+            self._actions[:] = actions.reshape(self.num_envs)
+        else:
+            self._actions[:] = np.asarray(actions, dtype=np.float64).reshape(self.num_envs)
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
-            self._todo[:] = DO_STEP
-            self._call()
-            done = self._terminated | self._truncated
-            if not done.any():
+            if not self._call():
                 return self._step_result({})
+            done = self._done.copy()
             final = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(done):
                 final[i] = self._obs[i].astype(np.float32)
                 self._begin(int(i))
+            self._todo[~done] = DO_NOTHING
             self._call()
             return self._step_result({"final_obs": final, "_final_obs": done})
-        self._todo[:] = DO_STEP
-        if self._autoreset.any():
-            for i in np.flatnonzero(self._autoreset):
+        if self._n_done:  # gymnasium's next-step autoreset: those plants start, actions ignored
+            ended = self._done.copy()
+            for i in np.flatnonzero(ended):
                 self._begin(int(i))
-            self._reward[self._autoreset] = 0.0
-            self._terminated[self._autoreset] = False
-            self._truncated[self._autoreset] = False
-        self._call()
-        np.logical_or(self._terminated, self._truncated, out=self._autoreset)
+            self._reward[ended] = 0.0
+            self._terminated[ended] = False
+            self._truncated[ended] = False
+        self._n_done = self._call()
         return self._step_result({})
 
     def _step_result(self, infos: dict) -> tuple:

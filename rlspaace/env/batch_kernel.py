@@ -6,8 +6,9 @@ read the return, answer an awaited decision with the action's m
 (rlspaace.engine.loop.run, no recording), then the reward, termination, truncation and
 observation. With todo[i] == DO_START it does what SetpointEnv.start does after building
 the simulation: advance whole intervals until the first awaited decision or the run's end,
-then the observation (the caller sets the reward and flags autoreset gives). The plants' arguments
-are those of Simulation.advance, one tuple per plant in a numba typed List.
+then the observation (the caller sets the reward and flags autoreset gives). A plant with
+DO_NOTHING is left alone. The plants' arguments are those of Simulation.advance, one tuple
+per plant in a numba typed List.
 """
 
 from __future__ import annotations
@@ -111,33 +112,36 @@ def put(plants, i, plant):
 
 @njit(cache=True)
 def step_batch(plants, ctx):
-    """Step (todo[i] == DO_STEP) or start (DO_START) every plant i; the first plant whose
-    engine failed, or -1. A step writes obs[i] (float64, clipped), reward[i],
-    terminated[i], truncated[i] and status[i] (the engine's code); a start obs[i], status[i].
+    """Step (todo[i] == DO_STEP) or start (DO_START) every plant i; the number of stepped
+    plants whose run ended (terminated or truncated), or -1 - i if plant i's engine failed
+    (the first such i). A step writes obs[i] (float64, clipped), reward[i], terminated[i],
+    truncated[i], done[i] (either) and status[i] (the engine's code); a start obs[i],
+    status[i] and done[i] = False.
 
     plants[i] = (net, state, inverters, sup, tables, events, recorder, diag, dt_s, v_bound,
     from_rest); ctx[0] = (agent, todo, actions, m_table, m_count, m_lo, m_hi, obs_lo, obs_hi,
     out, rng) (a typed List, so a call unboxes no array): agent = (k, var, delay,
     steps_per_interval, learn, discrete): the agent inverter's index, tracked variable and
     channel delay, the interval's steps, learning, the action kind; out = (step_next, n_end,
-    obs, reward, terminated, truncated, status): step_next[i] is the plant's next step
+    obs, reward, terminated, truncated, done, status): step_next[i] is the plant's next step
     (Simulation.step), advanced here, n_end[i] its last; rng the engine's generator.
     discrete: actions[i] indexes m_table[paradigm] (an index beyond the paradigm's m_count
     takes its last m); otherwise actions[i] is m, clipped to [m_lo, m_hi] of the paradigm.
-    todo[i] is DO_NOTHING afterwards.
+    todo[i] is DO_STEP afterwards, for every plant.
     """
     agent, todo, actions, m_table, m_count, m_lo, m_hi, obs_lo, obs_hi, out, rng = ctx[0]
     k, var, delay, steps_per_interval, learn, discrete = agent
-    step_next, n_end, obs, reward, terminated, truncated, status = out
+    step_next, n_end, obs, reward, terminated, truncated, done, status = out
     failed = -1
+    n_done = 0
     i = -1
     # iterated, not indexed: plants[i] costs a reference-count pair per array (~75, 1.4 us)
     for plant in plants:
         i += 1
         do = todo[i]
+        todo[i] = DO_STEP
         if do == DO_NOTHING:
             continue
-        todo[i] = DO_NOTHING
         state, sup = plant[1], plant[3]
         st = sup.st[k]
         if do == DO_START:
@@ -145,6 +149,7 @@ def step_batch(plants, ctx):
             status[i] = code
             if _failed(code) and failed < 0:
                 failed = i
+            done[i] = False
             observe(st, obs_lo, obs_hi, obs[i])
             continue
         ret0 = st[ST_RETURN]
@@ -162,5 +167,7 @@ def step_batch(plants, ctx):
         reason = st[ST_TERMINAL_REASON]
         terminated[i] = ended and (reason == REASON_SETTLED or reason == REASON_VIOLATION)
         truncated[i] = (not terminated[i]) and step_next[i] - 1 >= n_end[i]
+        done[i] = terminated[i] or truncated[i]
+        n_done += done[i]
         observe(st, obs_lo, obs_hi, obs[i])
-    return failed
+    return n_done if failed < 0 else -1 - failed
