@@ -333,11 +333,12 @@ def _section(case, s, rows, tuned, gen, bounds, spread, figs, results_dir, train
         "paradigms) or of the pre-event value "
         "(disturbances):",
         "",
-        "| controller | mean | std | median | max |",
-        "|---|---|---|---|---|",
+        "| controller | mean | std | median | max | not reached (of the rows) |",
+        "|---|---|---|---|---|---|",
     ]
     for c, g in gen.items():
-        lines.append(f"| {c} | {g['mean']:.1f} | {g['std']:.1f} | {g['median']:.1f} | {g['max']:.1f} |")
+        stats = " | ".join(f"{g[k]:.1f}" if np.isfinite(g[k]) else "-" for k in ("mean", "std", "median", "max"))
+        lines.append(f"| {c} | {stats} | {g.get('not_reached', 0)} of {g['n']} |")
     lines += [
         "",
         "Figures: " + ", ".join(f"[{Path(f).name}]({Path(f).relative_to(results_dir)})" for f in figs),

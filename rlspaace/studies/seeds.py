@@ -297,13 +297,11 @@ def random_evaluation(
             if progress is not None:
                 progress(done, total)
         peaks = np.array([comparable_peak(r) for _, r in got], dtype=float)
-        worst_k, worst = got[int(np.argmax(peaks))]
+        stats = peak_stats(peaks)
+        # a step that never reached its target is the worst event, whatever the others' peaks
+        worst_k, worst = got[int(np.argmin(np.isfinite(peaks)) if stats["not_reached"] else np.nanargmax(peaks))]
         out["controllers"][c] = {
-            "mean": float(peaks.mean()),
-            "std": float(peaks.std()),
-            "median": float(np.median(peaks)),
-            "max": float(peaks.max()),
-            "n": int(peaks.size),
+            **stats,
             "worst": {
                 "event_index": worst_k,
                 "inverter": worst["inverter"],
@@ -314,6 +312,23 @@ def random_evaluation(
             },
         }
     return out
+
+
+def peak_stats(peaks) -> dict:
+    """Mean, std, median and max of the peaks of the events that reached their target, and
+    how many did not (a NaN peak: the response never reached the target, docs/metrics.md);
+    the statistics are NaN when none did. A not-reached event is counted, never averaged."""
+    p = np.asarray(peaks, dtype=float)
+    ok = p[np.isfinite(p)]
+    nan = float("nan")
+    return {
+        "mean": float(ok.mean()) if ok.size else nan,
+        "std": float(ok.std()) if ok.size else nan,
+        "median": float(np.median(ok)) if ok.size else nan,
+        "max": float(ok.max()) if ok.size else nan,
+        "n": int(p.size),
+        "not_reached": int(p.size - ok.size),
+    }
 
 
 def _tuned_run_rows(s, ep, run, tuning, tuned_setting) -> list[dict]:
@@ -334,7 +349,10 @@ def _tuned_run_rows(s, ep, run, tuning, tuned_setting) -> list[dict]:
 
 
 def format_random_evaluation(res: dict) -> str:
-    head = f"{'controller':<13} {'mean %':>8} {'std %':>8} {'median %':>9} {'max %':>8} {'rows':>5}  worst event"
+    head = (
+        f"{'controller':<13} {'mean %':>8} {'std %':>8} {'median %':>9} {'max %':>8} {'rows':>5} "
+        f"{'not reached':>11}  worst event"
+    )
     lines = [
         f"{res['n_events']} random events from the training distribution (generator seed {res['seed']}); "
         "peak in % of the step (set point changes) or of the pre-event value (disturbances)",
@@ -349,12 +367,18 @@ def format_random_evaluation(res: dict) -> str:
         )
         init = ", ".join(f"{k}={v:g}" for k, v in w["initial_pu"].items())
         lines.append(
-            f"{c:<13} {g['mean']:>8.1f} {g['std']:>8.1f} {g['median']:>9.1f} {g['max']:>8.1f} {g['n']:>5}  "
+            f"{c:<13} {_pct(g['mean']):>8} {_pct(g['std']):>8} {_pct(g['median']):>9} {_pct(g['max']):>8} "
+            f"{g['n']:>5} {g.get('not_reached', 0):>11}  "
             f"#{w['event_index']} {w['inverter']} {w['paradigm']} ({w['distribution']}"
             + (f"; initial {init}" if init else "")
             + f"): {evs}"
         )
     return "\n".join(lines)
+
+
+def _pct(v: float) -> str:
+    """A statistic of peaks for a table: one decimal, or "-" when no event reached its target."""
+    return f"{v:.1f}" if np.isfinite(v) else "-"
 
 
 # -- the end of training ----------------------------------------------------------------------------
@@ -392,7 +416,9 @@ def training_summary(s: Scenario, training_file: Path, *, n_events: int = SUMMAR
         rng = np.random.default_rng(s.seed + SUMMARY_SEED_OFFSET)
         rows = controller_rows(s, "rl-spaace")
         peaks = [r["peak"] for _ in range(n_events) for r in ep.event_metrics(ep.sample(rng), tables, rows)]
-        out["train_dist_mean_peak_pct"] = float(np.mean(peaks))
+        stats = peak_stats(peaks)
+        out["train_dist_mean_peak_pct"] = stats["mean"]
+        out["train_dist_not_reached"] = stats["not_reached"]
         out["train_dist_events"] = n_events
     return out
 
@@ -421,9 +447,11 @@ def format_training_summary(d: dict) -> str:
         f"states per episode (max {d['drift_max_states']}) of {d['visited_states']} visited"
     )
     if "train_dist_mean_peak_pct" in d:
+        missed = d.get("train_dist_not_reached", 0)
         lines.append(
             f"  greedy policy on {d['train_dist_events']} training-distribution events: mean peak "
-            f"{d['train_dist_mean_peak_pct']:.1f} % (of the step; of the pre-event value for disturbances)"
+            f"{_pct(d['train_dist_mean_peak_pct'])} % (of the step; of the pre-event value for disturbances)"
+            + (f"; WARNING: {missed} event row(s) never reached the target" if missed else "")
         )
     return "\n".join(lines)
 

@@ -203,3 +203,18 @@ def test_outlier_rule_flags_a_real_failure_and_not_a_pass_through_the_band():
     (e,) = spread["events"]
     flags = {f["seed"]: f["reasons"] for f in e["outliers"]}
     assert "x median" in flags[104][0] and "after settling" in flags[106][0]
+
+
+def test_a_step_that_never_reached_its_target_is_counted_not_averaged():
+    """A not-reached event (NaN peak) made every statistic of the random evaluation NaN: the
+    reproduce report printed "rl-spaace | nan | nan | nan | nan" for Case 2. It is counted apart."""
+    from rlspaace.studies.seeds import format_random_evaluation, peak_stats
+
+    got = peak_stats([10.0, float("nan"), 20.0])
+    assert (got["mean"], got["max"], got["median"], got["n"], got["not_reached"]) == (15.0, 20.0, 15.0, 3, 1)
+    none = peak_stats([float("nan")])
+    assert none["not_reached"] == 1 and np.isnan(none["mean"])
+    worst = {"event_index": 1, "inverter": "IBR2", "paradigm": "increase", "distribution": "d0", "initial_pu": {}}
+    res = {"n_events": 3, "seed": 7, "controllers": {"rl-spaace": {**got, "worst": {**worst, "events": []}}}}
+    line = format_random_evaluation(res).splitlines()[-1]
+    assert "nan" not in line and line.split()[1:7] == ["15.0", "5.0", "15.0", "20.0", "3", "1"]
