@@ -10,6 +10,17 @@ from rlspaace.errors import UserError
 from rlspaace.report import plots
 from rlspaace.sim.runner import METRIC_SETTLE_BAND
 
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    """These tests inspect the figures plots.figures returns and keep them open; pyplot holds
+    every one until closed, and the suite's process warned of more than 20 open figures."""
+    yield
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
 DT = 1e-4
 
 
