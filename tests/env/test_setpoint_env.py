@@ -22,6 +22,10 @@ def env():
     return gym.make("rlspaace/Setpoint-v0", scenario=CASE1, inverter="IBR1").unwrapped
 
 
+# The continuous action is m in the paradigms' own units, a Box [min m, max m] (Case 1: [-0.8, 1.75]);
+# the checker recommends a symmetric, normalised Box. SB3's SAC/TD3 map their squashed actions onto
+# the Box's bounds themselves, so the recommendation is heard here, not repeated on every run.
+@pytest.mark.filterwarnings("ignore:.*we recommend using a symmetric and normalized space:UserWarning")
 @pytest.mark.parametrize("action", ["discrete", "continuous"])
 def test_passes_the_gymnasium_env_checker(action):
     e = gym.make("rlspaace/Setpoint-v0", scenario=CASE1, inverter="IBR1", action=action)
