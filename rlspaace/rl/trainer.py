@@ -449,6 +449,8 @@ def _round(st, tables, map_round, ahead, settings, n_actions, gamma, update, val
     if validator is not None and (
         dm_rule or st.next_episode // every > first // every or st.next_episode >= settings.n_episodes
     ):
+        # a round started ahead must not play beside the validation runs (DaskRounds.quiesce)
+        getattr(map_round, "quiesce", lambda: None)()
         validate_round(st, tables, validator, settings.validation_min_gain_pct)
     if dm_rule:
         st.stop_rule = STOP_DECISIONS

@@ -525,7 +525,7 @@ def parallel_training(
             return res
 
         # a round started ahead (DaskRounds.ahead) as `train` does; its wait counts as play
-        for name in ("ahead", "settle"):
+        for name in ("ahead", "quiesce", "settle"):
             if hasattr(map_round, name):
                 setattr(wrapped, name, getattr(map_round, name))
 

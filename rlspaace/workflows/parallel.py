@@ -251,6 +251,17 @@ class DaskRounds:
 
         return solved
 
+    def quiesce(self) -> None:
+        """Wait until a round started ahead has finished on every actor, its results kept for
+        the next call: validation tasks then run on idle workers, never beside an actor's
+        episodes, with which they share the worker's TrainingEpisodes (plants, scratch
+        buffers). Run side by side, the two corrupted each other: Case 4 with `--workers 2`
+        stopped after 1104 episodes instead of one process's 1600."""
+        if self._ahead is not None:
+            for f in self._ahead[1]:
+                with contextlib.suppress(Exception):  # an error comes back when the round is collected
+                    f.result()
+
     def settle(self) -> None:
         """Wait for a round started ahead that nobody collected (the run stopped after the
         previous round); its results are dropped and the next call sends the tables whole."""

@@ -163,6 +163,23 @@ def test_a_round_started_ahead_is_that_of_a_call(client, scenario, reference):
         two_rounds("moved")
 
 
+def test_no_round_plays_beside_a_validation(client, scenario, reference):
+    """Validation tasks share a worker's TrainingEpisodes with its actor: a round started ahead
+    must have finished on every worker when a validation runs (it corrupted Case 4's runs)."""
+    _, _, settings = reference
+    mr = parallel.DaskRounds(client, scenario, scenario.seed, settings.max_decisions_per_episode)
+    val = parallel.DaskValidation(client, scenario, scenario.seed, scenario.training.validation_events)
+    idle = []
+
+    def watched(tables):
+        idle.append(mr._ahead is None or all(f.done() for f in mr._ahead[1]))
+        return val(tables)
+
+    s = scenario.model_copy(update={"training": scenario.training.model_copy(update={"validation_every_episodes": 4})})
+    api.train_tables(s, max_episodes=N_EPISODES, map_round=mr, map_validation=watched)
+    assert len(idle) >= 3 and all(idle)
+
+
 def test_digest_sees_bits_not_float_sums():
     """Equal bits give equal digests whatever the alignment; one ulp of Q changes it."""
     t = copy_tables(random_q_tables())
