@@ -86,7 +86,7 @@ class ResidentTables:
         self.update = trainer_settings(s).round_update()
         self.tables = None
         self.scratch = None
-        self.solved = (-1, None, None)  # (token, Q, report) of the last update applied
+        self.solved = (-1, None, None, None)  # (token, Q, report, error) of the last update tried
         self._lock = threading.Lock()  # solved and _waiters: play's thread, solution's event loop
         self._waiters: dict = {}  # token -> (event loop, future) of a solution waiting for it
 
@@ -102,11 +102,15 @@ class ResidentTables:
             # and numba's unaligned variant of the loop ran each episode 2-3x slower here
             self.tables = copy_tables(tables)
         else:
-            deltas = unpack_deltas(update)
-            if self.tables is None:
-                raise RuntimeError("resident tables: a round update arrived before the tables")
-            n_actions, gamma = backup_spec(ep.rows, self.tables.n_agents)
-            report = merge_round(self.tables, deltas, n_actions, gamma, self.update)
+            try:
+                deltas = unpack_deltas(update)
+                if self.tables is None:
+                    raise RuntimeError("resident tables: a round update arrived before the tables")
+                n_actions, gamma = backup_spec(ep.rows, self.tables.n_agents)
+                report = merge_round(self.tables, deltas, n_actions, gamma, self.update)
+            except Exception as exc:
+                self._solve(int(token), None, None, exc)  # a waiting solution fails now, not at its time-out
+                raise
             # a copy: the driver may read it (solution) while the episodes below run
             self._solve(int(token), self.tables.q.copy(), report)
         got = digest(self.tables)
@@ -121,14 +125,14 @@ class ResidentTables:
         ]
         return [stats for stats, _ in played], pack_deltas([d for _, d in played]), got
 
-    def _solve(self, token: int, q, report) -> None:
-        """Keep an update's result and wake the solution waiting for it (if any)."""
+    def _solve(self, token: int, q, report, error: Exception | None = None) -> None:
+        """Keep an update's result (or its error) and wake the solution waiting for it."""
         with self._lock:
-            self.solved = (token, q, report)
+            self.solved = (token, q, report, error)
             waiter = self._waiters.pop(token, None)
         if waiter is not None:
             loop, fut = waiter
-            loop.call_soon_threadsafe(_resolve, fut, (q, report))
+            loop.call_soon_threadsafe(_resolve, fut, (q, report), error)
 
     async def solution(self, token: int, timeout_s: float = 600.0) -> tuple:
         """(Q, report) of the update that play was given with `token`, as soon as play has
@@ -138,6 +142,8 @@ class ResidentTables:
         loop = asyncio.get_running_loop()
         with self._lock:
             if self.solved[0] == token:
+                if self.solved[3] is not None:
+                    raise self.solved[3]
                 return self.solved[1], self.solved[2]
             fut = loop.create_future()
             self._waiters[token] = (loop, fut)
@@ -147,8 +153,12 @@ class ResidentTables:
             raise RuntimeError(f"resident tables: update {token} not applied within {timeout_s:g} s") from None
 
 
-def _resolve(fut, value) -> None:
-    if not fut.done():
+def _resolve(fut, value, error: Exception | None = None) -> None:
+    if fut.done():
+        return
+    if error is not None:
+        fut.set_exception(error)
+    else:
         fut.set_result(value)
 
 
@@ -258,9 +268,7 @@ class DaskRounds:
         buffers). Run side by side, the two corrupted each other: Case 4 with `--workers 2`
         stopped after 1104 episodes instead of one process's 1600."""
         if self._ahead is not None:
-            for f in self._ahead[1]:
-                with contextlib.suppress(Exception):  # an error comes back when the round is collected
-                    f.result()
+            self._wait(self._ahead[1])  # an error comes back when the round is collected
 
     def settle(self) -> None:
         """Wait for a round started ahead that nobody collected (the run stopped after the
@@ -288,8 +296,9 @@ class DaskRounds:
 
     @staticmethod
     def _wait(futures: list) -> None:
+        """Wait for every future; its outcome is the collector's (or nobody's, if dropped)."""
         for f in futures:
-            with contextlib.suppress(Exception):  # dropped work: its outcome does not matter
+            with contextlib.suppress(Exception):
                 f.result()
 
 

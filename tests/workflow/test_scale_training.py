@@ -163,6 +163,21 @@ def test_a_round_started_ahead_is_that_of_a_call(client, scenario, reference):
         two_rounds("moved")
 
 
+def test_a_failed_update_fails_its_solution_at_once(client, scenario, reference):
+    """An update play cannot apply (here: no tables yet) fails the driver's wait for its Q with
+    play's own error, not after the solution's time-out."""
+    from rlspaace.rl.merge import pack_deltas
+
+    _, _, settings = reference
+    actor = client.submit(
+        parallel.ResidentTables, scenario, scenario.seed, settings.max_decisions_per_episode, actor=True, pure=False
+    ).result()
+    with pytest.raises(RuntimeError, match="before the tables"):
+        actor.play(None, pack_deltas([]), None, [], 7).result()
+    with pytest.raises(RuntimeError, match="before the tables"):
+        actor.solution(7, 5.0).result()
+
+
 def test_no_round_plays_beside_a_validation(client, scenario, reference):
     """Validation tasks share a worker's TrainingEpisodes with its actor: a round started ahead
     must have finished on every worker when a validation runs (it corrupted Case 4's runs)."""
