@@ -337,7 +337,7 @@ def _section(case, s, rows, tuned, gen, bounds, spread, figs, results_dir, train
         "|---|---|---|---|---|---|",
     ]
     for c, g in gen.items():
-        stats = " | ".join(f"{g[k]:.1f}" if np.isfinite(g[k]) else "-" for k in ("mean", "std", "median", "max"))
+        stats = " | ".join(R.pct_text(g[k]) for k in ("mean", "std", "median", "max"))
         lines.append(f"| {c} | {stats} | {g.get('not_reached', 0)} of {g['n']} |")
     lines += [
         "",

@@ -367,7 +367,8 @@ def format_random_evaluation(res: dict) -> str:
         )
         init = ", ".join(f"{k}={v:g}" for k, v in w["initial_pu"].items())
         lines.append(
-            f"{c:<13} {_pct(g['mean']):>8} {_pct(g['std']):>8} {_pct(g['median']):>9} {_pct(g['max']):>8} "
+            f"{c:<13} {pct_text(g['mean']):>8} {pct_text(g['std']):>8} {pct_text(g['median']):>9} "
+            f"{pct_text(g['max']):>8} "
             f"{g['n']:>5} {g.get('not_reached', 0):>11}  "
             f"#{w['event_index']} {w['inverter']} {w['paradigm']} ({w['distribution']}"
             + (f"; initial {init}" if init else "")
@@ -376,7 +377,7 @@ def format_random_evaluation(res: dict) -> str:
     return "\n".join(lines)
 
 
-def _pct(v: float) -> str:
+def pct_text(v: float) -> str:
     """A statistic of peaks for a table: one decimal, or "-" when no event reached its target."""
     return f"{v:.1f}" if np.isfinite(v) else "-"
 
@@ -450,7 +451,7 @@ def format_training_summary(d: dict) -> str:
         missed = d.get("train_dist_not_reached", 0)
         lines.append(
             f"  greedy policy on {d['train_dist_events']} training-distribution events: mean peak "
-            f"{_pct(d['train_dist_mean_peak_pct'])} % (of the step; of the pre-event value for disturbances)"
+            f"{pct_text(d['train_dist_mean_peak_pct'])} % (of the step; of the pre-event value for disturbances)"
             + (f"; WARNING: {missed} event row(s) never reached the target" if missed else "")
         )
     return "\n".join(lines)
