@@ -181,17 +181,22 @@ class Plant:
             raise NetworkError("source elements must have simple incidence")
         src_amp = [asm.grid_emf_peak_v] + [0.0] * len(inverters)
         src_phase = [asm.grid_angle_rad] + [0.0] * len(inverters)
-        as_i = lambda x: np.array(x, dtype=np.int64)  # noqa: E731
+        if n + 3 >= 2**31:
+            raise NetworkError(f"{n} nodes: the kernel's uint32 node indices hold fewer than 2**31")
+        # uint32 indices: numba adds a negative-index fix-up (~3 instructions, and the array's
+        # length kept live) to every access through a signed index; one through an index
+        # zero-extended from uint32 is provably non-negative, so the step kernels have none
+        as_i = lambda x: np.array(x, dtype=np.uint32)  # noqa: E731
         self.net = Net(
             n_nodes=n,
-            nodes=nodes,
+            nodes=nodes.astype(np.uint32),
             incidence=el.incidence.copy(),
             y=y,
             hv=hv,
             hi=hi,
             hb=hb,
-            na=na,
-            nb=nbk,
+            na=na.astype(np.uint32),
+            nb=nbk.astype(np.uint32),
             rl_full=as_i([e for e in rl_el if not diagonal(e)]),
             rl_diag=as_i([e for e in rl_el if diagonal(e)]),
             c_full=as_i([e for e in c_el if not diagonal(e)]),
@@ -202,10 +207,10 @@ class Plant:
             group=el.group.copy(),
             g_el=as_i(g_el),
             g_fixed=g_fixed,
-            l_ptr=lu.l_ptr,
-            l_col=lu.l_col,
-            u_ptr=lu.u_ptr,
-            u_col=lu.u_col,
+            l_ptr=as_i(lu.l_ptr),
+            l_col=as_i(lu.l_col),
+            u_ptr=as_i(lu.u_ptr),
+            u_col=as_i(lu.u_col),
             src_el=as_i(src_el),
             src_amp=np.array(src_amp),
             src_phase=np.array(src_phase),

@@ -229,11 +229,13 @@ class Simulation:
         self.rec_every = steps_of(record_interval_s if record_interval_s is not None else dt, dt, "record_interval_s")
         self.sup_var = np.array([TRACKED.index(s.control.tracked) for s in plant.inverters], dtype=np.int64)
         self.record_nodes = record_nodes
+        # uint32 node and element indices, as the plant's Net (see Plant: no negative-index
+        # fix-up in the per-step code)
         self.inverters = K.Inverters(
             par=plant.inv_par,
-            conv=plant.inv_conv,
-            cap=plant.inv_cap,
-            pcc=plant.inv_pcc,
+            conv=plant.inv_conv.astype(np.uint32),
+            cap=plant.inv_cap.astype(np.uint32),
+            pcc=plant.inv_pcc.astype(np.uint32),
             pcc_v_base_v=np.array(
                 [plant.asm.bus_v_base_kv[s.site.bus] * 1e3 * math.sqrt(2.0 / 3.0) for s in plant.inverters]
             ).reshape(n_inv),
