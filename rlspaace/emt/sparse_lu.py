@@ -186,7 +186,10 @@ def solve(l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, b, x):
         x[i0] = s0
         x[i0 + 1] = s1
         x[i0 + 2] = s2
-    for ib in range(nb - 1, -1, -1):
+    for kb in range(nb):
+        # counted down through a uint32, which LLVM proves non-negative (a range(nb - 1,
+        # -1, -1) index kept numba's negative-index fix-up on each of the block's accesses)
+        ib = np.uint32(nb - 1 - kb)
         i0 = 3 * ib
         i9 = 9 * ib
         s0 = x[i0]
