@@ -20,8 +20,9 @@ from rlspaace.emt.sparse_lu import factor, solve
 
 #: Static network arrays (see plant.py for shapes). Element lists by update rule:
 #: rl_full / rl_diag (simple RL, coupled or not, incl. sources: u = v_a - v_b + e_src),
-#: c_full / c_diag (simple C), gen_el (general incidence, e.g. Dyn1 transformers);
-#: G elements live only in the matrix.
+#: c_full / c_diag (simple C), tr_el (transformers: u_p = K v on two node triples with
+#: K's nonzeros within the Dyn1 pattern, see TRANSFORMER_PATTERN), gen_el (any other
+#: incidence); G elements live only in the matrix.
 Net = namedtuple(
     "Net",
     [
@@ -38,6 +39,7 @@ Net = namedtuple(
         "rl_diag",
         "c_full",
         "c_diag",
+        "tr_el",
         "gen_el",
         "g_on",
         "g_off",
@@ -76,6 +78,12 @@ State = namedtuple(
 )
 
 
+#: The incidence entries (row, column) of a tr_el element that may be nonzero: u_p = sum of
+#: K[p, r] v_r over its HV triple (columns 0-2) and LV triple (3-5), both contiguous. A Dyn1
+#: transformer's K = [n (I - P) | -I] (P the cyclic shift), a YNyn0's [n I | -I] within it.
+TRANSFORMER_PATTERN = ((0, 0), (0, 2), (0, 3), (1, 0), (1, 1), (1, 4), (2, 1), (2, 2), (2, 5))
+
+
 @njit(cache=True)
 def stamp(net, st):
     """Nodal matrix for the present switch states (fixed part plus switchable G), factorised."""
@@ -112,7 +120,7 @@ def rhs_from_history(net, st):
     """rhs = -sum K^T h over all elements with history (used once at initialisation)."""
     rhs = st.rhs
     rhs[:] = 0.0
-    for lst in (net.rl_full, net.rl_diag, net.c_full, net.c_diag, net.gen_el):
+    for lst in (net.rl_full, net.rl_diag, net.c_full, net.c_diag, net.tr_el, net.gen_el):
         for q in range(lst.shape[0]):
             e = lst[q]
             for r in range(6):
@@ -134,7 +142,7 @@ def backward_euler_history(net, st):
     """
     v = st.v
     h = st.h_el
-    for lst in (net.rl_full, net.rl_diag, net.gen_el):
+    for lst in (net.rl_full, net.rl_diag, net.tr_el, net.gen_el):
         for q in range(lst.shape[0]):
             e = lst[q]
             for p in range(3):
@@ -341,6 +349,45 @@ def _general(lst, nodes, kk, y, hv, hi, v, e_src, h, cur, rhs):
 
 
 @njit(inline="always")
+def _transformer(lst, na, nb, kk, y, hv, hi, v, e_src, h, cur, rhs):
+    """Transformers (TRANSFORMER_PATTERN): _general's arithmetic without its products with
+    K's zeros. Each u_p and each node's K^T h' term sums the nonzero terms in _general's
+    order; a skipped term is a signed zero, and adding one to a sum changes no bit (u starts
+    at e_src, +0 or nonzero, and no sum of them is -0)."""
+    for q in range(lst.shape[0]):
+        e = lst[q]
+        e3 = 3 * e
+        e9 = 9 * e
+        e18 = 18 * e
+        a = na[e]
+        b = nb[e]
+        va0 = v[a]
+        va1 = v[a + 1]
+        va2 = v[a + 2]
+        u0 = e_src[e3] + kk[e18] * va0 + kk[e18 + 2] * va2 + kk[e18 + 3] * v[b]
+        u1 = e_src[e3 + 1] + kk[e18 + 6] * va0 + kk[e18 + 7] * va1 + kk[e18 + 10] * v[b + 1]
+        u2 = e_src[e3 + 2] + kk[e18 + 13] * va1 + kk[e18 + 14] * va2 + kk[e18 + 17] * v[b + 2]
+        i0 = y[e9] * u0 + y[e9 + 1] * u1 + y[e9 + 2] * u2 + h[e3]
+        i1 = y[e9 + 3] * u0 + y[e9 + 4] * u1 + y[e9 + 5] * u2 + h[e3 + 1]
+        i2 = y[e9 + 6] * u0 + y[e9 + 7] * u1 + y[e9 + 8] * u2 + h[e3 + 2]
+        cur[e3] = i0
+        cur[e3 + 1] = i1
+        cur[e3 + 2] = i2
+        g0 = hv[e9] * u0 + hv[e9 + 1] * u1 + hv[e9 + 2] * u2 + hi[e9] * i0 + hi[e9 + 1] * i1 + hi[e9 + 2] * i2
+        g1 = hv[e9 + 3] * u0 + hv[e9 + 4] * u1 + hv[e9 + 5] * u2 + hi[e9 + 3] * i0 + hi[e9 + 4] * i1 + hi[e9 + 5] * i2
+        g2 = hv[e9 + 6] * u0 + hv[e9 + 7] * u1 + hv[e9 + 8] * u2 + hi[e9 + 6] * i0 + hi[e9 + 7] * i1 + hi[e9 + 8] * i2
+        h[e3] = g0
+        h[e3 + 1] = g1
+        h[e3 + 2] = g2
+        rhs[a] -= kk[e18] * g0 + kk[e18 + 6] * g1
+        rhs[a + 1] -= kk[e18 + 7] * g1 + kk[e18 + 13] * g2
+        rhs[a + 2] -= kk[e18 + 2] * g0 + kk[e18 + 14] * g2
+        rhs[b] -= kk[e18 + 3] * g0
+        rhs[b + 1] -= kk[e18 + 10] * g1
+        rhs[b + 2] -= kk[e18 + 17] * g2
+
+
+@njit(inline="always")
 def flat(a):
     """A 1-D view of the C-contiguous array a (the step kernels index flat arrays)."""
     return a.reshape(a.size)
@@ -349,7 +396,6 @@ def flat(a):
 @njit(cache=True, _nrt=False)
 def step_arrays(
     t_s,
-    n,
     omega0,
     y,
     hv,
@@ -365,6 +411,7 @@ def step_arrays(
     rl_diag,
     c_full,
     c_diag,
+    tr_el,
     gen_el,
     l_ptr,
     l_col,
@@ -387,8 +434,11 @@ def step_arrays(
     stride to keep live, which in a loop of some 30 arrays spills to the stack). Compiled
     without numba's reference counting (_nrt=False; it allocates nothing): with it, each of
     its ~25 array arguments cost an atomic incref / decref pair per step, which numba's
-    pruning did not remove inside the loop that calls it.
+    pruning did not remove inside the loop that calls it. Keep it at 30 arguments: one more
+    brought the counting back into run's loop (the node count n is v's length less the
+    three ground rows for that reason).
     """
+    n = v.shape[0] - 3
     _sources(t_s, omega0, src_el, src_amp, src_phase, y, nb, e_src, rhs)
     solve(l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, rhs, v)  # leaves rhs[:n] = 0
     for k in range(n, n + 3):  # ground: held at 0 V, its rhs rows unused
@@ -398,6 +448,7 @@ def step_arrays(
     _rl_diag(rl_diag, n, na, nb, y, hv, hi, v, e_src, h, cur, rhs)
     _c_full(c_full, na, nb, y, v, h, cur, rhs)
     _c_diag(c_diag, n, na, nb, y, v, h, cur, rhs)
+    _transformer(tr_el, na, nb, kk, y, hv, hi, v, e_src, h, cur, rhs)
     _general(gen_el, nodes, kk, y, hv, hi, v, e_src, h, cur, rhs)
 
 
@@ -410,7 +461,6 @@ def network_step(net, st, t_s):
     """
     step_arrays(
         t_s,
-        net.n_nodes,
         net.omega0,
         flat(net.y),
         flat(net.hv),
@@ -426,6 +476,7 @@ def network_step(net, st, t_s):
         net.rl_diag,
         net.c_full,
         net.c_diag,
+        net.tr_el,
         net.gen_el,
         net.l_ptr,
         net.l_col,

@@ -16,7 +16,7 @@ import numpy as np
 from rlspaace.emt import inverter_control as ic
 from rlspaace.emt.assemble import Assembly, InverterSite
 from rlspaace.emt.elements import KIND_C, KIND_G, KIND_RL, companion
-from rlspaace.emt.kernel import Net, State, rhs_from_history, stamp
+from rlspaace.emt.kernel import TRANSFORMER_PATTERN, Net, State, rhs_from_history, stamp
 from rlspaace.emt.sparse_lu import minimum_degree_order, symbolic
 from rlspaace.emt.steady_state import (
     LimitCheck,
@@ -175,6 +175,11 @@ class Plant:
         gen_el = [e for e in range(el.n) if kinds[e] != KIND_G and not simple[e]]
         if any(kinds[e] == KIND_C for e in gen_el):
             raise NetworkError("a capacitor with general incidence is not supported")
+        tr_el = [e for e in gen_el if self._transformer_like(e, nodes)]
+        gen_el = [e for e in gen_el if e not in tr_el]
+        for e in tr_el:
+            na[e] = nodes[e, 0]
+            nbk[e] = nodes[e, 3]
         g_el = [e for e in range(el.n) if kinds[e] == KIND_G]
         src_el = [asm.grid_element] + [asm.converter_element[s.site.name] for s in inverters]
         if not all(simple[e] for e in src_el):
@@ -201,6 +206,7 @@ class Plant:
             rl_diag=as_i([e for e in rl_el if diagonal(e)]),
             c_full=as_i([e for e in c_el if not diagonal(e)]),
             c_diag=as_i([e for e in c_el if diagonal(e)]),
+            tr_el=as_i(tr_el),
             gen_el=as_i(gen_el),
             g_on=el.g_on_s.copy(),
             g_off=el.g_off_s.copy(),
@@ -230,6 +236,18 @@ class Plant:
             self.v_bound[new_of_old[old]] = 10.0 * self._node_base_peak_v(name)
 
     # -- helpers ---------------------------------------------------------------------------
+    def _transformer_like(self, e: int, nodes: np.ndarray) -> bool:
+        """Element e fits kernel._transformer: two contiguous node triples, K nonzero only
+        within TRANSFORMER_PATTERN."""
+        k = self.el.incidence[e]
+        off = np.ones((3, 6), dtype=bool)
+        for p, r in TRANSFORMER_PATTERN:
+            off[p, r] = False
+        contiguous = all(nodes[e, r] == nodes[e, 0] + r for r in range(3)) and all(
+            nodes[e, 3 + r] == nodes[e, 3] + r for r in range(3)
+        )
+        return contiguous and not k[off].any()
+
     def _node_base_peak_v(self, name: str) -> float:
         base, _ = name.rsplit(".", 1)
         for s in self.inverters:

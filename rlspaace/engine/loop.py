@@ -344,7 +344,8 @@ def run(net, st, inv, sup, tab, ev, rec, learning, span, guard):
     y, hv, hi, na, nb = flat(net.y), flat(net.hv), flat(net.hi), net.na, net.nb
     nodes, kk = flat(net.nodes), flat(net.incidence)
     src_el, src_amp, src_phase = net.src_el, net.src_amp, net.src_phase
-    rl_full, rl_diag, c_full, c_diag, gen_el = net.rl_full, net.rl_diag, net.c_full, net.c_diag, net.gen_el
+    rl_full, rl_diag, c_full, c_diag = net.rl_full, net.rl_diag, net.c_full, net.c_diag
+    tr_el, gen_el = net.tr_el, net.gen_el
     l_ptr, l_col, u_ptr, u_col = net.l_ptr, net.l_col, net.u_ptr, net.u_col
     v, rhs, e_src, h, cur = st.v, st.rhs, flat(st.e_src), flat(st.h_el), flat(st.i_el)
     l_val, u_val, d_inv = flat(st.l_val), flat(st.u_val), flat(st.d_inv)
@@ -382,7 +383,6 @@ def run(net, st, inv, sup, tab, ev, rec, learning, span, guard):
         else:
             step_arrays(
                 t_s,
-                n,
                 omega0,
                 y,
                 hv,
@@ -398,6 +398,7 @@ def run(net, st, inv, sup, tab, ev, rec, learning, span, guard):
                 rl_diag,
                 c_full,
                 c_diag,
+                tr_el,
                 gen_el,
                 l_ptr,
                 l_col,
