@@ -18,7 +18,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from rlspaace.rl.model import backup, state_value
+from rlspaace.rl.model import state_value
 
 
 @numba.njit(cache=True)
@@ -53,13 +53,51 @@ def _predecessors(n_sa, head, succ_state, succ_next, g, p, n_a):
 
 
 @numba.njit(cache=True)
+def _successors(n_sa, head, succ_state, succ_count, succ_next, g, p, n_a):
+    """The successor lists of (g, p) as CSR in list order: ptr int64[S*n_a+1] (pair s*n_a + a),
+    successor states int64 and counts float64 (a count times a value is the same product
+    whether the count is converted here or in `backup`)."""
+    n_s = n_sa.shape[2]
+    ptr = np.zeros(n_s * n_a + 1, dtype=np.int64)
+    for s in range(n_s):
+        for a in range(n_a):
+            c = 0
+            k = head[g, p, s, a]
+            while k >= 0:
+                c += 1
+                k = succ_next[g, k]
+            ptr[s * n_a + a + 1] = ptr[s * n_a + a] + c
+    nxt = np.empty(ptr[-1], dtype=np.int64)
+    cnt = np.empty(ptr[-1], dtype=np.float64)
+    for s in range(n_s):
+        for a in range(n_a):
+            j = ptr[s * n_a + a]
+            k = head[g, p, s, a]
+            while k >= 0:
+                nxt[j] = succ_state[g, k]
+                cnt[j] = succ_count[g, k]
+                j += 1
+                k = succ_next[g, k]
+    return ptr, nxt, cnt
+
+
+@numba.njit(cache=True)
 def _plan_one(q, n_sa, r_sum, head, succ_state, succ_count, succ_next, g, p, n_a, gamma, residual, max_sweeps):
-    """Plan one (agent, paradigm); (sweeps, backups, largest value change of the last sweep)."""
+    """Plan one (agent, paradigm); (sweeps, backups, largest value change of the last sweep).
+
+    Each backup is eq. 3 as `backup` computes it, on copies made once per call: the
+    successor lists as contiguous arrays and the state values V(s) = max_a Q(s, a), updated
+    after every backup (V of the terminal index stays 0). Same operations in the same order,
+    so the same bits; 3x faster on Case 1's tables (docs/results.md), the list walk and the
+    max over a successor's actions at every term were the time."""
     n_s = n_sa.shape[2]
     width = n_sa.shape[3]
     ptr, preds = _predecessors(n_sa, head, succ_state, succ_next, g, p, n_a)
+    sp, sn, sc = _successors(n_sa, head, succ_state, succ_count, succ_next, g, p, n_a)
+    v = np.zeros(n_s + 1)
     dirty = np.zeros(n_s, dtype=np.bool_)
     for s in range(n_s):
+        v[s] = state_value(q, g, p, s, n_a)
         for a in range(n_a):
             if n_sa[g, p, s, a] > 0:
                 dirty[s] = True
@@ -76,12 +114,17 @@ def _plan_one(q, n_sa, r_sum, head, succ_state, succ_count, succ_next, g, p, n_a
             if not dirty[s]:
                 continue
             dirty[s] = False
-            v0 = state_value(q, g, p, s, n_a)
+            v0 = v[s]
             for a in range(n_a):
-                if n_sa[g, p, s, a] > 0:
-                    backup(q, n_sa, r_sum, head, succ_state, succ_count, succ_next, g, p, s, a, n_a, gamma)
+                n = n_sa[g, p, s, a]
+                if n > 0:
+                    acc = 0.0
+                    for j in range(sp[s * n_a + a], sp[s * n_a + a + 1]):
+                        acc += sc[j] * v[sn[j]]
+                    q[g, p, s, a] = r_sum[g, p, s, a] / n + gamma * acc / n
+                    v[s] = state_value(q, g, p, s, n_a)
                     backups += 1
-            dv = abs(state_value(q, g, p, s, n_a) - v0)
+            dv = abs(v[s] - v0)
             if dv > last:
                 last = dv
             pending[s] += dv

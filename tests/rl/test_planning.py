@@ -75,3 +75,57 @@ def test_an_unvisited_action_keeps_its_optimistic_zero():
     unvisited = t.n_sa[0, 0] == 0
     plan(t, np.array([[A, 0, 0]]), np.array([GAMMA]), 1e-6, 10_000)
     assert unvisited.any() and np.all(t.q[0, 0, :S][unvisited] == 0.0)
+
+
+def reference_plan(t, n_a, gamma, residual, max_sweeps):
+    """The worklist Gauss-Seidel of rl.planning written with model.backup on the linked
+    successor lists, in plain Python (the planner before its successor arrays)."""
+    from rlspaace.rl.model import backup, state_value
+
+    preds = {s: [] for s in range(S)}
+    for s in range(S):
+        for a in range(n_a):
+            for s2 in t.successors(0, 0, s, a):
+                if s2 < S:
+                    preds[s2].append(s)
+    dirty = [bool(t.n_sa[0, 0, s, :n_a].any()) for s in range(S)]
+    nxt, pending = [False] * S, [0.0] * S
+    for _ in range(max_sweeps):
+        moved = False
+        for s in range(S):
+            if not dirty[s]:
+                continue
+            dirty[s] = False
+            v0 = state_value(t.q, 0, 0, s, n_a)
+            for a in range(n_a):
+                if t.n_sa[0, 0, s, a] > 0:
+                    arrays = (t.q, t.n_sa, t.r_sum, t.head, t.succ_state, t.succ_count, t.succ_next)
+                    backup(*arrays, 0, 0, s, a, n_a, gamma)
+            pending[s] += abs(state_value(t.q, 0, 0, s, n_a) - v0)
+            if pending[s] > residual:
+                pending[s], moved = 0.0, True
+                for s0 in preds[s]:
+                    if s0 > s:
+                        dirty[s0] = True
+                    else:
+                        nxt[s0] = True
+        if not moved:
+            break
+        dirty = [d or x for d, x in zip(dirty, nxt)]
+        nxt = [False] * S
+
+
+def test_plan_gives_the_bits_of_backups_on_the_successor_lists():
+    """The planner's successor arrays and value copies change no bit: its Q equals that of
+    the same sweeps done with model.backup, cold and warm-started."""
+    for seed in (2, 3):
+        t = random_model(seed)
+        ref = AgentTables.from_dict(t.to_dict())
+        plan(t, np.array([[A, 0, 0]]), np.array([GAMMA]), 1e-6, 100_000)
+        reference_plan(ref, A, GAMMA, 1e-6, 100_000)
+        assert np.array_equal(t.q.view(np.int64), ref.q.view(np.int64))
+        t.q[...] *= 1.01  # a warm start away from the solution, as after a round's new data
+        ref.q[...] = t.q
+        plan(t, np.array([[A, 0, 0]]), np.array([GAMMA]), 1e-6, 100_000)
+        reference_plan(ref, A, GAMMA, 1e-6, 100_000)
+        assert np.array_equal(t.q.view(np.int64), ref.q.view(np.int64))
