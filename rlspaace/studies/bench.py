@@ -543,7 +543,7 @@ def parallel_training(
         dask_rounds = parallel.DaskRounds(client, s, s.seed, settings.max_decisions_per_episode)
         # as `train --workers 2` does: the validation runs as tasks on the workers
         dask_val = (
-            parallel.DaskValidation(client, s, s.seed, s.training.validation_events)
+            parallel.DaskValidation(client, s, s.seed, s.training.validation_events, dask_rounds)
             if s.training.validation_events
             else None
         )

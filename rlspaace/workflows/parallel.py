@@ -125,6 +125,14 @@ class ResidentTables:
         ]
         return [stats for stats, _ in played], pack_deltas([d for _, d in played]), got
 
+    def validate(self, expect: tuple, seed: int, n: int, ks: list) -> list[list[dict]] | None:
+        """The metric rows of validation runs `ks` of `n` (DaskValidation) with the greedy
+        policy of the resident tables; None if they are not the driver's (digest `expect`)."""
+        if self.tables is None or digest(self.tables) != tuple(expect):
+            return None
+        ep = training_episodes(self.s)
+        return [ep.event_metrics(_validation_run(self.s, ep, seed, n, k), self.tables, ep.rows) for k in ks]
+
     def _solve(self, token: int, q, report, error: Exception | None = None) -> None:
         """Keep an update's result (or its error) and wake the solution waiting for it."""
         with self._lock:
@@ -305,38 +313,62 @@ class DaskRounds:
 def validation_rows(s, seed: int, n: int, k: int, tables) -> list[dict]:
     """Worker task: the metric rows of validation run `k` of `n` (training seed `seed`) with
     the greedy policy of `tables` (rlspaace.sim.runner.Validation)."""
+    ep = training_episodes(s)
+    # a copy: arrays unpickled by Dask may be unaligned views (see ResidentTables.play)
+    return ep.event_metrics(_validation_run(s, ep, seed, n, k), copy_tables(tables), ep.rows)
+
+
+def _validation_run(s, ep, seed: int, n: int, k: int):
+    """Validation run `k` of `n` of training seed `seed`, drawn once per worker."""
     from rlspaace.sim.runner import validation_runs
 
-    ep = training_episodes(s)
     key = ("validation", scenario_key(s), int(seed), int(n))
     if key not in _RUNS:
         _RUNS.clear()
         _RUNS[key] = validation_runs(ep, seed, n)
-    # a copy: arrays unpickled by Dask may be unaligned views (see ResidentTables.play)
-    return ep.event_metrics(_RUNS[key][k], copy_tables(tables), ep.rows)
+    return _RUNS[key][k]
 
 
 class DaskValidation:
-    """Validation.map_runs on a cluster: the tables sent once to every worker, one task per
-    run. The rows are those of one process (the same deterministic runs)."""
+    """Validation.map_runs on a cluster; the rows are those of one process (the same
+    deterministic runs). With `rounds` (the training's DaskRounds), the runs go to its actors
+    when their resident tables are the driver's (digest), as after every merged round of
+    `train`: one actor call per worker, no tables sent. Otherwise the tables are sent once to
+    every worker and each run is a task (each costs a scheduler round trip, ~16 ms here)."""
 
-    def __init__(self, client, s, seed: int, n: int):
+    def __init__(self, client, s, seed: int, n: int, rounds: DaskRounds | None = None):
         self.client, self.s, self.seed, self.n = client, s, int(seed), int(n)
+        self.rounds = rounds
 
     def __call__(self, tables) -> list[list[dict]]:
         try:
-            # hash=False: equal tables would share a content key, and an earlier call's release of
-            # it cancels this call's tasks ("lost dependencies", dask/distributed#4612)
-            ref = self.client.scatter(tables, broadcast=True, hash=False)
-            futures = [
-                self.client.submit(validation_rows, self.s, self.seed, self.n, k, ref, pure=False)
-                for k in range(self.n)
-            ]
-            return [f.result() for f in futures]
+            rows = self._on_actors(tables)
+            return rows if rows is not None else self._as_tasks(tables)
         except Exception as exc:
             if not lost_cluster(exc):
                 raise
             raise ClusterError(f"the Dask cluster failed during a validation ({type(exc).__name__}: {exc})") from exc
+
+    def _on_actors(self, tables) -> list[list[dict]] | None:
+        actors = self.rounds.actors if self.rounds is not None else []
+        if not actors:
+            return None
+        expect = digest(tables)
+        blocks = split(list(range(self.n)), len(actors))
+        futures = [a.validate(expect, self.seed, self.n, b) for a, b in zip(actors, blocks)]
+        got = [f.result() for f in futures]
+        if any(g is None for g in got):
+            return None  # an actor's copy is not these tables (e.g. before its first update)
+        return [rows for block in got for rows in block]
+
+    def _as_tasks(self, tables) -> list[list[dict]]:
+        # hash=False: equal tables would share a content key, and an earlier call's release of
+        # it cancels this call's tasks ("lost dependencies", dask/distributed#4612)
+        ref = self.client.scatter(tables, broadcast=True, hash=False)
+        futures = [
+            self.client.submit(validation_rows, self.s, self.seed, self.n, k, ref, pure=False) for k in range(self.n)
+        ]
+        return [f.result() for f in futures]
 
 
 #: episodes per worker and round below which parallel training is not expected to gain

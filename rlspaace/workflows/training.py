@@ -235,9 +235,9 @@ def train(
 
         try:
             with stop.installed(), _map_round(s, settings, workers, scheduler, client) as map_round:
-                # validation runs go to the same workers as the episodes (one task per run)
+                # validation runs go to the actors that play the episodes (tasks if they cannot)
                 map_validation = (
-                    parallel.DaskValidation(map_round.client, s, s.seed, s.training.validation_events)
+                    parallel.DaskValidation(map_round.client, s, s.seed, s.training.validation_events, map_round)
                     if map_round is not None and s.training.validation_events
                     else None
                 )

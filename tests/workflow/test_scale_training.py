@@ -475,16 +475,43 @@ def test_validation_on_the_workers_keeps_the_same_policy(client, scenario):
     )
     local, res_local, settings = api.train_tables(often, max_episodes=N_EPISODES)
     assert len(res_local.validations) == 3
-    mr = parallel.DaskRounds(client, often, often.seed, settings.max_decisions_per_episode)
-    mr.n_workers = 2
-    got, res, _ = api.train_tables(
-        often,
-        max_episodes=N_EPISODES,
-        map_round=mr,
-        map_validation=parallel.DaskValidation(client, often, often.seed, 3),
-    )
-    assert arrays_equal(got, local) and res.validations == res_local.validations
-    assert res.kept_episode == res_local.kept_episode >= 8
+    for on_actors in (False, True):
+        mr = parallel.DaskRounds(client, often, often.seed, settings.max_decisions_per_episode)
+        mr.n_workers = 2
+        val = parallel.DaskValidation(client, often, often.seed, 3, mr if on_actors else None)
+        used = []
+        val._on_actors = _recorded(val._on_actors, used)
+        got, res, _ = api.train_tables(often, max_episodes=N_EPISODES, map_round=mr, map_validation=val)
+        assert arrays_equal(got, local) and res.validations == res_local.validations
+        assert res.kept_episode == res_local.kept_episode >= 8
+        # with the rounds' actors every validation after a round played ahead runs on them;
+        # the one after the final round (none ahead) and the kept policy's re-check at the
+        # end are other tables than the actors': tasks
+        assert [u is not None for u in used] == ([True, True, False, False] if on_actors else [False] * 4)
+
+
+def _recorded(f, into: list):
+    """`f` that also appends each of its results to `into`."""
+
+    def g(*args):
+        into.append(f(*args))
+        return into[-1]
+
+    return g
+
+
+def test_validation_on_actors_whose_tables_differ_falls_back_to_tasks(client, scenario, reference):
+    """An actor refuses to validate tables that are not its own (digest); the runs then go
+    out as tasks, with the rows of this process."""
+    tables, _, settings = reference
+    mr = parallel.DaskRounds(client, scenario, scenario.seed, settings.max_decisions_per_episode)
+    api.train_tables(scenario, max_episodes=8, map_round=mr)  # actors hold an 8-episode copy
+    val = parallel.DaskValidation(client, scenario, scenario.seed, 2, mr)
+    assert val._on_actors(tables) is None
+    from rlspaace.sim.runner import TrainingEpisodes, Validation
+
+    local = Validation(TrainingEpisodes(scenario), scenario.seed, 2).rows(tables)
+    assert json.dumps(val(tables)) == json.dumps(local)
 
 
 def test_seeds_side_by_side_on_two_workers_give_the_files_of_one_process(scenario, tmp_path):
