@@ -315,7 +315,8 @@ class Simulation:
 
         learn/epsilon/rng go to the supplementary controllers. `stop(sim)` is asked after
         every chunk of at most `chunk_steps` steps and after every decision that changed
-        one of its `watch_slots` (an optional attribute: rlspaace.slots ST_* indices); when
+        one of its `watch_slots` (an optional attribute: rlspaace.slots ST_* indices), and
+        after `stop.steps_to_check(sim)` steps if it has that method and it gives a number; when
         it returns True the run ends there and `stopped_early` is set.
 
         `sink(t_s, inv, v_node_v)`, if given, receives each chunk's recorded samples (the
@@ -362,6 +363,9 @@ class Simulation:
                 # fetched per chunk: a caller may have reallocated the pool in between
                 tab = K.Tables(*self.tables.arrays())
                 n = min(chunk_steps, n_end - self.step + 1)
+                due = getattr(stop, "steps_to_check", None)
+                if due is not None and (k := due(self)) is not None:
+                    n = min(n, k)  # the predicate asked to be called after k steps
                 status = K.run(
                     p.net,
                     self.state,

@@ -68,22 +68,44 @@ def transients_ended(sup_par: np.ndarray, sup_st: np.ndarray, since_s: float = -
 
 class TransientsEnded:
     """Stop predicate of a training episode: past the last event, every RL-SPAACE agent's
-    transient has ended (a training episode needs nothing after that).
+    transient has ended, and with `hold_s` > 0 none started again for hold_s after that (a
+    fault's ring-down can trigger a new transient a few ms after the first one settled; the
+    evaluation run goes on through it, so training must see it too).
 
     Called as `rule(sim)` between the chunks of a run, with `sim` exposing `step_done` (the
-    last simulated step), `last_event_step` (None without events), `sup_par` and `sup_st`.
-    `watch_slots` are the `st` slots whose change at a decision makes the loop return to
-    the caller at once, so the run stops at the very decision where the rule turns true.
+    last simulated step), `last_event_step` (None without events), `plant.dt_s`, `sup_par`
+    and `sup_st`. `watch_slots` are the `st` slots whose change at a decision makes the loop
+    return to the caller at once, so the run stops at the very decision where the rule turns
+    true; `steps_to_check(sim)` bounds the next chunk so the hold is checked when it ends.
     """
 
     watch_slots = (ST_ACTIVE, ST_TRANSIENTS)
+
+    def __init__(self, hold_s: float = 0.0):
+        self.hold_s = float(hold_s)
+        self._ended_at = None  # step at which every transient was seen ended (hold running)
 
     def __call__(self, sim) -> bool:
         last = sim.last_event_step
         # the transient that ended must be the last event's: a fault that settled before it
         # is cleared must not end the episode before the clearing transient is learned
         since_s = (last - 0.5) * sim.plant.dt_s if last is not None else 0.0
-        return last is not None and sim.step_done > last and transients_ended(sim.sup_par, sim.sup_st, since_s)
+        ended = last is not None and sim.step_done > last and transients_ended(sim.sup_par, sim.sup_st, since_s)
+        if not ended or self.hold_s <= 0.0:
+            self._ended_at = None
+            return ended
+        if self._ended_at is None:
+            self._ended_at = sim.step_done
+        return sim.step_done - self._ended_at >= self._hold_steps(sim)
+
+    def steps_to_check(self, sim) -> int | None:
+        """Steps until a running hold ends (None: no hold running)."""
+        if self._ended_at is None:
+            return None
+        return max(1, self._ended_at + self._hold_steps(sim) - sim.step_done)
+
+    def _hold_steps(self, sim) -> int:
+        return int(round(self.hold_s / sim.plant.dt_s))
 
 
 CURVE_FIELDS = ("episode", "epsilon", "ret", "dm_changes", "decisions", "violations", "settled", "plan_sweeps")

@@ -139,6 +139,16 @@ class TrainingSpec(Model):
         le=10.0,
         description="simulated time after the event, s; an episode ends earlier once every agent's transient has ended",
     )
+    end_hold_s: float = Field(
+        0.0,
+        ge=0,
+        le=10.0,
+        description=(
+            "a training episode that would end (every agent's transient ended) runs on this long, s, and goes on "
+            "learning if a transient starts again (a fault's ring-down can re-trigger a few ms after the first "
+            "settled; the evaluation sees it). 0: it ends at once"
+        ),
+    )
 
     @model_validator(mode="before")
     @classmethod

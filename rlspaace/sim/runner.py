@@ -166,7 +166,13 @@ class TrainingEpisodes(Runner):
         try:
             # the trainer's rule ends a learning episode once every agent's transient has ended
             _, sim = self.run(
-                run, self.rows, tables, rng=rng, learn=learn, epsilon=epsilon, stop=TransientsEnded() if learn else None
+                run,
+                self.rows,
+                tables,
+                rng=rng,
+                learn=learn,
+                epsilon=epsilon,
+                stop=TransientsEnded(self.s.training.end_hold_s) if learn else None,
             )
         except DivergenceError as exc:
             # the event, not only the time within it; the trainer adds the episode's number
