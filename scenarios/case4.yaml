@@ -67,3 +67,9 @@ training:
   patience_episodes: 400
   pre_event_s: 0.001          # plant starts in exact steady state: no settling run needed
   post_event_s: 0.05        # the prototype transient settles in 21-30 ms
+  # the fault's ring-down triggers new transients 0.5-4 ms after the first one settled, and the
+  # evaluation runs through them: an episode runs 5 ms on after its transients ended and learns
+  # those too (issue 18). Chosen on the training distribution (20 random faults per seed, seed +
+  # 7000001, seeds 101-105, rounds of 16), never on the evaluation event: mean peak 27.94 ->
+  # 27.29 % (paired -0.64 +- 0.27 s.e.), mean S_e 1.77 -> 1.67; training ~2.3x longer.
+  end_hold_s: 0.005
