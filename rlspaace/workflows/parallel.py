@@ -256,7 +256,16 @@ class DaskRounds:
             return None
         self._token += 1
         token, actor = self._token, self.actors[0]
-        self._ahead = (list(jobs), self._submit(None, self._last[2], None, jobs, token))
+        try:
+            self._ahead = (list(jobs), self._submit(None, self._last[2], None, jobs, token))
+        except Exception as exc:  # an actor whose worker is already known lost refuses the call
+            if not lost_cluster(exc):
+                raise
+            self.actors, self._last = [], None
+            raise ClusterError(
+                f"the Dask cluster failed during the round of episodes {jobs[0][0]}-{jobs[-1][0]} "
+                f"({type(exc).__name__}: {exc})"
+            ) from exc
 
         def solved() -> tuple:
             try:

@@ -549,3 +549,28 @@ def test_validating_the_same_tables_again_and_again_on_the_workers(client, scena
     first = json.dumps(val(tables))  # NaN (a response that never settles) equal to NaN
     for _ in range(6):
         assert json.dumps(val(copy_tables(tables))) == first
+
+
+def test_a_round_started_ahead_on_a_lost_worker_is_a_cluster_error(scenario, reference):
+    """An actor whose worker Dask already knows is gone refuses even the call (not only its
+    result): starting the next round ahead on it is a ClusterError naming the round, as a
+    lost round is (it escaped as a RuntimeError when the kill landed between two rounds)."""
+    import time
+
+    from rlspaace.errors import ClusterError
+    from rlspaace.rl.trainer import round_jobs
+
+    _, _, settings = reference
+    with parallel.cluster(workers=1) as own:
+        mr = parallel.DaskRounds(own, scenario, scenario.seed, settings.max_decisions_per_episode)
+        api.train_tables(scenario, max_episodes=4, map_round=mr)
+        mr._ahead = None  # the last round's early start (dropped by the run's settle)
+        for pid in own.run(os.getpid).values():
+            os.kill(pid, signal.SIGKILL)
+        deadline = time.monotonic() + 60
+        while mr.actors[0]._future.status == "finished" and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert mr.actors[0]._future.status != "finished"
+        with pytest.raises(ClusterError, match=r"round of episodes 4-7"):
+            mr.ahead(round_jobs(settings, 4))
+        assert mr.actors == []
