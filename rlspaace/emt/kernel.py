@@ -198,6 +198,26 @@ def _sources(t_s, omega0, src_el, src_amp, src_phase, y, nb, e_src, rhs):
 
 
 @njit(inline="always")
+def _branch(y, hv, hi, h, cur, e3, e9, u0, u1, u2):
+    """One 3-phase branch of a coupled element at branch voltage u: i = Y u + h into cur,
+    h' = Hv u + Hi i into h; returns h' (the lines', transformers' and general elements' one
+    update, each sum in one fixed order)."""
+    i0 = y[e9] * u0 + y[e9 + 1] * u1 + y[e9 + 2] * u2 + h[e3]
+    i1 = y[e9 + 3] * u0 + y[e9 + 4] * u1 + y[e9 + 5] * u2 + h[e3 + 1]
+    i2 = y[e9 + 6] * u0 + y[e9 + 7] * u1 + y[e9 + 8] * u2 + h[e3 + 2]
+    cur[e3] = i0
+    cur[e3 + 1] = i1
+    cur[e3 + 2] = i2
+    g0 = hv[e9] * u0 + hv[e9 + 1] * u1 + hv[e9 + 2] * u2 + hi[e9] * i0 + hi[e9 + 1] * i1 + hi[e9 + 2] * i2
+    g1 = hv[e9 + 3] * u0 + hv[e9 + 4] * u1 + hv[e9 + 5] * u2 + hi[e9 + 3] * i0 + hi[e9 + 4] * i1 + hi[e9 + 5] * i2
+    g2 = hv[e9 + 6] * u0 + hv[e9 + 7] * u1 + hv[e9 + 8] * u2 + hi[e9 + 6] * i0 + hi[e9 + 7] * i1 + hi[e9 + 8] * i2
+    h[e3] = g0
+    h[e3 + 1] = g1
+    h[e3 + 2] = g2
+    return g0, g1, g2
+
+
+@njit(inline="always")
 def _rl_full(lst, na, nb, y, hv, hi, v, e_src, h, cur, rhs):
     """Coupled RL (lines): i = Y u + h, h' = Hv u + Hi i, -K^T h' into rhs."""
     for q in range(lst.shape[0]):
@@ -209,18 +229,7 @@ def _rl_full(lst, na, nb, y, hv, hi, v, e_src, h, cur, rhs):
         u0 = v[a] - v[b] + e_src[e3]
         u1 = v[a + 1] - v[b + 1] + e_src[e3 + 1]
         u2 = v[a + 2] - v[b + 2] + e_src[e3 + 2]
-        i0 = y[e9] * u0 + y[e9 + 1] * u1 + y[e9 + 2] * u2 + h[e3]
-        i1 = y[e9 + 3] * u0 + y[e9 + 4] * u1 + y[e9 + 5] * u2 + h[e3 + 1]
-        i2 = y[e9 + 6] * u0 + y[e9 + 7] * u1 + y[e9 + 8] * u2 + h[e3 + 2]
-        cur[e3] = i0
-        cur[e3 + 1] = i1
-        cur[e3 + 2] = i2
-        g0 = hv[e9] * u0 + hv[e9 + 1] * u1 + hv[e9 + 2] * u2 + hi[e9] * i0 + hi[e9 + 1] * i1 + hi[e9 + 2] * i2
-        g1 = hv[e9 + 3] * u0 + hv[e9 + 4] * u1 + hv[e9 + 5] * u2 + hi[e9 + 3] * i0 + hi[e9 + 4] * i1 + hi[e9 + 5] * i2
-        g2 = hv[e9 + 6] * u0 + hv[e9 + 7] * u1 + hv[e9 + 8] * u2 + hi[e9 + 6] * i0 + hi[e9 + 7] * i1 + hi[e9 + 8] * i2
-        h[e3] = g0
-        h[e3 + 1] = g1
-        h[e3 + 2] = g2
+        g0, g1, g2 = _branch(y, hv, hi, h, cur, e3, e9, u0, u1, u2)
         rhs[a] -= g0
         rhs[a + 1] -= g1
         rhs[a + 2] -= g2
@@ -332,18 +341,7 @@ def _general(lst, nodes, kk, y, hv, hi, v, e_src, h, cur, rhs):
             u0 += kk[e18 + r] * vr
             u1 += kk[e18 + 6 + r] * vr
             u2 += kk[e18 + 12 + r] * vr
-        i0 = y[e9] * u0 + y[e9 + 1] * u1 + y[e9 + 2] * u2 + h[e3]
-        i1 = y[e9 + 3] * u0 + y[e9 + 4] * u1 + y[e9 + 5] * u2 + h[e3 + 1]
-        i2 = y[e9 + 6] * u0 + y[e9 + 7] * u1 + y[e9 + 8] * u2 + h[e3 + 2]
-        cur[e3] = i0
-        cur[e3 + 1] = i1
-        cur[e3 + 2] = i2
-        g0 = hv[e9] * u0 + hv[e9 + 1] * u1 + hv[e9 + 2] * u2 + hi[e9] * i0 + hi[e9 + 1] * i1 + hi[e9 + 2] * i2
-        g1 = hv[e9 + 3] * u0 + hv[e9 + 4] * u1 + hv[e9 + 5] * u2 + hi[e9 + 3] * i0 + hi[e9 + 4] * i1 + hi[e9 + 5] * i2
-        g2 = hv[e9 + 6] * u0 + hv[e9 + 7] * u1 + hv[e9 + 8] * u2 + hi[e9 + 6] * i0 + hi[e9 + 7] * i1 + hi[e9 + 8] * i2
-        h[e3] = g0
-        h[e3 + 1] = g1
-        h[e3 + 2] = g2
+        g0, g1, g2 = _branch(y, hv, hi, h, cur, e3, e9, u0, u1, u2)
         for r in range(6):
             rhs[nodes[e6 + r]] -= kk[e18 + r] * g0 + kk[e18 + 6 + r] * g1 + kk[e18 + 12 + r] * g2
 
@@ -367,18 +365,7 @@ def _transformer(lst, na, nb, kk, y, hv, hi, v, e_src, h, cur, rhs):
         u0 = e_src[e3] + kk[e18] * va0 + kk[e18 + 2] * va2 + kk[e18 + 3] * v[b]
         u1 = e_src[e3 + 1] + kk[e18 + 6] * va0 + kk[e18 + 7] * va1 + kk[e18 + 10] * v[b + 1]
         u2 = e_src[e3 + 2] + kk[e18 + 13] * va1 + kk[e18 + 14] * va2 + kk[e18 + 17] * v[b + 2]
-        i0 = y[e9] * u0 + y[e9 + 1] * u1 + y[e9 + 2] * u2 + h[e3]
-        i1 = y[e9 + 3] * u0 + y[e9 + 4] * u1 + y[e9 + 5] * u2 + h[e3 + 1]
-        i2 = y[e9 + 6] * u0 + y[e9 + 7] * u1 + y[e9 + 8] * u2 + h[e3 + 2]
-        cur[e3] = i0
-        cur[e3 + 1] = i1
-        cur[e3 + 2] = i2
-        g0 = hv[e9] * u0 + hv[e9 + 1] * u1 + hv[e9 + 2] * u2 + hi[e9] * i0 + hi[e9 + 1] * i1 + hi[e9 + 2] * i2
-        g1 = hv[e9 + 3] * u0 + hv[e9 + 4] * u1 + hv[e9 + 5] * u2 + hi[e9 + 3] * i0 + hi[e9 + 4] * i1 + hi[e9 + 5] * i2
-        g2 = hv[e9 + 6] * u0 + hv[e9 + 7] * u1 + hv[e9 + 8] * u2 + hi[e9 + 6] * i0 + hi[e9 + 7] * i1 + hi[e9 + 8] * i2
-        h[e3] = g0
-        h[e3 + 1] = g1
-        h[e3 + 2] = g2
+        g0, g1, g2 = _branch(y, hv, hi, h, cur, e3, e9, u0, u1, u2)
         rhs[a] -= kk[e18] * g0 + kk[e18 + 6] * g1
         rhs[a + 1] -= kk[e18 + 7] * g1 + kk[e18 + 13] * g2
         rhs[a + 2] -= kk[e18 + 2] * g0 + kk[e18 + 14] * g2
