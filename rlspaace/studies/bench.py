@@ -541,7 +541,7 @@ def parallel_training(
     same = True
     with parallel.cluster(workers=2) as client:
         dask_rounds = parallel.DaskRounds(client, s, s.seed, settings.max_decisions_per_episode)
-        # as `train --workers 2` does: the validation runs as tasks on the workers
+        # as `train --workers 2` does: the validation runs on the rounds' actors
         dask_val = (
             parallel.DaskValidation(client, s, s.seed, s.training.validation_events, dask_rounds)
             if s.training.validation_events

@@ -32,6 +32,7 @@ import signal
 import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -259,22 +260,13 @@ class DaskRounds:
         try:
             self._ahead = (list(jobs), self._submit(None, self._last[2], None, jobs, token))
         except Exception as exc:  # an actor whose worker is already known lost refuses the call
-            if not lost_cluster(exc):
-                raise
-            self.actors, self._last = [], None
-            raise ClusterError(
-                f"the Dask cluster failed during the round of episodes {jobs[0][0]}-{jobs[-1][0]} "
-                f"({type(exc).__name__}: {exc})"
-            ) from exc
+            self._lost(exc, _round_text(jobs))
 
         def solved() -> tuple:
             try:
                 return actor.solution(token).result()
             except Exception as exc:
-                if not lost_cluster(exc):
-                    raise
-                self.actors, self._last = [], None
-                raise ClusterError(f"the Dask cluster failed while planning ({type(exc).__name__}: {exc})") from exc
+                self._lost(exc, "while planning")
 
         return solved
 
@@ -303,13 +295,15 @@ class DaskRounds:
         try:
             return [f.result() for f in futures]
         except Exception as exc:
-            if not lost_cluster(exc):
-                raise  # the work's own error (a diverged episode, a bug): not the cluster's
-            self.actors, self._last = [], None  # a later call starts afresh from whole tables
-            raise ClusterError(
-                f"the Dask cluster failed during the round of episodes {jobs[0][0]}-{jobs[-1][0]} "
-                f"({type(exc).__name__}: {exc})"
-            ) from exc
+            self._lost(exc, _round_text(jobs))
+
+    def _lost(self, exc: Exception, when: str) -> NoReturn:
+        """Raise `exc` if it is the work's own (a diverged episode, a bug), else a ClusterError
+        saying `when` the cluster failed; a later call then starts afresh from whole tables."""
+        if not lost_cluster(exc):
+            raise exc
+        self.actors, self._last = [], None
+        raise ClusterError(f"the Dask cluster failed {when} ({type(exc).__name__}: {exc})") from exc
 
     @staticmethod
     def _wait(futures: list) -> None:
@@ -317,6 +311,10 @@ class DaskRounds:
         for f in futures:
             with contextlib.suppress(Exception):
                 f.result()
+
+
+def _round_text(jobs: list) -> str:
+    return f"during the round of episodes {jobs[0][0]}-{jobs[-1][0]}"
 
 
 def validation_rows(s, seed: int, n: int, k: int, tables) -> list[dict]:
@@ -347,7 +345,9 @@ class DaskValidation:
 
     def __init__(self, client, s, seed: int, n: int, rounds: DaskRounds | None = None):
         self.client, self.s, self.seed, self.n = client, s, int(seed), int(n)
-        self.rounds = rounds
+        # the actors draw the runs from their own scenario: only the same one will do
+        same = rounds is not None and scenario_key(rounds.s) == scenario_key(s)
+        self.rounds = rounds if same else None
 
     def __call__(self, tables) -> list[list[dict]]:
         try:

@@ -507,7 +507,10 @@ def test_validation_on_actors_whose_tables_differ_falls_back_to_tasks(client, sc
     mr = parallel.DaskRounds(client, scenario, scenario.seed, settings.max_decisions_per_episode)
     api.train_tables(scenario, max_episodes=8, map_round=mr)  # actors hold an 8-episode copy
     val = parallel.DaskValidation(client, scenario, scenario.seed, 2, mr)
-    assert val._on_actors(tables) is None
+    assert val.rounds is mr and val._on_actors(tables) is None
+    # the actors draw validation runs from their own scenario: another one never uses them
+    other = scenario.model_copy(update={"seed": scenario.seed + 1})
+    assert parallel.DaskValidation(client, other, other.seed, 2, mr).rounds is None
     from rlspaace.sim.runner import TrainingEpisodes, Validation
 
     local = Validation(TrainingEpisodes(scenario), scenario.seed, 2).rows(tables)
