@@ -258,7 +258,10 @@ def external_act(par, st, m):
     return out
 
 
-@numba.njit(cache=True)
+# without reference counting (it allocates nothing; rl.model.draw_below for its draws): it
+# runs inside the engine's count-free loop, and its ~11 atomic count pairs per decision
+# were ~3.5 % of a training step
+@numba.njit(cache=True, _nrt=False)
 def decide(
     par, st, q, n_sa, r_sum, head, succ_state, succ_count, succ_next, pool_used, x_sp, x, t_s, rng, learn, epsilon
 ):

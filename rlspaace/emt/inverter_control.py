@@ -78,7 +78,7 @@ SIN_120 = math.sqrt(3.0) / 2.0
 SQRT3 = math.sqrt(3.0)
 
 
-@njit(cache=True, _nrt=False)
+@njit(inline="always")
 def abc_to_dq_cs(a, b, c, ct, st):
     """Amplitude-invariant Park transform, cos/sin of the frame angle given (one sincos
     serves v and i)."""
@@ -87,7 +87,7 @@ def abc_to_dq_cs(a, b, c, ct, st):
     return alpha * ct + beta * st, -alpha * st + beta * ct
 
 
-@njit(cache=True, _nrt=False)
+@njit(inline="always")
 def dq_to_abc_cs(d, q, ct, st, out):
     """Inverse Park, cos / sin of the frame angle given: phases b, c by rotating phase a's
     angle by -120 and +120 degrees."""
@@ -100,7 +100,7 @@ def dq_to_abc_cs(d, q, ct, st, out):
     out[2] = d * cc - q * sc
 
 
-@njit(cache=True, _nrt=False)
+@njit(inline="always")
 def _current_loop(par, st, v_d, v_q, i_d, i_q, id_ref, iq_ref, omega, dt_s):
     """dq current PI with feed-forward, decoupling, modulation limit and anti-windup.
 
@@ -151,9 +151,12 @@ def _current_loop(par, st, v_d, v_q, i_d, i_q, id_ref, iq_ref, omega, dt_s):
     return e_d, e_q
 
 
-@njit(cache=True, _nrt=False)
+@njit(inline="always")
 def control_step(par, st, v_abc, i_abc, dt_s, e_out):
-    """One primary-control step: measurements at t_n -> converter EMF (V) for t_{n+1}."""
+    """One primary-control step: measurements at t_n -> converter EMF (V) for t_{n+1}.
+
+    This module's kernels are inlined into the engine's reference-count-free step loop
+    (rlspaace.engine.loop._steps), where inlining costs no counting."""
     vb = par[P_V_BASE_PEAK_V]
     ib = par[P_I_BASE_PEAK_A]
     theta = st[S_THETA]

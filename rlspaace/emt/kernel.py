@@ -84,7 +84,7 @@ State = namedtuple(
 TRANSFORMER_PATTERN = ((0, 0), (0, 2), (0, 3), (1, 0), (1, 1), (1, 4), (2, 1), (2, 2), (2, 5))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=True)  # allocates; called from the count-free loop (explicit, not inherited)
 def stamp(net, st):
     """Nodal matrix for the present switch states (fixed part plus switchable G), factorised."""
     g = st.g_work
@@ -163,7 +163,7 @@ def backward_euler_history(net, st):
     rhs_from_history(net, st)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=True)  # called from the count-free loop, as stamp
 def damped_step(net, st, t_s, dt_s):
     """One step to t_s as two backward-Euler half steps (then trapezoidal histories)."""
     backward_euler_history(net, st)
@@ -380,8 +380,8 @@ def flat(a):
     return a.reshape(a.size)
 
 
-@njit(cache=True, _nrt=False)
-def step_arrays(
+@njit(inline="always")
+def step_inline(
     t_s,
     omega0,
     y,
@@ -417,14 +417,9 @@ def step_arrays(
     h = h_el, cur = i_el), every multi-index array as its flat view (element e's 3 x 3
     blocks at 9 e, its phases at 3 e, its nodes at 6 e, its incidence at 18 e).
 
-    For a loop that unpacks its tuples once per call (every distinct array dimension is a
-    stride to keep live, which in a loop of some 30 arrays spills to the stack). Compiled
-    without numba's reference counting (_nrt=False; it allocates nothing): with it, each of
-    its ~25 array arguments cost an atomic incref / decref pair per step, which numba's
-    pruning did not remove inside the loop that calls it. Keep it at 30 arguments: one more
-    brought the counting back into run's loop (the node count n is v's length less the
-    three ground rows for that reason).
-    """
+    Inlined into the engine's reference-count-free step loop (rlspaace.engine.loop._steps):
+    as a call, pushing its 30 arrays (7 words each) cost ~7 % of a training step. The node
+    count n is v's length less the three ground rows."""
     n = v.shape[0] - 3
     _sources(t_s, omega0, src_el, src_amp, src_phase, y, nb, e_src, rhs)
     solve(l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, rhs, v)  # leaves rhs[:n] = 0
@@ -437,6 +432,76 @@ def step_arrays(
     _c_diag(c_diag, n, na, nb, y, v, h, cur, rhs)
     _transformer(tr_el, na, nb, kk, y, hv, hi, v, e_src, h, cur, rhs)
     _general(gen_el, nodes, kk, y, hv, hi, v, e_src, h, cur, rhs)
+
+
+@njit(cache=True, _nrt=False)
+def step_arrays(
+    t_s,
+    omega0,
+    y,
+    hv,
+    hi,
+    na,
+    nb,
+    nodes,
+    kk,
+    src_el,
+    src_amp,
+    src_phase,
+    rl_full,
+    rl_diag,
+    c_full,
+    c_diag,
+    tr_el,
+    gen_el,
+    l_ptr,
+    l_col,
+    u_ptr,
+    u_col,
+    v,
+    rhs,
+    e_src,
+    h,
+    cur,
+    l_val,
+    u_val,
+    d_inv,
+):
+    """step_inline as a call without numba's reference counting (_nrt=False; it allocates
+    nothing): with it, each of its ~25 array arguments cost an atomic incref / decref pair
+    per step."""
+    step_inline(
+        t_s,
+        omega0,
+        y,
+        hv,
+        hi,
+        na,
+        nb,
+        nodes,
+        kk,
+        src_el,
+        src_amp,
+        src_phase,
+        rl_full,
+        rl_diag,
+        c_full,
+        c_diag,
+        tr_el,
+        gen_el,
+        l_ptr,
+        l_col,
+        u_ptr,
+        u_col,
+        v,
+        rhs,
+        e_src,
+        h,
+        cur,
+        l_val,
+        u_val,
+        d_inv,
+    )
 
 
 @njit(cache=True)

@@ -19,7 +19,7 @@ from numba import njit
 
 from rlspaace.control.supplementary import decide, external_act
 from rlspaace.emt import inverter_control as ic
-from rlspaace.emt.kernel import damped_step, first_out_of_bound, flat, stamp, step_arrays
+from rlspaace.emt.kernel import damped_step, first_out_of_bound, flat, stamp, step_inline
 
 #: Per-inverter plant data: par/conv/cap as Plant.inv_*, pcc int64[n_inv, 3] kernel nodes of
 #: the MV bus (phases a, b, c), pcc_v_base_v float64[n_inv] that bus's peak phase base (V).
@@ -207,7 +207,7 @@ def _apply_events(step, ev_step, ev_kind, ev_i0, ev_i1, ev_val, ev_next, xsp, va
     return refactor
 
 
-@njit(cache=True, _nrt=False)
+@njit(inline="always")
 def _primary(k, dt_s, par, conv, cap, pcc, pcc_v_base_v, v, cur, e_src, inv_st, acc, v_buf, i_buf, e_buf):
     """Inverter k's measurements (cur, e_src flat) at t_n (record-interval extremes into acc) and its
     primary control, whose EMF the network applies at t_{n+1}."""
@@ -229,14 +229,14 @@ def _primary(k, dt_s, par, conv, cap, pcc, pcc_v_base_v, v, cur, e_src, inv_st, 
         e_src[3 * el + p] = e_buf[p]
 
 
-@njit(cache=True, _nrt=False)
+@njit(inline="always")
 def _save_watched(st, k, watch, old):
     """Inverter k's watched st slots into old (before its decision)."""
     for w in range(watch.shape[0]):
         old[w] = st[k, watch[w]]
 
 
-@njit(cache=True, _nrt=False)
+@njit(inline="always")
 def _issue(k, x_issued, sup, inv_st, watch_old):
     """Inverter k's decision x'_sp on the command channel; True if decide() changed a
     watched st slot."""
@@ -250,13 +250,13 @@ def _issue(k, x_issued, sup, inv_st, watch_old):
     return woke
 
 
-@njit(cache=True, _nrt=False)
+@njit(inline="always")
 def _measured(inv_st, k, var):
     """Inverter k's measured tracked variable (pu)."""
     return _meas(inv_st[k], var)
 
 
-@njit(cache=True, _nrt=False)
+@njit(inline="always")
 def _record_row(t_s, inv, sup, rec, st, acc):
     """One record row at t_s, if the recorder has room (a lean run has none)."""
     r = rec.next[0]
@@ -333,9 +333,21 @@ def run(net, st, inv, sup, tab, ev, rec, learning, span, guard):
     st.step[0] is the next step to run; a call may end early with STATUS_WATCH. ev.next,
     rec.next, rec.acc, sup.ring and sup.n_dec are updated in place (resumable runs).
     """
-    # every array of the per-step path, unpacked once: a tuple field read inside the loop
-    # costs a reference-count pair (two atomic operations), some 40 of them per step
-    # (multi-index arrays as flat views: see kernel.step_arrays)
+    n_inv = inv.par.shape[0]
+    work = np.zeros(9 + max(sup.watch.shape[0], 1))
+    to_dec = np.empty(n_inv, dtype=np.int64)
+    return _steps(net, st, inv, sup, tab, ev, rec, learning, span, guard, work, to_dec)
+
+
+@njit(cache=True, _nrt=False)
+def _steps(net, st, inv, sup, tab, ev, rec, learning, span, guard, work, to_dec):
+    """run's loop, compiled without numba's reference counting: it allocates nothing (its
+    buffers work float64[>= 10] and to_dec int64[n_inv] come from run), nor do its callees
+    (decide() included), which inherit the setting. So no step pays an atomic count pair,
+    and the network step, primary control and recording are inlined (as calls, their ~45
+    array arguments were pushed, 7 words each, on every step)."""
+    # every array of the per-step path, unpacked once (multi-index arrays as flat views:
+    # see kernel.step_inline)
     rng, learn, epsilon = learning
     step0, n_steps, dt_s, damp_first = span
     v_bound, i_bound_pu, diag = guard
@@ -358,13 +370,12 @@ def run(net, st, inv, sup, tab, ev, rec, learning, span, guard):
     rec_every = rec.every
     acc = rec.acc
     n_inv = par.shape[0]
-    e_buf = np.zeros(3)
-    v_buf = np.zeros(3)
-    i_buf = np.zeros(3)
-    watch_old = np.zeros(max(sup.watch.shape[0], 1))
+    e_buf = work[0:3]
+    v_buf = work[3:6]
+    i_buf = work[6:9]
+    watch_old = work[9:]
     # steps to the next decision / record instant (step % every == 0), counted down: two
     # integer divisions per step cost more than the rest of the bookkeeping
-    to_dec = np.empty(n_inv, dtype=np.int64)
     for k in range(n_inv):
         to_dec[k] = (every[k] - step0 % every[k]) % every[k]
     to_rec = (rec_every - step0 % rec_every) % rec_every
@@ -381,7 +392,7 @@ def run(net, st, inv, sup, tab, ev, rec, learning, span, guard):
         if refactor or (damp_first and step == step0):
             damped_step(net, st, t_s, dt_s)
         else:
-            step_arrays(
+            step_inline(
                 t_s,
                 omega0,
                 y,
@@ -418,8 +429,6 @@ def run(net, st, inv, sup, tab, ev, rec, learning, span, guard):
             _primary(k, dt_s, par, conv, cap, pcc, pcc_v_base_v, v, cur, e_src, inv_st, acc, v_buf, i_buf, e_buf)
             if to_dec[k] == 0:
                 to_dec[k] = every[k]
-                # decide() itself counts references (its random draws allocate): called
-                # here with arrays unpacked once, its only cost beyond its own is par/st's rows
                 _save_watched(sup_st, k, watch, watch_old)
                 x_issued = decide(
                     sup_par[k],

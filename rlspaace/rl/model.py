@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba.np.random.generator_core import next_uint32
+from numba.np.random.random_methods import buffered_bounded_lemire_uint32
 
 from rlspaace.slots import ERR_NONE, ERR_POOL_FULL
 
@@ -118,6 +120,21 @@ def greedy_visited(q, n_sa, g, p, s, n_a):
 
 
 @numba.njit(cache=True)
+def draw_below(rng, n):
+    """rng.integers(0, n) for 1 <= n <= 2**32, the very draw numba's integers makes (its
+    scalar path, random_bounded_uint64_fill), without the one-element array it allocates:
+    decide() runs inside the engine's reference-count-free loop, where nothing may allocate."""
+    if n < 1:
+        raise ValueError("draw_below: n must be at least 1")
+    high = np.int64(n) - np.int64(1)
+    if high == 0:
+        return np.int64(0)
+    if high == 0xFFFFFFFF:
+        return np.int64(next_uint32(rng.bit_generator))
+    return np.int64(buffered_bounded_lemire_uint32(rng.bit_generator, high))
+
+
+@numba.njit(cache=True)
 def choose_action(q, n_sa, g, p, s, n_a, default_action, rng, learn, epsilon):
     """(action, explored). Learning: epsilon-greedy on the optimistic argmax (untried actions
     keep Q = 0 >= any return, which makes RTDP explore them). Evaluation: the greedy action
@@ -125,7 +142,7 @@ def choose_action(q, n_sa, g, p, s, n_a, default_action, rng, learn, epsilon):
     """
     if learn:
         if epsilon > 0.0 and rng.random() < epsilon:
-            return rng.integers(0, n_a), True
+            return draw_below(rng, n_a), True
         return greedy_optimistic(q, g, p, s, n_a), False
     a = greedy_visited(q, n_sa, g, p, s, n_a)
     if a < 0:
