@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba.extending import overload
 from numba.np.random.generator_core import next_uint32
 from numba.np.random.random_methods import buffered_bounded_lemire_uint32
 
@@ -119,19 +120,27 @@ def greedy_visited(q, n_sa, g, p, s, n_a):
     return best
 
 
-@numba.njit(cache=True)
 def draw_below(rng, n):
-    """rng.integers(0, n) for 1 <= n <= 2**32, the very draw numba's integers makes (its
-    scalar path, random_bounded_uint64_fill), without the one-element array it allocates:
-    decide() runs inside the engine's reference-count-free loop, where nothing may allocate."""
-    if n < 1:
-        raise ValueError("draw_below: n must be at least 1")
-    high = np.int64(n) - np.int64(1)
-    if high == 0:
-        return np.int64(0)
-    if high == 0xFFFFFFFF:
-        return np.int64(next_uint32(rng.bit_generator))
-    return np.int64(buffered_bounded_lemire_uint32(rng.bit_generator, high))
+    """rng.integers(0, n) for 1 <= n <= 2**32. Compiled (the overload below), the very draw
+    numba's integers makes (its scalar path, random_bounded_uint64_fill) without the
+    one-element array it allocates: decide() runs inside the engine's reference-count-free
+    loop, where nothing may allocate."""
+    return rng.integers(0, n)
+
+
+@overload(draw_below)
+def _draw_below_compiled(rng, n):
+    def impl(rng, n):
+        if n < 1:
+            raise ValueError("draw_below: n must be at least 1")
+        high = np.int64(n) - np.int64(1)
+        if high == 0:
+            return np.int64(0)
+        if high == 0xFFFFFFFF:
+            return np.int64(next_uint32(rng.bit_generator))
+        return np.int64(buffered_bounded_lemire_uint32(rng.bit_generator, high))
+
+    return impl
 
 
 @numba.njit(cache=True)
