@@ -16,9 +16,11 @@ from collections import namedtuple
 from numba import njit
 
 from rlspaace.emt import inverter_control as ic
+from rlspaace.emt.simd import branch_update
 from rlspaace.emt.sparse_lu import factor, solve
 
-#: Static network arrays (see plant.py for shapes). Element lists by update rule:
+#: Static network arrays (see plant.py for shapes; cols = simd.columns(y, hv, hi), the
+#: blocks by columns that the step reads). Element lists by update rule:
 #: rl_full / rl_diag (simple RL, coupled or not, incl. sources: u = v_a - v_b + e_src),
 #: c_full / c_diag (simple C), tr_el (transformers: u_p = K v on two node triples with
 #: K's nonzeros within the Dyn1 pattern, see TRANSFORMER_PATTERN), gen_el (any other
@@ -33,6 +35,7 @@ Net = namedtuple(
         "hv",
         "hi",
         "hb",
+        "cols",
         "na",
         "nb",
         "rl_full",
@@ -173,13 +176,13 @@ def damped_step(net, st, t_s, dt_s):
 
 
 @njit(inline="always")
-def _sources(t_s, omega0, src_el, src_amp, src_phase, y, nb, e_src, rhs):
+def _sources(t_s, omega0, src_el, src_amp, src_phase, cols, nb, e_src, rhs):
     """Source EMFs at t_s (grid EMFs from their phasors; converter EMFs were set by control)
     and their Norton injections Y e_src into rhs."""
     for s in range(src_el.shape[0]):
         e = src_el[s]
         e3 = 3 * e
-        e9 = 9 * e
+        e36 = 36 * e
         amp = src_amp[s]
         if amp != 0.0:
             ph = omega0 * t_s + src_phase[s]
@@ -192,25 +195,21 @@ def _sources(t_s, omega0, src_el, src_amp, src_phase, y, nb, e_src, rhs):
         es1 = e_src[e3 + 1]
         es2 = e_src[e3 + 2]
         b = nb[e]
-        rhs[b] += y[e9] * es0 + y[e9 + 1] * es1 + y[e9 + 2] * es2
-        rhs[b + 1] += y[e9 + 3] * es0 + y[e9 + 4] * es1 + y[e9 + 5] * es2
-        rhs[b + 2] += y[e9 + 6] * es0 + y[e9 + 7] * es1 + y[e9 + 8] * es2
+        rhs[b] += cols[e36] * es0 + cols[e36 + 4] * es1 + cols[e36 + 8] * es2
+        rhs[b + 1] += cols[e36 + 1] * es0 + cols[e36 + 5] * es1 + cols[e36 + 9] * es2
+        rhs[b + 2] += cols[e36 + 2] * es0 + cols[e36 + 6] * es1 + cols[e36 + 10] * es2
 
 
 @njit(inline="always")
-def _branch(y, hv, hi, h, cur, e3, e9, u0, u1, u2):
+def _branch(cols, h, cur, e3, e36, u0, u1, u2):
     """One 3-phase branch of a coupled element at branch voltage u: i = Y u + h into cur,
     h' = Hv u + Hi i into h; returns h' (the lines', transformers' and general elements' one
-    update, each sum in one fixed order)."""
-    i0 = y[e9] * u0 + y[e9 + 1] * u1 + y[e9 + 2] * u2 + h[e3]
-    i1 = y[e9 + 3] * u0 + y[e9 + 4] * u1 + y[e9 + 5] * u2 + h[e3 + 1]
-    i2 = y[e9 + 6] * u0 + y[e9 + 7] * u1 + y[e9 + 8] * u2 + h[e3 + 2]
+    update, each sum in one fixed order; 4-wide vectors over the phases, simd.branch_update,
+    on the blocks by columns: cols, element e's at 36 e)."""
+    i0, i1, i2, g0, g1, g2 = branch_update(cols, e36, u0, u1, u2, h[e3], h[e3 + 1], h[e3 + 2])
     cur[e3] = i0
     cur[e3 + 1] = i1
     cur[e3 + 2] = i2
-    g0 = hv[e9] * u0 + hv[e9 + 1] * u1 + hv[e9 + 2] * u2 + hi[e9] * i0 + hi[e9 + 1] * i1 + hi[e9 + 2] * i2
-    g1 = hv[e9 + 3] * u0 + hv[e9 + 4] * u1 + hv[e9 + 5] * u2 + hi[e9 + 3] * i0 + hi[e9 + 4] * i1 + hi[e9 + 5] * i2
-    g2 = hv[e9 + 6] * u0 + hv[e9 + 7] * u1 + hv[e9 + 8] * u2 + hi[e9 + 6] * i0 + hi[e9 + 7] * i1 + hi[e9 + 8] * i2
     h[e3] = g0
     h[e3 + 1] = g1
     h[e3 + 2] = g2
@@ -218,18 +217,17 @@ def _branch(y, hv, hi, h, cur, e3, e9, u0, u1, u2):
 
 
 @njit(inline="always")
-def _rl_full(lst, na, nb, y, hv, hi, v, e_src, h, cur, rhs):
+def _rl_full(lst, na, nb, cols, v, e_src, h, cur, rhs):
     """Coupled RL (lines): i = Y u + h, h' = Hv u + Hi i, -K^T h' into rhs."""
     for q in range(lst.shape[0]):
         e = lst[q]
         e3 = 3 * e
-        e9 = 9 * e
         a = na[e]
         b = nb[e]
         u0 = v[a] - v[b] + e_src[e3]
         u1 = v[a + 1] - v[b + 1] + e_src[e3 + 1]
         u2 = v[a + 2] - v[b + 2] + e_src[e3 + 2]
-        g0, g1, g2 = _branch(y, hv, hi, h, cur, e3, e9, u0, u1, u2)
+        g0, g1, g2 = _branch(cols, h, cur, e3, 36 * e, u0, u1, u2)
         rhs[a] -= g0
         rhs[a + 1] -= g1
         rhs[a + 2] -= g2
@@ -239,48 +237,48 @@ def _rl_full(lst, na, nb, y, hv, hi, v, e_src, h, cur, rhs):
 
 
 @njit(inline="always")
-def _rl_diag(lst, gnd, na, nb, y, hv, hi, v, e_src, h, cur, rhs):
+def _rl_diag(lst, gnd, na, nb, cols, v, e_src, h, cur, rhs):
     """Uncoupled RL (loads, sources, filter inductors): three scalar laws."""
     for q in range(lst.shape[0]):
         e = lst[q]
         e3 = 3 * e
-        e9 = 9 * e
+        e36 = 36 * e
         a = na[e]
         b = nb[e]
         if b == gnd:  # v[gnd] = 0 exactly, and the ground rows of rhs are never read
             for p in range(3):
                 u = v[a + p] + e_src[e3 + p]
-                i = y[e9 + 4 * p] * u + h[e3 + p]
+                i = cols[e36 + 5 * p] * u + h[e3 + p]
                 cur[e3 + p] = i
-                g = hv[e9 + 4 * p] * u + hi[e9 + 4 * p] * i
+                g = cols[e36 + 12 + 5 * p] * u + cols[e36 + 24 + 5 * p] * i
                 h[e3 + p] = g
                 rhs[a + p] -= g
             continue
         for p in range(3):
             u = v[a + p] - v[b + p] + e_src[e3 + p]
-            i = y[e9 + 4 * p] * u + h[e3 + p]
+            i = cols[e36 + 5 * p] * u + h[e3 + p]
             cur[e3 + p] = i
-            g = hv[e9 + 4 * p] * u + hi[e9 + 4 * p] * i
+            g = cols[e36 + 12 + 5 * p] * u + cols[e36 + 24 + 5 * p] * i
             h[e3 + p] = g
             rhs[a + p] -= g
             rhs[b + p] += g
 
 
 @njit(inline="always")
-def _c_full(lst, na, nb, y, v, h, cur, rhs):
+def _c_full(lst, na, nb, cols, v, h, cur, rhs):
     """Coupled shunt C: i = Y u + h, h' = -(Y u + i) = h - 2 i."""
     for q in range(lst.shape[0]):
         e = lst[q]
         e3 = 3 * e
-        e9 = 9 * e
+        e36 = 36 * e
         a = na[e]
         b = nb[e]
         u0 = v[a] - v[b]
         u1 = v[a + 1] - v[b + 1]
         u2 = v[a + 2] - v[b + 2]
-        i0 = y[e9] * u0 + y[e9 + 1] * u1 + y[e9 + 2] * u2 + h[e3]
-        i1 = y[e9 + 3] * u0 + y[e9 + 4] * u1 + y[e9 + 5] * u2 + h[e3 + 1]
-        i2 = y[e9 + 6] * u0 + y[e9 + 7] * u1 + y[e9 + 8] * u2 + h[e3 + 2]
+        i0 = cols[e36] * u0 + cols[e36 + 4] * u1 + cols[e36 + 8] * u2 + h[e3]
+        i1 = cols[e36 + 1] * u0 + cols[e36 + 5] * u1 + cols[e36 + 9] * u2 + h[e3 + 1]
+        i2 = cols[e36 + 2] * u0 + cols[e36 + 6] * u1 + cols[e36 + 10] * u2 + h[e3 + 2]
         cur[e3] = i0
         cur[e3 + 1] = i1
         cur[e3 + 2] = i2
@@ -299,24 +297,24 @@ def _c_full(lst, na, nb, y, v, h, cur, rhs):
 
 
 @njit(inline="always")
-def _c_diag(lst, gnd, na, nb, y, v, h, cur, rhs):
+def _c_diag(lst, gnd, na, nb, cols, v, h, cur, rhs):
     """Uncoupled shunt C: three scalar laws."""
     for q in range(lst.shape[0]):
         e = lst[q]
         e3 = 3 * e
-        e9 = 9 * e
+        e36 = 36 * e
         a = na[e]
         b = nb[e]
         if b == gnd:  # as in _rl_diag
             for p in range(3):
-                i = y[e9 + 4 * p] * v[a + p] + h[e3 + p]
+                i = cols[e36 + 5 * p] * v[a + p] + h[e3 + p]
                 cur[e3 + p] = i
                 g = h[e3 + p] - 2.0 * i
                 h[e3 + p] = g
                 rhs[a + p] -= g
             continue
         for p in range(3):
-            i = y[e9 + 4 * p] * (v[a + p] - v[b + p]) + h[e3 + p]
+            i = cols[e36 + 5 * p] * (v[a + p] - v[b + p]) + h[e3 + p]
             cur[e3 + p] = i
             g = h[e3 + p] - 2.0 * i
             h[e3 + p] = g
@@ -325,12 +323,11 @@ def _c_diag(lst, gnd, na, nb, y, v, h, cur, rhs):
 
 
 @njit(inline="always")
-def _general(lst, nodes, kk, y, hv, hi, v, e_src, h, cur, rhs):
+def _general(lst, nodes, kk, cols, v, e_src, h, cur, rhs):
     """General incidence (Dyn transformers), RL law: u = K v + e_src."""
     for q in range(lst.shape[0]):
         e = lst[q]
         e3 = 3 * e
-        e9 = 9 * e
         e6 = 6 * e
         e18 = 18 * e
         u0 = e_src[e3]
@@ -341,13 +338,13 @@ def _general(lst, nodes, kk, y, hv, hi, v, e_src, h, cur, rhs):
             u0 += kk[e18 + r] * vr
             u1 += kk[e18 + 6 + r] * vr
             u2 += kk[e18 + 12 + r] * vr
-        g0, g1, g2 = _branch(y, hv, hi, h, cur, e3, e9, u0, u1, u2)
+        g0, g1, g2 = _branch(cols, h, cur, e3, 36 * e, u0, u1, u2)
         for r in range(6):
             rhs[nodes[e6 + r]] -= kk[e18 + r] * g0 + kk[e18 + 6 + r] * g1 + kk[e18 + 12 + r] * g2
 
 
 @njit(inline="always")
-def _transformer(lst, na, nb, kk, y, hv, hi, v, e_src, h, cur, rhs):
+def _transformer(lst, na, nb, kk, cols, v, e_src, h, cur, rhs):
     """Transformers (TRANSFORMER_PATTERN): _general's arithmetic without its products with
     K's zeros. Each u_p and each node's K^T h' term sums the nonzero terms in _general's
     order; a skipped term is a signed zero, and adding one to a sum changes no bit (u starts
@@ -355,7 +352,6 @@ def _transformer(lst, na, nb, kk, y, hv, hi, v, e_src, h, cur, rhs):
     for q in range(lst.shape[0]):
         e = lst[q]
         e3 = 3 * e
-        e9 = 9 * e
         e18 = 18 * e
         a = na[e]
         b = nb[e]
@@ -365,7 +361,7 @@ def _transformer(lst, na, nb, kk, y, hv, hi, v, e_src, h, cur, rhs):
         u0 = e_src[e3] + kk[e18] * va0 + kk[e18 + 2] * va2 + kk[e18 + 3] * v[b]
         u1 = e_src[e3 + 1] + kk[e18 + 6] * va0 + kk[e18 + 7] * va1 + kk[e18 + 10] * v[b + 1]
         u2 = e_src[e3 + 2] + kk[e18 + 13] * va1 + kk[e18 + 14] * va2 + kk[e18 + 17] * v[b + 2]
-        g0, g1, g2 = _branch(y, hv, hi, h, cur, e3, e9, u0, u1, u2)
+        g0, g1, g2 = _branch(cols, h, cur, e3, 36 * e, u0, u1, u2)
         rhs[a] -= kk[e18] * g0 + kk[e18 + 6] * g1
         rhs[a + 1] -= kk[e18 + 7] * g1 + kk[e18 + 13] * g2
         rhs[a + 2] -= kk[e18 + 2] * g0 + kk[e18 + 14] * g2
@@ -384,9 +380,7 @@ def flat(a):
 def step_inline(
     t_s,
     omega0,
-    y,
-    hv,
-    hi,
+    cols,
     na,
     nb,
     nodes,
@@ -414,33 +408,32 @@ def step_inline(
     d_inv,
 ):
     """network_step on the Net / State arrays themselves (same names, kk = incidence,
-    h = h_el, cur = i_el), every multi-index array as its flat view (element e's 3 x 3
-    blocks at 9 e, its phases at 3 e, its nodes at 6 e, its incidence at 18 e).
+    h = h_el, cur = i_el), every multi-index array as its flat view (element e's blocks
+    Y, Hv, Hi by columns at 36 e, 36 e + 12, 36 e + 24 in cols, its phases at 3 e, its nodes
+    at 6 e, its incidence at 18 e).
 
     Inlined into the engine's reference-count-free step loop (rlspaace.engine.loop._steps):
     as a call, pushing its 30 arrays (7 words each) cost ~7 % of a training step. The node
     count n is v's length less the three ground rows."""
     n = v.shape[0] - 3
-    _sources(t_s, omega0, src_el, src_amp, src_phase, y, nb, e_src, rhs)
+    _sources(t_s, omega0, src_el, src_amp, src_phase, cols, nb, e_src, rhs)
     solve(l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, rhs, v)  # leaves rhs[:n] = 0
     for k in range(n, n + 3):  # ground: held at 0 V, its rhs rows unused
         v[k] = 0.0
         rhs[k] = 0.0
-    _rl_full(rl_full, na, nb, y, hv, hi, v, e_src, h, cur, rhs)
-    _rl_diag(rl_diag, n, na, nb, y, hv, hi, v, e_src, h, cur, rhs)
-    _c_full(c_full, na, nb, y, v, h, cur, rhs)
-    _c_diag(c_diag, n, na, nb, y, v, h, cur, rhs)
-    _transformer(tr_el, na, nb, kk, y, hv, hi, v, e_src, h, cur, rhs)
-    _general(gen_el, nodes, kk, y, hv, hi, v, e_src, h, cur, rhs)
+    _rl_full(rl_full, na, nb, cols, v, e_src, h, cur, rhs)
+    _rl_diag(rl_diag, n, na, nb, cols, v, e_src, h, cur, rhs)
+    _c_full(c_full, na, nb, cols, v, h, cur, rhs)
+    _c_diag(c_diag, n, na, nb, cols, v, h, cur, rhs)
+    _transformer(tr_el, na, nb, kk, cols, v, e_src, h, cur, rhs)
+    _general(gen_el, nodes, kk, cols, v, e_src, h, cur, rhs)
 
 
 @njit(cache=True, _nrt=False)
 def step_arrays(
     t_s,
     omega0,
-    y,
-    hv,
-    hi,
+    cols,
     na,
     nb,
     nodes,
@@ -473,9 +466,7 @@ def step_arrays(
     step_inline(
         t_s,
         omega0,
-        y,
-        hv,
-        hi,
+        cols,
         na,
         nb,
         nodes,
@@ -514,9 +505,7 @@ def network_step(net, st, t_s):
     step_arrays(
         t_s,
         net.omega0,
-        flat(net.y),
-        flat(net.hv),
-        flat(net.hi),
+        flat(net.cols),
         net.na,
         net.nb,
         flat(net.nodes),

@@ -17,6 +17,7 @@ from rlspaace.emt import inverter_control as ic
 from rlspaace.emt.assemble import Assembly, InverterSite
 from rlspaace.emt.elements import KIND_C, KIND_G, KIND_RL, companion
 from rlspaace.emt.kernel import TRANSFORMER_PATTERN, Net, State, rhs_from_history, stamp
+from rlspaace.emt.simd import columns
 from rlspaace.emt.sparse_lu import minimum_degree_order, symbolic
 from rlspaace.emt.steady_state import (
     LimitCheck,
@@ -200,6 +201,7 @@ class Plant:
             hv=hv,
             hi=hi,
             hb=hb,
+            cols=columns(y, hv, hi),
             na=na.astype(np.uint32),
             nb=nbk.astype(np.uint32),
             rl_full=as_i([e for e in rl_el if not diagonal(e)]),
@@ -515,7 +517,15 @@ class Plant:
             y = 2.0 * c_f / dt * eye
             self.net.hv[e] = -y
             self.net.y[e] = y
-        self._restamp_fixed([parts.g_element, max(parts.l_element, parts.c_element)])
+        changed = [parts.g_element, max(parts.l_element, parts.c_element)]
+        self._refresh_columns(changed)
+        self._restamp_fixed(changed)
+
+    def _refresh_columns(self, elements: list[int]) -> None:
+        """Net.cols of `elements` after a change of their y, hv, hi."""
+        net = self.net
+        for e in elements:
+            net.cols[e] = columns(net.y[e : e + 1], net.hv[e : e + 1], net.hi[e : e + 1])[0]
 
     def _restamp_fixed(self, elements: list[int]) -> None:
         """Rebuild g_fixed on the nodes only `elements` touch (a switched load's internal node)

@@ -353,7 +353,7 @@ def _steps(net, st, inv, sup, tab, ev, rec, learning, span, guard, work, to_dec)
     v_bound, i_bound_pu, diag = guard
     n = net.n_nodes
     omega0 = net.omega0
-    y, hv, hi, na, nb = flat(net.y), flat(net.hv), flat(net.hi), net.na, net.nb
+    cols, na, nb = flat(net.cols), net.na, net.nb
     nodes, kk = flat(net.nodes), flat(net.incidence)
     src_el, src_amp, src_phase = net.src_el, net.src_amp, net.src_phase
     rl_full, rl_diag, c_full, c_diag = net.rl_full, net.rl_diag, net.c_full, net.c_diag
@@ -395,9 +395,7 @@ def _steps(net, st, inv, sup, tab, ev, rec, learning, span, guard, work, to_dec)
             step_inline(
                 t_s,
                 omega0,
-                y,
-                hv,
-                hi,
+                cols,
                 na,
                 nb,
                 nodes,
