@@ -16,10 +16,10 @@ from collections import namedtuple
 from numba import njit
 
 from rlspaace.emt import inverter_control as ic
-from rlspaace.emt.simd import branch_update
+from rlspaace.emt.simd import STRIDE, branch_update, c_diag_update, rl_diag_update
 from rlspaace.emt.sparse_lu import factor, solve
 
-#: Static network arrays (see plant.py for shapes; cols = simd.columns(y, hv, hi), the
+#: Static network arrays (see plant.py for shapes; cols = simd.element_columns(y, hv, hi), the
 #: blocks by columns that the step reads). Element lists by update rule:
 #: rl_full / rl_diag (simple RL, coupled or not, incl. sources: u = v_a - v_b + e_src),
 #: c_full / c_diag (simple C), tr_el (transformers: u_p = K v on two node triples with
@@ -182,7 +182,7 @@ def _sources(t_s, omega0, src_el, src_amp, src_phase, cols, nb, e_src, rhs):
     for s in range(src_el.shape[0]):
         e = src_el[s]
         e3 = 3 * e
-        e36 = 36 * e
+        ec = STRIDE * e
         amp = src_amp[s]
         if amp != 0.0:
             ph = omega0 * t_s + src_phase[s]
@@ -195,18 +195,18 @@ def _sources(t_s, omega0, src_el, src_amp, src_phase, cols, nb, e_src, rhs):
         es1 = e_src[e3 + 1]
         es2 = e_src[e3 + 2]
         b = nb[e]
-        rhs[b] += cols[e36] * es0 + cols[e36 + 4] * es1 + cols[e36 + 8] * es2
-        rhs[b + 1] += cols[e36 + 1] * es0 + cols[e36 + 5] * es1 + cols[e36 + 9] * es2
-        rhs[b + 2] += cols[e36 + 2] * es0 + cols[e36 + 6] * es1 + cols[e36 + 10] * es2
+        rhs[b] += cols[ec] * es0 + cols[ec + 4] * es1 + cols[ec + 8] * es2
+        rhs[b + 1] += cols[ec + 1] * es0 + cols[ec + 5] * es1 + cols[ec + 9] * es2
+        rhs[b + 2] += cols[ec + 2] * es0 + cols[ec + 6] * es1 + cols[ec + 10] * es2
 
 
 @njit(inline="always")
-def _branch(cols, h, cur, e3, e36, u0, u1, u2):
+def _branch(cols, h, cur, e3, ec, u0, u1, u2):
     """One 3-phase branch of a coupled element at branch voltage u: i = Y u + h into cur,
     h' = Hv u + Hi i into h; returns h' (the lines', transformers' and general elements' one
     update, each sum in one fixed order; 4-wide vectors over the phases, simd.branch_update,
-    on the blocks by columns: cols, element e's at 36 e)."""
-    i0, i1, i2, g0, g1, g2 = branch_update(cols, e36, u0, u1, u2, h[e3], h[e3 + 1], h[e3 + 2])
+    on the blocks by columns: cols, element e's at simd.STRIDE e)."""
+    i0, i1, i2, g0, g1, g2 = branch_update(cols, ec, u0, u1, u2, h[e3], h[e3 + 1], h[e3 + 2])
     cur[e3] = i0
     cur[e3 + 1] = i1
     cur[e3 + 2] = i2
@@ -227,7 +227,7 @@ def _rl_full(lst, na, nb, cols, v, e_src, h, cur, rhs):
         u0 = v[a] - v[b] + e_src[e3]
         u1 = v[a + 1] - v[b + 1] + e_src[e3 + 1]
         u2 = v[a + 2] - v[b + 2] + e_src[e3 + 2]
-        g0, g1, g2 = _branch(cols, h, cur, e3, 36 * e, u0, u1, u2)
+        g0, g1, g2 = _branch(cols, h, cur, e3, STRIDE * e, u0, u1, u2)
         rhs[a] -= g0
         rhs[a + 1] -= g1
         rhs[a + 2] -= g2
@@ -238,30 +238,12 @@ def _rl_full(lst, na, nb, cols, v, e_src, h, cur, rhs):
 
 @njit(inline="always")
 def _rl_diag(lst, gnd, na, nb, cols, v, e_src, h, cur, rhs):
-    """Uncoupled RL (loads, sources, filter inductors): three scalar laws."""
+    """Uncoupled RL (loads, sources, filter inductors): three scalar laws, as vector lanes."""
     for q in range(lst.shape[0]):
         e = lst[q]
-        e3 = 3 * e
-        e36 = 36 * e
-        a = na[e]
         b = nb[e]
-        if b == gnd:  # v[gnd] = 0 exactly, and the ground rows of rhs are never read
-            for p in range(3):
-                u = v[a + p] + e_src[e3 + p]
-                i = cols[e36 + 5 * p] * u + h[e3 + p]
-                cur[e3 + p] = i
-                g = cols[e36 + 12 + 5 * p] * u + cols[e36 + 24 + 5 * p] * i
-                h[e3 + p] = g
-                rhs[a + p] -= g
-            continue
-        for p in range(3):
-            u = v[a + p] - v[b + p] + e_src[e3 + p]
-            i = cols[e36 + 5 * p] * u + h[e3 + p]
-            cur[e3 + p] = i
-            g = cols[e36 + 12 + 5 * p] * u + cols[e36 + 24 + 5 * p] * i
-            h[e3 + p] = g
-            rhs[a + p] -= g
-            rhs[b + p] += g
+        # to ground: v[gnd] = 0 exactly, and the ground rows of rhs are never read
+        rl_diag_update(cols, STRIDE * e, v, na[e], b, b == gnd, e_src, 3 * e, h, cur, rhs)
 
 
 @njit(inline="always")
@@ -270,15 +252,15 @@ def _c_full(lst, na, nb, cols, v, h, cur, rhs):
     for q in range(lst.shape[0]):
         e = lst[q]
         e3 = 3 * e
-        e36 = 36 * e
+        ec = STRIDE * e
         a = na[e]
         b = nb[e]
         u0 = v[a] - v[b]
         u1 = v[a + 1] - v[b + 1]
         u2 = v[a + 2] - v[b + 2]
-        i0 = cols[e36] * u0 + cols[e36 + 4] * u1 + cols[e36 + 8] * u2 + h[e3]
-        i1 = cols[e36 + 1] * u0 + cols[e36 + 5] * u1 + cols[e36 + 9] * u2 + h[e3 + 1]
-        i2 = cols[e36 + 2] * u0 + cols[e36 + 6] * u1 + cols[e36 + 10] * u2 + h[e3 + 2]
+        i0 = cols[ec] * u0 + cols[ec + 4] * u1 + cols[ec + 8] * u2 + h[e3]
+        i1 = cols[ec + 1] * u0 + cols[ec + 5] * u1 + cols[ec + 9] * u2 + h[e3 + 1]
+        i2 = cols[ec + 2] * u0 + cols[ec + 6] * u1 + cols[ec + 10] * u2 + h[e3 + 2]
         cur[e3] = i0
         cur[e3 + 1] = i1
         cur[e3 + 2] = i2
@@ -297,29 +279,12 @@ def _c_full(lst, na, nb, cols, v, h, cur, rhs):
 
 
 @njit(inline="always")
-def _c_diag(lst, gnd, na, nb, cols, v, h, cur, rhs):
-    """Uncoupled shunt C: three scalar laws."""
+def _c_diag(lst, gnd, na, nb, cols, v, e_src, h, cur, rhs):
+    """Uncoupled shunt C: three scalar laws, as vector lanes (as in _rl_diag)."""
     for q in range(lst.shape[0]):
         e = lst[q]
-        e3 = 3 * e
-        e36 = 36 * e
-        a = na[e]
         b = nb[e]
-        if b == gnd:  # as in _rl_diag
-            for p in range(3):
-                i = cols[e36 + 5 * p] * v[a + p] + h[e3 + p]
-                cur[e3 + p] = i
-                g = h[e3 + p] - 2.0 * i
-                h[e3 + p] = g
-                rhs[a + p] -= g
-            continue
-        for p in range(3):
-            i = cols[e36 + 5 * p] * (v[a + p] - v[b + p]) + h[e3 + p]
-            cur[e3 + p] = i
-            g = h[e3 + p] - 2.0 * i
-            h[e3 + p] = g
-            rhs[a + p] -= g
-            rhs[b + p] += g
+        c_diag_update(cols, STRIDE * e, v, na[e], b, b == gnd, e_src, 3 * e, h, cur, rhs)
 
 
 @njit(inline="always")
@@ -338,7 +303,7 @@ def _general(lst, nodes, kk, cols, v, e_src, h, cur, rhs):
             u0 += kk[e18 + r] * vr
             u1 += kk[e18 + 6 + r] * vr
             u2 += kk[e18 + 12 + r] * vr
-        g0, g1, g2 = _branch(cols, h, cur, e3, 36 * e, u0, u1, u2)
+        g0, g1, g2 = _branch(cols, h, cur, e3, STRIDE * e, u0, u1, u2)
         for r in range(6):
             rhs[nodes[e6 + r]] -= kk[e18 + r] * g0 + kk[e18 + 6 + r] * g1 + kk[e18 + 12 + r] * g2
 
@@ -361,7 +326,7 @@ def _transformer(lst, na, nb, kk, cols, v, e_src, h, cur, rhs):
         u0 = e_src[e3] + kk[e18] * va0 + kk[e18 + 2] * va2 + kk[e18 + 3] * v[b]
         u1 = e_src[e3 + 1] + kk[e18 + 6] * va0 + kk[e18 + 7] * va1 + kk[e18 + 10] * v[b + 1]
         u2 = e_src[e3 + 2] + kk[e18 + 13] * va1 + kk[e18 + 14] * va2 + kk[e18 + 17] * v[b + 2]
-        g0, g1, g2 = _branch(cols, h, cur, e3, 36 * e, u0, u1, u2)
+        g0, g1, g2 = _branch(cols, h, cur, e3, STRIDE * e, u0, u1, u2)
         rhs[a] -= kk[e18] * g0 + kk[e18 + 6] * g1
         rhs[a + 1] -= kk[e18 + 7] * g1 + kk[e18 + 13] * g2
         rhs[a + 2] -= kk[e18 + 2] * g0 + kk[e18 + 14] * g2
@@ -408,9 +373,9 @@ def step_inline(
     d_inv,
 ):
     """network_step on the Net / State arrays themselves (same names, kk = incidence,
-    h = h_el, cur = i_el), every multi-index array as its flat view (element e's blocks
-    Y, Hv, Hi by columns at 36 e, 36 e + 12, 36 e + 24 in cols, its phases at 3 e, its nodes
-    at 6 e, its incidence at 18 e).
+    h = h_el, cur = i_el), every multi-index array as its flat view (element e's blocks by
+    columns and their diagonals at simd.STRIDE e in cols, its phases at 3 e, its nodes at
+    6 e, its incidence at 18 e).
 
     Inlined into the engine's reference-count-free step loop (rlspaace.engine.loop._steps):
     as a call, pushing its 30 arrays (7 words each) cost ~7 % of a training step. The node
@@ -424,7 +389,7 @@ def step_inline(
     _rl_full(rl_full, na, nb, cols, v, e_src, h, cur, rhs)
     _rl_diag(rl_diag, n, na, nb, cols, v, e_src, h, cur, rhs)
     _c_full(c_full, na, nb, cols, v, h, cur, rhs)
-    _c_diag(c_diag, n, na, nb, cols, v, h, cur, rhs)
+    _c_diag(c_diag, n, na, nb, cols, v, e_src, h, cur, rhs)
     _transformer(tr_el, na, nb, kk, cols, v, e_src, h, cur, rhs)
     _general(gen_el, nodes, kk, cols, v, e_src, h, cur, rhs)
 

@@ -17,7 +17,7 @@ from rlspaace.emt import inverter_control as ic
 from rlspaace.emt.assemble import Assembly, InverterSite
 from rlspaace.emt.elements import KIND_C, KIND_G, KIND_RL, companion
 from rlspaace.emt.kernel import TRANSFORMER_PATTERN, Net, State, rhs_from_history, stamp
-from rlspaace.emt.simd import columns
+from rlspaace.emt.simd import element_columns
 from rlspaace.emt.sparse_lu import minimum_degree_order, symbolic
 from rlspaace.emt.steady_state import (
     LimitCheck,
@@ -201,7 +201,7 @@ class Plant:
             hv=hv,
             hi=hi,
             hb=hb,
-            cols=columns(y, hv, hi),
+            cols=element_columns(y, hv, hi),
             na=na.astype(np.uint32),
             nb=nbk.astype(np.uint32),
             rl_full=as_i([e for e in rl_el if not diagonal(e)]),
@@ -525,7 +525,7 @@ class Plant:
         """Net.cols of `elements` after a change of their y, hv, hi."""
         net = self.net
         for e in elements:
-            net.cols[e] = columns(net.y[e : e + 1], net.hv[e : e + 1], net.hi[e : e + 1])[0]
+            net.cols[e] = element_columns(net.y[e : e + 1], net.hv[e : e + 1], net.hi[e : e + 1])[0]
 
     def _restamp_fixed(self, elements: list[int]) -> None:
         """Rebuild g_fixed on the nodes only `elements` touch (a switched load's internal node)

@@ -3,7 +3,7 @@
 numba's SLP vectorizer leaves the step's 3 x 3 products scalar (it cannot prove the arrays
 disjoint), and the step is bound by its instruction count, not its latency. Here the
 update i = Y u + h, h' = Hv u + Hi i of one element is written as vectors over the three
-phases: with Y stored by columns (columns(): Y[e, p, r] at [e, 0, r, p], padded to 4), lane p computes
+phases: with Y stored by columns (element_columns: Y[e, p, r] at [e, 0, r, p], padded to 4), lane p computes
 ((Y[p, 0] u0 + Y[p, 1] u1) + Y[p, 2] u2) + h_p, the very operations and order of the
 scalar sum, so every bit is the scalar code's (no fused multiply-add: plain IEEE fmul /
 fadd). Under NUMBA_DISABLE_JIT the plain Python function computes the same sums.
@@ -22,20 +22,26 @@ _I32 = ir.IntType(32)
 _I64 = ir.IntType(64)
 
 
-def columns(*blocks: np.ndarray) -> np.ndarray:
-    """[n, len(blocks), 3, 4]: each element's [3, 3] blocks by columns, zero-padded to 4
-    (out[e, j, r, p] = blocks[j][e, p, r])."""
-    out = np.zeros((blocks[0].shape[0], len(blocks), 3, 4))
-    for j, m in enumerate(blocks):
+#: doubles per element in element_columns' layout
+STRIDE = 48
+
+
+def element_columns(y: np.ndarray, hv: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """[n, 4, 3, 4]: each element's blocks Y, Hv, Hi by columns (out[e, j, r, p] = Y / Hv / Hi
+    [e, p, r]), then their diagonals (out[e, 3, j, p] = Y / Hv / Hi [e, p, p]), zero-padded
+    to 4 lanes: element e's at STRIDE e of the flat array."""
+    out = np.zeros((y.shape[0], 4, 3, 4))
+    for j, m in enumerate((y, hv, hi)):
         out[:, j, :, :3] = np.transpose(m, (0, 2, 1))
+        out[:, 3, j, :3] = np.diagonal(m, axis1=1, axis2=2)
     return out
 
 
 def branch_update(cols, c, u0, u1, u2, h0, h1, h2):
     """(i0, i1, i2, g0, g1, g2) of one 3-phase branch at branch voltage u with history h:
     i = Y u + h, g = h' = Hv u + Hi i, from the element's blocks by columns in the flat
-    array cols (columns(y, hv, hi)): Y's column r at c + 4 r, Hv's at c + 12 + 4 r, Hi's
-    at c + 24 + 4 r."""
+    array cols (element_columns): Y's column r at c + 4 r, Hv's at c + 12 + 4 r, Hi's at
+    c + 24 + 4 r."""
     h = (h0, h1, h2)
     i = [cols[c + p] * u0 + cols[c + 4 + p] * u1 + cols[c + 8 + p] * u2 + h[p] for p in range(3)]
     g = [
@@ -103,5 +109,119 @@ def _branch4(typingctx, cols, c, u0, u1, u2, h0, h1, h2):
 def _branch_update_compiled(cols, c, u0, u1, u2, h0, h1, h2):
     def impl(cols, c, u0, u1, u2, h0, h1, h2):
         return _branch4(cols, c, u0, u1, u2, h0, h1, h2)
+
+    return impl
+
+
+def _ptr(context, builder, aryty, ary, idx):
+    """Pointer to element idx (an integer of any width) of a 1-D array."""
+    if idx.type.width < 64:
+        idx = builder.zext(idx, _I64)
+    return builder.gep(context.make_array(aryty)(context, builder, ary).data, [idx])
+
+
+def _load3(builder, ptr):
+    """<x0, x1, x2, 0> from three doubles at ptr."""
+    v = ir.Constant(_V4, [0.0] * 4)
+    for p in range(3):
+        x = builder.load(builder.gep(ptr, [ir.Constant(_I64, p)]), typ=_F64)
+        v = builder.insert_element(v, x, ir.Constant(_I32, p))
+    return v
+
+
+def _store3(builder, ptr, v):
+    """Lanes 0-2 of v into three doubles at ptr."""
+    for p in range(3):
+        builder.store(builder.extract_element(v, ir.Constant(_I32, p)), builder.gep(ptr, [ir.Constant(_I64, p)]))
+
+
+def _diag_codegen(rl):
+    """IR of one uncoupled element (three scalar laws as lanes): RL (rl) or C."""
+
+    def codegen(context, builder, signature, args):
+        cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs = args
+        ty = signature.args
+        c = builder.zext(c, _I64) if c.type.width < 64 else c
+        dg = _ptr(context, builder, ty[0], cols, builder.add(c, ir.Constant(_I64, 36)))
+        yd, hvd, hid = (builder.load(builder.gep(dg, [ir.Constant(_I64, 4 * j)]), typ=_V4, align=8) for j in range(3))
+        va = _load3(builder, _ptr(context, builder, ty[2], v, a))
+        pb = _ptr(context, builder, ty[2], v, b)
+        vb = _load3(builder, pb)
+        u = builder.select(grounded, va, builder.fsub(va, vb))  # grounded: v_a alone, as the scalar law
+        if rl:
+            u = builder.fadd(u, _load3(builder, _ptr(context, builder, ty[6], e_src, e3)))
+        ph = _ptr(context, builder, ty[8], h, e3)
+        hh = _load3(builder, ph)
+        i = builder.fadd(builder.fmul(yd, u), hh)
+        _store3(builder, _ptr(context, builder, ty[9], cur, e3), i)
+        if rl:
+            g = builder.fadd(builder.fmul(hvd, u), builder.fmul(hid, i))
+        else:
+            g = builder.fsub(hh, builder.fmul(ir.Constant(_V4, [2.0] * 4), i))
+        _store3(builder, ph, g)
+        pa = _ptr(context, builder, ty[10], rhs, a)
+        _store3(builder, pa, builder.fsub(_load3(builder, pa), g))
+        with builder.if_then(builder.not_(grounded)):
+            pr = _ptr(context, builder, ty[10], rhs, b)
+            _store3(builder, pr, builder.fadd(_load3(builder, pr), g))
+        return context.get_dummy_value()
+
+    return codegen
+
+
+def _diag_signature(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs):
+    return types.void(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs)
+
+
+@intrinsic
+def _rl_diag4(typingctx, cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs):
+    return _diag_signature(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs), _diag_codegen(True)
+
+
+@intrinsic
+def _c_diag4(typingctx, cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs):
+    return _diag_signature(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs), _diag_codegen(False)
+
+
+def rl_diag_update(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs):
+    """One uncoupled RL element (loads, sources, filter inductors), its three scalar laws as
+    lanes: u = v_a - v_b + e_src (v_a + e_src if grounded), i = y u + h, h' = hv u + hi i,
+    rhs_a -= h', rhs_b += h' (not if grounded); y, hv, hi the diagonals at c + 36, 40, 44."""
+    for p in range(3):
+        u = v[a + p] + e_src[e3 + p] if grounded else v[a + p] - v[b + p] + e_src[e3 + p]
+        i = cols[c + 36 + p] * u + h[e3 + p]
+        cur[e3 + p] = i
+        g = cols[c + 40 + p] * u + cols[c + 44 + p] * i
+        h[e3 + p] = g
+        rhs[a + p] -= g
+        if not grounded:
+            rhs[b + p] += g
+
+
+def c_diag_update(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs):
+    """One uncoupled C element as lanes: i = y u + h, h' = h - 2 i (e_src unused)."""
+    for p in range(3):
+        u = v[a + p] if grounded else v[a + p] - v[b + p]
+        i = cols[c + 36 + p] * u + h[e3 + p]
+        cur[e3 + p] = i
+        g = h[e3 + p] - 2.0 * i
+        h[e3 + p] = g
+        rhs[a + p] -= g
+        if not grounded:
+            rhs[b + p] += g
+
+
+@overload(rl_diag_update)
+def _rl_diag_update_compiled(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs):
+    def impl(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs):
+        _rl_diag4(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs)
+
+    return impl
+
+
+@overload(c_diag_update)
+def _c_diag_update_compiled(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs):
+    def impl(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs):
+        _c_diag4(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs)
 
     return impl

@@ -3,7 +3,7 @@
 import numba
 import numpy as np
 
-from rlspaace.emt.simd import branch_update, columns
+from rlspaace.emt.simd import STRIDE, branch_update, c_diag_update, element_columns, rl_diag_update
 
 
 @numba.njit
@@ -25,10 +25,40 @@ def test_branch_update_is_the_scalar_update_bit_for_bit():
     rng = np.random.default_rng(3)
     n = 40
     y, hv, hi = (rng.normal(size=(n, 3, 3)) * 10.0 ** rng.integers(-6, 6, size=(n, 1, 1)) for _ in range(3))
-    cols = columns(y, hv, hi).reshape(-1)
+    cols = element_columns(y, hv, hi).reshape(-1)
     for e in range(n):
         u = rng.normal(size=3) * 1e4
         h = rng.normal(size=3)
         want = _scalar(y[e], hv[e], hi[e], u, h)
-        assert _compiled(cols, np.uint32(36 * e), u, h) == want
-        assert branch_update(cols, 36 * e, *u, *h) == want  # the plain Python twin (NUMBA_DISABLE_JIT)
+        assert _compiled(cols, np.uint32(STRIDE * e), u, h) == want
+        assert branch_update(cols, STRIDE * e, *u, *h) == want  # the plain Python twin (NUMBA_DISABLE_JIT)
+
+
+@numba.njit
+def _diag_compiled(rl, cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs):
+    if rl:
+        rl_diag_update(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs)
+    else:
+        c_diag_update(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs)
+
+
+def test_diagonal_updates_are_the_scalar_laws_bit_for_bit():
+    rng = np.random.default_rng(5)
+    n_el, n_nodes = 12, 30
+    y, hv, hi = (np.einsum("ep,pq->epq", rng.normal(size=(n_el, 3)), np.eye(3)) for _ in range(3))
+    cols = element_columns(y, hv, hi).reshape(-1)
+    for rl in (True, False):
+        for e in range(n_el):
+            a, b = 3 * int(rng.integers(0, 9)), 3 * int(rng.integers(0, 10))
+            grounded = b == 27
+            arrays = [rng.normal(size=n_nodes + 3), rng.normal(size=3 * n_el), rng.normal(size=3 * n_el)]
+            arrays += [np.zeros(3 * n_el), rng.normal(size=n_nodes + 3)]
+            want = [x.copy() for x in arrays]
+            (rl_diag_update if rl else c_diag_update)(
+                cols, STRIDE * e, want[0], a, b, grounded, *want[1:2], 3 * e, *want[2:]
+            )
+            got = [x.copy() for x in arrays]
+            _diag_compiled(
+                rl, cols, np.int64(STRIDE * e), got[0], np.uint32(a), np.uint32(b), grounded, got[1], 3 * e, *got[2:]
+            )
+            assert all(np.array_equal(g, w) for g, w in zip(got, want))
