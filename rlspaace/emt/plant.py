@@ -590,9 +590,9 @@ class Plant:
             group_closed=group_closed.copy(),
             g_work=np.zeros((n, n)),
             lu_work=np.zeros((n, n)),
-            l_val=np.zeros((len(net.l_col), 3, 3)),
-            u_val=np.zeros((len(net.u_col), 3, 3)),
-            d_inv=np.zeros((n // 3, 3, 3)),
+            l_val=np.zeros((len(net.l_col), 3, 4)),  # blocks by columns (sparse_lu.factor)
+            u_val=np.zeros((len(net.u_col), 3, 4)),
+            d_inv=np.zeros((n // 3, 3, 4)),
             inv_st=inv_st,
             step=np.zeros(1, dtype=np.int64),
         )

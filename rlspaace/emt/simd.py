@@ -1,12 +1,15 @@
-"""The coupled branch update in 4-wide vectors (numba intrinsic, AVX2 on x86-64).
+"""The network step's 3 x 3 arithmetic in 4-wide vectors (numba intrinsics, AVX2 on x86-64).
 
 numba's SLP vectorizer leaves the step's 3 x 3 products scalar (it cannot prove the arrays
 disjoint), and the step is bound by its instruction count, not its latency. Here the
-update i = Y u + h, h' = Hv u + Hi i of one element is written as vectors over the three
-phases: with Y stored by columns (element_columns: Y[e, p, r] at [e, 0, r, p], padded to 4), lane p computes
-((Y[p, 0] u0 + Y[p, 1] u1) + Y[p, 2] u2) + h_p, the very operations and order of the
-scalar sum, so every bit is the scalar code's (no fused multiply-add: plain IEEE fmul /
-fadd). Under NUMBA_DISABLE_JIT the plain Python function computes the same sums.
+coupled branch update i = Y u + h, h' = Hv u + Hi i (branch_update), the uncoupled
+elements' three scalar laws (rl_diag_update, c_diag_update) and the solve's block products
+(sub_block, mul_block) are vectors over the three phases: with a block stored by columns
+(Y[p, r] at column r, lane p, padded to 4), lane p computes ((Y[p, 0] u0 + Y[p, 1] u1) +
+Y[p, 2] u2) + h_p, the very operations and order of the scalar sum, so every bit is the
+scalar code's (no fused multiply-add: plain IEEE fmul / fadd). Each kernel is a plain
+Python function computing the same sums (what runs under NUMBA_DISABLE_JIT) with an
+overload that calls the intrinsic when compiled.
 """
 
 from __future__ import annotations
@@ -223,5 +226,73 @@ def _rl_diag_update_compiled(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs)
 def _c_diag_update_compiled(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs):
     def impl(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs):
         _c_diag4(cols, c, v, a, b, grounded, e_src, e3, h, cur, rhs)
+
+    return impl
+
+
+def _splat3(builder, s0, s1, s2):
+    return [_splat(builder, x) for x in (s0, s1, s2)]
+
+
+def _vec3(builder, s0, s1, s2):
+    v = ir.Constant(_V4, [0.0] * 4)
+    for p, x in enumerate((s0, s1, s2)):
+        v = builder.insert_element(v, x, ir.Constant(_I32, p))
+    return v
+
+
+def _lanes3(context, builder, rettype, v):
+    return context.make_tuple(builder, rettype, [builder.extract_element(v, ir.Constant(_I32, p)) for p in range(3)])
+
+
+@intrinsic
+def _sub_block4(typingctx, vals, c, s0, s1, s2, x0, x1, x2):
+    sig = types.UniTuple(types.float64, 3)(vals, c, s0, s1, s2, x0, x1, x2)
+
+    def codegen(context, builder, signature, args):
+        vals_a, c, s0, s1, s2, x0, x1, x2 = args
+        cols = _columns_at(builder, _ptr(context, builder, signature.args[0], vals_a, c), ir.Constant(_I64, 0), 0)
+        m = _dot3(builder, cols, _splat3(builder, x0, x1, x2))
+        return _lanes3(context, builder, signature.return_type, builder.fsub(_vec3(builder, s0, s1, s2), m))
+
+    return sig, codegen
+
+
+@intrinsic
+def _mul_block4(typingctx, vals, c, x0, x1, x2):
+    sig = types.UniTuple(types.float64, 3)(vals, c, x0, x1, x2)
+
+    def codegen(context, builder, signature, args):
+        vals_a, c, x0, x1, x2 = args
+        cols = _columns_at(builder, _ptr(context, builder, signature.args[0], vals_a, c), ir.Constant(_I64, 0), 0)
+        return _lanes3(context, builder, signature.return_type, _dot3(builder, cols, _splat3(builder, x0, x1, x2)))
+
+    return sig, codegen
+
+
+def sub_block(vals, c, s0, s1, s2, x0, x1, x2):
+    """s - B x for the 3 x 3 block B by columns at c of the flat vals (column r at c + 4 r):
+    lane p is s_p - ((B[p, 0] x0 + B[p, 1] x1) + B[p, 2] x2), the solve's scalar order."""
+    s = (s0, s1, s2)
+    return tuple(s[p] - (vals[c + p] * x0 + vals[c + 4 + p] * x1 + vals[c + 8 + p] * x2) for p in range(3))
+
+
+def mul_block(vals, c, x0, x1, x2):
+    """B x for the 3 x 3 block B by columns at c (lane p: (B[p, 0] x0 + B[p, 1] x1) + B[p, 2] x2)."""
+    return tuple(vals[c + p] * x0 + vals[c + 4 + p] * x1 + vals[c + 8 + p] * x2 for p in range(3))
+
+
+@overload(sub_block)
+def _sub_block_compiled(vals, c, s0, s1, s2, x0, x1, x2):
+    def impl(vals, c, s0, s1, s2, x0, x1, x2):
+        return _sub_block4(vals, c, s0, s1, s2, x0, x1, x2)
+
+    return impl
+
+
+@overload(mul_block)
+def _mul_block_compiled(vals, c, x0, x1, x2):
+    def impl(vals, c, x0, x1, x2):
+        return _mul_block4(vals, c, x0, x1, x2)
 
     return impl

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from rlspaace.emt.simd import mul_block, sub_block
+
 
 def minimum_degree_order(pattern: np.ndarray) -> np.ndarray:
     """Greedy minimum-degree elimination order of a symmetric boolean pattern."""
@@ -99,10 +101,12 @@ def _inv3(a, out):
 def factor(g, l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, work, pivot_tol):
     """Block LU of the ordered dense matrix `g` into the fixed block pattern.
 
-    l_val (nL,3,3) = A_IK A_KK^-1, u_val (nU,3,3) = Schur-updated A_KJ, d_inv (nb,3,3) the
-    inverted diagonal blocks. Returns -1 on success, else the scalar index of a node in
-    the first block whose pivot block is singular: det <= (pivot_tol * max|g|)^3. (A
-    small pivot by itself is no fault: a stiff switch next to a weak source leaves a
+    l_val (nL,3,4) = A_IK A_KK^-1, u_val (nU,3,4) = Schur-updated A_KJ, d_inv (nb,3,4) the
+    inverted diagonal blocks, each block stored by columns and padded to 4 (l_val[q, r, p]
+    = block[p, r]: simd's layout, which the solve reads as 4-wide columns). Returns -1 on
+    success, else the scalar index of a node in the first block whose pivot block is
+    singular: det <= (pivot_tol * max|g|)^3. (A small pivot by itself is no fault: a
+    stiff switch next to a weak source leaves a
     small, accurate Schur complement.)
     """
     nb = d_inv.shape[0]
@@ -119,7 +123,7 @@ def factor(g, l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, work, pivot_tol):
         det = _inv3(akk, inv)
         if not (det > thresh):
             return k0
-        d_inv[kb, :, :] = inv
+        d_inv[kb, :, :3] = inv.T
         for ib in range(kb + 1, nb):
             i0 = 3 * ib
             nz = False
@@ -150,22 +154,23 @@ def factor(g, l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, work, pivot_tol):
         i0 = 3 * ib
         for q in range(l_ptr[ib], l_ptr[ib + 1]):
             j0 = 3 * l_col[q]
-            l_val[q, :, :] = work[i0 : i0 + 3, j0 : j0 + 3]
+            l_val[q, :, :3] = work[i0 : i0 + 3, j0 : j0 + 3].T
         for q in range(u_ptr[ib], u_ptr[ib + 1]):
             j0 = 3 * u_col[q]
-            u_val[q, :, :] = work[i0 : i0 + 3, j0 : j0 + 3]
+            u_val[q, :, :3] = work[i0 : i0 + 3, j0 : j0 + 3].T
     return -1
 
 
 @njit(inline="always")
 def solve(l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, b, x):
     """x = G^-1 b with the stored block factors (flat views of l_val, u_val, d_inv: block
-    q at 9 q, row-major); b is consumed (zero on return).
+    q by columns at 12 q); b is consumed (zero on return). Each block product is 4-wide
+    vector lanes in the scalar sum's order (simd.sub_block, mul_block).
 
     The network step refills b from zero right after the solve: zeroing each block as it
     is read keeps those stores off the step's critical path (a separate zeroing pass
     after the solve cost ~10 % of a step)."""
-    nb = d_inv.shape[0] // 9
+    nb = d_inv.shape[0] // 12
     for ib in range(nb):
         i0 = 3 * ib
         s0 = b[i0]
@@ -176,13 +181,7 @@ def solve(l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, b, x):
         b[i0 + 2] = 0.0
         for q in range(l_ptr[ib], l_ptr[ib + 1]):
             j0 = 3 * l_col[q]
-            q9 = 9 * q
-            x0 = x[j0]
-            x1 = x[j0 + 1]
-            x2 = x[j0 + 2]
-            s0 -= l_val[q9] * x0 + l_val[q9 + 1] * x1 + l_val[q9 + 2] * x2
-            s1 -= l_val[q9 + 3] * x0 + l_val[q9 + 4] * x1 + l_val[q9 + 5] * x2
-            s2 -= l_val[q9 + 6] * x0 + l_val[q9 + 7] * x1 + l_val[q9 + 8] * x2
+            s0, s1, s2 = sub_block(l_val, 12 * q, s0, s1, s2, x[j0], x[j0 + 1], x[j0 + 2])
         x[i0] = s0
         x[i0 + 1] = s1
         x[i0 + 2] = s2
@@ -191,19 +190,10 @@ def solve(l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, b, x):
         # -1, -1) index kept numba's negative-index fix-up on each of the block's accesses)
         ib = np.uint32(nb - 1 - kb)
         i0 = 3 * ib
-        i9 = 9 * ib
         s0 = x[i0]
         s1 = x[i0 + 1]
         s2 = x[i0 + 2]
         for q in range(u_ptr[ib], u_ptr[ib + 1]):
             j0 = 3 * u_col[q]
-            q9 = 9 * q
-            x0 = x[j0]
-            x1 = x[j0 + 1]
-            x2 = x[j0 + 2]
-            s0 -= u_val[q9] * x0 + u_val[q9 + 1] * x1 + u_val[q9 + 2] * x2
-            s1 -= u_val[q9 + 3] * x0 + u_val[q9 + 4] * x1 + u_val[q9 + 5] * x2
-            s2 -= u_val[q9 + 6] * x0 + u_val[q9 + 7] * x1 + u_val[q9 + 8] * x2
-        x[i0] = d_inv[i9] * s0 + d_inv[i9 + 1] * s1 + d_inv[i9 + 2] * s2
-        x[i0 + 1] = d_inv[i9 + 3] * s0 + d_inv[i9 + 4] * s1 + d_inv[i9 + 5] * s2
-        x[i0 + 2] = d_inv[i9 + 6] * s0 + d_inv[i9 + 7] * s1 + d_inv[i9 + 8] * s2
+            s0, s1, s2 = sub_block(u_val, 12 * q, s0, s1, s2, x[j0], x[j0 + 1], x[j0 + 2])
+        x[i0], x[i0 + 1], x[i0 + 2] = mul_block(d_inv, 12 * ib, s0, s1, s2)

@@ -3,7 +3,15 @@
 import numba
 import numpy as np
 
-from rlspaace.emt.simd import STRIDE, branch_update, c_diag_update, element_columns, rl_diag_update
+from rlspaace.emt.simd import (
+    STRIDE,
+    branch_update,
+    c_diag_update,
+    element_columns,
+    mul_block,
+    rl_diag_update,
+    sub_block,
+)
 
 
 @numba.njit
@@ -62,3 +70,23 @@ def test_diagonal_updates_are_the_scalar_laws_bit_for_bit():
                 rl, cols, np.int64(STRIDE * e), got[0], np.uint32(a), np.uint32(b), grounded, got[1], 3 * e, *got[2:]
             )
             assert all(np.array_equal(g, w) for g, w in zip(got, want))
+
+
+@numba.njit
+def _blocks_compiled(vals, c, s, x):
+    return sub_block(vals, c, s[0], s[1], s[2], x[0], x[1], x[2]), mul_block(vals, c, x[0], x[1], x[2])
+
+
+def test_block_products_are_the_solves_scalar_sums_bit_for_bit():
+    rng = np.random.default_rng(7)
+    blocks = rng.normal(size=(20, 3, 3)) * 10.0 ** rng.integers(-8, 8, size=(20, 1, 1))
+    vals = np.zeros((20, 3, 4))
+    vals[:, :, :3] = np.transpose(blocks, (0, 2, 1))  # sparse_lu.factor's layout
+    vals = vals.reshape(-1)
+    for q in range(20):
+        s, x = rng.normal(size=3), rng.normal(size=3) * 1e3
+        m = blocks[q]
+        want_sub = tuple(s[p] - (m[p, 0] * x[0] + m[p, 1] * x[1] + m[p, 2] * x[2]) for p in range(3))
+        want_mul = tuple(m[p, 0] * x[0] + m[p, 1] * x[1] + m[p, 2] * x[2] for p in range(3))
+        assert _blocks_compiled(vals, 12 * q, s, x) == (want_sub, want_mul)
+        assert (sub_block(vals, 12 * q, *s, *x), mul_block(vals, 12 * q, *x)) == (want_sub, want_mul)
