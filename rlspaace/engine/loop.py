@@ -315,7 +315,7 @@ def _diverged(step, n, v, v_bound, inv_st, i_bound_pu, diag):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def run(net, st, inv, sup, tab, ev, rec, learning, span, guard):
     """Advance at most `span.n_steps` steps from step index `span.step0`; returns a status code.
 

@@ -146,7 +146,7 @@ def _plan_one(q, n_sa, r_sum, head, succ_state, succ_count, succ_next, g, p, n_a
     return sweeps, backups, last
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _plan(q, n_sa, r_sum, head, succ_state, succ_count, succ_next, n_actions, gamma, residual, max_sweeps, out):
     for g in range(n_actions.shape[0]):
         for p in range(n_actions.shape[1]):
