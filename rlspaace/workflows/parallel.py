@@ -1,6 +1,7 @@
 """Training rounds and independent tasks on a Dask cluster (dask.distributed).
 
-`cluster(workers=N)` starts a LocalCluster of N single-threaded worker processes;
+`cluster(workers=N)` starts a LocalCluster of N single-threaded worker processes, forked
+from the driver where the platform forks (`local_start_method`);
 `cluster(scheduler=ADDRESS)` connects to a running scheduler. `DaskRounds` is the
 trainer's `map_round` (rlspaace.rl.trainer.train): the episodes of a round are split into
 one contiguous block per worker and the (stats, delta) pairs come back in episode order, so
@@ -16,9 +17,9 @@ A cheap digest of the driver's tables (pool use, visit count, bit sums of Q and 
 travels with every call and the actor refuses to play on a copy that differs.
 
 Workers keep one built `TrainingEpisodes` per scenario (module cache keyed by the
-scenario's JSON digest): plants and kernels are built once per worker process, and the
-kernels load from the shared numba cache (NUMBA_CACHE_DIR, inherited from the driver's
-environment by a LocalCluster), never compiled per task.
+scenario's JSON digest): plants and kernels are built once per worker process. A forked
+worker has the kernels the driver loaded; others load from the shared numba cache
+(NUMBA_CACHE_DIR, inherited from the driver's environment), never compiled per task.
 """
 
 from __future__ import annotations
@@ -49,6 +50,17 @@ WORKER_MEMORY_BYTES = 400 << 20
 
 #: dask config of the local cluster (set the same on the workers of a remote one)
 PROFILER_OFF = {"distributed.worker.profile.enabled": False}
+
+
+def local_start_method() -> str:
+    """How a LocalCluster starts its workers: "fork" where the platform has it, so a worker
+    begins with the driver's imports and loaded kernels (a 2-worker cluster started, ran a
+    first Case 1 task on each worker and closed in 0.5 s here, against 2.6 s spawned: each
+    spawned worker imports distributed and rlspaace and loads the kernels again), else
+    "spawn". The driver has no threads but Dask's own when it forks."""
+    import multiprocessing
+
+    return "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
 
 
 def scenario_key(s) -> str:
@@ -442,7 +454,8 @@ def cluster(workers: int | None = None, scheduler: str | None = None, *, oversub
     # loop (which holds it) at every return to Python, and halved the workers' speed here.
     import dask
 
-    with dask.config.set(PROFILER_OFF), _workers_ignore_sigint():
+    start = {"distributed.worker.multiprocessing-method": local_start_method()}
+    with dask.config.set({**PROFILER_OFF, **start}), _workers_ignore_sigint():
         lc = distributed.LocalCluster(
             n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=40
         )
@@ -452,9 +465,9 @@ def cluster(workers: int | None = None, scheduler: str | None = None, *, oversub
 
 @contextlib.contextmanager
 def _workers_ignore_sigint() -> Iterator[None]:
-    """SIGINT ignored while the local workers are spawned, so that they start with it
-    ignored (an ignored signal stays ignored through exec, and Python then installs no
-    KeyboardInterrupt handler): a terminal's Ctrl-C goes to the whole process group, and
+    """SIGINT ignored while the local workers start, so that they start with it ignored
+    (an ignored signal stays ignored through fork and exec, and a spawned Python then
+    installs no KeyboardInterrupt handler): a terminal's Ctrl-C goes to the whole process group, and
     only the driver may take it (it finishes the round, checkpoints, exits 130). Before,
     the workers died of it and the run ended as "the Dask cluster failed" (exit 3). A
     Ctrl-C during the few seconds of the start is ignored."""

@@ -195,6 +195,35 @@ def test_no_round_plays_beside_a_validation(client, scenario, reference):
     assert len(idle) >= 3 and all(idle)
 
 
+#: set in the driver only; a worker forked from it has it, a spawned one does not
+_DRIVER_MARK: list = []
+
+
+def _driver_mark() -> list:
+    return list(_DRIVER_MARK)
+
+
+def test_local_workers_are_forked_from_the_driver_where_the_platform_forks():
+    """The local workers begin as copies of the driver (its imports and loaded kernels), not
+    as fresh interpreters: a mark the driver sets after the module's import is on every
+    worker of a cluster started after it."""
+    import multiprocessing
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        assert parallel.local_start_method() == "spawn"
+        return
+    assert parallel.local_start_method() == "fork"
+    _DRIVER_MARK.append(os.getpid())
+    try:
+        with parallel.cluster(workers=2) as own:
+            marks = own.run(_driver_mark)
+            pids = own.run(os.getpid)
+    finally:
+        _DRIVER_MARK.clear()
+    assert len(marks) == 2 and all(m == [os.getpid()] for m in marks.values())
+    assert os.getpid() not in pids.values()
+
+
 def test_digest_sees_bits_not_float_sums():
     """Equal bits give equal digests whatever the alignment; one ulp of Q changes it."""
     t = copy_tables(random_q_tables())
