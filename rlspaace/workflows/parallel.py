@@ -39,7 +39,7 @@ import numpy as np
 
 from rlspaace.errors import ClusterError, UserError
 from rlspaace.rl.merge import PackedDeltas, copy_tables, pack_deltas, same_shapes, unpack_deltas
-from rlspaace.rl.trainer import backup_spec, merge_round, play_episode
+from rlspaace.rl.trainer import backup_spec, local_rounds, merge_round, play_episode
 
 #: worker side: scenario digest -> TrainingEpisodes (built once per worker, not per task)
 _EPISODES: dict = {}
@@ -77,6 +77,11 @@ def training_episodes(s):
         _EPISODES.clear()  # one scenario at a time per worker: plants are large
         _EPISODES[key] = TrainingEpisodes(s)
     return _EPISODES[key]
+
+
+def _episode_fns(s) -> tuple:
+    ep = training_episodes(s)
+    return ep.run_episode, ep.sample
 
 
 def digest(tables) -> tuple:
@@ -198,11 +203,14 @@ def split(jobs: list, n: int) -> list[list]:
 class DaskRounds:
     """map_round on a dask.distributed Client (see the module docstring)."""
 
-    def __init__(self, client, s, seed: int, max_decisions: int):
+    def __init__(self, client, s, seed: int, max_decisions: int, *, driver_plays: bool = False):
         self.client = client
         self.s = s
         self.seed = int(seed)
         self.max_decisions = int(max_decisions)
+        # this process plays the first block of every round (and validates a share) while
+        # the actors play theirs: one process fewer to start and to exchange with
+        self.local = local_rounds(*_episode_fns(s), self.seed, self.max_decisions) if driver_plays else None
         self.n_workers: int | None = None  # blocks per round; None: one per worker
         self.actors: list = []
         self._last = None  # (tables, expected visit count, packed deltas) after the previous call
@@ -245,12 +253,13 @@ class DaskRounds:
             futures = self._submit(tables if not update else None, last[2] if update else pack_deltas([]), expect, jobs)
         else:
             futures = ahead[1]
+        mine = self.local(tables, self._blocks(jobs)[0]) if self.local is not None else []
         results = self._results(futures, jobs)
         for _, _, got in results:
             if got != expect:  # an early round's actors checked nothing (ahead)
                 self._last = None
                 raise RuntimeError(f"resident tables differ from the driver's: {got} against {expect}")
-        out = []
+        out = list(mine)
         for stats, packed, _ in results:
             out.extend(zip(stats, unpack_deltas(packed)))
         # the next round's update: this round's deltas in episode order, packed once
@@ -298,9 +307,15 @@ class DaskRounds:
             self._wait(self._ahead[1])
             self._ahead, self._last = None, None
 
+    def _blocks(self, jobs: list) -> list[list]:
+        """The round's blocks: [this process's (empty without `local`), then one per actor]."""
+        n = len(self.actors) + (self.local is not None)
+        blocks = split(jobs, n)
+        blocks += [[]] * (n - len(blocks))  # every actor takes the update
+        return blocks if self.local is not None else [[], *blocks]
+
     def _submit(self, tables, update, expect, jobs: list, token: int = -1) -> list:
-        blocks = split(jobs, len(self.actors))
-        blocks += [[]] * (len(self.actors) - len(blocks))  # every actor takes the update
+        blocks = self._blocks(jobs)[1:]
         return [actor.play(tables, update, expect, block, token) for actor, block in zip(self.actors, blocks)]
 
     def _results(self, futures: list, jobs: list) -> list:
@@ -375,12 +390,16 @@ class DaskValidation:
         if not actors:
             return None
         expect = digest(tables)
-        blocks = split(list(range(self.n)), len(actors))
-        futures = [a.validate(expect, self.seed, self.n, b) for a, b in zip(actors, blocks)]
+        here = self.rounds.local is not None  # the driver validates the first block
+        blocks = split(list(range(self.n)), len(actors) + here)
+        blocks = blocks if here else [[], *blocks]
+        futures = [a.validate(expect, self.seed, self.n, b) for a, b in zip(actors, blocks[1:])]
+        ep = training_episodes(self.s)
+        mine = [ep.event_metrics(_validation_run(self.s, ep, self.seed, self.n, k), tables, ep.rows) for k in blocks[0]]
         got = [f.result() for f in futures]
         if any(g is None for g in got):
             return None  # an actor's copy is not these tables (e.g. before its first update)
-        return [rows for block in got for rows in block]
+        return mine + [rows for block in got for rows in block]
 
     def _as_tasks(self, tables) -> list[list[dict]]:
         # hash=False: equal tables would share a content key, and an earlier call's release of

@@ -296,8 +296,13 @@ def _map_round(s, settings, workers, scheduler, client):
     """None (this process) or a DaskRounds on the given client / a new cluster."""
     if client is not None:
         yield parallel.DaskRounds(client, s, s.seed, settings.max_decisions_per_episode)
-    elif parallel.wants_cluster(workers, scheduler):
-        with parallel.cluster(workers=workers, scheduler=scheduler) as c:
+    elif scheduler is not None:
+        with parallel.cluster(scheduler=scheduler) as c:
             yield parallel.DaskRounds(c, s, s.seed, settings.max_decisions_per_episode)
+    elif parallel.wants_cluster(workers, scheduler):
+        # this process is one of the `workers`: it plays a block of every round beside the
+        # local cluster's workers-1 (parallel.DaskRounds, driver_plays)
+        with parallel.cluster(workers=workers - 1) as c:
+            yield parallel.DaskRounds(c, s, s.seed, settings.max_decisions_per_episode, driver_plays=True)
     else:
         yield None

@@ -101,6 +101,20 @@ def test_same_tables_bit_for_bit_with_1_2_3_dask_workers(client, scenario, refer
     assert res.episodes == result.episodes == N_EPISODES
 
 
+@pytest.mark.parametrize("n_workers", [1, 2])
+def test_same_tables_bit_for_bit_when_the_driver_plays_a_block(client, scenario, reference, n_workers):
+    """driver_plays: this process plays the first block of each round (and validates a share)
+    beside 1 or 2 actors; the tables, curve and kept policy are those of one process."""
+    tables, result, settings = reference
+    mr = parallel.DaskRounds(client, scenario, scenario.seed, settings.max_decisions_per_episode, driver_plays=True)
+    mr.n_workers = n_workers
+    val = parallel.DaskValidation(client, scenario, scenario.seed, scenario.training.validation_events, mr)
+    got, res, _ = api.train_tables(scenario, max_episodes=N_EPISODES, map_round=mr, map_validation=val)
+    assert arrays_equal(got, tables)
+    np.testing.assert_array_equal(res.curve["ret"], result.curve["ret"])
+    assert res.kept_episode == result.kept_episode and res.episodes == result.episodes
+
+
 def test_one_dask_rounds_serves_a_second_training_and_resends_its_tables(client, scenario, reference):
     """The actors keep the first run's tables; a new training (new tables, as after a resume)
     must be sent whole, not patched with the old run's deltas."""
