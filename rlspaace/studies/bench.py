@@ -479,16 +479,16 @@ def parallel_training(
     ceiling: bool = True,
     backup_sweeps: int | None = None,
 ) -> dict:
-    """Training episodes/s of `case` in this process and on a local Dask cluster of 2
-    workers (same tables, checked), with rounds of `round_episodes` and `backup_sweeps`
-    (defaults: the case's).
+    """Training episodes/s of `case` in this process and with 2 workers as `train --workers 2`
+    runs them (this process and one local worker's actor; same tables, checked), with rounds
+    of `round_episodes` and `backup_sweeps` (defaults: the case's).
 
     The two are timed in alternation, `repeats` pairs on the same cluster, because this
     machine's speed drifts within seconds; `speedup_2w` is the median of the pairs' ratios.
     `driver_ms_per_round_*` is the time per round outside the episodes' play (merge,
-    backup, convergence; for 2 workers also the transport). With `ceiling`, the cluster
-    also measures parallel_ceiling, and `efficiency_2w` is speed-up / ceiling. The cluster
-    start and a warm-up run are not timed."""
+    backup, convergence; for 2 workers also the transport). With `ceiling`, a 2-worker
+    cluster then measures parallel_ceiling, and `efficiency_2w` is speed-up / ceiling. The
+    cluster start and a warm-up run are not timed."""
     import time as _time
 
     from rlspaace.rl.trainer import local_rounds
@@ -539,9 +539,10 @@ def parallel_training(
     rates = {1: [], 2: []}
     driver = {1: [], 2: []}
     same = True
-    with parallel.cluster(workers=2) as client:
-        dask_rounds = parallel.DaskRounds(client, s, s.seed, settings.max_decisions_per_episode)
-        # as `train --workers 2` does: the validation runs on the rounds' actors
+    # as `train --workers 2` does: this process plays a block beside one worker's actor
+    with parallel.cluster(workers=1) as client:
+        dask_rounds = parallel.DaskRounds(client, s, s.seed, settings.max_decisions_per_episode, driver_plays=True)
+        # as `train --workers 2` does: the validation runs here and on the rounds' actor
         dask_val = (
             parallel.DaskValidation(client, s, s.seed, s.training.validation_events, dask_rounds)
             if s.training.validation_events
@@ -557,7 +558,8 @@ def parallel_training(
                 same = same and all(np.array_equal(ref[k], d[k]) for k in ref)
                 rates[n].append(rate)
                 driver[n].append(drv)
-        if ceiling:
+    if ceiling:  # a cluster of its own: two Clients in one process confuse Dask's actors
+        with parallel.cluster(workers=2) as client:
             out.update(
                 parallel_ceiling(
                     client,
