@@ -510,10 +510,11 @@ def seeds_side_by_side(
     scheduler: str | None = None,
 ) -> tuple[Path, dict]:
     """``train --seeds K --workers W`` (or ``--scheduler``): the K seeds as K independent
-    tasks on one cluster at once, the scenario's own seed among them, so the trainings fill
-    every worker from the start (training the own seed first, its rounds spread over the
-    workers, then the others, left the workers to wait on the rounds' merges and
-    a second cluster start). The same files as seed_study after a one-process training.
+    runs at once, the scenario's own seed among them, so the trainings fill every worker
+    from the start (training the own seed first, its rounds spread over the workers, then
+    the others, left the workers to wait on the rounds' merges and a second cluster start).
+    Locally this process trains every W-th seed, the own seed first, beside a cluster of
+    W - 1 (parallel.task_pool). The same files as seed_study after a one-process training.
     (the run's training file, {"rows", "spread"})."""
     from rlspaace.sim.build import trainer_settings
     from rlspaace.workflows import parallel, preflight
@@ -525,13 +526,13 @@ def seeds_side_by_side(
         s, results_dir=results_dir, max_episodes=max_episodes, settings=trainer_settings(s, max_episodes)
     )
     others = [s.seed + j for j in range(1, k)]
-    with parallel.cluster(workers=workers, scheduler=scheduler) as client:
-        own = client.submit(_train_own_seed, s, results_dir, max_episodes, pure=False)
-        rest = [
-            client.submit(train_seed, s, seed, results_dir=results_dir, max_episodes=max_episodes, pure=False)
-            for seed in others
+    with parallel.task_pool(workers=workers, scheduler=scheduler) as (client, share):
+        calls = [(_train_own_seed, (s, results_dir, max_episodes), {})]
+        calls += [
+            (train_seed, (s, seed), {"results_dir": results_dir, "max_episodes": max_episodes}) for seed in others
         ]
-        (out, rows), *rest_rows = _gathered([s.seed, *others], [own, *rest], progress)
+        futures = parallel.side_by_side(client, calls, share)
+        (out, rows), *rest_rows = _gathered([s.seed, *others], futures, progress)
     rows = rows + [r for got in rest_rows for r in got]
     return Path(out), {"rows": rows, "spread": seed_spread(s, rows)}
 

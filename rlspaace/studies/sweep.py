@@ -278,10 +278,20 @@ def _run(todo, finish, controllers, points_dir, max_episodes, workers, scheduler
     if parallel.wants_cluster(workers, scheduler) and todo:
         from distributed import as_completed
 
-        with parallel.cluster(workers=workers, scheduler=scheduler) as client:
-            futs = {client.submit(run_point, j[3], controllers, points_dir, max_episodes, pure=False): j for j in todo}
-            for fut in as_completed(futs):
-                finish(futs[fut], fut.result())
+        recorded: set = set()
+
+        def take(futures: dict) -> None:  # every finished job is recorded as soon as it is seen
+            for k, f in list(futures.items()):
+                if k not in recorded and (isinstance(f, parallel.Outcome) or f.done()):
+                    recorded.add(k)
+                    finish(todo[k], f.result())
+
+        with parallel.task_pool(workers=workers, scheduler=scheduler) as (client, share):
+            calls = [(run_point, (j[3], controllers, points_dir, max_episodes), {}) for j in todo]
+            futs = parallel.side_by_side(client, calls, share, between=take)
+            rest = {f: k for k, f in enumerate(futs) if k not in recorded}
+            for fut in as_completed(list(rest)):
+                finish(todo[rest[fut]], fut.result())
     else:
         for j in todo:
             finish(j, run_point(j[3], controllers, points_dir, max_episodes))

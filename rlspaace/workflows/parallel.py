@@ -483,6 +483,56 @@ def cluster(workers: int | None = None, scheduler: str | None = None, *, oversub
 
 
 @contextlib.contextmanager
+def task_pool(workers: int | None = None, scheduler: str | None = None) -> Iterator[tuple]:
+    """(client, share) for independent tasks. Locally this process is one of the `workers`:
+    the cluster has workers - 1 and `share` is `workers`, so that side_by_side runs every
+    `share`-th call here instead of idling while the cluster works (a worker fewer to start;
+    with 2 workers one forked process beside this one). On `scheduler` every call goes to
+    the cluster (share 0)."""
+    if scheduler is not None:
+        with cluster(scheduler=scheduler) as client:
+            yield client, 0
+        return
+    n = int(workers or 1)
+    check_workers(n)
+    with cluster(workers=max(1, n - 1)) as client:
+        yield client, n
+
+
+class Outcome:
+    """A call's result or error, read like a Dask future (`result()` returns or raises)."""
+
+    def __init__(self, fn: Callable, *args, **kwargs):
+        try:
+            self._value, self._error = fn(*args, **kwargs), None
+        except Exception as exc:
+            self._value, self._error = None, exc
+
+    def result(self):
+        if self._error is not None:
+            raise self._error
+        return self._value
+
+
+def side_by_side(client, calls: list[tuple], share: int, between: Callable | None = None) -> list:
+    """A future per call (fn, args, kwargs), in call order: calls 0, share, 2 share, ... run
+    in this process after the others were submitted (share 0: none), the rest on `client`.
+    `between(futures)` runs after each local call with the {index: future} so far (to take
+    in the finished work as it ends)."""
+    here = set(range(0, len(calls), share)) if share > 0 else set()
+    out: dict = {}
+    for k, (fn, args, kwargs) in enumerate(calls):
+        if k not in here:
+            out[k] = client.submit(fn, *args, pure=False, **kwargs)
+    for k in sorted(here):
+        fn, args, kwargs = calls[k]
+        out[k] = Outcome(fn, *args, **kwargs)
+        if between is not None:
+            between(out)
+    return [out[k] for k in range(len(calls))]
+
+
+@contextlib.contextmanager
 def _workers_ignore_sigint() -> Iterator[None]:
     """SIGINT ignored while the local workers start, so that they start with it ignored
     (an ignored signal stays ignored through fork and exec, and a spawned Python then

@@ -129,3 +129,20 @@ def test_an_unknown_metric_is_refused_before_any_run(tmp_path):
             metric="peak_percent",
         )
     assert not (tmp_path / "sweep.h5").exists()
+
+
+def test_a_sweep_on_2_workers_gives_the_rows_of_one_process(tmp_path):
+    """`sweep --workers 2`: this process runs every second point beside one worker
+    (parallel.task_pool); the rows and finished runs are those of one process."""
+    pytest.importorskip("distributed")
+    base = load_scenario(CASE1)
+    params = [S.parse_param("simulation.comm_interval_s=5e-5,1e-4,2e-4")]
+    got = {}
+    for tag, workers in (("one", None), ("two", 2)):
+        S.sweep(base, params=params, out_dir=tmp_path / tag, controllers=["baseline", "spaace"], workers=workers)
+        got[tag] = store.read_sweep(tmp_path / tag / "sweep.h5")
+    assert got["two"]["finished"] == got["one"]["finished"] == {(k, base.seed) for k in range(3)}
+    key = lambda r: (r["point"], r["controller"], r["event"])  # noqa: E731
+    one, two = (sorted(got[t]["rows"], key=key) for t in ("one", "two"))
+    assert len(one) == 12 and [key(r) for r in one] == [key(r) for r in two]
+    assert [r["peak_excursion_pct"] for r in one] == [r["peak_excursion_pct"] for r in two]

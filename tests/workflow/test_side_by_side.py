@@ -1,0 +1,59 @@
+"""Independent tasks with this process as one of the workers (parallel.task_pool,
+parallel.side_by_side): which calls run where, the order of the results, errors."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from rlspaace.workflows import parallel
+
+
+def _pid_of(k: int) -> tuple[int, int]:
+    return k, os.getpid()
+
+
+def _fails(k: int) -> int:
+    raise ValueError(f"call {k} fails")
+
+
+@pytest.fixture(scope="module")
+def pool():
+    pytest.importorskip("distributed")
+    with parallel.task_pool(workers=2) as got:
+        yield got
+
+
+def test_a_local_pool_of_2_is_this_process_and_one_worker(pool):
+    client, share = pool
+    assert share == 2 and len(client.scheduler_info()["workers"]) == 1
+
+
+def test_every_share_th_call_runs_here_and_the_others_on_the_cluster_in_call_order(pool):
+    client, share = pool
+    seen = []
+    futures = parallel.side_by_side(
+        client, [(_pid_of, (k,), {}) for k in range(5)], share, between=lambda f: seen.append(sorted(f))
+    )
+    got = [f.result() for f in futures]
+    assert [k for k, _ in got] == list(range(5))
+    here = [k for k, pid in got if pid == os.getpid()]
+    assert here == [0, 2, 4]
+    assert len({pid for k, pid in got if k not in here}) == 1  # the one worker
+    # called after each local call, with the remote futures submitted before any of them
+    assert seen == [[0, 1, 3], [0, 1, 2, 3], [0, 1, 2, 3, 4]]
+
+
+def test_a_failing_local_call_raises_at_its_result_and_the_others_still_run(pool):
+    client, share = pool
+    futures = parallel.side_by_side(client, [(_fails, (0,), {}), (_pid_of, (1,), {})], share)
+    with pytest.raises(ValueError, match="call 0 fails"):
+        futures[0].result()
+    assert futures[1].result()[0] == 1
+
+
+def test_share_0_sends_every_call_to_the_cluster(pool):
+    client, _ = pool
+    got = [f.result() for f in parallel.side_by_side(client, [(_pid_of, (k,), {}) for k in range(3)], 0)]
+    assert all(pid != os.getpid() for _, pid in got)
