@@ -307,7 +307,8 @@ def train(
         None,
         "--workers",
         min=1,
-        help="play each round's episodes on a local Dask cluster of this many processes (same tables for any number)",
+        help="play each round's episodes (or the seeds) on this many processes: this one and a local Dask "
+        "cluster of the rest (same tables for any number)",
     ),
     scheduler: Optional[str] = typer.Option(
         None,
@@ -654,7 +655,12 @@ def sweep(
     out: Optional[Path] = typer.Option(None, "--out", help="sweep folder (default results/sweep-<name>)"),
     max_episodes: Optional[int] = typer.Option(None, "--max-episodes", min=1, help="override the episode budget"),
     metric: str = typer.Option("peak_excursion_pct", "--metric", help="metric column to plot"),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="local Dask cluster of this many processes"),
+    workers: Optional[int] = typer.Option(
+        None,
+        "--workers",
+        min=1,
+        help="run the points on this many processes: this one and a local Dask cluster of the rest",
+    ),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a running Dask scheduler"),
     resume: bool = typer.Option(False, "--resume", help="skip the points the sweep file lists as finished"),
     results_dir: Path = ResultsDir,
