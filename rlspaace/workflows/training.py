@@ -301,7 +301,8 @@ def _map_round(s, settings, workers, scheduler, client):
             yield parallel.DaskRounds(c, s, s.seed, settings.max_decisions_per_episode)
     elif parallel.wants_cluster(workers, scheduler):
         # this process is one of the `workers`: it plays a block of every round beside the
-        # local cluster's workers-1 (parallel.DaskRounds, driver_plays)
+        # local cluster's workers-1 (parallel.DaskRounds, driver_plays); refused as asked for
+        parallel.check_workers(workers)
         with parallel.cluster(workers=workers - 1) as c:
             yield parallel.DaskRounds(c, s, s.seed, settings.max_decisions_per_episode, driver_plays=True)
     else:
