@@ -163,11 +163,20 @@ def _gathered(seeds: list[int], futures: list, progress: Callable | None) -> lis
     return out
 
 
-def seed_spread(s: Scenario, rows: list[dict]) -> dict:
+def baseline_peaks(s: Scenario) -> dict:
+    """{(inverter, event, t_event_s): peak %} of the baseline (no supplementary control) on
+    the scenario's evaluation events."""
+    rows = api.trace_metrics(s, api.run_scenario(s, "baseline"), "baseline")
+    return {(r["inverter"], r["event"], r["t_event_s"]): r["peak_excursion_pct"] for r in rows}
+
+
+def seed_spread(s: Scenario, rows: list[dict], baseline: dict | None = None) -> dict:
     """Per evaluation event (inverter, event): each seed's peak, rebound and S_e, their mean,
-    std and median, and the outlier seeds with the reason (a peak above
-    OUTLIER_PEAK_FACTOR x the median seed's; a rebound beyond the limit band after having
-    settled, `late_rebound_pct`; never settled)."""
+    std and median, and the outlier seeds with the reason (a peak above the baseline's, that
+    is worse than no supplementary control; a peak above OUTLIER_PEAK_FACTOR x the median
+    seed's; a rebound beyond the limit band after having settled, `late_rebound_pct`; never
+    settled). `baseline`: baseline_peaks(s) (computed if None)."""
+    baseline = baseline_peaks(s) if baseline is None else baseline
     events = list(dict.fromkeys((r["inverter"], r["event"], r["t_event_s"]) for r in rows))
     out = []
     for inv, ev, t in events:
@@ -178,8 +187,14 @@ def seed_spread(s: Scenario, rows: list[dict]) -> dict:
         median = float(np.median(peaks))
         limit_pct = 100.0 * s.rl_spaace_of(inv).limit_band
         flags = []
+        none_pct = baseline.get((inv, ev, t))
         for r in mine:
             reasons = []
+            if none_pct is not None and r["peak_excursion_pct"] > none_pct:
+                reasons.append(
+                    f"peak {r['peak_excursion_pct']:.1f} % above the baseline's {none_pct:.1f} % "
+                    "(worse than no supplementary control)"
+                )
             if median > 0 and r["peak_excursion_pct"] > OUTLIER_PEAK_FACTOR * median:
                 reasons.append(
                     f"peak {r['peak_excursion_pct']:.1f} % > {OUTLIER_PEAK_FACTOR:g} x median {median:.1f} %"

@@ -35,7 +35,7 @@ def _row(seed, peak, rebound, inv="IBR1", event="increase"):
 def test_outlier_seeds_by_hand():
     s = load_scenario(CASE1)  # limit band 0.2: a rebound beyond 20 % of the target is flagged
     rows = [_row(1, 10.0, 5.0), _row(2, 12.0, 25.0), _row(3, 30.0, 5.0), _row(4, 11.0, float("nan"))]
-    spread = R.seed_spread(s, rows)
+    spread = R.seed_spread(s, rows, baseline={})
     (e,) = spread["events"]
     assert e["seeds"] == [1, 2, 3, 4] and e["median_peak_pct"] == 11.5
     assert e["mean_peak_pct"] == pytest.approx(15.75) and e["std_peak_pct"] == pytest.approx(np.std([10, 12, 30, 11]))
@@ -44,6 +44,20 @@ def test_outlier_seeds_by_hand():
     assert "2 x median 11.5" in flags[3][0] and "rebound 25.0 %" in flags[2][0] and "never" in flags[4][0]
     assert spread["outlier_seeds"] == [2, 3, 4]
     assert "OUTLIER seed 3" in R.format_seed_spread(spread)
+
+
+def test_a_seed_worse_than_no_supplementary_control_is_an_outlier():
+    """Case 4's reproduce seeds 4 / 5 / 6 (33.3 / 32.7 / 46.7 %, the baseline 40.5 %): seed 6
+    is worse than no supplementary control, yet within 2 x the median, and was not flagged."""
+    s = load_scenario(ROOT / "scenarios" / "case4.yaml")
+    none = R.baseline_peaks(s)
+    ((inv, ev, t), pct) = next(iter(none.items()))
+    assert (inv, ev) == ("IBR2", "fault") and 40.0 < pct < 41.0
+    rows = [{**_row(k, p, 0.0, inv, ev), "t_event_s": t} for k, p in ((4, 33.3), (5, 32.7), (6, 46.7))]
+    spread = R.seed_spread(s, rows)
+    (e,) = spread["events"]
+    assert spread["outlier_seeds"] == [6] and "above the baseline's 40.5 %" in e["outliers"][0]["reasons"][0]
+    assert R.seed_spread(s, rows, baseline={})["outlier_seeds"] == []  # what the median rule alone said
 
 
 @pytest.mark.parametrize("path", [CASE1, EXAMPLE], ids=["case1", "example"])
