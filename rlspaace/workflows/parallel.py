@@ -37,7 +37,7 @@ from typing import NoReturn
 
 import numpy as np
 
-from rlspaace.errors import ClusterError, UserError
+from rlspaace.errors import ClusterError, Interrupted, UserError
 from rlspaace.rl.merge import PackedDeltas, copy_tables, pack_deltas, same_shapes, unpack_deltas
 from rlspaace.rl.trainer import backup_spec, local_rounds, merge_round, play_episode
 
@@ -494,17 +494,22 @@ def task_pool(workers: int | None = None, scheduler: str | None = None) -> Itera
             yield client, 0
         return
     n = int(workers or 1)
+    if n < 2:
+        raise ValueError(f"task_pool: {n} worker(s); this process alone needs no cluster")
     check_workers(n)
-    with cluster(workers=max(1, n - 1)) as client:
+    with cluster(workers=n - 1) as client:
         yield client, n
 
 
 class Outcome:
-    """A call's result or error, read like a Dask future (`result()` returns or raises)."""
+    """A call's result or error, read like a Dask future (`result()` returns or raises). A
+    stop asked for (Interrupted, Ctrl-C) is not kept: it leaves at once."""
 
     def __init__(self, fn: Callable, *args, **kwargs):
         try:
             self._value, self._error = fn(*args, **kwargs), None
+        except Interrupted:
+            raise
         except Exception as exc:
             self._value, self._error = None, exc
 

@@ -7,6 +7,7 @@ import os
 
 import pytest
 
+from rlspaace.errors import Interrupted
 from rlspaace.workflows import parallel
 
 
@@ -16,6 +17,10 @@ def _pid_of(k: int) -> tuple[int, int]:
 
 def _fails(k: int) -> int:
     raise ValueError(f"call {k} fails")
+
+
+def _stopped(k: int) -> int:
+    raise Interrupted(f"stopped at call {k}")
 
 
 @pytest.fixture(scope="module")
@@ -57,3 +62,14 @@ def test_share_0_sends_every_call_to_the_cluster(pool):
     client, _ = pool
     got = [f.result() for f in parallel.side_by_side(client, [(_pid_of, (k,), {}) for k in range(3)], 0)]
     assert all(pid != os.getpid() for _, pid in got)
+
+
+def test_a_stop_in_a_local_call_leaves_at_once(pool):
+    """Ctrl-C in this process's share (the trainer's Interrupted) is not kept for later: the
+    next local call never starts."""
+    client, share = pool
+    ran = []
+    calls = [(_stopped, (0,), {}), (_pid_of, (1,), {}), (ran.append, (2,), {})]
+    with pytest.raises(Interrupted, match="call 0"):
+        parallel.side_by_side(client, calls, share)
+    assert ran == []
