@@ -175,3 +175,29 @@ def decision_matrix(q, visited):
                 best = a
         out[s] = best
     return out
+
+
+@numba.njit(cache=True)
+def successor_lists(head, succ_next, g, p, n_a):
+    """Every pool entry of (g, p)'s successor lists in list order, the pairs (s, a) in row
+    order: (s int64[M], a int64[M], pool entry int64[M])."""
+    n_s = head.shape[2]
+    m = 0
+    for s in range(n_s):
+        for a in range(n_a):
+            k = head[g, p, s, a]
+            while k >= 0:
+                m += 1
+                k = succ_next[g, k]
+    ss = np.empty(m, dtype=np.int64)
+    aa = np.empty(m, dtype=np.int64)
+    kk = np.empty(m, dtype=np.int64)
+    j = 0
+    for s in range(n_s):
+        for a in range(n_a):
+            k = head[g, p, s, a]
+            while k >= 0:
+                ss[j], aa[j], kk[j] = s, a, k
+                j += 1
+                k = succ_next[g, k]
+    return ss, aa, kk

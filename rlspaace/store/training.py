@@ -15,6 +15,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from rlspaace.rl.model import successor_lists
 from rlspaace.rl.tables import AgentTables
 from rlspaace.slots import PARADIGM_NAMES
 from rlspaace.store.errors import ResultFileError
@@ -90,13 +91,8 @@ def agent_records(tables: AgentTables, agents: Sequence[AgentMeta]) -> list[Agen
         for name, arr in (("q", q), ("r_sum", tables.r_sum[g, p])):
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"{where}: {name} holds NaN or inf; refusing to store a broken policy")
-        ss, aa, nn, cc, kk = [], [], [], [], []
-        heads = tables.head[g, p]
-        for s, a in zip(*np.nonzero(heads >= 0)):
-            k = int(heads[s, a])
-            while k >= 0:
-                ss.append(s), aa.append(a), nn.append(succ_state[g, k]), cc.append(succ_count[g, k]), kk.append(k)
-                k = int(succ_next[g, k])
+        ss, aa, kk = successor_lists(tables.head, succ_next, g, p, n_a)
+        nn, cc = succ_state[g, kk], succ_count[g, kk]
         out.append(
             AgentRecord(
                 inverter=m.inverter,

@@ -6,7 +6,7 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
-from rlspaace.rl.model import backup, decision_matrix, record_transition
+from rlspaace.rl.model import backup, decision_matrix, record_transition, successor_lists
 from rlspaace.rl.tables import AgentTables
 from rlspaace.slots import ERR_NONE, ERR_POOL_FULL
 
@@ -71,6 +71,25 @@ def test_counts_match_dense_twin():
     for g in range(G):
         distinct = {(p, s, a, s2) for gg, p, s, a, s2, _ in samples if gg == g}
         assert t.pool_used[g] == len(distinct)
+
+
+def test_successor_lists_walk_every_list_in_pair_then_list_order():
+    """The entries the stored form writes (store.training.agent_records): pairs in row order,
+    each pair's list from its head, as a Python walk of the linked lists gives them."""
+    rng = np.random.default_rng(5)
+    t = AgentTables.allocate(G, S, A, pool_capacity=3000)
+    record_all(t, random_samples(rng, 2000))
+    for g in range(G):
+        for p in range(3):
+            want = []
+            for s in range(S):
+                for a in range(2):  # the first n_a = 2 actions only
+                    k = int(t.head[g, p, s, a])
+                    while k >= 0:
+                        want.append((s, a, k))
+                        k = int(t.succ_next[g, k])
+            ss, aa, kk = successor_lists(t.head, t.succ_next, g, p, 2)
+            assert list(zip(ss.tolist(), aa.tolist(), kk.tolist())) == want and want
 
 
 def test_backup_is_eq3_on_empirical_model():
