@@ -23,7 +23,7 @@ from gymnasium.vector.utils import batch_space
 from numba import typed
 
 from rlspaace.engine import loop as K
-from rlspaace.env.batch_kernel import DO_NOTHING, DO_START, put, step_batch
+from rlspaace.env.batch_kernel import DO_NOTHING, DO_START, box, put, step_batch
 from rlspaace.env.setpoint import OBS_HIGH, OBS_LOW, SetpointEnv
 from rlspaace.sim.build import build_plant
 from rlspaace.sim.runner import PLANT_CACHE_SIZE, Runner
@@ -72,7 +72,8 @@ class _SharedRunner(Runner):
 
 
 def _plant_args(sim) -> tuple:
-    """The engine arguments of `sim` (Simulation.advance's, no recording) as one tuple."""
+    """The engine arguments of `sim` (Simulation.advance's, no recording) and
+    engine.loop.run's two scratch buffers, as one tuple."""
     p = sim.plant
     rec, sup, ev = sim.lean_recorder(), sim.engine_supervision(), sim.engine_events()
     tab = K.Tables(*sim.tables.arrays())
@@ -88,6 +89,8 @@ def _plant_args(sim) -> tuple:
         float(p.dt_s),
         p.v_bound,
         bool(sim.from_rest),
+        np.zeros(9 + max(sup.watch.shape[0], 1)),
+        np.zeros(len(sim.inverters.par), dtype=np.int64),
     )
 
 
@@ -137,8 +140,9 @@ class SetpointBatchEnv(VectorEnv):
             OBS_LOW.astype(np.float64),
             OBS_HIGH.astype(np.float64),
         )
-        self._plants = None  # typed List of _plant_args, filled at reset
-        self._ctx = None  # step_batch's typed List of its other arguments, made at reset
+        self._plants = None  # typed List of PlantBox(_plant_args), filled at reset
+        self._ctx = None  # PlantBox of step_batch's other arguments, made at reset
+        self._diag: list = [None] * n  # each plant's engine diagnosis array (its args[7])
         self._todo = np.full(n, DO_NOTHING, dtype=np.int64)  # DO_STEP after every call
         self._actions = np.zeros(n)
         self._step_next = np.zeros(n, dtype=np.int64)
@@ -163,13 +167,14 @@ class SetpointBatchEnv(VectorEnv):
         sim = env.sim
         args = _plant_args(sim)
         if self._plants is None:
-            self._plants = typed.List([args] * self.num_envs)
+            self._plants = typed.List([box(args)] * self.num_envs)
             var, delay = int(sim.sup_var[self.k]), int(sim.sup_delay[self.k])
             agent = (self.k, var, delay, env.steps_per_interval, self.learn, self.discrete)
-            self._ctx = typed.List([(agent, self._todo, self._actions, *self._m, self._out, self._rng)])
+            self._ctx = box((agent, self._todo, self._actions, *self._m, self._out, self._rng))
             self._put(env.run_spec, i, args)  # load put now, not at the first autoreset
         else:
             self._put(env.run_spec, i, args)
+        self._diag[i] = args[7]
         self._step_next[i] = sim.step
         self._n_end[i] = env.n_end
         self._todo[i] = DO_START
@@ -200,7 +205,7 @@ class SetpointBatchEnv(VectorEnv):
             n_done = self._entry(*args)
         if n_done < 0:
             i = -1 - n_done
-            self.envs[i].sim._raise_on(int(self._status[i]), self._plants[i][7])
+            self.envs[i].sim._raise_on(int(self._status[i]), self._diag[i])
         return n_done
 
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):

@@ -3,17 +3,29 @@
 Per plant i with todo[i] == DO_STEP it does what SetpointEnv.step does, in the same order:
 read the return, answer an awaited decision with the action's m
 (rlspaace.engine.loop.act_external), advance the interval through the engine's own loop
-(rlspaace.engine.loop.run, no recording), then the reward, termination, truncation and
+(rlspaace.engine.loop.run's, engine.loop._steps, with the plant's own scratch buffers; no
+recording), then the reward, termination, truncation and
 observation. With todo[i] == DO_START it does what SetpointEnv.start does after building
 the simulation: advance whole intervals until the first awaited decision or the run's end,
 then the observation (the caller sets the reward and flags autoreset gives). A plant with
-DO_NOTHING is left alone. The plants' arguments are those of Simulation.advance, one tuple
-per plant in a numba typed List.
+DO_NOTHING is left alone. The plants' arguments are those of Simulation.advance plus the
+engine loop's two scratch buffers, one tuple per plant, each in a PlantBox (one numba
+StructRef) in a typed List.
+
+A plant's step runs without numba's reference counting (_nrt=False, as the engine's own
+loop engine.loop._steps, which it calls): counting cost a pair of atomic operations on each
+of the tuple's ~75 arrays per plant and step (the typed List's iterator hands out an owned
+item), ~460 of them per interval. The box has one meminfo, so iterating the List counts one
+reference, and _plant reads the box's tuple through _borrowed without counting any.
 """
 
 from __future__ import annotations
 
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils, errors
+from numba.core.runtime.nrtdynmod import _meminfo_struct_type
+from numba.experimental import structref
+from numba.extending import intrinsic
 
 from rlspaace.engine import loop as K
 from rlspaace.slots import (
@@ -30,9 +42,44 @@ from rlspaace.slots import (
     ST_X_SP_PREV,
 )
 
-#: engine.loop.run itself (the same Python function), inlined into step_batch so numba can
-#: prune the reference counts of the ~60 arrays it unpacks from the plant on every call
-_run = njit(inline="always")(K.run.py_func)
+
+@structref.register
+class PlantBoxType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(t)) for name, t in fields)
+
+
+class PlantBox(structref.StructRefProxy):
+    """One tuple (a plant's engine arguments, or step_batch's context) behind one meminfo."""
+
+
+structref.define_proxy(PlantBox, PlantBoxType, ["args"])
+
+
+@intrinsic
+def _borrowed(typingctx, box):
+    """box.args without a reference (the box's payload read in place); for _nrt=False code
+    only, which never releases what it reads."""
+    sig = box.field_dict["args"](box)
+
+    def codegen(context, builder, sig, args):
+        if context.enable_nrt:  # a counted caller would release what it never took
+            raise errors.NumbaError("_borrowed is for _nrt=False functions only")
+        meminfo = cgutils.create_struct_proxy(sig.args[0])(context, builder, value=args[0]).meminfo
+        mi = builder.bitcast(meminfo, _meminfo_struct_type.as_pointer())
+        data = builder.load(cgutils.gep_inbounds(builder, mi, 0, 3))  # NRT_MemInfo.data
+        payload_type = sig.args[0].get_data_type()
+        ptr = builder.bitcast(data, context.get_value_type(payload_type).as_pointer())
+        return cgutils.create_struct_proxy(payload_type)(context, builder, ref=ptr).args
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def box(args):
+    """A PlantBox of the tuple args."""
+    return PlantBox(args)
+
 
 DO_NOTHING = 0
 DO_STEP = 1
@@ -57,9 +104,12 @@ def observe(st, obs_lo, obs_hi, out):
 
 @njit(inline="always")
 def _interval(plant, step0, n_steps, rng, learn):
-    """One Simulation.advance(n_steps) of `plant` from step step0; the engine's status code."""
-    net, state, inv, sup, tab, ev, rec, diag, dt_s, v_bound, from_rest = plant
-    return _run(
+    """One Simulation.advance(n_steps) of `plant` from step step0 (engine.loop.run with the
+    plant's own scratch buffers, zeroed as run's are); the engine's status code."""
+    net, state, inv, sup, tab, ev, rec, diag, dt_s, v_bound, from_rest, work, to_dec = plant
+    for j in range(work.shape[0]):
+        work[j] = 0.0
+    return K._steps(
         net,
         state,
         inv,
@@ -70,6 +120,8 @@ def _interval(plant, step0, n_steps, rng, learn):
         K.Learning(rng, learn, 0.0),
         K.Span(step0, n_steps, dt_s, from_rest and step0 == 1),
         K.Guard(v_bound, K.I_BOUND_PU, diag),
+        work,
+        to_dec,
     )
 
 
@@ -106,8 +158,52 @@ def _act(sup, state, k, var, delay, discrete, action, m_table, m_count, m_lo, m_
 
 @njit(cache=True)
 def put(plants, i, plant):
-    """plants[i] = plant (typed List.__setitem__ without resolving the tuple's type per call)."""
-    plants[i] = plant
+    """plants[i] = a PlantBox of plant (typed List.__setitem__ without resolving the tuple's
+    type per call)."""
+    plants[i] = PlantBox(plant)
+
+
+#: _plant's results beside the engine's status (written to status[i])
+LEFT, STEPPED, ENDED, STARTED, FAILED = 0, 1, 2, 3, 4
+
+
+@njit(cache=True, _nrt=False)
+def _plant(pbox, i, cbox):
+    """step_batch's work on plant i (the plant in pbox, step_batch's context in cbox): LEFT,
+    STEPPED, ENDED (stepped and its run ended), STARTED or FAILED (the engine's code in
+    status[i])."""
+    agent, todo, actions, m_table, m_count, m_lo, m_hi, obs_lo, obs_hi, out, rng = _borrowed(cbox)
+    k, var, delay, steps_per_interval, learn, discrete = agent
+    step_next, n_end, obs, reward, terminated, truncated, done, status = out
+    plant = _borrowed(pbox)
+    do = todo[i]
+    todo[i] = DO_STEP
+    if do == DO_NOTHING:
+        return LEFT
+    state, sup = plant[1], plant[3]
+    st = sup.st[k]
+    if do == DO_START:
+        code, step_next[i] = _start(plant, k, steps_per_interval, step_next[i], n_end[i], rng, learn)
+        status[i] = code
+        done[i] = False
+        observe(st, obs_lo, obs_hi, obs[i])
+        return FAILED if _failed(code) else STARTED
+    ret0 = st[ST_RETURN]
+    if st[ST_STATE] >= 0.0:  # awaits the agent's m (Simulation.awaits_action)
+        _act(sup, state, k, var, delay, discrete, actions[i], m_table, m_count, m_lo, m_hi)
+    code = _interval(plant, step_next[i], steps_per_interval, rng, learn)
+    status[i] = code
+    if _failed(code):
+        return FAILED
+    step_next[i] = state.step[0]
+    reward[i] = st[ST_RETURN] - ret0
+    ended = st[ST_ACTIVE] == 0.0 and not st[ST_STATE] >= 0.0
+    reason = st[ST_TERMINAL_REASON]
+    terminated[i] = ended and (reason == REASON_SETTLED or reason == REASON_VIOLATION)
+    truncated[i] = (not terminated[i]) and step_next[i] - 1 >= n_end[i]
+    done[i] = terminated[i] or truncated[i]
+    observe(st, obs_lo, obs_hi, obs[i])
+    return ENDED if done[i] else STEPPED
 
 
 @njit(cache=True)
@@ -118,56 +214,26 @@ def step_batch(plants, ctx):
     truncated[i], done[i] (either) and status[i] (the engine's code); a start obs[i],
     status[i] and done[i] = False.
 
-    plants[i] = (net, state, inverters, sup, tables, events, recorder, diag, dt_s, v_bound,
-    from_rest); ctx[0] = (agent, todo, actions, m_table, m_count, m_lo, m_hi, obs_lo, obs_hi,
-    out, rng) (a typed List, so a call unboxes no array): agent = (k, var, delay,
-    steps_per_interval, learn, discrete): the agent inverter's index, tracked variable and
-    channel delay, the interval's steps, learning, the action kind; out = (step_next, n_end,
-    obs, reward, terminated, truncated, done, status): step_next[i] is the plant's next step
-    (Simulation.step), advanced here, n_end[i] its last; rng the engine's generator.
-    discrete: actions[i] indexes m_table[paradigm] (an index beyond the paradigm's m_count
-    takes its last m); otherwise actions[i] is m, clipped to [m_lo, m_hi] of the paradigm.
-    todo[i] is DO_STEP afterwards, for every plant.
+    plants[i] = PlantBox((net, state, inverters, sup, tables, events, recorder, diag, dt_s,
+    v_bound, from_rest, work, to_dec)): Simulation.advance's arguments and engine.loop.run's
+    scratch buffers (work float64[9 + max(len(sup.watch), 1)], to_dec int64[n_inv]); ctx =
+    PlantBox((agent, todo, actions, m_table, m_count, m_lo, m_hi, obs_lo, obs_hi, out, rng)):
+    agent = (k, var, delay, steps_per_interval, learn, discrete): the agent inverter's index,
+    tracked variable and channel delay, the interval's steps, learning, the action kind;
+    out = (step_next, n_end, obs, reward, terminated, truncated, done, status): step_next[i]
+    is the plant's next step (Simulation.step), advanced here, n_end[i] its last; rng the
+    engine's generator. discrete: actions[i] indexes m_table[paradigm] (an index beyond the
+    paradigm's m_count takes its last m); otherwise actions[i] is m, clipped to [m_lo, m_hi]
+    of the paradigm. todo[i] is DO_STEP afterwards, for every plant.
     """
-    agent, todo, actions, m_table, m_count, m_lo, m_hi, obs_lo, obs_hi, out, rng = ctx[0]
-    k, var, delay, steps_per_interval, learn, discrete = agent
-    step_next, n_end, obs, reward, terminated, truncated, done, status = out
     failed = -1
     n_done = 0
     i = -1
-    # iterated, not indexed: plants[i] costs a reference-count pair per array (~75, 1.4 us)
-    for plant in plants:
+    for pbox in plants:  # iterated: one reference counted per box
         i += 1
-        do = todo[i]
-        todo[i] = DO_STEP
-        if do == DO_NOTHING:
-            continue
-        state, sup = plant[1], plant[3]
-        st = sup.st[k]
-        if do == DO_START:
-            code, step_next[i] = _start(plant, k, steps_per_interval, step_next[i], n_end[i], rng, learn)
-            status[i] = code
-            if _failed(code) and failed < 0:
-                failed = i
-            done[i] = False
-            observe(st, obs_lo, obs_hi, obs[i])
-            continue
-        ret0 = st[ST_RETURN]
-        if st[ST_STATE] >= 0.0:  # awaits the agent's m (Simulation.awaits_action)
-            _act(sup, state, k, var, delay, discrete, actions[i], m_table, m_count, m_lo, m_hi)
-        code = _interval(plant, step_next[i], steps_per_interval, rng, learn)
-        status[i] = code
-        if _failed(code):
-            if failed < 0:
-                failed = i
-            continue
-        step_next[i] = state.step[0]
-        reward[i] = st[ST_RETURN] - ret0
-        ended = st[ST_ACTIVE] == 0.0 and not st[ST_STATE] >= 0.0
-        reason = st[ST_TERMINAL_REASON]
-        terminated[i] = ended and (reason == REASON_SETTLED or reason == REASON_VIOLATION)
-        truncated[i] = (not terminated[i]) and step_next[i] - 1 >= n_end[i]
-        done[i] = terminated[i] or truncated[i]
-        n_done += done[i]
-        observe(st, obs_lo, obs_hi, obs[i])
+        r = _plant(pbox, i, ctx)
+        if r == ENDED:
+            n_done += 1
+        elif r == FAILED and failed < 0:
+            failed = i
     return n_done if failed < 0 else -1 - failed

@@ -112,3 +112,14 @@ def test_a_diverging_plant_raises_the_engine_error():
     b.envs[1].sim.plant.v_bound[:] = 1e-9  # every node voltage is now out of bound
     with pytest.raises(DivergenceError, match="simulation diverged at t = .* node .* voltage"):
         b.step(np.zeros(2, dtype=np.int64))
+
+
+def test_a_box_is_read_without_a_reference_only_by_uncounted_code():
+    from numba import njit
+
+    from rlspaace.env.batch_kernel import _borrowed, box
+
+    b = box((np.arange(3.0),))
+    assert njit(_nrt=False)(lambda b: _borrowed(b)[0][2])(b) == 2.0
+    with pytest.raises(Exception, match="_nrt=False functions only"):
+        njit(lambda b: _borrowed(b)[0][2])(b)
