@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
+import numpy as np
 from numba import njit
 
 from rlspaace.emt import inverter_control as ic
@@ -56,6 +57,8 @@ Net = namedtuple(
         "src_el",
         "src_amp",
         "src_phase",
+        "src_emf",
+        "emf_dt_s",
         "omega0",
     ],
 )
@@ -175,22 +178,49 @@ def damped_step(net, st, t_s, dt_s):
     network_step(net, st, t_s)
 
 
+#: steps of the grid EMF table (Net.src_emf): a training episode's (Case 1: 6,100), 196 KB
+EMF_TABLE_STEPS = 8192
+
+
 @njit(inline="always")
-def _sources(t_s, omega0, src_el, src_amp, src_phase, cols, nb, e_src, rhs):
+def _emf(t_s, omega0, amp, phase, e_src, e3):
+    """A grid source's three phase EMFs at t_s from its phasor, into e_src[e3:e3 + 3]."""
+    ph = omega0 * t_s + phase
+    ca = amp * math.cos(ph)
+    sa = amp * math.sin(ph)
+    e_src[e3] = ca
+    e_src[e3 + 1] = ca * ic.COS_120 + sa * ic.SIN_120  # cos(ph - 120)
+    e_src[e3 + 2] = ca * ic.COS_120 - sa * ic.SIN_120  # cos(ph + 120)
+
+
+@njit(cache=True)
+def emf_table(omega0, amp, phase, dt_s, n_steps):
+    """_emf of step 0 .. n_steps - 1 (t_s = step dt_s, as the engine's loop computes it), flat."""
+    out = np.zeros(3 * n_steps)
+    for step in range(n_steps):
+        _emf(step * dt_s, omega0, amp, phase, out, 3 * step)
+    return out
+
+
+@njit(inline="always")
+def _sources(t_s, step, omega0, src_el, src_amp, src_phase, src_emf, cols, nb, e_src, rhs):
     """Source EMFs at t_s (grid EMFs from their phasors; converter EMFs were set by control)
-    and their Norton injections Y e_src into rhs."""
+    and their Norton injections Y e_src into rhs. The first source's EMFs come from its
+    table src_emf (the same numbers, kernel.emf_table) at steps 0 <= step < its length; a
+    step < 0 (a damped half step) computes them."""
     for s in range(src_el.shape[0]):
         e = src_el[s]
         e3 = 3 * e
         ec = STRIDE * e
         amp = src_amp[s]
         if amp != 0.0:
-            ph = omega0 * t_s + src_phase[s]
-            ca = amp * math.cos(ph)
-            sa = amp * math.sin(ph)
-            e_src[e3] = ca
-            e_src[e3 + 1] = ca * ic.COS_120 + sa * ic.SIN_120  # cos(ph - 120)
-            e_src[e3 + 2] = ca * ic.COS_120 - sa * ic.SIN_120  # cos(ph + 120)
+            if s == 0 and step >= 0 and 3 * step < src_emf.shape[0]:
+                k = 3 * step
+                e_src[e3] = src_emf[k]
+                e_src[e3 + 1] = src_emf[k + 1]
+                e_src[e3 + 2] = src_emf[k + 2]
+            else:
+                _emf(t_s, omega0, amp, src_phase[s], e_src, e3)
         es0 = e_src[e3]
         es1 = e_src[e3 + 1]
         es2 = e_src[e3 + 2]
@@ -344,6 +374,7 @@ def flat(a):
 @njit(inline="always")
 def step_inline(
     t_s,
+    step,
     omega0,
     cols,
     na,
@@ -353,6 +384,7 @@ def step_inline(
     src_el,
     src_amp,
     src_phase,
+    src_emf,
     rl_full,
     rl_diag,
     c_full,
@@ -381,7 +413,7 @@ def step_inline(
     as a call, pushing its 30 arrays (7 words each) cost ~7 % of a training step. The node
     count n is v's length less the three ground rows."""
     n = v.shape[0] - 3
-    _sources(t_s, omega0, src_el, src_amp, src_phase, cols, nb, e_src, rhs)
+    _sources(t_s, step, omega0, src_el, src_amp, src_phase, src_emf, cols, nb, e_src, rhs)
     solve(l_ptr, l_col, l_val, u_ptr, u_col, u_val, d_inv, rhs, v)  # leaves rhs[:n] = 0
     for k in range(n, n + 3):  # ground: held at 0 V, its rhs rows unused
         v[k] = 0.0
@@ -397,6 +429,7 @@ def step_inline(
 @njit(cache=True, _nrt=False)
 def step_arrays(
     t_s,
+    step,
     omega0,
     cols,
     na,
@@ -406,6 +439,7 @@ def step_arrays(
     src_el,
     src_amp,
     src_phase,
+    src_emf,
     rl_full,
     rl_diag,
     c_full,
@@ -430,6 +464,7 @@ def step_arrays(
     per step."""
     step_inline(
         t_s,
+        step,
         omega0,
         cols,
         na,
@@ -439,6 +474,7 @@ def step_arrays(
         src_el,
         src_amp,
         src_phase,
+        src_emf,
         rl_full,
         rl_diag,
         c_full,
@@ -469,6 +505,7 @@ def network_step(net, st, t_s):
     """
     step_arrays(
         t_s,
+        -1,  # no step index: the grid EMF from its phasor (damped half steps)
         net.omega0,
         flat(net.cols),
         net.na,
@@ -478,6 +515,7 @@ def network_step(net, st, t_s):
         net.src_el,
         net.src_amp,
         net.src_phase,
+        net.src_emf,
         net.rl_full,
         net.rl_diag,
         net.c_full,

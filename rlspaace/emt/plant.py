@@ -16,7 +16,7 @@ import numpy as np
 from rlspaace.emt import inverter_control as ic
 from rlspaace.emt.assemble import Assembly, InverterSite
 from rlspaace.emt.elements import KIND_C, KIND_G, KIND_RL, companion
-from rlspaace.emt.kernel import TRANSFORMER_PATTERN, Net, State, rhs_from_history, stamp
+from rlspaace.emt.kernel import EMF_TABLE_STEPS, TRANSFORMER_PATTERN, Net, State, emf_table, rhs_from_history, stamp
 from rlspaace.emt.simd import element_columns
 from rlspaace.emt.sparse_lu import minimum_degree_order, symbolic
 from rlspaace.emt.steady_state import (
@@ -222,6 +222,10 @@ class Plant:
             src_el=as_i(src_el),
             src_amp=np.array(src_amp),
             src_phase=np.array(src_phase),
+            # the grid EMF of the first steps, once per plant: the sin / cos it saves were half
+            # the engine's libm time
+            src_emf=emf_table(self.omega0, float(src_amp[0]), float(src_phase[0]), self.dt_s, EMF_TABLE_STEPS),
+            emf_dt_s=self.dt_s,
             omega0=self.omega0,
         )
         self.inv_par = np.array([_param_vector(s.site, s.control, self.omega0, self.dt_s) for s in inverters]).reshape(

@@ -355,7 +355,8 @@ def _steps(net, st, inv, sup, tab, ev, rec, learning, span, guard, work, to_dec)
     omega0 = net.omega0
     cols, na, nb = flat(net.cols), net.na, net.nb
     nodes, kk = flat(net.nodes), flat(net.incidence)
-    src_el, src_amp, src_phase = net.src_el, net.src_amp, net.src_phase
+    src_el, src_amp, src_phase, src_emf = net.src_el, net.src_amp, net.src_phase, net.src_emf
+    emf_table_fits = dt_s == net.emf_dt_s  # the table's steps are the plant's
     rl_full, rl_diag, c_full, c_diag = net.rl_full, net.rl_diag, net.c_full, net.c_diag
     tr_el, gen_el = net.tr_el, net.gen_el
     l_ptr, l_col, u_ptr, u_col = net.l_ptr, net.l_col, net.u_ptr, net.u_col
@@ -394,6 +395,7 @@ def _steps(net, st, inv, sup, tab, ev, rec, learning, span, guard, work, to_dec)
         else:
             step_inline(
                 t_s,
+                step if emf_table_fits else -1,
                 omega0,
                 cols,
                 na,
@@ -403,6 +405,7 @@ def _steps(net, st, inv, sup, tab, ev, rec, learning, span, guard, work, to_dec)
                 src_el,
                 src_amp,
                 src_phase,
+                src_emf,
                 rl_full,
                 rl_diag,
                 c_full,
