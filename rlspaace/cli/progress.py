@@ -8,6 +8,7 @@ is not drawn; with ``verbose`` every report is a line.
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Callable
 
 from rich.console import Console
@@ -22,6 +23,10 @@ def progress_line(info: dict) -> str:
             value = f"{value:.4g}"
         parts.append(f"{key} {value}")
     return "  ".join(parts)
+
+
+#: the bar is redrawn at most this often (at a step; there is no refresh thread)
+REDRAW_S = 0.1
 
 
 class ProgressBar:
@@ -44,6 +49,7 @@ class ProgressBar:
         self.console = console or Console(stderr=True)
         self._progress: Progress | None = None
         self._task = None
+        self._drawn_s = -float("inf")
 
     def __enter__(self) -> ProgressBar:
         if not self.verbose:
@@ -58,6 +64,9 @@ class ProgressBar:
                 console=self.console,
                 transient=False,
                 disable=not self.console.is_terminal,
+                # redrawn at each step, not by a thread of its own: a command with no other
+                # thread forks its local Dask workers (parallel.local_start_method)
+                auto_refresh=False,
             )
             self._progress.__enter__()
         return self
@@ -77,6 +86,10 @@ class ProgressBar:
         if self._task is None:
             self._task = self._progress.add_task(self.label, total=total, extra=extra)
         self._progress.update(self._task, completed=done, total=total, extra=extra)
+        now = time.monotonic()
+        if now - self._drawn_s >= REDRAW_S or done >= total:
+            self._progress.refresh()
+            self._drawn_s = now
 
     def episode(self, info: dict) -> None:
         """A training report: a line with ``-v``, else the bar (with the episode return)."""

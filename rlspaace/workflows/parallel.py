@@ -53,14 +53,17 @@ PROFILER_OFF = {"distributed.worker.profile.enabled": False}
 
 
 def local_start_method() -> str:
-    """How a LocalCluster starts its workers: "fork" where the platform has it, so a worker
-    begins with the driver's imports and loaded kernels (a 2-worker cluster started, ran a
-    first Case 1 task on each worker and closed in 0.5 s here, against 2.6 s spawned: each
-    spawned worker imports distributed and rlspaace and loads the kernels again), else
-    "spawn". The driver has no threads but Dask's own when it forks."""
+    """How a LocalCluster starts its workers: "fork" from a process with no other thread,
+    where the platform forks, so a worker begins with the driver's imports and loaded
+    kernels (a 2-worker cluster started, ran a first Case 1 task on each worker and closed
+    in 0.33 s here, against 1.9 s spawned: each spawned worker imports distributed and
+    rlspaace and loads the kernels again); else "spawn". A fork copies only the forking
+    thread, so a lock another thread holds stays held in the child for ever: forked from a
+    pytest-xdist worker (its execnet threads, an earlier cluster's), workers hung at start."""
     import multiprocessing
 
-    return "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    alone = threading.active_count() == 1  # `rlspaace` commands start one cluster, first
+    return "fork" if alone and "fork" in multiprocessing.get_all_start_methods() else "spawn"
 
 
 def scenario_key(s) -> str:

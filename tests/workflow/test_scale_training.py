@@ -209,33 +209,49 @@ def test_no_round_plays_beside_a_validation(client, scenario, reference):
     assert len(idle) >= 3 and all(idle)
 
 
-#: set in the driver only; a worker forked from it has it, a spawned one does not
-_DRIVER_MARK: list = []
+_FORKED = """
+import os, sys
+from rlspaace.workflows import parallel
+MARK = []
+def mark():
+    return list(MARK)
+if __name__ == "__main__":
+    assert parallel.local_start_method() == "fork"
+    MARK.append(os.getpid())  # set in the driver only: a forked worker has it, a spawned one not
+    with parallel.cluster(workers=2) as client:
+        marks, pids = client.run(mark), client.run(os.getpid)
+    assert len(marks) == 2 and all(m == [os.getpid()] for m in marks.values()), marks
+    assert os.getpid() not in pids.values()
+    print("forked")
+"""
 
 
-def _driver_mark() -> list:
-    return list(_DRIVER_MARK)
-
-
-def test_local_workers_are_forked_from_the_driver_where_the_platform_forks():
-    """The local workers begin as copies of the driver (its imports and loaded kernels), not
-    as fresh interpreters: a mark the driver sets after the module's import is on every
-    worker of a cluster started after it."""
+def test_a_command_forks_its_local_workers_from_itself(tmp_path):
+    """A fresh process (as every `rlspaace` command is) forks its workers where the platform
+    forks: they begin with its state, here a mark it set before the cluster started."""
     import multiprocessing
 
     if "fork" not in multiprocessing.get_all_start_methods():
-        assert parallel.local_start_method() == "spawn"
-        return
-    assert parallel.local_start_method() == "fork"
-    _DRIVER_MARK.append(os.getpid())
+        pytest.skip("this platform does not fork")
+    script = tmp_path / "forked.py"
+    script.write_text(_FORKED)
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0 and "forked" in r.stdout, r.stderr[-2000:]
+
+
+def test_a_process_with_other_threads_spawns_its_workers():
+    """Never fork beside another thread (a lock it holds would stay held in the child)."""
+    import threading
+
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
     try:
-        with parallel.cluster(workers=2) as own:
-            marks = own.run(_driver_mark)
-            pids = own.run(os.getpid)
+        assert parallel.local_start_method() == "spawn"
     finally:
-        _DRIVER_MARK.clear()
-    assert len(marks) == 2 and all(m == [os.getpid()] for m in marks.values())
-    assert os.getpid() not in pids.values()
+        stop.set()
+        other.join()
 
 
 def test_digest_sees_bits_not_float_sums():
