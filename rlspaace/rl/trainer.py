@@ -440,8 +440,11 @@ def _round(st, tables, map_round, ahead, settings, n_actions, gamma, update, val
                 "a pool overflow means max_decisions_per_episode is too small"
             )
     solved = None
-    if ahead is not None and (nxt := round_jobs(settings, jobs[-1][0] + 1)):
-        solved = ahead(nxt)  # wasted, and discarded, if a stop rule ends the run after this round
+    if ahead is not None:
+        # wasted, and discarded, if a stop rule ends the run after this round. After the
+        # budget's last round (no jobs) the workers still merge and plan its deltas: the
+        # final validation then finds their tables equal to these and runs on them
+        solved = ahead(round_jobs(settings, jobs[-1][0] + 1))
     report = merge_round(tables, [d for _, d in outcomes], n_actions, gamma, update, solved)
     sweeps = int(report[..., 0].max()) if report is not None and report.size else settings.backup_sweeps
 

@@ -115,6 +115,23 @@ def test_same_tables_bit_for_bit_when_the_driver_plays_a_block(client, scenario,
     assert res.kept_episode == result.kept_episode and res.episodes == result.episodes
 
 
+@pytest.mark.parametrize("driver_plays", [False, True])
+def test_the_final_validation_runs_on_the_actors(client, scenario, reference, monkeypatch, driver_plays):
+    """After the budget's last round the actors merge and plan it too, so the validation at
+    the budget's end finds their tables equal to the driver's and runs on them: it went out
+    as one scheduler task per run (and a scatter of the tables) because they were a round
+    behind."""
+    tables, result, settings = reference
+    sent = []
+    monkeypatch.setattr(parallel.DaskValidation, "_as_tasks", lambda self, t: sent.append(1) or [])
+    mr = parallel.DaskRounds(
+        client, scenario, scenario.seed, settings.max_decisions_per_episode, driver_plays=driver_plays
+    )
+    val = parallel.DaskValidation(client, scenario, scenario.seed, scenario.training.validation_events, mr)
+    got, res, _ = api.train_tables(scenario, max_episodes=N_EPISODES, map_round=mr, map_validation=val)
+    assert sent == [] and arrays_equal(got, tables) and res.kept_episode == result.kept_episode
+
+
 def test_one_dask_rounds_serves_a_second_training_and_resends_its_tables(client, scenario, reference):
     """The actors keep the first run's tables; a new training (new tables, as after a resume)
     must be sent whole, not patched with the old run's deltas."""
@@ -543,10 +560,10 @@ def test_validation_on_the_workers_keeps_the_same_policy(client, scenario):
         got, res, _ = api.train_tables(often, max_episodes=N_EPISODES, map_round=mr, map_validation=val)
         assert arrays_equal(got, local) and res.validations == res_local.validations
         assert res.kept_episode == res_local.kept_episode >= 8
-        # with the rounds' actors every validation after a round played ahead runs on them;
-        # the one after the final round (none ahead) and the kept policy's re-check at the
-        # end are other tables than the actors': tasks
-        assert [u is not None for u in used] == ([True, True, False, False] if on_actors else [False] * 4)
+        # with the rounds' actors every validation runs on them (after the final round they
+        # merge and plan it too); the kept policy's re-check at the end is of other tables
+        # than the actors': tasks
+        assert [u is not None for u in used] == ([True, True, True, False] if on_actors else [False] * 4)
 
 
 def _recorded(f, into: list):
@@ -625,14 +642,14 @@ def test_a_round_started_ahead_on_a_lost_worker_is_a_cluster_error(scenario, ref
     _, _, settings = reference
     with parallel.cluster(workers=1) as own:
         mr = parallel.DaskRounds(own, scenario, scenario.seed, settings.max_decisions_per_episode)
-        api.train_tables(scenario, max_episodes=4, map_round=mr)
-        mr._ahead = None  # the last round's early start (dropped by the run's settle)
+        tables, _, _ = api.train_tables(scenario, max_episodes=4)
+        mr(tables, round_jobs(settings, 4))  # a round played: the next may start ahead
         for pid in own.run(os.getpid).values():
             os.kill(pid, signal.SIGKILL)
         deadline = time.monotonic() + 60
         while mr.actors[0]._future.status == "finished" and time.monotonic() < deadline:
             time.sleep(0.05)
         assert mr.actors[0]._future.status != "finished"
-        with pytest.raises(ClusterError, match=r"round of episodes 4-7"):
-            mr.ahead(round_jobs(settings, 4))
+        with pytest.raises(ClusterError, match=r"round of episodes 8-11"):
+            mr.ahead(round_jobs(settings, 8))
         assert mr.actors == []
