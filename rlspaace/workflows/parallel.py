@@ -276,7 +276,9 @@ class DaskRounds:
         call with these `jobs` collects the results (after checking the actors' digests
         against the driver's merged tables). Returns merge_round's `solved`: the first
         actor's Q and report of that update, so the driver need not plan the same model
-        again (None if nothing was started). Results bit for bit those of a call."""
+        again (None if nothing was started, or if this process plays a block: it then plans
+        itself, beside the actors, and starts its block sooner than their Q would arrive).
+        Results bit for bit those of a call."""
         if self._last is None or not self.actors:
             return None
         self._token += 1
@@ -285,6 +287,8 @@ class DaskRounds:
             self._ahead = (list(jobs), self._submit(None, self._last[2], None, jobs, token))
         except Exception as exc:  # an actor whose worker is already known lost refuses the call
             self._lost(exc, _round_text(jobs))
+        if self.local is not None:
+            return None  # this process plans beside the actors: sooner than their Q arrives
 
         def solved() -> tuple:
             try:
