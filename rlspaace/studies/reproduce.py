@@ -366,11 +366,7 @@ def _spread_table(s, rows, spread) -> list[str]:
         peaks = np.array([g["peak_excursion_pct"] for g in got])
         cells = " | ".join(f"{g['peak_excursion_pct']:.1f} / {g['s_e']:.2f}" for g in got)
         lines.append(f"| {inv} | {ev} | {cells} | {peaks.mean():.1f} | {peaks.std():.1f} |")
-    none = {
-        (r["inverter"], r["event"], r["t_event_s"]): r["peak_excursion_pct"]
-        for r in rows
-        if r["controller"] == "baseline"
-    }
+    none = R.baseline_peaks(s, rows)
     flagged = R.seed_spread(s, [{"seed": s.seed, **r} for r in rows if r["controller"] == "rl-spaace"] + spread, none)
     notes = [
         f"* outlier seed {f['seed']} ({e['inverter']}, {e['event']}): " + "; ".join(f["reasons"])

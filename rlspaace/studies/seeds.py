@@ -163,11 +163,16 @@ def _gathered(seeds: list[int], futures: list, progress: Callable | None) -> lis
     return out
 
 
-def baseline_peaks(s: Scenario) -> dict:
+def baseline_peaks(s: Scenario, rows: list[dict] | None = None) -> dict:
     """{(inverter, event, t_event_s): peak %} of the baseline (no supplementary control) on
-    the scenario's evaluation events."""
-    rows = api.trace_metrics(s, api.run_scenario(s, "baseline"), "baseline")
-    return {(r["inverter"], r["event"], r["t_event_s"]): r["peak_excursion_pct"] for r in rows}
+    the scenario's evaluation events: its rows among metric `rows`, or run here if None."""
+    if rows is None:
+        rows = api.trace_metrics(s, api.run_scenario(s, "baseline"), "baseline")
+    return {
+        (r["inverter"], r["event"], r["t_event_s"]): r["peak_excursion_pct"]
+        for r in rows
+        if r.get("controller", "baseline") == "baseline"
+    }
 
 
 def seed_spread(s: Scenario, rows: list[dict], baseline: dict | None = None) -> dict:

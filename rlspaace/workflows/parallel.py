@@ -82,11 +82,6 @@ def training_episodes(s):
     return _EPISODES[key]
 
 
-def _episode_fns(s) -> tuple:
-    ep = training_episodes(s)
-    return ep.run_episode, ep.sample
-
-
 def digest(tables) -> tuple:
     """A cheap fingerprint of tables: pool use, visits, and the wrapping integer sums of the
     bit patterns of Q and the reward sums (a float sum is not: numpy's pairwise sum of the
@@ -151,8 +146,7 @@ class ResidentTables:
         policy of the resident tables; None if they are not the driver's (digest `expect`)."""
         if self.tables is None or digest(self.tables) != tuple(expect):
             return None
-        ep = training_episodes(self.s)
-        return [ep.event_metrics(_validation_run(self.s, ep, seed, n, k), self.tables, ep.rows) for k in ks]
+        return _validation_block(self.s, seed, n, ks, self.tables)
 
     def _solve(self, token: int, q, report, error: Exception | None = None) -> None:
         """Keep an update's result (or its error) and wake the solution waiting for it."""
@@ -191,6 +185,15 @@ def _resolve(fut, value, error: Exception | None = None) -> None:
         fut.set_result(value)
 
 
+def shares(items: list, n_remote: int, here: bool) -> list[list]:
+    """`items` as [this process's block (empty unless `here`), then n_remote blocks], all
+    contiguous and nearly equal; a remote block may be empty."""
+    n = n_remote + here
+    blocks = split(items, n)
+    blocks += [[]] * (n - len(blocks))
+    return blocks if here else [[], *blocks]
+
+
 def split(jobs: list, n: int) -> list[list]:
     """`jobs` cut into at most n contiguous, nearly equal blocks."""
     n = max(1, min(n, len(jobs)))
@@ -213,7 +216,10 @@ class DaskRounds:
         self.max_decisions = int(max_decisions)
         # this process plays the first block of every round (and validates a share) while
         # the actors play theirs: one process fewer to start and to exchange with
-        self.local = local_rounds(*_episode_fns(s), self.seed, self.max_decisions) if driver_plays else None
+        self.local = None
+        if driver_plays:
+            ep = training_episodes(s)
+            self.local = local_rounds(ep.run_episode, ep.sample, self.seed, self.max_decisions)
         self.n_workers: int | None = None  # blocks per round; None: one per worker
         self.actors: list = []
         self._last = None  # (tables, expected visit count, packed deltas) after the previous call
@@ -315,11 +321,8 @@ class DaskRounds:
             self._ahead, self._last = None, None
 
     def _blocks(self, jobs: list) -> list[list]:
-        """The round's blocks: [this process's (empty without `local`), then one per actor]."""
-        n = len(self.actors) + (self.local is not None)
-        blocks = split(jobs, n)
-        blocks += [[]] * (n - len(blocks))  # every actor takes the update
-        return blocks if self.local is not None else [[], *blocks]
+        """The round's blocks: this process's, then one per actor (every actor takes the update)."""
+        return shares(jobs, len(self.actors), self.local is not None)
 
     def _submit(self, tables, update, expect, jobs: list, token: int = -1) -> list:
         blocks = self._blocks(jobs)[1:]
@@ -354,9 +357,14 @@ def _round_text(jobs: list) -> str:
 def validation_rows(s, seed: int, n: int, k: int, tables) -> list[dict]:
     """Worker task: the metric rows of validation run `k` of `n` (training seed `seed`) with
     the greedy policy of `tables` (rlspaace.sim.runner.Validation)."""
-    ep = training_episodes(s)
     # a copy: arrays unpickled by Dask may be unaligned views (see ResidentTables.play)
-    return ep.event_metrics(_validation_run(s, ep, seed, n, k), copy_tables(tables), ep.rows)
+    return _validation_block(s, seed, n, [k], copy_tables(tables))[0]
+
+
+def _validation_block(s, seed: int, n: int, ks: list, tables) -> list[list[dict]]:
+    """The metric rows of validation runs `ks` of `n` with the greedy policy of `tables`."""
+    ep = training_episodes(s)
+    return [ep.event_metrics(_validation_run(s, ep, seed, n, k), tables, ep.rows) for k in ks]
 
 
 def _validation_run(s, ep, seed: int, n: int, k: int):
@@ -397,12 +405,10 @@ class DaskValidation:
         if not actors:
             return None
         expect = digest(tables)
-        here = self.rounds.local is not None  # the driver validates the first block
-        blocks = split(list(range(self.n)), len(actors) + here)
-        blocks = blocks if here else [[], *blocks]
+        # with the driver playing a block it validates the first share too
+        blocks = shares(list(range(self.n)), len(actors), self.rounds.local is not None)
         futures = [a.validate(expect, self.seed, self.n, b) for a, b in zip(actors, blocks[1:])]
-        ep = training_episodes(self.s)
-        mine = [ep.event_metrics(_validation_run(self.s, ep, self.seed, self.n, k), tables, ep.rows) for k in blocks[0]]
+        mine = _validation_block(self.s, self.seed, self.n, blocks[0], tables)
         got = [f.result() for f in futures]
         if any(g is None for g in got):
             return None  # an actor's copy is not these tables (e.g. before its first update)

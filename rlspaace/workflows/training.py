@@ -296,14 +296,10 @@ def _map_round(s, settings, workers, scheduler, client):
     """None (this process) or a DaskRounds on the given client / a new cluster."""
     if client is not None:
         yield parallel.DaskRounds(client, s, s.seed, settings.max_decisions_per_episode)
-    elif scheduler is not None:
-        with parallel.cluster(scheduler=scheduler) as c:
-            yield parallel.DaskRounds(c, s, s.seed, settings.max_decisions_per_episode)
     elif parallel.wants_cluster(workers, scheduler):
-        # this process is one of the `workers`: it plays a block of every round beside the
-        # local cluster's workers-1 (parallel.DaskRounds, driver_plays); refused as asked for
-        parallel.check_workers(workers)
-        with parallel.cluster(workers=workers - 1) as c:
-            yield parallel.DaskRounds(c, s, s.seed, settings.max_decisions_per_episode, driver_plays=True)
+        # locally this process is one of the `workers`: it plays a block of every round
+        # beside the cluster's workers - 1 (parallel.task_pool, DaskRounds driver_plays)
+        with parallel.task_pool(workers=workers, scheduler=scheduler) as (c, share):
+            yield parallel.DaskRounds(c, s, s.seed, settings.max_decisions_per_episode, driver_plays=share > 0)
     else:
         yield None
