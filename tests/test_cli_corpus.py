@@ -786,7 +786,17 @@ def test_workers_and_scheduler_are_checked_up_front(trained, tmp_path, args, wor
     r = invoke("train", trained["scenario"], "--results-dir", tmp_path / "r", "--max-episodes", 2, *args)
     check(r, 2, "error:", *words)
     assert time.monotonic() - t0 < 20.0 and "episode 1" not in r.output
+    assert not (tmp_path / "r").exists()  # refused before any folder is made (one was left empty)
     intact(trained)
+
+
+@pytest.mark.parametrize("command", [("train", "--seeds", 2), ("sweep", "--param", "seed=1,2")], ids=["seeds", "sweep"])
+def test_too_many_workers_leave_no_folder_behind(trained, tmp_path, command):
+    name, *extra = command
+    out = ("--results-dir", tmp_path / "r") if name == "train" else ("--out", tmp_path / "r")
+    r = invoke(name, trained["scenario"], *extra, *out, "--max-episodes", 2, "--workers", 64)
+    check(r, 2, "error:", "--workers 64", "core")
+    assert not (tmp_path / "r").exists()
 
 
 def test_workers_beyond_memory_are_refused(monkeypatch):

@@ -619,6 +619,15 @@ def _available_memory_bytes() -> int | None:
     return None
 
 
+def check_scale(workers: int | None, scheduler: str | None) -> None:
+    """The checks a cluster start makes of --workers / --scheduler, made before anything is
+    written (a refused run left an empty results folder behind)."""
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
+    elif workers is not None:
+        check_workers(workers)
+
+
 def wants_cluster(workers: int | None, scheduler: str | None) -> bool:
     """True if the options ask for Dask (more than one worker, or a scheduler address)."""
     return scheduler is not None or (workers is not None and workers > 1)
