@@ -156,6 +156,7 @@ class TrainingEpisodes(Runner):
         super().__init__(s)
         self.sampler = EpisodeSampler(s)
         self.rows = controller_rows(s, "rl-spaace")
+        self.baseline_rows = controller_rows(s, "baseline")
         self.t_event_s = self.sampler.t_event_s
         self.t_end_s = self.sampler.t_end_s
 
@@ -188,6 +189,10 @@ class TrainingEpisodes(Runner):
             r["peak"] = comparable_peak(r)
         return out
 
+    def floor_metrics(self, run: Run) -> list[dict]:
+        """event_metrics of `run` without supplementary control (the validation floor)."""
+        return self.event_metrics(run, None, self.baseline_rows)
+
 
 #: generator of the validation events: training seed + this (the summary's and
 #: `evaluate --random`'s offsets are rlspaace.robustness's; training uses the seed itself)
@@ -212,24 +217,48 @@ class Validation:
     ):
         self.episodes = episodes
         self.runs = validation_runs(episodes, seed, n)
-        # map_runs(tables) -> the metric rows of every run, in run order (None: in this
-        # process; rlspaace.workflows.parallel spreads them over a cluster's workers)
+        # map_runs(tables, floor) -> (the metric rows of every run, in run order; with `floor`
+        # also the baseline's rows of every run, else None). None: in this process;
+        # rlspaace.workflows.parallel spreads them over the training's processes
         self.map_runs = map_runs
-        base = controller_rows(episodes.s, "baseline")
-        rows = [(k, r) for k, run in enumerate(self.runs) for r in episodes.event_metrics(run, None, base)]
+        self.s_e_ratio = s_e_ratio
+        # the floor is measured with the first validation, in the same spread: before the
+        # first round it ran the baseline on every run in this process alone (docs/scaling.md)
+        self.floor_peak = self.floor_s_e = self._names = None
+
+    def _set_floor(self, base_rows: list[list[dict]]) -> None:
+        rows = [(k, r) for k, per_run in enumerate(base_rows) for r in per_run]
         self.floor_peak = np.array([r["peak"] for _, r in rows])
-        self.floor_s_e = s_e_ratio * np.array([r["s_e"] for _, r in rows])
-        self.names = [
+        self.floor_s_e = self.s_e_ratio * np.array([r["s_e"] for _, r in rows])
+        self._names = [
             f"validation event {k} ({_run_text(self.runs[k])}; {r['inverter']} {r['event']}: baseline "
             f"peak {r['peak']:.1f} %)"
             for k, r in rows
         ]
 
+    def floor_rows(self) -> list[list[dict]]:
+        """The baseline's metric rows of every validation run, in this process (run order)."""
+        return [self.episodes.floor_metrics(run) for run in self.runs]
+
+    @property
+    def names(self) -> list[str]:
+        """Each validation event row in words, with its baseline peak."""
+        if self._names is None:
+            self._set_floor(self.floor_rows())
+        return self._names
+
     def rows(self, tables) -> list[list[dict]]:
-        """The greedy policy's metric rows of every validation run (run order)."""
+        """The greedy policy's metric rows of every validation run (run order); the first call
+        also measures the floor."""
+        floor = self.floor_peak is None
         if self.map_runs is not None:
-            return self.map_runs(tables)
-        return [self.episodes.event_metrics(run, tables, self.episodes.rows) for run in self.runs]
+            got, base = self.map_runs(tables, floor)
+        else:
+            base = self.floor_rows() if floor else None
+            got = [self.episodes.event_metrics(run, tables, self.episodes.rows) for run in self.runs]
+        if floor:
+            self._set_floor(base)
+        return got
 
     def __call__(self, tables) -> tuple[np.ndarray, np.ndarray]:
         rows = [r for per_run in self.rows(tables) for r in per_run]

@@ -141,12 +141,12 @@ class ResidentTables:
         ]
         return [stats for stats, _ in played], pack_deltas([d for _, d in played]), got
 
-    def validate(self, expect: tuple, seed: int, n: int, ks: list) -> list[list[dict]] | None:
-        """The metric rows of validation runs `ks` of `n` (DaskValidation) with the greedy
-        policy of the resident tables; None if they are not the driver's (digest `expect`)."""
+    def validate(self, expect: tuple, seed: int, n: int, ks: list, floor: bool = False) -> tuple | None:
+        """_validation_block of runs `ks` of `n` (DaskValidation) with the greedy policy of the
+        resident tables; None if they are not the driver's (digest `expect`)."""
         if self.tables is None or digest(self.tables) != tuple(expect):
             return None
-        return _validation_block(self.s, seed, n, ks, self.tables)
+        return _validation_block(self.s, seed, n, ks, self.tables, floor)
 
     def _solve(self, token: int, q, report, error: Exception | None = None) -> None:
         """Keep an update's result (or its error) and wake the solution waiting for it."""
@@ -354,17 +354,28 @@ def _round_text(jobs: list) -> str:
     return f"during the round of episodes {jobs[0][0]}-{jobs[-1][0]}"
 
 
-def validation_rows(s, seed: int, n: int, k: int, tables) -> list[dict]:
-    """Worker task: the metric rows of validation run `k` of `n` (training seed `seed`) with
+def validation_rows(s, seed: int, n: int, k: int, tables, floor: bool = False) -> tuple:
+    """Worker task: _validation_block of validation run `k` of `n` (training seed `seed`) with
     the greedy policy of `tables` (rlspaace.sim.runner.Validation)."""
     # a copy: arrays unpickled by Dask may be unaligned views (see ResidentTables.play)
-    return _validation_block(s, seed, n, [k], copy_tables(tables))[0]
+    return _validation_block(s, seed, n, [k], copy_tables(tables), floor)
 
 
-def _validation_block(s, seed: int, n: int, ks: list, tables) -> list[list[dict]]:
-    """The metric rows of validation runs `ks` of `n` with the greedy policy of `tables`."""
+def _validation_block(s, seed: int, n: int, ks: list, tables, floor: bool = False) -> tuple:
+    """(the metric rows of validation runs `ks` of `n` with the greedy policy of `tables`,
+    with `floor` the baseline's rows of the same runs, else None)."""
     ep = training_episodes(s)
-    return [ep.event_metrics(_validation_run(s, ep, seed, n, k), tables, ep.rows) for k in ks]
+    runs = [_validation_run(s, ep, seed, n, k) for k in ks]
+    rows = [ep.event_metrics(run, tables, ep.rows) for run in runs]
+    return rows, ([ep.floor_metrics(run) for run in runs] if floor else None)
+
+
+def _joined(blocks: list[tuple]) -> tuple:
+    """One (rows, baseline rows or None) of _validation_block results in run order."""
+    rows = [r for got, _ in blocks for r in got]
+    if blocks[0][1] is None:
+        return rows, None
+    return rows, [r for _, base in blocks for r in base]
 
 
 def _validation_run(s, ep, seed: int, n: int, k: int):
@@ -391,37 +402,39 @@ class DaskValidation:
         same = rounds is not None and scenario_key(rounds.s) == scenario_key(s)
         self.rounds = rounds if same else None
 
-    def __call__(self, tables) -> list[list[dict]]:
+    def __call__(self, tables, floor: bool = False) -> tuple:
+        """(rows of every run, the baseline's rows of every run with `floor`, else None)."""
         try:
-            rows = self._on_actors(tables)
-            return rows if rows is not None else self._as_tasks(tables)
+            rows = self._on_actors(tables, floor)
+            return rows if rows is not None else self._as_tasks(tables, floor)
         except Exception as exc:
             if not lost_cluster(exc):
                 raise
             raise ClusterError(f"the Dask cluster failed during a validation ({type(exc).__name__}: {exc})") from exc
 
-    def _on_actors(self, tables) -> list[list[dict]] | None:
+    def _on_actors(self, tables, floor: bool) -> tuple | None:
         actors = self.rounds.actors if self.rounds is not None else []
         if not actors:
             return None
         expect = digest(tables)
         # with the driver playing a block it validates the first share too
         blocks = shares(list(range(self.n)), len(actors), self.rounds.local is not None)
-        futures = [a.validate(expect, self.seed, self.n, b) for a, b in zip(actors, blocks[1:])]
-        mine = _validation_block(self.s, self.seed, self.n, blocks[0], tables)
+        futures = [a.validate(expect, self.seed, self.n, b, floor) for a, b in zip(actors, blocks[1:])]
+        mine = _validation_block(self.s, self.seed, self.n, blocks[0], tables, floor)
         got = [f.result() for f in futures]
         if any(g is None for g in got):
             return None  # an actor's copy is not these tables (e.g. before its first update)
-        return mine + [rows for block in got for rows in block]
+        return _joined([mine, *got])
 
-    def _as_tasks(self, tables) -> list[list[dict]]:
+    def _as_tasks(self, tables, floor: bool) -> tuple:
         # hash=False: equal tables would share a content key, and an earlier call's release of
         # it cancels this call's tasks ("lost dependencies", dask/distributed#4612)
         ref = self.client.scatter(tables, broadcast=True, hash=False)
         futures = [
-            self.client.submit(validation_rows, self.s, self.seed, self.n, k, ref, pure=False) for k in range(self.n)
+            self.client.submit(validation_rows, self.s, self.seed, self.n, k, ref, floor, pure=False)
+            for k in range(self.n)
         ]
-        return [f.result() for f in futures]
+        return _joined([f.result() for f in futures])
 
 
 #: episodes per worker and round below which parallel training is not expected to gain

@@ -123,13 +123,41 @@ def test_the_final_validation_runs_on_the_actors(client, scenario, reference, mo
     behind."""
     tables, result, settings = reference
     sent = []
-    monkeypatch.setattr(parallel.DaskValidation, "_as_tasks", lambda self, t: sent.append(1) or [])
+    monkeypatch.setattr(parallel.DaskValidation, "_as_tasks", lambda self, t, floor: sent.append(1) or ([], None))
     mr = parallel.DaskRounds(
         client, scenario, scenario.seed, settings.max_decisions_per_episode, driver_plays=driver_plays
     )
     val = parallel.DaskValidation(client, scenario, scenario.seed, scenario.training.validation_events, mr)
     got, res, _ = api.train_tables(scenario, max_episodes=N_EPISODES, map_round=mr, map_validation=val)
     assert sent == [] and arrays_equal(got, tables) and res.kept_episode == result.kept_episode
+
+
+def test_the_floor_is_measured_in_the_spread(client, scenario, reference, monkeypatch):
+    """The validation floor (the baseline on every validation run) is measured with the first
+    validation, this process playing only its share: it ran all of them here, one after the
+    other, before the first round. Floor and kept policy are those of one process."""
+    from rlspaace.sim.runner import TrainingEpisodes, Validation
+
+    tables, result, settings = reference
+    here = []
+    monkeypatch.setattr(
+        TrainingEpisodes, "floor_metrics", _recorded(TrainingEpisodes.floor_metrics, here), raising=True
+    )
+    mr = parallel.DaskRounds(client, scenario, scenario.seed, settings.max_decisions_per_episode, driver_plays=True)
+    val = parallel.DaskValidation(client, scenario, scenario.seed, scenario.training.validation_events, mr)
+    got, res, _ = api.train_tables(scenario, max_episodes=N_EPISODES, map_round=mr, map_validation=val)
+    n = scenario.training.validation_events
+    assert n >= 4 and 0 < len(here) <= n // 2
+    assert arrays_equal(got, tables) and res.kept_episode == result.kept_episode
+    assert res.validations == result.validations
+    one = Validation(TrainingEpisodes(scenario), scenario.seed, n)
+    assert one.floor_peak is None  # nothing run before the first validation
+    one(tables)
+    spread = Validation(TrainingEpisodes(scenario), scenario.seed, n, val)
+    spread(tables)
+    np.testing.assert_array_equal(spread.floor_peak, one.floor_peak)
+    np.testing.assert_array_equal(spread.floor_s_e, one.floor_s_e)
+    assert spread.names == one.names
 
 
 def test_one_dask_rounds_serves_a_second_training_and_resends_its_tables(client, scenario, reference):
@@ -217,9 +245,9 @@ def test_no_round_plays_beside_a_validation(client, scenario, reference):
     val = parallel.DaskValidation(client, scenario, scenario.seed, scenario.training.validation_events)
     idle = []
 
-    def watched(tables):
+    def watched(tables, floor):
         idle.append(mr._ahead is None or all(f.done() for f in mr._ahead[1]))
-        return val(tables)
+        return val(tables, floor)
 
     s = scenario.model_copy(update={"training": scenario.training.model_copy(update={"validation_every_episodes": 4})})
     api.train_tables(s, max_episodes=N_EPISODES, map_round=mr, map_validation=watched)
@@ -583,14 +611,15 @@ def test_validation_on_actors_whose_tables_differ_falls_back_to_tasks(client, sc
     mr = parallel.DaskRounds(client, scenario, scenario.seed, settings.max_decisions_per_episode)
     api.train_tables(scenario, max_episodes=8, map_round=mr)  # actors hold an 8-episode copy
     val = parallel.DaskValidation(client, scenario, scenario.seed, 2, mr)
-    assert val.rounds is mr and val._on_actors(tables) is None
+    assert val.rounds is mr and val._on_actors(tables, True) is None
     # the actors draw validation runs from their own scenario: another one never uses them
     other = scenario.model_copy(update={"seed": scenario.seed + 1})
     assert parallel.DaskValidation(client, other, other.seed, 2, mr).rounds is None
     from rlspaace.sim.runner import TrainingEpisodes, Validation
 
-    local = Validation(TrainingEpisodes(scenario), scenario.seed, 2).rows(tables)
-    assert json.dumps(val(tables)) == json.dumps(local)
+    here = Validation(TrainingEpisodes(scenario), scenario.seed, 2)
+    local = here.rows(tables)
+    assert json.dumps(val(tables, True)) == json.dumps((local, here.floor_rows()))
 
 
 def test_seeds_side_by_side_on_two_workers_give_the_files_of_one_process(scenario, tmp_path):
