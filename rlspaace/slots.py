@@ -77,7 +77,8 @@ P_PASS_IN_BAND = 21  # 1: inside the settle band x'_sp = x_sp (eq. 1 'otherwise'
 P_VIOLATION_TERMINAL = 22  # 1: a limit violation ends the transient while learning (paper); 0: reward only
 P_DELAY_INTERVALS = 23  # communication intervals between decide() and the primary controller (>= 0)
 P_TRIGGER_T_PRED_S = 24  # s, disturbance state, in-band test and trigger on e + t_pred de/dt (0: on e)
-P_PARADIGM_BASE = 25  # first slot of the per-paradigm blocks
+P_ONSET_STATE = 25  # 1: a disturbance's first decision has its own state, index n_e * n_de (0: its (e, de/dt) bin)
+P_PARADIGM_BASE = 26  # first slot of the per-paradigm blocks
 
 # --- par: per-paradigm block, at P_PARADIGM_BASE + p * PB_SIZE + PB_* -----------------------
 PB_E_LO = 0  # 1, lower edge of the e_norm range
@@ -155,6 +156,7 @@ def make_par(
     spaace_x_max: float | None,
     trigger_band: float,
     trigger_t_pred_s: float,
+    onset_state: bool,
     settle_band: float,
     settle_count: int,
     limit_band: float,
@@ -230,6 +232,7 @@ def make_par(
     par[P_SP_CHANGE_TOL] = sp_change_tol
     par[P_TRIGGER_BAND] = trigger_band
     par[P_TRIGGER_T_PRED_S] = trigger_t_pred_s
+    par[P_ONSET_STATE] = 1.0 if onset_state else 0.0
     par[P_SETTLE_BAND] = settle_band
     par[P_SETTLE_COUNT] = settle_count
     par[P_LIMIT_BAND] = limit_band
@@ -312,8 +315,9 @@ def _check_channel(comm_interval_s: float, delay_intervals: int) -> None:
 
 
 def n_states(par: np.ndarray) -> int:
-    """Number of non-terminal states n_e * n_de; the terminal state has this index."""
-    return int(par[P_N_E]) * int(par[P_N_DE])
+    """Number of non-terminal states, n_e * n_de (+ 1, the onset state, with onset_state); the
+    terminal state has this index."""
+    return int(par[P_N_E]) * int(par[P_N_DE]) + int(par[P_ONSET_STATE])
 
 
 def n_actions_max(par: np.ndarray) -> int:

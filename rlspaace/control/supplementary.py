@@ -50,6 +50,7 @@ from rlspaace.slots import (
     P_LAMBDA,
     P_N_DE,
     P_N_E,
+    P_ONSET_STATE,
     P_PARADIGM_BASE,
     P_PASS_IN_BAND,
     P_SPAACE_M,
@@ -58,6 +59,7 @@ from rlspaace.slots import (
     P_SPAACE_X_MAX,
     P_SPAACE_X_MIN,
     P_VIOLATION_REWARD,
+    PARADIGM_DISTURBANCE,
     PB_ACTION_OF_SCALE,
     PB_DE_HI,
     PB_DE_LO,
@@ -173,14 +175,16 @@ def _rl_spaace(
     p = int(st[ST_PARADIGM])
     base = P_PARADIGM_BASE + p * PB_SIZE
     n_a = int(par[base + PB_N_ACTIONS])
-    n_e = int(par[P_N_E])
-    n_de = int(par[P_N_DE])
-    n_s = n_e * n_de
+    n_grid = int(par[P_N_E]) * int(par[P_N_DE])
+    n_s = n_grid + int(par[P_ONSET_STATE])  # the terminal state's index (slots.n_states)
     if g >= q.shape[0] or q.shape[2] != n_s + 1 or n_a > q.shape[3]:
         _set_error(st, ERR_TABLE_SHAPE)
         return x_sp
 
-    s = _state(par, st, base)
+    if n_s > n_grid and p == PARADIGM_DISTURBANCE and st[ST_HAS_PENDING] == 0.0:
+        s = n_grid  # the onset state: the trigger fired at this decision (nothing pending yet)
+    else:
+        s = _state(par, st, base)
     st[ST_STATE] = s
     terminal = status != STATUS_ACTIVE
 

@@ -80,6 +80,8 @@ def read_policies(path: str | Path) -> list[Policy]:
             d = by[n]
             if d.e_range is None or d.de_dt_range_per_s is None:
                 raise store.ResultFileError(p, f"agent {inv}/{n} records no bin ranges")
+            if metas[(inv, n)].onset_state:
+                raise store.ResultFileError(p, f"agent {inv}/{n} has an onset state, which an exported policy lacks")
             m = np.asarray(d.actions_m, dtype=np.float64)
             pps.append(
                 ParadigmPolicy(

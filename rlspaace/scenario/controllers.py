@@ -140,6 +140,15 @@ class RlSpaaceSettings(Model):
             "reward and the settle rule keep the measured e. 0: the measured e everywhere"
         ),
     )
+    onset_state: bool = Field(
+        False,
+        description=(
+            "disturbances only: the decision at which the trigger fires (every disturbance transient's first, "
+            "a ring-down's re-trigger too) gets a state of its own (one more state per agent, index n_e_bins * "
+            "n_de_bins), so an onset does not share its (e, de/dt) bin with a ring-down passing the same values. "
+            "false: the paper's (e, de/dt) state. No shipped case uses it (Case 4: docs/results.md)"
+        ),
+    )
     settle_hold_decisions: StrictInt = Field(
         10, ge=1, description="decisions inside the band before the transient ends"
     )

@@ -283,12 +283,14 @@ class Scenario(Model):
         sup = self.supervised_inverters
         if not sup:
             issues.append(("inverters", "no inverter has supplementary: true; nothing to control"))
-        bins = {(self.rl_spaace_of(inv.name).n_e_bins, self.rl_spaace_of(inv.name).n_de_bins) for inv in sup}
+        rls = [self.rl_spaace_of(inv.name) for inv in sup]
+        bins = {(rl.n_e_bins, rl.n_de_bins, rl.onset_state) for rl in rls}  # one table shape for all
         if len(bins) > 1:
             issues.append(
                 (
                     "inverters",
-                    f"every supervised inverter's RL-SPAACE needs the same bin counts, received {sorted(bins)}",
+                    "every supervised inverter's RL-SPAACE needs the same bin counts and onset_state, received "
+                    f"{sorted(bins)} (n_e_bins, n_de_bins, onset_state)",
                 )
             )
         if self.system.islanded and not any(inv.mode == "grid_forming" for inv in self.inverters):

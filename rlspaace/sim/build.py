@@ -135,11 +135,12 @@ def controller_rows(s: Scenario, name: str, spaace_override: dict | None = None)
 
 def table_shape(s: Scenario) -> tuple[int, int, int]:
     """(agents, states, actions) of the scenario's RL-SPAACE tables: one agent per supervised
-    inverter, n_e_bins * n_de_bins states, the largest action count of any paradigm."""
+    inverter, n_e_bins * n_de_bins states (+ 1 with onset_state), the largest action count of
+    any paradigm."""
     sup = s.supervised_inverters
     rls = [s.rl_spaace_of(inv.name) for inv in sup] or [s.controllers.rl_spaace]
     n_a = max(len(getattr(rl.paradigms, p).actions_m) for rl in rls for p in PARADIGMS)
-    return max(1, len(sup)), rls[0].n_e_bins * rls[0].n_de_bins, n_a
+    return max(1, len(sup)), rls[0].n_e_bins * rls[0].n_de_bins + int(rls[0].onset_state), n_a
 
 
 def new_tables(s: Scenario) -> AgentTables:

@@ -36,6 +36,7 @@ def rl_spaace_keywords(rl) -> dict:
         settle_band=rl.settle_band,
         trigger_band=rl.trigger_band,
         trigger_t_pred_s=rl.trigger_t_pred_s,
+        onset_state=rl.onset_state,
         settle_count=rl.settle_hold_decisions,
         limit_band=rl.limit_band,
         limit_of_step=rl.limit_reference == "setpoint_or_step",

@@ -31,6 +31,7 @@ _FIELDS = (
     ("de_dt_range_per_s", "de/dt range (1/s)"),
     ("normalise_by", "normalise_by"),
     ("action_reference", "action_reference"),
+    ("onset_state", "onset state"),
 )
 
 
@@ -62,6 +63,7 @@ def scenario_agent_metas(s: Scenario) -> list[store.AgentMeta]:
                     de_dt_range_per_s=tuple(float(v) for v in p.de_dt_range_per_s),
                     normalise_by=p.normalise_by,
                     action_reference=p.action_reference,
+                    onset_state=rl.onset_state,
                 )
             )
     return out

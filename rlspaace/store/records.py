@@ -102,6 +102,8 @@ class AgentMeta:
     ``agent_index`` is the agent's row in the tables (one row per supervised inverter);
     the paradigm's index is its position in rlspaace.slots.PARADIGM_NAMES.
     ``e_range`` / ``de_dt_range_per_s`` span the (normalised) error bins, 1 and 1/s.
+    ``onset_state``: the tables hold one more state after the n_e * n_de bins (a disturbance's
+    first decision, rlspaace.control.supplementary), stored beside the decision matrix.
     """
 
     inverter: str
@@ -114,3 +116,4 @@ class AgentMeta:
     de_dt_range_per_s: tuple[float, float]
     normalise_by: str = ""
     action_reference: str = ""
+    onset_state: bool = False

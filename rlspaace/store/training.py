@@ -77,8 +77,11 @@ def agent_records(tables: AgentTables, agents: Sequence[AgentMeta]) -> list[Agen
     for m in agents:
         g, p, n_a = m.agent_index, PARADIGM_NAMES.index(m.paradigm), len(m.actions_m)
         where = f"agent {m.inverter} / {m.paradigm}"
-        if m.n_e * m.n_de != s_all:
-            raise ValueError(f"{where}: n_e * n_de = {m.n_e * m.n_de}, the tables have {s_all} states")
+        n_grid = m.n_e * m.n_de
+        if n_grid + m.onset_state != s_all:
+            raise ValueError(
+                f"{where}: n_e * n_de = {n_grid} (onset state: {m.onset_state}), the tables have {s_all} states"
+            )
         if not 1 <= n_a <= tables.n_actions:
             raise ValueError(f"{where}: {n_a} actions, the tables are {tables.n_actions} wide")
         q = tables.q[g, p]
@@ -102,7 +105,7 @@ def agent_records(tables: AgentTables, agents: Sequence[AgentMeta]) -> list[Agen
                 visits=tables.n_sa[g, p, :, :n_a].copy(),
                 reward_sum=tables.r_sum[g, p, :, :n_a].copy(),
                 transitions=SparseTransitions(ss, aa, nn, cc, kk),
-                decision_matrix=tables.decision_matrix(g, p).reshape(m.n_e, m.n_de),
+                decision_matrix=tables.decision_matrix(g, p)[:n_grid].reshape(m.n_e, m.n_de),
                 attrs={
                     "agent_index": g,
                     "paradigm_index": p,
@@ -112,6 +115,8 @@ def agent_records(tables: AgentTables, agents: Sequence[AgentMeta]) -> list[Agen
                     "de_dt_range_per_s": [float(v) for v in m.de_dt_range_per_s],
                     "normalise_by": m.normalise_by,
                     "action_reference": m.action_reference,
+                    # greedy action of the onset state (-1 never visited); absent: no onset state
+                    **({"onset_action": int(tables.decision_matrix(g, p)[n_grid])} if m.onset_state else {}),
                 },
             )
         )
@@ -254,8 +259,10 @@ def _fill_paradigm(p: Path, g: h5py.Group, t: AgentTables, a_row: int, par: int,
     nxt = np.full(k.size, -1, dtype=np.int64)
     nxt[:-1] = np.where(first[1:], -1, k[1:])
     t.succ_next[a_row, k] = nxt
-    dm = read_array(p, g, "decision_matrix")
-    if dm.size != s_all or not np.array_equal(dm.ravel(), t.decision_matrix(a_row, par)):
+    dm = read_array(p, g, "decision_matrix").ravel()
+    if "onset_action" in g.attrs:  # the onset state follows the grid (AgentMeta.onset_state)
+        dm = np.append(dm, int(attr(g.attrs["onset_action"])))
+    if dm.size != s_all or not np.array_equal(dm, t.decision_matrix(a_row, par)):
         raise ResultFileError(p, f"`{where}/decision_matrix` disagrees with its q and visits", _RETRAIN)
 
 
@@ -354,6 +361,7 @@ def read_agent_metas(path: str | Path) -> list[AgentMeta]:
                         de_dt_range_per_s=tuple(float(v) for v in a.get("de_dt_range_per_s", (np.nan, np.nan))),
                         normalise_by=str(a.get("normalise_by", "")),
                         action_reference=str(a.get("action_reference", "")),
+                        onset_state="onset_action" in a,
                     )
                 )
     return sorted(

@@ -185,3 +185,42 @@ def test_disturbance_state_and_pass_through_use_the_predicted_error():
     for k, x in enumerate(xs):
         decide(par0, st, *t.arrays(), 1.0, x, k * T, np.random.default_rng(1), False, 0.0)
     assert st[L.ST_TRANSIENTS] == 0  # measured trigger: 1.12 % is still below 2.5 %
+
+
+def test_onset_state_is_the_first_disturbance_decision_only():
+    """With onset_state the decision at which the disturbance trigger fires is in state n_e * n_de
+    (one past the bins; the terminal state moves to n_e * n_de + 1), the later ones in their
+    (e, de/dt) bins; the onset's transition is learned like any other. Off: the bins' state."""
+    t_pred = 32 * T
+    kw = dict(trigger_band=0.025, trigger_t_pred_s=t_pred, n_e=20, e_range=((-0.5, 0.5),) * 3)
+    xs = [1.0] * 5 + [1.0021, 1.0112, 1.0307, 1.0616]
+    for onset in (True, False):
+        par = par_rl(onset_state=onset, **kw)
+        n_grid = 20 * 4
+        assert L.n_states(par) == n_grid + onset
+        st = L.new_state()
+        t = AgentTables.allocate(1, L.n_states(par), L.n_actions_max(par), 64)
+        states = []
+        for k, x in enumerate(xs):
+            decide(par, st, *t.arrays(), 1.0, x, k * T, np.random.default_rng(1), True, 0.3)
+            states.append(int(st[L.ST_STATE]))
+        e = [1.0 - x for x in xs]
+        grid = [
+            state_index(e[k] - t_pred * (e[k - 1] - e[k]) / T, -(e[k - 1] - e[k]) / T, -0.5, 0.5, -500, 500, 20, 4)
+            for k in range(5, len(xs))
+        ]
+        assert states[:5] == [-1] * 5  # idle before the trigger
+        assert states[5:] == ([n_grid] if onset else grid[:1]) + grid[1:]
+        assert all(s < n_grid for s in grid)
+        if onset:  # learned once, its successor the next decision's bin
+            d = L.PARADIGM_DISTURBANCE
+            assert t.n_sa[0, d, n_grid].sum() == 1
+            a = int(np.flatnonzero(t.n_sa[0, d, n_grid])[0])
+            assert t.successors(0, d, n_grid, a) == {grid[1]: 1}
+    # the tables of the bins alone do not fit an onset row: refused, x_sp passed through
+    par = par_rl(onset_state=True, **kw)
+    st = L.new_state()
+    t = AgentTables.allocate(1, 20 * 4, L.n_actions_max(par), 64)
+    for k, x in enumerate(xs):
+        out = decide(par, st, *t.arrays(), 1.0, x, k * T, np.random.default_rng(1), True, 0.3)
+    assert st[L.ST_ERROR] == L.ERR_TABLE_SHAPE and out == 1.0

@@ -112,3 +112,40 @@ def test_inconsistent_counts_are_a_read_error(training_h5):
         v[...] = arr
     with pytest.raises(store.ResultFileError, match="do not add up"):
         store.read_tables(training_h5)
+
+
+def test_an_onset_state_is_stored_beside_the_grid_and_comes_back(tmp_path):
+    """Tables with onset_state hold n_e * n_de + 1 states: the grid is the decision matrix, the
+    onset's greedy action an attribute; read back exactly, and the metas say so (table_fit)."""
+    import dataclasses
+
+    from store_helpers import GAMMA
+
+    from rlspaace.export.policy import read_policies
+    from rlspaace.rl.model import backup, record_transition
+    from rlspaace.sim.table_fit import mismatches
+
+    t0 = AgentTables.allocate(len(INVERTERS), N_E * N_DE + 1, 7, pool_capacity=64)
+    t0.ensure_capacity(400)
+    learn(t0, np.random.default_rng(5), 300)
+    onset, d = N_E * N_DE, PARADIGM_NAMES.index("disturbance")
+    for a, s_next in ((2, 3), (2, 4), (5, t0.n_states)):  # the onset visited, terminal included
+        record_transition(*t0.arrays()[1:8], 0, d, onset, a, s_next, -0.5)
+        backup(*t0.arrays()[:7], 0, d, onset, a, 7, GAMMA)
+    plain = metas()
+    with_onset = [dataclasses.replace(m, onset_state=True) for m in plain]
+    path = tmp_path / "training.h5"
+    with pytest.raises(ValueError, match="onset state"):  # metas without it do not fit these tables
+        store.write_training(path, provenance=prov(), hyperparameters={}, tables=t0, agents=plain, curve=curve())
+    store.write_training(path, provenance=prov(), hyperparameters={}, tables=t0, agents=with_onset, curve=curve())
+    t1 = store.read_tables(path)
+    for f in ("q", "n_sa", "r_sum"):
+        assert np.array_equal(getattr(t0, f), getattr(t1, f)), f
+    assert _successors(t0) == _successors(t1)
+    assert t1.decision_matrix(0, d)[onset] == t0.decision_matrix(0, d)[onset] >= 0
+    stored = {(m.inverter, m.paradigm): m for m in store.read_decision_matrices(path)}
+    assert stored[(INVERTERS[0], "disturbance")].matrix.shape == (N_E, N_DE)
+    assert store.read_agent_metas(path) == with_onset
+    assert any("onset state" in line for line in mismatches(with_onset, plain))
+    with pytest.raises(store.ResultFileError, match="onset state"):
+        read_policies(path)
