@@ -332,6 +332,7 @@ def test_scenario_path_is_a_directory(trained, tmp_path):
 MISFITS = {
     "bins": ([("  rl_spaace:\n", "  rl_spaace:\n    n_e_bins: 7\n")], "e bins 25 in the file, 7 in the scenario"),
     "de-bins": ([("  rl_spaace:\n", "  rl_spaace:\n    n_de_bins: 50\n")], "de/dt bins 100 in the file, 50"),
+    "onset": ([("  rl_spaace:\n", "  rl_spaace:\n    onset_state: true\n")], "onset state False in the file, True"),
     "actions": ([("actions_m: [0.0, 0.2375, 0.475, 0.7125, 0.95]", "actions_m: [0.0, 0.5, 0.95]")], "actions"),
     "e-range": ([("e_range: [-0.7, 1.05]", "e_range: [-0.5, 1.05]")], "e range"),
     "other-inverter": (

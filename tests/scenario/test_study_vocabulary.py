@@ -87,12 +87,11 @@ def test_metric_window_too_short_for_two_samples_is_refused(case1_text):
 
 
 def test_supervised_inverters_must_share_bin_counts():
-    text = (
-        (SCENARIOS / "examples" / "two_agents_bus5_bus10.yaml")
-        .read_text()
-        .replace("    rating_mva: 2.0\n", "    rating_mva: 2.0\n    rl_spaace: {n_e_bins: 10}\n")
-    )
-    assert "bin counts" in _err(text)
+    text = (SCENARIOS / "examples" / "two_agents_bus5_bus10.yaml").read_text()
+    bins = text.replace("    rating_mva: 2.0\n", "    rating_mva: 2.0\n    rl_spaace: {n_e_bins: 10}\n")
+    assert "bin counts" in _err(bins)
+    onset = text.replace("    rating_mva: 2.0\n", "    rating_mva: 2.0\n    rl_spaace: {onset_state: true}\n")
+    assert "onset_state" in _err(onset)  # one table shape for every agent
 
 
 def test_an_inverter_needs_its_own_switch():
