@@ -352,6 +352,7 @@ def sweep_figure(rows: list[dict], *, param: str, metric: str):
     panels = sorted({(r["inverter"], r["event"]) for r in rows})
     fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels) + 1.4, 3.6), squeeze=False)
     for ax, (inv, ev) in zip(axes[0], panels):
+        finite = False
         for c in sorted({r["controller"] for r in rows}, key=_rank):
             sel = [r for r in rows if r["inverter"] == inv and r["event"] == ev and r["controller"] == c]
             if not sel:
@@ -359,6 +360,7 @@ def sweep_figure(rows: list[dict], *, param: str, metric: str):
             xs = [x for x in values if any(r[col] == x for r in sel)]
             vals = [np.array([r[metric] for r in sel if r[col] == x], dtype=float) for x in xs]
             mean = np.array([v.mean() for v in vals])
+            finite = finite or bool(np.isfinite(mean).any())
             style = _plot_style(c)
             at = [pos[x] for x in xs]
             (line,) = ax.plot(at, mean, marker="o", **style)
@@ -371,8 +373,12 @@ def sweep_figure(rows: list[dict], *, param: str, metric: str):
                 lw=0,
                 zorder=style["zorder"] - 0.5,
             )
+        if not finite:
+            # every point NaN (e.g. a target never reached): a log axis over no data raises
+            msg = f"no finite {_HEADERS.get(metric, metric)} at any point"
+            ax.text(0.5, 0.5, msg, transform=ax.transAxes, ha="center", va="center", fontsize=8)
         if numeric:
-            ax.set_xscale("log" if min(values) > 0 else "linear")
+            ax.set_xscale("log" if finite and min(values) > 0 else "linear")
         else:
             ax.set_xticks([pos[v] for v in values], [str(v) for v in values])
         ax.set_xlabel(param)

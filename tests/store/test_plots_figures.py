@@ -186,3 +186,20 @@ def test_sweep_figure_takes_the_registry_styles_and_keeps_the_legend_off_the_dat
     box = legend.get_window_extent()
     assert all(box.x0 >= ax.get_window_extent().x1 for ax in axes)
     plots.plt.close(fig)
+
+
+def test_sweep_figure_with_a_panel_of_no_finite_value_draws_and_says_so(tmp_path):
+    """A sweep point whose policy never reached the decrease's target has no peak (NaN): a
+    panel of only such points had a log axis over no data, and `rlspaace sweep` ended in a
+    matplotlib traceback after its table was written (found with `sweep --param seed=1 -c
+    rl-spaace --max-episodes 16`)."""
+    col = "param:seed"
+    rows = [
+        {"controller": "rl-spaace", "inverter": "IBR1", "event": ev, col: 1.0, "peak_excursion_pct": v}
+        for ev, v in (("increase", 55.0), ("decrease", float("nan")))
+    ]
+    fig = plots.sweep_figure(rows, param="seed", metric="peak_excursion_pct")
+    fig.savefig(tmp_path / "sweep.png")  # drew (it raised in tight_layout)
+    empty = [ax for ax in fig.axes if "decrease" in ax.get_title()][0]
+    assert "no finite peak %" in " ".join(t.get_text() for t in empty.texts)
+    plots.plt.close(fig)
