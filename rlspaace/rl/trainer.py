@@ -439,12 +439,16 @@ def _round(st, tables, map_round, ahead, settings, n_actions, gamma, update, val
                 f"episode {ep}: controller error codes {stats.errors} (see rlspaace.slots ERR_*); "
                 "a pool overflow means max_decisions_per_episode is too small"
             )
+    every = settings.validation_every_episodes
+    last = jobs[-1][0] + 1
+    due = validator is not None and (last // every > first // every or last >= settings.n_episodes)
     solved = None
     if ahead is not None:
-        # wasted, and discarded, if a stop rule ends the run after this round. After the
-        # budget's last round (no jobs) the workers still merge and plan its deltas: the
-        # final validation then finds their tables equal to these and runs on them
-        solved = ahead(round_jobs(settings, jobs[-1][0] + 1))
+        # wasted, and discarded, if a stop rule ends the run after this round. Before a
+        # validation that is due (and after the budget's last round) the workers only merge
+        # and plan the deltas, no episodes: the validation then finds their tables equal to
+        # these and runs on them and here at once, neither side waiting out the other's block
+        solved = ahead([] if due else round_jobs(settings, last))
     report = merge_round(tables, [d for _, d in outcomes], n_actions, gamma, update, solved)
     sweeps = int(report[..., 0].max()) if report is not None and report.size else settings.backup_sweeps
 
@@ -467,13 +471,10 @@ def _round(st, tables, map_round, ahead, settings, n_actions, gamma, update, val
             st.curve[k].append(row[k])
         if progress is not None:
             progress(ep, settings.n_episodes, row)
-    st.next_episode = jobs[-1][0] + 1
-    every = settings.validation_every_episodes
+    st.next_episode = last
     late = st.next_episode >= settings.min_episodes
     dm_rule = st.unchanged >= settings.patience and late
-    if validator is not None and (
-        dm_rule or st.next_episode // every > first // every or st.next_episode >= settings.n_episodes
-    ):
+    if validator is not None and (dm_rule or due):
         # a round started ahead must not play beside the validation runs (DaskRounds.quiesce)
         getattr(map_round, "quiesce", lambda: None)()
         validate_round(st, tables, validator, settings.validation_min_gain_pct)

@@ -106,8 +106,9 @@ class ResidentTables:
         self._lock = threading.Lock()  # solved and _waiters: play's thread, solution's event loop
         self._waiters: dict = {}  # token -> (event loop, future) of a solution waiting for it
 
-    def play(self, tables, update: PackedDeltas, expect: tuple | None, jobs: list, token: int = -1) -> tuple:
-        """Take a copy of `tables` (not None) or apply the previous round's deltas `update`;
+    def play(self, tables, update: PackedDeltas | None, expect: tuple | None, jobs: list, token: int = -1) -> tuple:
+        """Take a copy of `tables` (not None) or apply the previous round's deltas `update`
+        (None: the resident tables are already the driver's, as after a round of no episodes);
         check the copy against the driver's digest `expect` (None: the driver checks the
         returned digest itself, DaskRounds.ahead); play `jobs` [(episode, epsilon)]. Returns
         the episodes' stats, their deltas packed, and the copy's digest; the update's Q and
@@ -117,6 +118,9 @@ class ResidentTables:
             # a copy: arrays unpickled by Dask are views of the message, possibly unaligned,
             # and numba's unaligned variant of the loop ran each episode 2-3x slower here
             self.tables = copy_tables(tables)
+        elif update is None:  # the resident tables are up to date (an empty round merged them)
+            if self.tables is None:
+                raise RuntimeError("resident tables: a round arrived before the tables")
         else:
             try:
                 deltas = unpack_deltas(update)
@@ -254,12 +258,17 @@ class DaskRounds:
         # merged since with exactly them (a new or resumed training sends its tables whole)
         update = last is not None and last[0] is tables and int(tables.n_sa.sum()) == last[1]
         expect = digest(tables)
+        merged = False  # the actors merged `last` in a round of no episodes (ahead([]))
         if ahead is not None and not (update and ahead[0] == jobs):
-            self._wait(ahead[1])  # not the round asked for: its actors merged `last`, so
-            update = False  # they get the tables whole
+            self._wait(ahead[1])
+            # not the round asked for: its actors merged `last`. An empty one leaves them
+            # holding these very tables (their digest is checked), any other the tables whole
+            merged = update and not ahead[0] and self._succeeded(ahead[1])
+            update = update and merged
             ahead = None
         if ahead is None:
-            futures = self._submit(tables if not update else None, last[2] if update else pack_deltas([]), expect, jobs)
+            delta = None if merged else (last[2] if update else pack_deltas([]))
+            futures = self._submit(tables if not update else None, delta, expect, jobs)
         else:
             futures = ahead[1]
         mine = self.local(tables, self._blocks(jobs)[0]) if self.local is not None else []
@@ -341,6 +350,16 @@ class DaskRounds:
             raise exc
         self.actors, self._last = [], None
         raise ClusterError(f"the Dask cluster failed {when} ({type(exc).__name__}: {exc})") from exc
+
+    @staticmethod
+    def _succeeded(futures: list) -> bool:
+        """True if every (finished) future returned without an error."""
+        try:
+            for f in futures:
+                f.result()
+        except Exception:
+            return False
+        return True
 
     @staticmethod
     def _wait(futures: list) -> None:

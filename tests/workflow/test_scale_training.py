@@ -132,6 +132,43 @@ def test_the_final_validation_runs_on_the_actors(client, scenario, reference, mo
     assert sent == [] and arrays_equal(got, tables) and res.kept_episode == result.kept_episode
 
 
+@pytest.mark.parametrize("driver_plays", [False, True])
+def test_before_a_due_validation_the_actors_merge_but_play_nothing(client, scenario, reference, driver_plays):
+    """A round that ends in a periodic validation starts no episodes ahead: the actors only
+    merge and plan (an empty round), so the validation runs on them and here at once instead
+    of waiting out the actors' next block (and they then idled through this process's). The
+    round after it sends neither the tables whole nor the deltas again; same bits."""
+    tables, result, settings = reference
+    often = scenario.model_copy(
+        update={"training": scenario.training.model_copy(update={"validation_every_episodes": 8})}
+    )
+    local, res_local, _ = api.train_tables(often, max_episodes=N_EPISODES)
+    mr = parallel.DaskRounds(client, often, often.seed, settings.max_decisions_per_episode, driver_plays=driver_plays)
+    aheads, sent = [], []
+    mr.ahead = _recorded(mr.ahead, [], before=lambda jobs: aheads.append(len(jobs)))
+    submit = mr._submit
+
+    def watched(tables, update, expect, jobs, token=-1):
+        sent.append((tables is not None, update is None, len(jobs)))
+        return submit(tables, update, expect, jobs, token)
+
+    mr._submit = watched
+    val = parallel.DaskValidation(client, often, often.seed, often.training.validation_events, mr)
+    used = []
+    val._on_actors = _recorded(val._on_actors, used)
+    got, res, _ = api.train_tables(often, max_episodes=N_EPISODES, map_round=mr, map_validation=val)
+    assert arrays_equal(got, local) and res.validations == res_local.validations
+    assert res.kept_episode == res_local.kept_episode
+    # rounds of 4, validation every 8 episodes: every other round ends in one (and the last)
+    assert aheads == [4, 0, 4, 0, 4, 0][: len(aheads)] and len(aheads) == N_EPISODES // 4
+    # every validation ran on the actors (a re-check of the kept tables at the end, when they
+    # failed the floor, is of other tables than theirs: tasks)
+    assert len(res.validations) == N_EPISODES // 8 and all(u is not None for u in used[: len(res.validations)])
+    # after each empty round the next one is played on the resident tables: no update, no copy
+    assert sent[0][0] and sum(1 for whole, none, n in sent if none and n > 0) == N_EPISODES // 8 - 1
+    assert not any(whole for whole, _, _ in sent[1:])
+
+
 def test_the_floor_is_measured_in_the_spread(client, scenario, reference, monkeypatch):
     """The validation floor (the baseline on every validation run) is measured with the first
     validation, this process playing only its share: it ran all of them here, one after the
@@ -594,10 +631,12 @@ def test_validation_on_the_workers_keeps_the_same_policy(client, scenario):
         assert [u is not None for u in used] == ([True, True, True, False] if on_actors else [False] * 4)
 
 
-def _recorded(f, into: list):
-    """`f` that also appends each of its results to `into`."""
+def _recorded(f, into: list, before=None):
+    """`f` that also appends each of its results to `into` (and first calls `before(*args)`)."""
 
     def g(*args):
+        if before is not None:
+            before(*args)
         into.append(f(*args))
         return into[-1]
 
