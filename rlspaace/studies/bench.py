@@ -420,6 +420,7 @@ def run_all(n_steps: int = 20000, pairs: int = 5, only: tuple[str, ...] = GROUPS
         rows.append(parallel_training(round_episodes=64, ceiling=False))
         rows.append(parallel_training(round_episodes=4, ceiling=False))
         rows.append(parallel_seeds())
+        rows.append(parallel_sweep())
     return rows
 
 
@@ -604,36 +605,104 @@ def parallel_seeds(case: str = "case1", n_seeds: int = 2, max_episodes: int | No
     """`rlspaace train --seeds K --workers 2` against `--workers 1` on `case`, each a fresh
     command (interpreter, cluster start and the workers' cache loading included), beside the
     machine's two-process ceiling: `train --seed k` for each seed as two commands side by
-    side against one after the other. Each repeat times the three in turn; `efficiency_2w`
-    is the median speed-up over the median ceiling."""
-    from rlspaace import store
+    side against one after the other (_side_by_side_commands)."""
     from rlspaace.scenario.load import load_scenario
 
     scenario = str(bench_scenario_path(f"{case}.yaml"))
     seed = load_scenario(scenario).seed
     budget = [] if max_episodes is None else ["--max-episodes", str(max_episodes)]
+
+    def many(tmp, tag: str, workers: int) -> list[str]:
+        return [
+            "train",
+            scenario,
+            "--results-dir",
+            f"{tmp}/{tag}",
+            *budget,
+            "--seed",
+            str(seed),
+            "--seeds",
+            str(n_seeds),
+            "--workers",
+            str(workers),
+        ]
+
+    def single(tmp, tag: str, k: int) -> list[str]:
+        return ["train", scenario, "--results-dir", f"{tmp}/{tag}", *budget, "--seed", str(seed + k)]
+
     out = {"name": f"parallel-seeds-{case}-{n_seeds}", "seeds": n_seeds, "max_episodes": max_episodes}
-    out["load_average_1min_start"] = os.getloadavg()[0]
-    one, two, ceiling = [], [], []
+    return out | _side_by_side_commands(many, single, n_seeds, repeats, scenario)
+
+
+def parallel_sweep(case: str = "case1", n_points: int = 2, max_episodes: int | None = None, repeats: int = 2) -> dict:
+    """`rlspaace sweep --param seed=... --workers 2` (RL-SPAACE trained and evaluated at each
+    point) against `--workers 1`, fresh commands, beside the two-process ceiling: each point
+    as a sweep of its own, side by side against one after the other."""
+    from rlspaace.scenario.load import load_scenario
+
+    scenario = str(bench_scenario_path(f"{case}.yaml"))
+    seeds = [load_scenario(scenario).seed + k for k in range(n_points)]
+    budget = [] if max_episodes is None else ["--max-episodes", str(max_episodes)]
+
+    def sweep(tmp, tag: str, values: list[int], *extra: str) -> list[str]:
+        return [
+            "sweep",
+            scenario,
+            "--param",
+            "seed=" + ",".join(map(str, values)),
+            "-c",
+            "rl-spaace",
+            "--out",
+            f"{tmp}/{tag}",
+            "--results-dir",
+            f"{tmp}/{tag}-results",
+            *budget,
+            *extra,
+        ]
+
+    out = {"name": f"parallel-sweep-{case}-{n_points}", "points": n_points, "max_episodes": max_episodes}
+    return out | _side_by_side_commands(
+        lambda tmp, tag, w: sweep(tmp, tag, seeds, "--workers", str(w)),
+        lambda tmp, tag, k: sweep(tmp, tag, [seeds[k]]),
+        n_points,
+        repeats,
+        scenario,
+    )
+
+
+def _side_by_side_commands(many, single, n: int, repeats: int, scenario: str) -> dict:
+    """`many(tmp, tag, workers)` (one command of `n` independent runs) with 1 and 2 workers,
+    and the ceiling: the runs `single(tmp, tag, k)` as `n` commands side by side (`pair`)
+    against one after the other (`solo`). Each repeat times the four in turn; medians.
+
+    `efficiency_2w` is the speed-up over `solo / pair`. The `--workers 1` command starts one
+    interpreter for all `n` runs and `solo` one per run; that difference (`start_s` per
+    command) no `--workers 2` can win back, so its efficiency is bounded by
+    `efficiency_bound_2w` = wall 1w / solo even at no cost of its own. `ceiling_same_work_2w`
+    is wall 1w / pair: the same runs as separate commands side by side against the one
+    `--workers 1` command (docs/scaling.md, "The seeds' ceiling")."""
+    from rlspaace import store
+
+    out = {"load_average_1min_start": os.getloadavg()[0]}
+    one, two, solo, pair = [], [], [], []
     with store.scratch_results() as tmp:
-
-        def train(tag: str, *extra: str) -> list[str]:
-            return ["train", scenario, "--results-dir", f"{tmp}/{tag}", *budget, *extra]
-
-        _timed(train("warm", "--max-episodes", "16"))  # numba cache written before any timing
+        warm = ["train", scenario, "--results-dir", f"{tmp}/warm", "--max-episodes", "16"]
+        _timed(warm)  # numba cache written before any timing
         for r in range(repeats):
-            many = ["--seed", str(seed), "--seeds", str(n_seeds)]
-            one.append(_timed(train(f"w1-{r}", *many, "--workers", "1")))
-            two.append(_timed(train(f"w2-{r}", *many, "--workers", "2")))
-            solo = sum(_timed(train(f"solo-{r}-{k}", "--seed", str(seed + k))) for k in range(n_seeds))
-            pair = _timed(*(train(f"pair-{r}-{k}", "--seed", str(seed + k)) for k in range(n_seeds)))
-            ceiling.append(solo / pair)
-    out["wall_s_1w"], out["wall_s_2w"] = one, two
+            one.append(_timed(many(tmp, f"w1-{r}", 1)))
+            two.append(_timed(many(tmp, f"w2-{r}", 2)))
+            solo.append(sum(_timed(single(tmp, f"solo-{r}-{k}", k)) for k in range(n)))
+            pair.append(_timed(*(single(tmp, f"pair-{r}-{k}", k) for k in range(n))))
+    out["wall_s_1w"], out["wall_s_2w"], out["wall_s_solo"], out["wall_s_pair"] = one, two, solo, pair
     out["speedup_2w_rounds"] = [a / b for a, b in zip(one, two)]
     out["speedup_2w"] = float(np.median(out["speedup_2w_rounds"]))
-    out["ceiling_2w_rounds"] = ceiling
-    out["ceiling_2w"] = float(np.median(ceiling))
+    out["ceiling_2w_rounds"] = [s / p for s, p in zip(solo, pair)]
+    out["ceiling_2w"] = float(np.median(out["ceiling_2w_rounds"]))
     out["efficiency_2w"] = out["speedup_2w"] / out["ceiling_2w"]
+    out["start_s"] = float(np.median([(s - w) / max(n - 1, 1) for s, w in zip(solo, one)]))
+    out["efficiency_bound_2w"] = float(np.median([w / s for w, s in zip(one, solo)]))
+    out["ceiling_same_work_2w"] = float(np.median([w / p for w, p in zip(one, pair)]))
+    out["efficiency_same_work_2w"] = out["speedup_2w"] / out["ceiling_same_work_2w"]
     out["load_average_1min_end"] = os.getloadavg()[0]
     return out
 
