@@ -476,7 +476,7 @@ def parallel_training(
     case: str = "case1",
     n_episodes: int = 256,
     round_episodes: int | None = None,
-    repeats: int = 3,
+    repeats: int = 7,
     ceiling: bool = True,
     backup_sweeps: int | None = None,
 ) -> dict:
@@ -485,7 +485,8 @@ def parallel_training(
     of `round_episodes` and `backup_sweeps` (defaults: the case's).
 
     The two are timed in alternation, `repeats` pairs on the same cluster, because this
-    machine's speed drifts within seconds; `speedup_2w` is the median of the pairs' ratios.
+    machine's speed drifts within seconds (3 pairs gave medians from 1.09x to 1.30x for the
+    same code within minutes; 7 do better); `speedup_2w` is the median of the pairs' ratios.
     `driver_ms_per_round_*` is the time per round outside the episodes' play (merge,
     backup, convergence; for 2 workers also the transport). With `ceiling`, a 2-worker
     cluster then measures parallel_ceiling, and `efficiency_2w` is speed-up / ceiling. The

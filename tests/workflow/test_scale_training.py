@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -501,10 +502,15 @@ def test_a_killed_worker_keeps_the_finished_rounds_and_resume_equals_uninterrupt
                 for pid in pids.values():
                     os.kill(pid, signal.SIGKILL)
 
-        with pytest.raises(ClusterError, match=r"episodes 12-15.*--resume") as exc:
+        with pytest.raises(ClusterError, match=r"episodes (\d+)-\d+.*--resume") as exc:
             training_run.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES, progress=progress, client=own)
+    # the round in flight is 12-15, or 16-19 when round 4 (started ahead, before episode 9 is
+    # reported) had finished and come back before the kill, as on a loaded machine: either
+    # way the checkpoint is of the last finished round, the one before the round named
+    failed = int(re.search(r"episodes (\d+)-\d+", str(exc.value)).group(1))
     ckpt = store.checkpoint_file(tmp_path, scenario.name)
-    assert str(ckpt) in str(exc.value) and store.read_checkpoint(ckpt).next_episode == 12
+    assert failed in (12, 16) and str(ckpt) in str(exc.value)
+    assert store.read_checkpoint(ckpt).next_episode == failed
     out = training_run.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES, resume=True)
     assert arrays_equal(store.read_tables(out), tables)
     np.testing.assert_array_equal(store.read_training_curve(out)["ret"], result.curve["ret"])
