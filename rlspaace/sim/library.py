@@ -65,6 +65,7 @@ def train_tables(
     after_round=None,
     settings: TrainerSettings | None = None,
     map_validation=None,
+    episodes: TrainingEpisodes | None = None,
 ):
     """Algorithm 1 on the scenario's training distribution: (tables, TrainingResult, settings).
     The tables are the kept (best validated) policy's when the scenario validates
@@ -73,9 +74,10 @@ def train_tables(
     `map_round` spreads each round's episodes (rlspaace.workflows.parallel; default: this process);
     `tables` and `state` resume a checkpoint; `after_round(state, tables)` runs after each
     round (rlspaace.rl.trainer.train); `settings` are rlspaace.sim.build.trainer_settings(s,
-    max_episodes) unless the caller computed them already; `map_validation(tables)` gives the
-    validation runs' metric rows (Validation.map_runs; default: this process)."""
-    episodes = TrainingEpisodes(s)
+    max_episodes) unless the caller computed them already; `map_validation(tables, floor)`
+    gives the validation runs' metric rows (Validation.map_runs; default: this process);
+    `episodes` is a TrainingEpisodes of `s` to reuse, with its built plants (default: a new one)."""
+    episodes = TrainingEpisodes(s) if episodes is None else episodes
     tables = new_tables(s) if tables is None else tables
     settings = trainer_settings(s, max_episodes) if settings is None else settings
 

@@ -497,7 +497,6 @@ def parallel_training(
     from rlspaace.scenario.load import load_scenario
     from rlspaace.sim import library as api
     from rlspaace.sim.build import trainer_settings
-    from rlspaace.sim.runner import TrainingEpisodes
     from rlspaace.workflows import parallel
 
     s = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / f"{case}.yaml")
@@ -513,7 +512,10 @@ def parallel_training(
         "backup_sweeps": settings.backup_sweeps,
         "load_average_1min_start": os.getloadavg()[0],
     }
-    ep = TrainingEpisodes(s)
+    # one warm runner for every run here, as within one command: a new one per run rebuilt the
+    # validation's plants in one process only (the 2-worker runs validate on the cached one),
+    # ~40 ms a run, which flattered the speed-up by ~5 %
+    ep = parallel.training_episodes(s)
     local = local_rounds(ep.run_episode, ep.sample, s.seed, settings.max_decisions_per_episode)
 
     def timed(map_round, map_validation=None):
@@ -533,7 +535,7 @@ def parallel_training(
 
         t = _time.perf_counter()
         tables, result, _ = api.train_tables(
-            s, max_episodes=n_episodes, map_round=wrapped, map_validation=map_validation
+            s, max_episodes=n_episodes, map_round=wrapped, map_validation=map_validation, episodes=ep
         )
         wall = _time.perf_counter() - t
         return tables.to_dict(), result.episodes / wall, (wall - spent["play_s"]) / max(spent["rounds"], 1)
@@ -551,7 +553,7 @@ def parallel_training(
             else None
         )
         for mr, mv in ((local, None), (dask_rounds, dask_val)):  # warm-up: plants, kernels, actors, validation
-            api.train_tables(s, max_episodes=settings.round_episodes, map_round=mr, map_validation=mv)
+            api.train_tables(s, max_episodes=settings.round_episodes, map_round=mr, map_validation=mv, episodes=ep)
         ref = None
         for _ in range(repeats):
             for n, mr, mv in ((1, local, None), (2, dask_rounds, dask_val)):
