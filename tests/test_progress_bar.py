@@ -1,5 +1,5 @@
-"""The progress bar draws on a terminal without a thread of its own (a command with no other
-thread forks its local Dask workers: rlspaace.workflows.parallel.local_start_method)."""
+"""The progress bar draws on a terminal without a thread of its own (no thread of ours runs
+beside the episodes)."""
 
 from __future__ import annotations
 

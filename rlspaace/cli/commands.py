@@ -223,11 +223,13 @@ def _train_seeds_side_by_side(s, results_dir: Path, max_episodes, seeds: int, ve
 def _scale_options(workers: Optional[int], scheduler: Optional[str], resume: bool = False) -> dict:
     """The keyword arguments of --workers / --scheduler / --resume that were given, checked
     before any command writes."""
-    from rlspaace.workflows.parallel import check_scale
+    from rlspaace.workflows.parallel import check_scale, start_worker_server
 
     if workers is not None and scheduler is not None:
         raise UserError("--workers and --scheduler exclude each other: a scheduler's cluster has its own workers")
     check_scale(workers, scheduler)
+    if scheduler is None and workers is not None and workers > 1:
+        start_worker_server()  # its imports run beside this command's own
     out: dict[str, Any] = {}
     if workers is not None:
         out["workers"] = workers

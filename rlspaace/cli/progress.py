@@ -64,8 +64,8 @@ class ProgressBar:
                 console=self.console,
                 transient=False,
                 disable=not self.console.is_terminal,
-                # redrawn at each step, not by a thread of its own: a command with no other
-                # thread forks its local Dask workers (parallel.local_start_method)
+                # redrawn at each step, not by a thread of its own: no thread of ours runs
+                # beside the episodes (the workers start from a fork server either way)
                 auto_refresh=False,
             )
             self._progress.__enter__()

@@ -1,7 +1,7 @@
 """Training rounds and independent tasks on a Dask cluster (dask.distributed).
 
 `cluster(workers=N)` starts a LocalCluster of N single-threaded worker processes, forked
-from the driver where the platform forks (`local_start_method`);
+from a fork server where the platform has one (`local_start_method`);
 `cluster(scheduler=ADDRESS)` connects to a running scheduler. `DaskRounds` is the
 trainer's `map_round` (rlspaace.rl.trainer.train): the episodes of a round are split into
 one contiguous block per worker and the (stats, delta) pairs come back in episode order, so
@@ -17,8 +17,8 @@ A cheap digest of the driver's tables (pool use, visit count, bit sums of Q and 
 travels with every call and the actor refuses to play on a copy that differs.
 
 Workers keep one built `TrainingEpisodes` per scenario (module cache keyed by the
-scenario's JSON digest): plants and kernels are built once per worker process. A forked
-worker has the kernels the driver loaded; others load from the shared numba cache
+scenario's JSON digest): plants and kernels are built once per worker process. A worker
+begins with the fork server's imports and loads the kernels from the shared numba cache
 (NUMBA_CACHE_DIR, inherited from the driver's environment), never compiled per task.
 """
 
@@ -52,18 +52,42 @@ WORKER_MEMORY_BYTES = 400 << 20
 PROFILER_OFF = {"distributed.worker.profile.enabled": False}
 
 
-def local_start_method() -> str:
-    """How a LocalCluster starts its workers: "fork" from a process with no other thread,
-    where the platform forks, so a worker begins with the driver's imports and loaded
-    kernels (a 2-worker cluster started, ran a first Case 1 task on each worker and closed
-    in 0.33 s here, against 1.9 s spawned: each spawned worker imports distributed and
-    rlspaace and loads the kernels again); else "spawn". A fork copies only the forking
-    thread, so a lock another thread holds stays held in the child for ever: forked from a
-    pytest-xdist worker (its execnet threads, an earlier cluster's), workers hung at start."""
+#: what the fork server imports once, so that every worker forked from it begins with them
+#: (a worker's tasks: training, seeds and sweep points, and distributed's worker itself)
+FORKSERVER_PRELOAD = [
+    "rlspaace.workflows.parallel",
+    "rlspaace.workflows.training",
+    "rlspaace.studies.seeds",
+    "rlspaace.studies.sweep",
+    "rlspaace.sim.runner",
+    "distributed",
+]
+
+
+def start_worker_server() -> None:
+    """Start the fork server now, in the background, if local workers will come from one:
+    its imports then run beside this process's own instead of before the cluster's start."""
     import multiprocessing
 
-    alone = threading.active_count() == 1  # `rlspaace` commands start one cluster, first
-    return "fork" if alone and "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    if local_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        multiprocessing.set_forkserver_preload(FORKSERVER_PRELOAD)
+        forkserver.ensure_running()
+
+
+def local_start_method() -> str:
+    """How a LocalCluster starts its workers: "forkserver" where the platform has one, else
+    "spawn"; never "fork". distributed forks each worker from its event-loop thread while the
+    scheduler's threads run, and a lock one of them holds at that instant stays held in the
+    child for ever: the test suite's 3-worker cluster hung with a worker stuck flushing
+    sys.stderr (and earlier, forked from a pytest-xdist worker, at start). The fork server is
+    a fresh process of one thread that imports FORKSERVER_PRELOAD once; workers fork from it.
+    A 2-worker cluster, started with a first task and closed: 1.2 s the first time in a
+    process, 0.2 s after; forked from the driver 0.17 s; spawned 0.7-0.8 s."""
+    import multiprocessing
+
+    return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
 
 
 def scenario_key(s) -> str:
@@ -518,6 +542,7 @@ def cluster(workers: int | None = None, scheduler: str | None = None, *, oversub
     # loop (which holds it) at every return to Python, and halved the workers' speed here.
     import dask
 
+    start_worker_server()  # at once if a command did not start it earlier (check_scale)
     start = {"distributed.worker.multiprocessing-method": local_start_method()}
     with dask.config.set({**PROFILER_OFF, **start}), _workers_ignore_sigint():
         lc = distributed.LocalCluster(

@@ -292,46 +292,48 @@ def test_no_round_plays_beside_a_validation(client, scenario, reference):
     assert len(idle) >= 3 and all(idle)
 
 
-_FORKED = """
+_SERVED = """
 import os, sys
 from rlspaace.workflows import parallel
-MARK = []
-def mark():
-    return list(MARK)
+def mark():  # pickled by value, `parallel` by reference: the worker's own module
+    return getattr(parallel, "test_mark", None), os.getppid(), "rlspaace.sim.runner" in sys.modules
 if __name__ == "__main__":
-    assert parallel.local_start_method() == "fork"
-    MARK.append(os.getpid())  # set in the driver only: a forked worker has it, a spawned one not
+    assert parallel.local_start_method() == "forkserver"
+    parallel.test_mark = os.getpid()  # set in the driver only: a worker forked from it would have it
     with parallel.cluster(workers=2) as client:
-        marks, pids = client.run(mark), client.run(os.getpid)
-    assert len(marks) == 2 and all(m == [os.getpid()] for m in marks.values()), marks
-    assert os.getpid() not in pids.values()
-    print("forked")
+        got = client.run(mark)
+    assert len(got) == 2, got
+    for marks, parent, preloaded in got.values():
+        assert marks is None and parent != os.getpid() and preloaded, got
+    print("served")
 """
 
 
-def test_a_command_forks_its_local_workers_from_itself(tmp_path):
-    """A fresh process (as every `rlspaace` command is) forks its workers where the platform
-    forks: they begin with its state, here a mark it set before the cluster started."""
+def test_a_command_starts_its_local_workers_from_a_fork_server(tmp_path):
+    """Workers never fork from the command's process (its threads' locks would stay held in
+    them: a worker hung flushing sys.stderr): they fork from the fork server, begin with its
+    preloaded modules and with none of the command's state."""
     import multiprocessing
 
-    if "fork" not in multiprocessing.get_all_start_methods():
-        pytest.skip("this platform does not fork")
-    script = tmp_path / "forked.py"
-    script.write_text(_FORKED)
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        pytest.skip("this platform has no fork server")
+    script = tmp_path / "served.py"
+    script.write_text(_SERVED)
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=120)
-    assert r.returncode == 0 and "forked" in r.stdout, r.stderr[-2000:]
+    assert r.returncode == 0 and "served" in r.stdout, r.stderr[-2000:]
 
 
-def test_a_process_with_other_threads_spawns_its_workers():
-    """Never fork beside another thread (a lock it holds would stay held in the child)."""
+def test_workers_are_never_forked_from_this_process_whatever_its_threads():
+    """Another thread (a lock it holds would stay held in a forked child) or none: never fork."""
     import threading
 
+    assert parallel.local_start_method() in ("forkserver", "spawn")
     stop = threading.Event()
     other = threading.Thread(target=stop.wait)
     other.start()
     try:
-        assert parallel.local_start_method() == "spawn"
+        assert parallel.local_start_method() in ("forkserver", "spawn")
     finally:
         stop.set()
         other.join()
