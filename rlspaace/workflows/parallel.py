@@ -73,7 +73,8 @@ def start_worker_server() -> None:
         from multiprocessing import forkserver
 
         multiprocessing.set_forkserver_preload(FORKSERVER_PRELOAD)
-        forkserver.ensure_running()
+        with _workers_ignore_sigint():  # the server's workers then start with it ignored
+            forkserver.ensure_running()
 
 
 def local_start_method() -> str:
