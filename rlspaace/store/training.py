@@ -84,7 +84,7 @@ def agent_records(tables: AgentTables, agents: Sequence[AgentMeta]) -> list[Agen
             )
         if not 1 <= n_a <= tables.n_actions:
             raise ValueError(f"{where}: {n_a} actions, the tables are {tables.n_actions} wide")
-        q = tables.q[g, p]
+        q, dm = tables.q[g, p], tables.decision_matrix(g, p)
         rest = (q[:, n_a:], tables.n_sa[g, p, :, n_a:], tables.r_sum[g, p, :, n_a:], tables.head[g, p, :, n_a:] + 1)
         if any(np.any(r != 0) for r in rest) or np.any(q[s_all] != 0):
             raise ValueError(
@@ -105,7 +105,7 @@ def agent_records(tables: AgentTables, agents: Sequence[AgentMeta]) -> list[Agen
                 visits=tables.n_sa[g, p, :, :n_a].copy(),
                 reward_sum=tables.r_sum[g, p, :, :n_a].copy(),
                 transitions=SparseTransitions(ss, aa, nn, cc, kk),
-                decision_matrix=tables.decision_matrix(g, p)[:n_grid].reshape(m.n_e, m.n_de),
+                decision_matrix=dm[:n_grid].reshape(m.n_e, m.n_de),
                 attrs={
                     "agent_index": g,
                     "paradigm_index": p,
@@ -116,7 +116,7 @@ def agent_records(tables: AgentTables, agents: Sequence[AgentMeta]) -> list[Agen
                     "normalise_by": m.normalise_by,
                     "action_reference": m.action_reference,
                     # greedy action of the onset state (-1 never visited); absent: no onset state
-                    **({"onset_action": int(tables.decision_matrix(g, p)[n_grid])} if m.onset_state else {}),
+                    **({"onset_action": int(dm[n_grid])} if m.onset_state else {}),
                 },
             )
         )

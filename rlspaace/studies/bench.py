@@ -683,7 +683,7 @@ def _side_by_side_commands(many, single, n: int, repeats: int, scenario: str) ->
     command) no `--workers 2` can win back, so its efficiency is bounded by
     `efficiency_bound_2w` = wall 1w / solo even at no cost of its own. `ceiling_same_work_2w`
     is wall 1w / pair: the same runs as separate commands side by side against the one
-    `--workers 1` command (docs/scaling.md, "The seeds' ceiling")."""
+    `--workers 1` command (docs/results.md, "The seeds' and the sweep's ceiling")."""
     from rlspaace import store
 
     out = {"load_average_1min_start": os.getloadavg()[0]}

@@ -285,10 +285,10 @@ class DaskRounds:
         expect = digest(tables)
         merged = False  # the actors merged `last` in a round of no episodes (ahead([]))
         if ahead is not None and not (update and ahead[0] == jobs):
-            self._wait(ahead[1])
+            done = self._wait(ahead[1])
             # not the round asked for: its actors merged `last`. An empty one leaves them
             # holding these very tables (their digest is checked), any other the tables whole
-            merged = update and not ahead[0] and self._succeeded(ahead[1])
+            merged = update and not ahead[0] and done
             update = update and merged
             ahead = None
         if ahead is None:
@@ -377,21 +377,16 @@ class DaskRounds:
         raise ClusterError(f"the Dask cluster failed {when} ({type(exc).__name__}: {exc})") from exc
 
     @staticmethod
-    def _succeeded(futures: list) -> bool:
-        """True if every (finished) future returned without an error."""
-        try:
-            for f in futures:
-                f.result()
-        except Exception:
-            return False
-        return True
-
-    @staticmethod
-    def _wait(futures: list) -> None:
-        """Wait for every future; its outcome is the collector's (or nobody's, if dropped)."""
+    def _wait(futures: list) -> bool:
+        """Wait for every future; True if none failed. Its outcome is the collector's (or
+        nobody's, if dropped)."""
+        ok = True
         for f in futures:
-            with contextlib.suppress(Exception):
+            try:
                 f.result()
+            except Exception:
+                ok = False
+        return ok
 
 
 def _round_text(jobs: list) -> str:
@@ -543,7 +538,7 @@ def cluster(workers: int | None = None, scheduler: str | None = None, *, oversub
     # loop (which holds it) at every return to Python, and halved the workers' speed here.
     import dask
 
-    start_worker_server()  # at once if a command did not start it earlier (check_scale)
+    start_worker_server()  # now, unless a command started it at its option check (cli _scale_options)
     start = {"distributed.worker.multiprocessing-method": local_start_method()}
     with dask.config.set({**PROFILER_OFF, **start}), _workers_ignore_sigint():
         lc = distributed.LocalCluster(
