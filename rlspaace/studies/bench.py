@@ -546,6 +546,7 @@ def parallel_training(
     # as `train --workers 2` does: this process plays a block beside one worker's actor
     with parallel.cluster(workers=1) as client:
         dask_rounds = parallel.DaskRounds(client, s, s.seed, settings.max_decisions_per_episode, driver_plays=True)
+        dask_rounds.join()  # every timed round spread (a command plays alone until its actors are warm)
         # as `train --workers 2` does: the validation runs here and on the rounds' actor
         dask_val = (
             parallel.DaskValidation(client, s, s.seed, s.training.validation_events, dask_rounds)

@@ -546,7 +546,7 @@ def seeds_side_by_side(
         s, results_dir=results_dir, max_episodes=max_episodes, settings=trainer_settings(s, max_episodes)
     )
     others = [s.seed + j for j in range(1, k)]
-    with parallel.task_pool(workers=workers, scheduler=scheduler) as (client, share):
+    with parallel.task_pool(workers=workers, scheduler=scheduler, soon=True) as (client, share):
         calls = [(_train_own_seed, (s, results_dir, max_episodes), {})]
         calls += [
             (train_seed, (s, seed), {"results_dir": results_dir, "max_episodes": max_episodes}) for seed in others

@@ -286,7 +286,7 @@ def _run(todo, finish, controllers, points_dir, max_episodes, workers, scheduler
                     recorded.add(k)
                     finish(todo[k], f.result())
 
-        with parallel.task_pool(workers=workers, scheduler=scheduler) as (client, share):
+        with parallel.task_pool(workers=workers, scheduler=scheduler, soon=True) as (client, share):
             calls = [(run_point, (j[3], controllers, points_dir, max_episodes), {}) for j in todo]
             futs = parallel.side_by_side(client, calls, share, between=take)
             rest = {f: k for k, f in enumerate(futs) if k not in recorded}

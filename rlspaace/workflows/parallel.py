@@ -2,7 +2,8 @@
 
 `cluster(workers=N)` starts a LocalCluster of N single-threaded worker processes, forked
 from a fork server where the platform has one (`local_start_method`);
-`cluster(scheduler=ADDRESS)` connects to a running scheduler. `DaskRounds` is the
+`cluster(scheduler=ADDRESS)` connects to a running scheduler; `Starting` starts a local one
+in a background thread, so that a command works while it starts. `DaskRounds` is the
 trainer's `map_round` (rlspaace.rl.trainer.train): the episodes of a round are split into
 one contiguous block per worker and the (stats, delta) pairs come back in episode order, so
 the trainer's result is that of one process.
@@ -31,6 +32,7 @@ import os
 import re
 import signal
 import threading
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import NoReturn
@@ -130,6 +132,21 @@ class ResidentTables:
         self.solved = (-1, None, None, None)  # (token, Q, report, error) of the last update tried
         self._lock = threading.Lock()  # solved and _waiters: play's thread, solution's event loop
         self._waiters: dict = {}  # token -> (event loop, future) of a solution waiting for it
+        self._warm()
+
+    def _warm(self) -> None:
+        """Build this worker's plants and load its kernels from numba's cache (~0.5 s) before
+        the first round: a throw-away episode and validation run on empty tables. The driver
+        plays on meanwhile and lets the actors join when this is done (DaskRounds._joined)."""
+        from rlspaace.sim.build import new_tables
+
+        ep = training_episodes(self.s)
+        tables = new_tables(self.s)
+        tables.ensure_capacity(self.max_decisions)
+        play_episode(tables, ep.run_episode, ep.sample, self.seed, 0, 1.0, self.max_decisions, copy_tables(tables))
+        n = self.s.training.validation_events
+        if n:
+            _validation_block(self.s, self.seed, n, [0], tables, floor=True)
 
     def play(self, tables, update: PackedDeltas | None, expect: tuple | None, jobs: list, token: int = -1) -> tuple:
         """Take a copy of `tables` (not None) or apply the previous round's deltas `update`
@@ -239,7 +256,12 @@ class DaskRounds:
     """map_round on a dask.distributed Client (see the module docstring)."""
 
     def __init__(self, client, s, seed: int, max_decisions: int, *, driver_plays: bool = False):
-        self.client = client
+        # a cluster still starting (Starting): this process plays whole rounds until its
+        # actors are up and warm, then they join (the same bits: an episode's outcome is its
+        # own, wherever it is played, and the first call to them sends the tables whole)
+        self._starting = client if isinstance(client, Starting) else None
+        self.client = None if self._starting is not None else client
+        self._actor_futures: list = []
         self.s = s
         self.seed = int(seed)
         self.max_decisions = int(max_decisions)
@@ -255,11 +277,37 @@ class DaskRounds:
         self._ahead = None  # (jobs, actor futures) of a round started early (ahead)
         self._token = 0  # numbers the updates sent ahead (ResidentTables.solution)
 
-    def _start_actors(self) -> None:
+    def join(self) -> None:
+        """Wait until the actors are up and warm: every round from now on is spread."""
+        self._joined(wait=True)
+
+    def _joined(self, wait: bool = False) -> bool:
+        """Whether the actors play this round. They start once the cluster is up and join
+        once warm (ResidentTables._warm); until then this process plays whole rounds, and
+        waits only if it plays no block (or `wait`)."""
+        if self.actors:
+            return True
+        wait = wait or self.local is None
+        if self.client is None:
+            self.client = self._starting.get(wait=wait)
+            if self.client is None:
+                return False
+        if not self._actor_futures:
+            self._actor_futures = self._start_actors()
+        if not wait and not all(f.done() for f in self._actor_futures):
+            return False
+        futures, self._actor_futures = self._actor_futures, []
+        try:
+            self.actors = [f.result() for f in futures]
+        except Exception as exc:
+            self._lost(exc, "while its actors started")
+        return True
+
+    def _start_actors(self) -> list:
         # one actor per worker, pinned to it: each block of a round runs on its own core
         workers = sorted(self.client.scheduler_info()["workers"])
         n = min(self.n_workers or len(workers), len(workers))
-        futures = [
+        return [
             self.client.submit(
                 ResidentTables,
                 self.s,
@@ -272,11 +320,10 @@ class DaskRounds:
             )
             for w in workers[:n]
         ]
-        self.actors = [f.result() for f in futures]
 
     def __call__(self, tables, jobs: list) -> list:
-        if not self.actors:
-            self._start_actors()
+        if not self._joined():
+            return self.local(tables, jobs)
         ahead, self._ahead = self._ahead, None
         last = self._last
         # the previous round's deltas are enough when `tables` are the driver's same tables,
@@ -443,6 +490,9 @@ class DaskValidation:
 
     def __call__(self, tables, floor: bool = False) -> tuple:
         """(rows of every run, the baseline's rows of every run with `floor`, else None)."""
+        if self.rounds is not None and self.rounds.local is not None and not self.rounds.actors:
+            # the actors have not joined (a cluster still starting): this process plays on
+            return _validation_block(self.s, self.seed, self.n, list(range(self.n)), tables, floor)
         try:
             rows = self._on_actors(tables, floor)
             return rows if rows is not None else self._as_tasks(tables, floor)
@@ -468,10 +518,10 @@ class DaskValidation:
     def _as_tasks(self, tables, floor: bool) -> tuple:
         # hash=False: equal tables would share a content key, and an earlier call's release of
         # it cancels this call's tasks ("lost dependencies", dask/distributed#4612)
-        ref = self.client.scatter(tables, broadcast=True, hash=False)
+        client = self.client if self.client is not None else self.rounds.client
+        ref = client.scatter(tables, broadcast=True, hash=False)
         futures = [
-            self.client.submit(validation_rows, self.s, self.seed, self.n, k, ref, floor, pure=False)
-            for k in range(self.n)
+            client.submit(validation_rows, self.s, self.seed, self.n, k, ref, floor, pure=False) for k in range(self.n)
         ]
         return _joined([f.result() for f in futures])
 
@@ -533,24 +583,30 @@ def cluster(workers: int | None = None, scheduler: str | None = None, *, oversub
         return
     n = int(workers or 1)
     check_workers(n, oversubscribe=oversubscribe)
+    with _local_cluster(n) as lc, distributed.Client(lc) as client:
+        yield client
+
+
+def _local_cluster(n: int):
+    """A started LocalCluster of `n` one-thread worker processes."""
     # worker processes inherit os.environ, where rlspaace.runtime put NUMBA_CACHE_DIR.
     # Dask's sampling profiler is off: its thread competes for the GIL with the compiled
     # loop (which holds it) at every return to Python, and halved the workers' speed here.
     import dask
 
+    distributed = _distributed()
     start_worker_server()  # now, unless a command started it at its option check (cli _scale_options)
     start = {"distributed.worker.multiprocessing-method": local_start_method()}
     with dask.config.set({**PROFILER_OFF, **start}), _workers_ignore_sigint():
-        lc = distributed.LocalCluster(
+        return distributed.LocalCluster(
             n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=40
         )
-    with lc, distributed.Client(lc) as client:
-        yield client
 
 
 @contextlib.contextmanager
-def task_pool(workers: int | None = None, scheduler: str | None = None) -> Iterator[tuple]:
-    """(client, share) for independent tasks. Locally this process is one of the `workers`:
+def task_pool(workers: int | None = None, scheduler: str | None = None, soon: bool = False) -> Iterator[tuple]:
+    """(client, share) for independent tasks; with `soon` a local cluster's client is a
+    `Starting` (its Client once up) and this process need not wait for it. Locally this process is one of the `workers`:
     the cluster has workers - 1 and `share` is `workers`, so that side_by_side runs every
     `share`-th call here instead of idling while the cluster works (a worker fewer to start;
     with 2 workers one forked process beside this one). On `scheduler` every call goes to
@@ -563,8 +619,77 @@ def task_pool(workers: int | None = None, scheduler: str | None = None) -> Itera
     if n < 2:
         raise ValueError(f"task_pool: {n} worker(s); this process alone needs no cluster")
     check_workers(n)
+    if soon and local_start_method() == "forkserver":
+        with Starting(n - 1) as starting:
+            yield starting, n
+        return
     with cluster(workers=n - 1) as client:
         yield client, n
+
+
+class Starting:
+    """A local cluster of `n` workers starting in a background thread (task_pool with
+    `soon`), so that this process works meanwhile: the fork server's imports and the
+    workers' start took ~1.0 s of `train case1 --workers 2`'s 5.3 s, all of it with the
+    driver waiting. `get(wait)` is the Client once it is up (None while it starts, unless
+    `wait`); ClusterError if it failed to start. Only with the fork server: its workers
+    ignore SIGINT from the server (start_worker_server, from this thread), where a spawned
+    worker takes the disposition of the thread that starts it, and only the main thread
+    may set one (_workers_ignore_sigint)."""
+
+    def __init__(self, n: int):
+        start_worker_server()
+        self._up = threading.Event()  # set when the start ended, its `then` calls run
+        self._lock = threading.Lock()
+        self._then: list[Callable] | None = []  # None once the client is there
+        self._cluster = self._client = self._error = None
+        self.up_s: float | None = None  # time.monotonic() when the client was there
+        threading.Thread(target=self._start, args=(n,), name="rlspaace-cluster-start", daemon=True).start()
+
+    def _start(self, n: int) -> None:
+        # not `with Client`: its context variable could not be reset from the thread that
+        # closes it (__exit__)
+        try:
+            self._cluster = _local_cluster(n)
+            self._client = _distributed().Client(self._cluster)
+            self.up_s = time.monotonic()
+            with self._lock:
+                todo, self._then = self._then, None
+            for fn in todo:
+                fn(self._client)
+        except BaseException as exc:  # noqa: BLE001 - handed to the thread that asks (get)
+            self._error = exc
+        finally:
+            self._up.set()
+
+    def then(self, fn: Callable) -> None:
+        """`fn(client)` as soon as the cluster is up: in the starting thread, or now if it is
+        up already. An error of the start or of `fn` comes back from `get`."""
+        with self._lock:
+            if self._then is not None and not self._up.is_set():
+                self._then.append(fn)
+                return
+        fn(self.get())
+
+    def get(self, wait: bool = True):
+        if not wait and not self._up.is_set():
+            return None
+        self._up.wait()
+        if self._error is not None:
+            exc = self._error
+            if isinstance(exc, (UserError, ClusterError)):
+                raise exc
+            raise ClusterError(f"the local Dask cluster did not start ({type(exc).__name__}: {exc})") from exc
+        return self._client
+
+    def __enter__(self) -> Starting:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self._up.wait()  # a cluster still starting is closed once it is up, never left behind
+        for part in (self._client, self._cluster):
+            if part is not None:
+                part.close()
 
 
 class Outcome:
@@ -592,14 +717,23 @@ def side_by_side(client, calls: list[tuple], share: int, between: Callable | Non
     in the finished work as it ends)."""
     here = set(range(0, len(calls), share)) if share > 0 else set()
     out: dict = {}
-    for k, (fn, args, kwargs) in enumerate(calls):
-        if k not in here:
-            out[k] = client.submit(fn, *args, pure=False, **kwargs)
+
+    def submit(c) -> None:
+        for k, (fn, args, kwargs) in enumerate(calls):
+            if k not in here:
+                out[k] = c.submit(fn, *args, pure=False, **kwargs)
+
+    if isinstance(client, Starting):
+        client.then(submit)  # once the cluster is up; this process begins its calls now
+    else:
+        submit(client)
     for k in sorted(here):
         fn, args, kwargs = calls[k]
         out[k] = Outcome(fn, *args, **kwargs)
         if between is not None:
-            between(out)
+            between(dict(out))  # a copy: the cluster's start may be adding its futures
+    if isinstance(client, Starting):
+        client.get()  # its futures are submitted (or the start failed: ClusterError)
     return [out[k] for k in range(len(calls))]
 
 

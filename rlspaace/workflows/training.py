@@ -301,7 +301,7 @@ def _map_round(s, settings, workers, scheduler, client):
     elif parallel.wants_cluster(workers, scheduler):
         # locally this process is one of the `workers`: it plays a block of every round
         # beside the cluster's workers - 1 (parallel.task_pool, DaskRounds driver_plays)
-        with parallel.task_pool(workers=workers, scheduler=scheduler) as (c, share):
+        with parallel.task_pool(workers=workers, scheduler=scheduler, soon=True) as (c, share):
             yield parallel.DaskRounds(c, s, s.seed, settings.max_decisions_per_episode, driver_plays=share > 0)
     else:
         yield None

@@ -116,6 +116,40 @@ def test_same_tables_bit_for_bit_when_the_driver_plays_a_block(client, scenario,
     assert res.kept_episode == result.kept_episode and res.episodes == result.episodes
 
 
+class _UpAfter(parallel.Starting):
+    """A cluster that is up from the `after`-th look on (no thread: the test's own client)."""
+
+    def __init__(self, client, after: int):
+        self._c, self._after, self.looks = client, after, 0
+
+    def get(self, wait: bool = True):
+        self.looks += 1
+        return self._c if wait or self.looks > self._after else None
+
+
+def test_actors_that_join_mid_training_give_the_bits_of_one_process(client, scenario, reference):
+    """While the cluster starts (parallel.Starting) this process plays whole rounds and
+    validates alone; the actors join once up and warm, sent the tables whole. Same tables,
+    curve and kept policy as one process, and both kinds of round happened."""
+    tables, result, settings = reference
+    up = _UpAfter(client, after=3)
+    mr = parallel.DaskRounds(up, scenario, scenario.seed, settings.max_decisions_per_episode, driver_plays=True)
+    start = mr._start_actors
+    mr._start_actors = lambda: [f for f in start() if f.result() or True]  # warm at once: join at round 4
+    here, sent = [], []  # episodes this process plays per round; whether tables went whole
+    mr.local = _recorded(mr.local, [], before=lambda t, jobs: here.append(len(jobs)))
+    submit = mr._submit
+    mr._submit = lambda t, u, e, jobs, token=-1: sent.append(t is not None) or submit(t, u, e, jobs, token)
+    val = parallel.DaskValidation(None, scenario, scenario.seed, scenario.training.validation_events, mr)
+    got, res, _ = api.train_tables(scenario, max_episodes=N_EPISODES, map_round=mr, map_validation=val)
+    assert arrays_equal(got, tables)
+    np.testing.assert_array_equal(res.curve["ret"], result.curve["ret"])
+    assert res.kept_episode == result.kept_episode and res.validations == result.validations
+    assert up.looks > 3 and mr.actors and sent and sent[0] and not any(sent[1:])
+    alone = [n == settings.round_episodes for n in here]
+    assert all(alone[:3]) and not all(alone) and alone == sorted(alone, reverse=True)
+
+
 @pytest.mark.parametrize("driver_plays", [False, True])
 def test_the_final_validation_runs_on_the_actors(client, scenario, reference, monkeypatch, driver_plays):
     """After the budget's last round the actors merge and plan it too, so the validation at
@@ -128,6 +162,7 @@ def test_the_final_validation_runs_on_the_actors(client, scenario, reference, mo
     mr = parallel.DaskRounds(
         client, scenario, scenario.seed, settings.max_decisions_per_episode, driver_plays=driver_plays
     )
+    mr.join()
     val = parallel.DaskValidation(client, scenario, scenario.seed, scenario.training.validation_events, mr)
     got, res, _ = api.train_tables(scenario, max_episodes=N_EPISODES, map_round=mr, map_validation=val)
     assert sent == [] and arrays_equal(got, tables) and res.kept_episode == result.kept_episode
@@ -145,6 +180,7 @@ def test_before_a_due_validation_the_actors_merge_but_play_nothing(client, scena
     )
     local, res_local, _ = api.train_tables(often, max_episodes=N_EPISODES)
     mr = parallel.DaskRounds(client, often, often.seed, settings.max_decisions_per_episode, driver_plays=driver_plays)
+    mr.join()  # spread from the first round (else this process plays until the actors are warm)
     aheads, sent = [], []
     mr.ahead = _recorded(mr.ahead, [], before=lambda jobs: aheads.append(len(jobs)))
     submit = mr._submit
@@ -182,6 +218,7 @@ def test_the_floor_is_measured_in_the_spread(client, scenario, reference, monkey
         TrainingEpisodes, "floor_metrics", _recorded(TrainingEpisodes.floor_metrics, here), raising=True
     )
     mr = parallel.DaskRounds(client, scenario, scenario.seed, settings.max_decisions_per_episode, driver_plays=True)
+    mr.join()
     val = parallel.DaskValidation(client, scenario, scenario.seed, scenario.training.validation_events, mr)
     got, res, _ = api.train_tables(scenario, max_episodes=N_EPISODES, map_round=mr, map_validation=val)
     n = scenario.training.validation_events

@@ -73,3 +73,52 @@ def test_a_stop_in_a_local_call_leaves_at_once(pool):
     with pytest.raises(Interrupted, match="call 0"):
         parallel.side_by_side(client, calls, share)
     assert ran == []
+
+
+def _started_at(k: int) -> tuple[int, int, float]:
+    import time
+
+    return k, os.getpid(), time.monotonic()
+
+
+def test_with_a_cluster_still_starting_this_process_begins_its_calls_at_once():
+    """task_pool(soon=True): this process's calls begin while the cluster starts (they
+    waited ~1 s for it); the others go to the cluster once it is up; results in call order."""
+    import multiprocessing
+    import time
+
+    pytest.importorskip("distributed")
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        pytest.skip("a cluster starts in the background only with a fork server")
+    t0 = time.monotonic()
+    with parallel.task_pool(workers=2, soon=True) as (starting, share):
+        assert isinstance(starting, parallel.Starting)
+        futures = parallel.side_by_side(starting, [(_started_at, (k,), {}) for k in range(4)], share)
+        got = [f.result() for f in futures]
+        up = starting.up_s
+    assert [k for k, _, _ in got] == list(range(4))
+    assert [k for k, pid, _ in got if pid == os.getpid()] == [0, 2]
+    assert got[0][2] < up < got[1][2]  # call 0 began here before the cluster was up
+    assert up - t0 > 0.05
+
+
+def test_a_cluster_that_fails_to_start_is_a_cluster_error(monkeypatch):
+    """The start's error comes back as a ClusterError naming what failed: at once if the
+    start has failed already, else once this process's calls are made (their work is done)."""
+    import multiprocessing
+
+    from rlspaace.errors import ClusterError
+
+    pytest.importorskip("distributed")
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        pytest.skip("a cluster starts in the background only with a fork server")
+
+    def refuse(n):
+        raise OSError("no ports left")
+
+    monkeypatch.setattr(parallel, "_local_cluster", refuse)
+    done = []
+    with pytest.raises(ClusterError, match="did not start .*no ports left"):
+        with parallel.task_pool(workers=2, soon=True) as (starting, share):
+            parallel.side_by_side(starting, [(done.append, (k,), {}) for k in range(2)], share)
+    assert done in ([], [0])
