@@ -229,7 +229,7 @@ def _scale_options(workers: Optional[int], scheduler: Optional[str], resume: boo
         raise UserError("--workers and --scheduler exclude each other: a scheduler's cluster has its own workers")
     check_scale(workers, scheduler)
     if scheduler is None and workers is not None and workers > 1:
-        start_worker_server()  # its imports run beside this command's own
+        start_worker_server(from_here=True)  # a fork of this process: its imports are done
     out: dict[str, Any] = {}
     if workers is not None:
         out["workers"] = workers

@@ -66,17 +66,62 @@ FORKSERVER_PRELOAD = [
 ]
 
 
-def start_worker_server() -> None:
+def start_worker_server(from_here: bool = False) -> None:
     """Start the fork server now, in the background, if local workers will come from one:
-    its imports then run beside this process's own instead of before the cluster's start."""
+    its imports then run beside this process's own instead of before the cluster's start.
+    With `from_here`, a fork of this process if it has no other thread (`_fork_server`),
+    else a fresh one."""
     import multiprocessing
 
     if local_start_method() == "forkserver":
         from multiprocessing import forkserver
 
         multiprocessing.set_forkserver_preload(FORKSERVER_PRELOAD)
+        if from_here and _fork_server():
+            return
         with _workers_ignore_sigint():  # the server's workers then start with it ignored
             forkserver.ensure_running()
+
+
+def _fork_server() -> bool:
+    """Make multiprocessing's fork server a fork of this process, which has imported what a
+    worker needs already: a fresh server spends ~0.9 s of a core importing them again, while
+    the command waits for its workers. Only while this process has no other thread (a lock
+    another thread held at the fork would stay held in the copy: the hang of
+    local_start_method), and only on the Pythons whose fork server is known (3.11-3.13:
+    `ForkServer.ensure_running` spawns `forkserver.main(listener_fd, alive_r, preload)`;
+    this does the same by fork). False if not done (the caller starts a fresh one)."""
+    import socket
+    import sys
+    from multiprocessing import connection, forkserver, resource_tracker, util
+
+    server = forkserver._forkserver
+    if not (3, 11) <= sys.version_info[:2] <= (3, 13) or threading.active_count() != 1:
+        return False
+    if server._forkserver_pid is not None:
+        return True  # one runs already (forked or fresh)
+    resource_tracker.ensure_running()  # as ensure_running does: the workers share it
+    listener = socket.socket(socket.AF_UNIX)
+    address = connection.arbitrary_address("AF_UNIX")
+    listener.bind(address)
+    if not util.is_abstract_socket_namespace(address):
+        os.chmod(address, 0o600)
+    listener.listen()
+    alive_r, alive_w = os.pipe()  # EOF once this process and every worker are gone: it ends
+    for stream in (sys.stdout, sys.stderr):  # else each worker writes their buffers again
+        stream.flush()
+    pid = os.fork()
+    if pid == 0:  # the server: no thread but this one, SIGINT ignored (its workers inherit it)
+        try:
+            os.close(alive_w)
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            forkserver.main(listener.fileno(), alive_r, [])
+        finally:
+            os._exit(0)
+    os.close(alive_r)
+    listener.close()
+    server._forkserver_address, server._forkserver_alive_fd, server._forkserver_pid = address, alive_w, pid
+    return True
 
 
 def local_start_method() -> str:
@@ -85,7 +130,8 @@ def local_start_method() -> str:
     scheduler's threads run, and a lock one of them holds at that instant stays held in the
     child for ever: the test suite's 3-worker cluster hung with a worker stuck flushing
     sys.stderr (and earlier, forked from a pytest-xdist worker, at start). The fork server is
-    a fresh process of one thread that imports FORKSERVER_PRELOAD once; workers fork from it.
+    a fresh process of one thread that imports FORKSERVER_PRELOAD once, or a command's copy of
+    itself taken while it had one thread (start_worker_server); workers fork from it.
     A 2-worker cluster, started with a first task and closed: 1.2 s the first time in a
     process, 0.2 s after; forked from the driver 0.17 s; spawned 0.7-0.8 s."""
     import multiprocessing

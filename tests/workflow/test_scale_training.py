@@ -361,6 +361,62 @@ def test_a_command_starts_its_local_workers_from_a_fork_server(tmp_path):
     assert r.returncode == 0 and "served" in r.stdout, r.stderr[-2000:]
 
 
+_FORKED_SERVER = """
+import os, signal, sys
+from multiprocessing import forkserver
+from rlspaace.workflows import parallel
+def seen():
+    return (getattr(parallel, "before", None), getattr(parallel, "after", None), os.getppid(),
+            signal.getsignal(signal.SIGINT) == signal.SIG_IGN)
+if __name__ == "__main__":
+    parallel.before = os.getpid()  # set before the fork: the server and its workers have it
+    parallel.start_worker_server(from_here=True)
+    parallel.after = os.getpid()  # after it: they do not
+    server = forkserver._forkserver._forkserver_pid
+    with open(f"/proc/{server}/stat") as f:
+        assert int(f.read().rsplit(")", 1)[1].split()[1]) == os.getpid()  # its parent: this process
+    with open(f"/proc/{server}/cmdline", "rb") as f:
+        assert b"forkserver" not in f.read()  # a copy of this process, not a fresh interpreter
+    with parallel.cluster(workers=2) as client:
+        got = client.run(seen)
+    assert len(got) == 2, got
+    for before, after, parent, ignored in got.values():
+        assert before == os.getpid() and after is None and parent == server and ignored, got
+    print("forked server")
+"""
+
+
+def test_a_command_s_fork_server_is_a_fork_of_it_when_it_has_one_thread(tmp_path):
+    """start_worker_server(from_here=True), as the CLI calls it: the fork server is a copy of
+    the command's process taken before any other thread started (it skips a fresh
+    interpreter's ~0.9 s of imports); workers fork from it, with the command's state as of
+    that moment and SIGINT ignored."""
+    import multiprocessing
+
+    if "forkserver" not in multiprocessing.get_all_start_methods() or not (3, 11) <= sys.version_info[:2] <= (3, 13):
+        pytest.skip("a forked fork server needs the fork server of Python 3.11-3.13")
+    script = tmp_path / "forked.py"
+    script.write_text(_FORKED_SERVER)
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0 and "forked server" in r.stdout, r.stderr[-2000:]
+
+
+def test_no_fork_server_is_forked_from_a_process_with_another_thread():
+    """The lock another thread holds at a fork stays held in the copy: with a second thread
+    the server is a fresh interpreter instead."""
+    import threading
+
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert parallel._fork_server() is False
+    finally:
+        stop.set()
+        other.join()
+
+
 def test_workers_are_never_forked_from_this_process_whatever_its_threads():
     """Another thread (a lock it holds would stay held in a forked child) or none: never fork."""
     import threading
