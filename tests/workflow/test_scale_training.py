@@ -354,11 +354,17 @@ def test_a_command_starts_its_local_workers_from_a_fork_server(tmp_path):
 
     if "forkserver" not in multiprocessing.get_all_start_methods():
         pytest.skip("this platform has no fork server")
-    script = tmp_path / "served.py"
-    script.write_text(_SERVED)
+    _script_prints(tmp_path, _SERVED, "served")
+
+
+def _script_prints(tmp_path, text: str, word: str) -> None:
+    """Run `text` as a script of its own (a fresh process: its fork server is its own) and
+    check that it ends well, printing `word`."""
+    script = tmp_path / "script.py"
+    script.write_text(text)
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=120)
-    assert r.returncode == 0 and "served" in r.stdout, r.stderr[-2000:]
+    assert r.returncode == 0 and word in r.stdout, r.stderr[-2000:]
 
 
 _FORKED_SERVER = """
@@ -395,11 +401,7 @@ def test_a_command_s_fork_server_is_a_fork_of_it_when_it_has_one_thread(tmp_path
 
     if "forkserver" not in multiprocessing.get_all_start_methods() or not (3, 11) <= sys.version_info[:2] <= (3, 13):
         pytest.skip("a forked fork server needs the fork server of Python 3.11-3.13")
-    script = tmp_path / "forked.py"
-    script.write_text(_FORKED_SERVER)
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
-    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=120)
-    assert r.returncode == 0 and "forked server" in r.stdout, r.stderr[-2000:]
+    _script_prints(tmp_path, _FORKED_SERVER, "forked server")
 
 
 def test_no_fork_server_is_forked_from_a_process_with_another_thread():
