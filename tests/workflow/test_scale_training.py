@@ -824,3 +824,49 @@ def test_a_round_started_ahead_on_a_lost_worker_is_a_cluster_error(scenario, ref
         with pytest.raises(ClusterError, match=r"round of episodes 8-11"):
             mr.ahead(round_jobs(settings, 8))
         assert mr.actors == []
+
+
+def test_a_cluster_that_fails_to_start_while_training_keeps_the_rounds_played(scenario, tmp_path, monkeypatch):
+    """`train --workers 2` plays while its cluster starts (parallel.Starting). A start that
+    fails ends the run as a ClusterError naming why, with a checkpoint of the rounds played
+    meanwhile, and --resume gives the tables of one uninterrupted process."""
+    import multiprocessing
+    import time
+
+    from rlspaace import workflows
+    from rlspaace.errors import ClusterError
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        pytest.skip("a cluster starts in the background only with a fork server")
+    played = []
+
+    def refuse(n):
+        while not played:  # fails once this process has finished a round
+            time.sleep(0.01)
+        raise OSError("no ports left")
+
+    monkeypatch.setattr(parallel, "_local_cluster", refuse)
+    monkeypatch.setattr(parallel, "check_workers", lambda n, oversubscribe=False: None)  # any core count
+    monkeypatch.setattr(parallel, "local_rounds", _counting(parallel.local_rounds, played))
+    with pytest.raises(ClusterError, match=r"did not start \(OSError: no ports left\); checkpoint .* --resume"):
+        workflows.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES, workers=2)
+    monkeypatch.undo()
+    out = workflows.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES, resume=True)
+    ref = workflows.train(scenario, results_dir=tmp_path / "one", max_episodes=N_EPISODES)
+    assert arrays_equal(store.read_tables(out), store.read_tables(ref))
+
+
+def _counting(make_rounds, into: list):
+    """local_rounds whose map_round appends to `into` after every round it plays."""
+
+    def made(*args, **kwargs):
+        rounds = make_rounds(*args, **kwargs)
+
+        def played(tables, jobs):
+            got = rounds(tables, jobs)
+            into.append(len(jobs))
+            return got
+
+        return played
+
+    return made
