@@ -2,8 +2,9 @@
 
 * the scenario's results folder is locked for the whole run (store.results_lock);
 * a checkpoint (store.checkpoint) is written atomically at the first round boundary after
-  every `training.checkpoint_every_episodes` episodes, and after the last round, before
-  the training file; the checkpoint is removed once the training file is in place;
+  every `training.checkpoint_every_episodes` episodes (from a copy, in a thread, while the
+  training goes on: BackgroundWrites), and after the last round, before the training file;
+  the checkpoint is removed once the training file is in place;
 * `resume=True` continues from the checkpoint; rounds start at fixed episode indices and
   every episode's random stream is keyed by its index, so the resumed run ends with the
   tables of an uninterrupted one;
@@ -16,6 +17,7 @@
 from __future__ import annotations
 
 import contextlib
+import copy
 import json
 import signal
 import threading
@@ -31,6 +33,42 @@ from rlspaace.sim import table_fit
 from rlspaace.sim.build import trainer_settings
 from rlspaace.store import provenance
 from rlspaace.workflows import parallel, preflight
+
+
+class BackgroundWrites:
+    """Periodic checkpoints written in a thread while training goes on, one at a time: a
+    write took 16 % of Case 1's training (4 checkpoints, ~110 ms each, mostly h5py) and
+    stalled every round it fell in. The episodes' kernels release the GIL
+    (rlspaace.engine.loop.run, rlspaace.rl.planning._plan), so the writer runs beside them.
+    `wait` joins the write in flight and raises its error (a ResultFileError: a full disk)."""
+
+    def __init__(self):
+        self._thread: threading.Thread | None = None
+        self._error: BaseException | None = None
+
+    def submit(self, write) -> None:
+        self.wait()
+        self._thread = threading.Thread(target=self._run, args=(write,), name="rlspaace-checkpoint", daemon=True)
+        self._thread.start()
+
+    def _run(self, write) -> None:
+        try:
+            write()
+        except BaseException as exc:  # noqa: BLE001 - raised by wait() in the training's thread
+            self._error = exc
+
+    def wait(self) -> None:
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+        if self._error is not None:
+            exc, self._error = self._error, None
+            raise exc
+
+    def settle(self) -> None:
+        """Join the write in flight, its error dropped: another one is on its way out."""
+        with contextlib.suppress(BaseException):
+            self.wait()
 
 
 class StopRequest:
@@ -163,6 +201,8 @@ def train(
             state.restore_validation(rec, kept)
         stop = StopRequest()
         written = {"episode": state.next_episode if state else 0}
+        behind = BackgroundWrites()
+        due_from = {"episode": written["episode"]}  # the last checkpoint asked for (written or in flight)
 
         def write_refused(exc: store.ResultFileError) -> store.ResultFileError:
             """A write refused mid-run (a full disk): the refusal, with what is kept and how to go on."""
@@ -220,14 +260,18 @@ def train(
 
         def after_round(st: TrainingState, tab) -> None:
             if stop.requested is not None:
+                behind.wait()
                 checkpoint(st, tab)
                 raise Interrupted(
                     f"{stop.requested}: training stopped after episode {st.next_episode}; checkpoint "
                     f"{ckpt} written; run `rlspaace train {s.source_path or s.name} --resume` to "
                     "continue (same seed, same result)"
                 )
-            if st.next_episode // every > written["episode"] // every:
-                checkpoint(st, tab)
+            if st.next_episode // every > due_from["episode"] // every:
+                due_from["episode"] = st.next_episode
+                # a copy: the trainer goes on with both while the copy is written
+                snapshot = copy.deepcopy((st, tab))
+                behind.submit(lambda: checkpoint(*snapshot))
 
         last = {}  # the state after the last finished round (what a failed cluster leaves)
 
@@ -236,7 +280,7 @@ def train(
             after_round(st, tab)
 
         try:
-            with stop.installed(), _map_round(s, settings, workers, scheduler, client) as map_round:
+            with stop.installed(), _map_round(s, settings, workers, scheduler, client) as map_round, _joined(behind):
                 # validation runs go to the actors that play the episodes (tasks if they cannot)
                 map_validation = (
                     parallel.DaskValidation(map_round.client, s, s.seed, s.training.validation_events, map_round)
@@ -257,6 +301,7 @@ def train(
         except ClusterError as exc:
             if not last:
                 raise ClusterError(f"{exc}; no round had finished, nothing to keep") from None
+            behind.wait()
             checkpoint(last["state"], last["tables"])
             raise ClusterError(
                 f"{exc}; checkpoint {ckpt} written after episode {last['state'].next_episode}; run "
@@ -274,6 +319,7 @@ def train(
             validations=result.validations,
             kept=result.kept_tables,
         )
+        behind.wait()
         if written["episode"] != final.next_episode:
             checkpoint(final, tables)  # the tables survive a failing final write
         try:
@@ -291,6 +337,18 @@ def train(
                 results_file=out,
             )
     return out
+
+
+@contextlib.contextmanager
+def _joined(behind: BackgroundWrites):
+    """The training's block: a checkpoint still being written when it ends is waited for
+    (before the results folder's lock goes); its error is raised unless another is."""
+    try:
+        yield
+    except BaseException:
+        behind.settle()
+        raise
+    behind.wait()
 
 
 @contextlib.contextmanager

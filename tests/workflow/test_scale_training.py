@@ -870,3 +870,38 @@ def _counting(make_rounds, into: list):
         return played
 
     return made
+
+
+def test_periodic_checkpoints_are_written_while_training_goes_on(scenario, tmp_path, monkeypatch):
+    """A periodic checkpoint is written in a thread (training.BackgroundWrites): the first
+    one does not finish until the training has played on past it, which a write in the
+    training's thread could never see. The files are those of a run without the wait, and
+    no checkpoint is left."""
+    import threading
+
+    from rlspaace import workflows
+    from rlspaace.workflows import training
+
+    real = training.store.write_training
+    ckpt = store.checkpoint_file(tmp_path, scenario.name)
+    episodes, seen = [], {}
+    on = threading.Event()
+
+    def slow(path, **kw):
+        if Path(path) == ckpt and "at" not in seen:
+            seen["at"] = episodes[-1]
+            seen["went_on"] = on.wait(60)  # set once an episode after this checkpoint's is played
+        return real(path, **kw)
+
+    def progress(row):
+        episodes.append(row["episode"])
+        if "at" in seen and row["episode"] > seen["at"]:
+            on.set()
+
+    monkeypatch.setattr(training.store, "write_training", slow)
+    out = workflows.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES, progress=progress)
+    monkeypatch.undo()
+    assert seen["went_on"] and seen["at"] < N_EPISODES
+    ref = workflows.train(scenario, results_dir=tmp_path / "plain", max_episodes=N_EPISODES)
+    assert arrays_equal(store.read_tables(out), store.read_tables(ref))
+    assert not ckpt.exists()
