@@ -419,6 +419,7 @@ def run_all(n_steps: int = 20000, pairs: int = 5, only: tuple[str, ...] = GROUPS
         rows.append(parallel_training())
         rows.append(parallel_training(round_episodes=64, ceiling=False))
         rows.append(parallel_training(round_episodes=4, ceiling=False))
+        rows.append(parallel_train_command())
         rows.append(parallel_seeds())
         rows.append(parallel_sweep())
     return rows
@@ -603,6 +604,28 @@ def _timed(*procs_args: list[str]) -> float:
         if p.returncode != 0:
             raise RuntimeError(f"rlspaace {' '.join(a)} exited {p.returncode}: {err.decode()[-400:]}")
     return time.perf_counter() - t
+
+
+def parallel_train_command(case: str = "case1", repeats: int = 5) -> dict:
+    """The whole `rlspaace train CASE --workers 2` command against `--workers 1`, each a fresh
+    command (interpreter, cluster start, the actors' warm-up and join, the writes included),
+    alternated `repeats` times: what a user waits for, where parallel_training times the
+    rounds alone on a warm cluster. `speedup_2w` is the median of the pairs' ratios."""
+    from rlspaace import store
+
+    scenario = str(bench_scenario_path(f"{case}.yaml"))
+    out = {"name": f"parallel-train-command-{case}", "load_average_1min_start": os.getloadavg()[0]}
+    one, two = [], []
+    with store.scratch_results() as tmp:
+        _timed(["train", scenario, "--results-dir", f"{tmp}/warm", "--max-episodes", "16"])  # numba cache first
+        for r in range(repeats):
+            for walls, w in ((one, 1), (two, 2)):
+                walls.append(_timed(["train", scenario, "--results-dir", f"{tmp}/w{w}-{r}", "--workers", str(w)]))
+    out["wall_s_1w"], out["wall_s_2w"] = one, two
+    out["speedup_2w_rounds"] = [a / b for a, b in zip(one, two)]
+    out["speedup_2w"] = float(np.median(out["speedup_2w_rounds"]))
+    out["load_average_1min_end"] = os.getloadavg()[0]
+    return out
 
 
 def parallel_seeds(case: str = "case1", n_seeds: int = 2, max_episodes: int | None = None, repeats: int = 2) -> dict:
