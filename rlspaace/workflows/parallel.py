@@ -115,7 +115,8 @@ def _fork_server() -> bool:
         try:
             os.close(alive_w)
             signal.signal(signal.SIGINT, signal.SIG_IGN)
-            forkserver.main(listener.fileno(), alive_r, [])
+            # what the command had not imported (distributed, for one): once here, not per worker
+            forkserver.main(listener.fileno(), alive_r, FORKSERVER_PRELOAD)
         finally:
             os._exit(0)
     os.close(alive_r)

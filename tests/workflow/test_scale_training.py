@@ -373,8 +373,9 @@ from multiprocessing import forkserver
 from rlspaace.workflows import parallel
 def seen():
     return (getattr(parallel, "before", None), getattr(parallel, "after", None), os.getppid(),
-            signal.getsignal(signal.SIGINT) == signal.SIG_IGN)
+            signal.getsignal(signal.SIGINT) == signal.SIG_IGN, "rlspaace.studies.sweep" in sys.modules)
 if __name__ == "__main__":
+    assert "rlspaace.studies.sweep" not in sys.modules  # the server imports it (FORKSERVER_PRELOAD)
     parallel.before = os.getpid()  # set before the fork: the server and its workers have it
     parallel.start_worker_server(from_here=True)
     parallel.after = os.getpid()  # after it: they do not
@@ -386,8 +387,8 @@ if __name__ == "__main__":
     with parallel.cluster(workers=2) as client:
         got = client.run(seen)
     assert len(got) == 2, got
-    for before, after, parent, ignored in got.values():
-        assert before == os.getpid() and after is None and parent == server and ignored, got
+    for before, after, parent, ignored, preloaded in got.values():
+        assert before == os.getpid() and after is None and parent == server and ignored and preloaded, got
     print("forked server")
 """
 
@@ -395,8 +396,8 @@ if __name__ == "__main__":
 def test_a_command_s_fork_server_is_a_fork_of_it_when_it_has_one_thread(tmp_path):
     """start_worker_server(from_here=True), as the CLI calls it: the fork server is a copy of
     the command's process taken before any other thread started (it skips a fresh
-    interpreter's ~0.9 s of imports); workers fork from it, with the command's state as of
-    that moment and SIGINT ignored."""
+    interpreter's ~0.9 s of imports) and imports what the command had not; workers fork
+    from it, with the command's state as of that moment and SIGINT ignored."""
     import multiprocessing
 
     if "forkserver" not in multiprocessing.get_all_start_methods() or not (3, 11) <= sys.version_info[:2] <= (3, 13):
