@@ -280,7 +280,11 @@ def train(
             after_round(st, tab)
 
         try:
-            with stop.installed(), _map_round(s, settings, workers, scheduler, client) as map_round, _joined(behind):
+            with (
+                stop.installed(),
+                _map_round(s, settings, workers, scheduler, client) as map_round,
+                _writes_settled(behind),
+            ):
                 # validation runs go to the actors that play the episodes (tasks if they cannot)
                 map_validation = (
                     parallel.DaskValidation(map_round.client, s, s.seed, s.training.validation_events, map_round)
@@ -301,8 +305,7 @@ def train(
         except ClusterError as exc:
             if not last:
                 raise ClusterError(f"{exc}; no round had finished, nothing to keep") from None
-            behind.wait()
-            checkpoint(last["state"], last["tables"])
+            checkpoint(last["state"], last["tables"])  # the write in flight was joined (_writes_settled)
             raise ClusterError(
                 f"{exc}; checkpoint {ckpt} written after episode {last['state'].next_episode}; run "
                 f"`rlspaace train {s.source_path or s.name} --resume` to continue (same seed, same "
@@ -319,7 +322,6 @@ def train(
             validations=result.validations,
             kept=result.kept_tables,
         )
-        behind.wait()
         if written["episode"] != final.next_episode:
             checkpoint(final, tables)  # the tables survive a failing final write
         try:
@@ -340,7 +342,7 @@ def train(
 
 
 @contextlib.contextmanager
-def _joined(behind: BackgroundWrites):
+def _writes_settled(behind: BackgroundWrites):
     """The training's block: a checkpoint still being written when it ends is waited for
     (before the results folder's lock goes); its error is raised unless another is."""
     try:
