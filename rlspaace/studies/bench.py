@@ -606,6 +606,11 @@ def _timed(*procs_args: list[str]) -> float:
     return time.perf_counter() - t
 
 
+def _write_numba_cache(tmp, scenario: str) -> None:
+    """A short untimed `train`: numba's cache of these sources is written before any timing."""
+    _timed(["train", scenario, "--results-dir", f"{tmp}/warm", "--max-episodes", "16"])
+
+
 def parallel_train_command(case: str = "case1", repeats: int = 5) -> dict:
     """The whole `rlspaace train CASE --workers 2` command against `--workers 1`, each a fresh
     command (interpreter, cluster start, the actors' warm-up and join, the writes included),
@@ -617,7 +622,7 @@ def parallel_train_command(case: str = "case1", repeats: int = 5) -> dict:
     out = {"name": f"parallel-train-command-{case}", "load_average_1min_start": os.getloadavg()[0]}
     one, two = [], []
     with store.scratch_results() as tmp:
-        _timed(["train", scenario, "--results-dir", f"{tmp}/warm", "--max-episodes", "16"])  # numba cache first
+        _write_numba_cache(tmp, scenario)
         for r in range(repeats):
             for walls, w in ((one, 1), (two, 2)):
                 walls.append(_timed(["train", scenario, "--results-dir", f"{tmp}/w{w}-{r}", "--workers", str(w)]))
@@ -713,8 +718,7 @@ def _side_by_side_commands(many, single, n: int, repeats: int, scenario: str) ->
     out = {"load_average_1min_start": os.getloadavg()[0]}
     one, two, solo, pair = [], [], [], []
     with store.scratch_results() as tmp:
-        warm = ["train", scenario, "--results-dir", f"{tmp}/warm", "--max-episodes", "16"]
-        _timed(warm)  # numba cache written before any timing
+        _write_numba_cache(tmp, scenario)
         for r in range(repeats):
             one.append(_timed(many(tmp, f"w1-{r}", 1)))
             two.append(_timed(many(tmp, f"w2-{r}", 2)))
