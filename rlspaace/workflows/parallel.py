@@ -653,11 +653,11 @@ def _local_cluster(n: int):
 @contextlib.contextmanager
 def task_pool(workers: int | None = None, scheduler: str | None = None, soon: bool = False) -> Iterator[tuple]:
     """(client, share) for independent tasks; with `soon` a local cluster's client is a
-    `Starting` (its Client once up) and this process need not wait for it. Locally this process is one of the `workers`:
-    the cluster has workers - 1 and `share` is `workers`, so that side_by_side runs every
-    `share`-th call here instead of idling while the cluster works (a worker fewer to start;
-    with 2 workers one forked process beside this one). On `scheduler` every call goes to
-    the cluster (share 0)."""
+    `Starting` (its Client once up) and this process need not wait for it. Locally this
+    process is one of the `workers`: the cluster has workers - 1 and `share` is `workers`, so
+    that side_by_side runs every `share`-th call here instead of idling while the cluster
+    works (a worker fewer to start; with 2 workers one process beside this one). On
+    `scheduler` every call goes to the cluster (share 0)."""
     if scheduler is not None:
         with cluster(scheduler=scheduler) as client:
             yield client, 0
