@@ -94,7 +94,7 @@ def fake_workflows(monkeypatch, tmp_path):
 
     mod.train, mod.evaluate = train, evaluate
     mod.start_warnings = lambda scenario, **kw: []  # the start-feasibility check the commands print
-    mod.parallel_notes = lambda scenario, workers: []  # train's note on rounds per worker
+    mod.parallel_notes = lambda scenario, workers, processes=True: []  # train's note on rounds per worker
     return mod, calls
 
 

@@ -220,15 +220,18 @@ def _train_seeds_side_by_side(s, results_dir: Path, max_episodes, seeds: int, ve
     typer.echo(R.format_seed_spread(study["spread"]))
 
 
-def _scale_options(workers: Optional[int], scheduler: Optional[str], resume: bool = False) -> dict:
+def _scale_options(
+    workers: Optional[int], scheduler: Optional[str], resume: bool = False, fork_server: bool = True
+) -> dict:
     """The keyword arguments of --workers / --scheduler / --resume that were given, checked
-    before any command writes."""
+    before any command writes; with `fork_server` (local Dask workers to come) their fork
+    server is started now."""
     from rlspaace.workflows.parallel import check_scale, start_worker_server
 
     if workers is not None and scheduler is not None:
         raise UserError("--workers and --scheduler exclude each other: a scheduler's cluster has its own workers")
     check_scale(workers, scheduler)
-    if scheduler is None and workers is not None and workers > 1:
+    if fork_server and scheduler is None and workers is not None and workers > 1:
         start_worker_server(from_here=True)  # a fork of this process: its imports are done
     out: dict[str, Any] = {}
     if workers is not None:
@@ -313,8 +316,8 @@ def train(
         None,
         "--workers",
         min=1,
-        help="play each round's episodes (or the seeds) on this many processes: this one and a local Dask "
-        "cluster of the rest (same tables for any number)",
+        help="play each round's episodes on this many threads of this process (with --processes, or for "
+        "--seeds K, on this process and a local Dask cluster of the rest); same tables for any number",
     ),
     scheduler: Optional[str] = typer.Option(
         None,
@@ -322,6 +325,12 @@ def train(
         help="address of a running Dask scheduler (tcp://host:8786) to use instead of a local cluster",
     ),
     resume: bool = typer.Option(False, "--resume", help="continue from the run's last checkpoint"),
+    processes: bool = typer.Option(
+        False,
+        "--processes",
+        help="with --workers N: a local Dask cluster's processes instead of threads (threads share one "
+        "interpreter and gain at most ~2x whatever N; docs/scaling.md)",
+    ),
 ) -> None:
     """Learn RL-SPAACE policies for the scenario's supervised inverters; ends with a summary."""
     from rlspaace import workflows
@@ -345,6 +354,7 @@ def train(
             workers=workers,
             scheduler=scheduler,
             resume=resume,
+            processes=processes,
         )
         typer.echo(f"trained: {out}")
         return
@@ -353,11 +363,14 @@ def train(
 
         check_seed_count(s.seed, seeds)  # before the first episode, not at the last seed's table
     _warn_start(s, training=True)
-    scale = _scale_options(workers, scheduler, resume)
-    if seeds is not None and seeds > 1 and not resume and wants_cluster(workers, scheduler):
+    if processes and (workers is None or workers < 2):
+        raise UserError("--processes: an option of --workers N with N > 1 (the kind of the local workers)")
+    several = seeds is not None and seeds > 1  # seeds side by side run on a Dask cluster
+    scale = _scale_options(workers, scheduler, resume, fork_server=processes or several)
+    if several and not resume and wants_cluster(workers, scheduler):
         _train_seeds_side_by_side(s, results_dir, max_episodes, seeds, verbose, scale)
         return
-    for line in workflows.parallel_notes(s, workers):
+    for line in workflows.parallel_notes(s, workers, processes):
         typer.echo(line, err=True)
     out = Path(
         _with_bar(
@@ -370,6 +383,7 @@ def train(
                 max_episodes=max_episodes,
                 timesteps=timesteps,
                 progress=bar.episode,
+                processes=processes,
                 **scale,
             ),
         )

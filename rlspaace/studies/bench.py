@@ -481,16 +481,18 @@ def parallel_training(
     ceiling: bool = True,
     backup_sweeps: int | None = None,
 ) -> dict:
-    """Training episodes/s of `case` in this process and with 2 workers as `train --workers 2`
-    runs them (this process and one local worker's actor; same tables, checked), with rounds
-    of `round_episodes` and `backup_sweeps` (defaults: the case's).
+    """Training episodes/s of `case` in this process, with 2 threads as `train --workers 2`
+    runs them (rlspaace.workflows.threads), and with 2 processes as `train --workers 2
+    --processes` does (this process and one local worker's actor); same tables, checked;
+    rounds of `round_episodes` and `backup_sweeps` (defaults: the case's).
 
-    The two are timed in alternation, `repeats` pairs on the same cluster, because this
-    machine's speed drifts within seconds (3 pairs gave medians from 1.09x to 1.30x for the
-    same code within minutes; 7 do better); `speedup_2w` is the median of the pairs' ratios.
-    `driver_ms_per_round_*` is the time per round outside the episodes' play (merge,
-    backup, convergence; for 2 workers also the transport). With `ceiling`, a 2-worker
-    cluster then measures parallel_ceiling, and `efficiency_2w` is speed-up / ceiling. The
+    The three are timed in alternation, `repeats` triples (the processes on one cluster),
+    because this machine's speed drifts within seconds (3 pairs gave medians from 1.09x to
+    1.30x for the same code within minutes; 7 do better); `speedup_2w` (threads) and
+    `speedup_2w_processes` are the medians of the ratios to the one-process run of the same
+    triple. `driver_ms_per_round_*` is the time per round outside the episodes' play (merge,
+    backup, convergence; for processes also the transport). With `ceiling`, a 2-worker
+    cluster then measures parallel_ceiling, and `efficiency_2w*` is speed-up / ceiling. The
     cluster start and a warm-up run are not timed."""
     import time as _time
 
@@ -498,7 +500,7 @@ def parallel_training(
     from rlspaace.scenario.load import load_scenario
     from rlspaace.sim import library as api
     from rlspaace.sim.build import trainer_settings
-    from rlspaace.workflows import parallel
+    from rlspaace.workflows import parallel, threads
 
     s = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / f"{case}.yaml")
     given = {k: v for k, v in (("round_episodes", round_episodes), ("backup_sweeps", backup_sweeps)) if v is not None}
@@ -541,11 +543,13 @@ def parallel_training(
         wall = _time.perf_counter() - t
         return tables.to_dict(), result.episodes / wall, (wall - spent["play_s"]) / max(spent["rounds"], 1)
 
-    rates = {1: [], 2: []}
-    driver = {1: [], 2: []}
+    rates = {1: [], 2: [], "2p": []}
+    driver = {1: [], 2: [], "2p": []}
     same = True
-    # as `train --workers 2` does: this process plays a block beside one worker's actor
-    with parallel.cluster(workers=1) as client:
+    threaded = threads.ThreadRounds(s, s.seed, settings.max_decisions_per_episode, 2)
+    thread_val = threaded.validation(s.seed, s.training.validation_events) if s.training.validation_events else None
+    # as `train --workers 2 --processes` does: this process plays a block beside one worker's actor
+    with threaded, parallel.cluster(workers=1) as client:
         dask_rounds = parallel.DaskRounds(client, s, s.seed, settings.max_decisions_per_episode, driver_plays=True)
         dask_rounds.join()  # every timed round spread (a command plays alone until its actors are warm)
         # as `train --workers 2` does: the validation runs here and on the rounds' actor
@@ -554,11 +558,12 @@ def parallel_training(
             if s.training.validation_events
             else None
         )
-        for mr, mv in ((local, None), (dask_rounds, dask_val)):  # warm-up: plants, kernels, actors, validation
+        runs = ((1, local, None), (2, threaded, thread_val), ("2p", dask_rounds, dask_val))
+        for _, mr, mv in runs:  # warm-up: plants, kernels, actors, validation
             api.train_tables(s, max_episodes=settings.round_episodes, map_round=mr, map_validation=mv, episodes=ep)
         ref = None
         for _ in range(repeats):
-            for n, mr, mv in ((1, local, None), (2, dask_rounds, dask_val)):
+            for n, mr, mv in runs:
                 d, rate, drv = timed(mr, mv)
                 ref = d if ref is None else ref
                 same = same and all(np.array_equal(ref[k], d[k]) for k in ref)
@@ -576,15 +581,16 @@ def parallel_training(
                     repeats=max(repeats, 5),
                 )
             )
-    for n in (1, 2):
-        out[f"eps_per_s_{n}w"] = float(np.median(rates[n]))
-        out[f"driver_ms_per_round_{n}w"] = 1e3 * float(np.median(driver[n]))
+    for n, tag in ((1, "1w"), (2, "2w"), ("2p", "2w_processes")):
+        out[f"eps_per_s_{tag}"] = float(np.median(rates[n]))
+        out[f"driver_ms_per_round_{tag}"] = 1e3 * float(np.median(driver[n]))
     out["same_tables"] = bool(same)
-    out["speedup_2w_rounds"] = [b / a for a, b in zip(rates[1], rates[2])]
-    out["speedup_2w"] = float(np.median(out["speedup_2w_rounds"]))
+    for n, tag in ((2, ""), ("2p", "_processes")):
+        out[f"speedup_2w{tag}_rounds"] = [b / a for a, b in zip(rates[1], rates[n])]
+        out[f"speedup_2w{tag}"] = float(np.median(out[f"speedup_2w{tag}_rounds"]))
+        if "ceiling_2w" in out:
+            out[f"efficiency_2w{tag}"] = out[f"speedup_2w{tag}"] / out["ceiling_2w"]
     out["load_average_1min_end"] = os.getloadavg()[0]
-    if "ceiling_2w" in out:
-        out["efficiency_2w"] = out["speedup_2w"] / out["ceiling_2w"]
     return out
 
 

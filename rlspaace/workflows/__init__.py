@@ -57,8 +57,10 @@ def train(
     workers: int | None = None,
     scheduler: str | None = None,
     resume: bool = False,
+    processes: bool = False,
 ) -> Path:
-    """`rlspaace train`: RL-SPAACE's Algorithm 1 with checkpoints, --resume and Dask rounds
+    """`rlspaace train`: RL-SPAACE's Algorithm 1 with checkpoints, --resume and rounds spread
+    over `workers` threads, or Dask processes with `processes` or a `scheduler`
     (rlspaace.workflows.training), or with `agent` dqn / ppo / sac an SB3 agent on
     rlspaace/Setpoint-v0 (rlspaace.workflows.deep); the training file."""
     agent = agent.strip().lower()
@@ -70,6 +72,7 @@ def train(
                 ("--workers", workers),
                 ("--scheduler", scheduler),
                 ("--resume", resume or None),
+                ("--processes", processes or None),
             )
             if v is not None
         ]
@@ -93,6 +96,7 @@ def train(
         workers=workers,
         scheduler=scheduler,
         resume=resume,
+        processes=processes,
     )
 
 
@@ -277,11 +281,13 @@ def start_warnings(s: Scenario, training: bool = False) -> list[str]:
     return [f"{f.level}: {f.message}" for f in found]
 
 
-def parallel_notes(s: Scenario, workers: int | None) -> list[str]:
-    """Notes on parallel training with `workers` local workers (train prints them)."""
+def parallel_notes(s: Scenario, workers: int | None, processes: bool = True) -> list[str]:
+    """Notes on parallel training with `workers` local workers, processes or threads (train
+    prints them). Threads exchange nothing per round: even rounds of 4 gain on 2 threads
+    (docs/scaling.md), so they get no round-size note."""
     from rlspaace.workflows import parallel
 
-    note = parallel.round_size_note(s.training.round_episodes, workers)
+    note = parallel.round_size_note(s.training.round_episodes, workers) if processes else None
     return [note] if note else []
 
 

@@ -324,6 +324,10 @@ class DaskRounds:
         self._ahead = None  # (jobs, actor futures) of a round started early (ahead)
         self._token = 0  # numbers the updates sent ahead (ResidentTables.solution)
 
+    def validation(self, seed: int, n: int) -> DaskValidation:
+        """Validation.map_runs on this cluster: the runs go to these actors (DaskValidation)."""
+        return DaskValidation(self.client, self.s, seed, n, self)
+
     def join(self) -> None:
         """Wait until the actors are up and warm: every round from now on is spread."""
         self._joined(wait=True)

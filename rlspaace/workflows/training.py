@@ -32,7 +32,7 @@ from rlspaace.sim import library as api
 from rlspaace.sim import table_fit
 from rlspaace.sim.build import trainer_settings
 from rlspaace.store import provenance
-from rlspaace.workflows import parallel, preflight
+from rlspaace.workflows import parallel, preflight, threads
 
 
 class BackgroundWrites:
@@ -162,9 +162,12 @@ def train(
     resume: bool = False,
     client=None,
     command: str = "train",
+    processes: bool = False,
 ) -> Path:
     """Train RL-SPAACE on `s` into results_dir/<name>/training.h5 (module docstring), after
-    the pre-flight checks (rlspaace.workflows.preflight)."""
+    the pre-flight checks (rlspaace.workflows.preflight). Local `workers` > 1 are threads of
+    this process (rlspaace.workflows.threads), or with `processes` a local Dask cluster's
+    worker processes (rlspaace.workflows.parallel), as on a `scheduler`'s or `client`'s."""
     t0 = time.time()
     settings = trainer_settings(s, max_episodes)  # once, for the checks, the trainer and the file
     preflight.check_training(s, results_dir=results_dir, max_episodes=max_episodes, settings=settings)
@@ -282,12 +285,12 @@ def train(
         try:
             with (
                 stop.installed(),
-                _map_round(s, settings, workers, scheduler, client) as map_round,
+                _map_round(s, settings, workers, scheduler, client, processes) as map_round,
                 _writes_settled(behind),
             ):
-                # validation runs go to the actors that play the episodes (tasks if they cannot)
+                # validation runs go to the workers that play the episodes
                 map_validation = (
-                    parallel.DaskValidation(map_round.client, s, s.seed, s.training.validation_events, map_round)
+                    map_round.validation(s.seed, s.training.validation_events)
                     if map_round is not None and s.training.validation_events
                     else None
                 )
@@ -354,10 +357,14 @@ def _writes_settled(behind: BackgroundWrites):
 
 
 @contextlib.contextmanager
-def _map_round(s, settings, workers, scheduler, client):
-    """None (this process) or a DaskRounds on the given client / a new cluster."""
+def _map_round(s, settings, workers, scheduler, client, processes: bool = False):
+    """None (this process alone), ThreadRounds (local workers, threads) or a DaskRounds on
+    the given client / a new cluster."""
     if client is not None:
         yield parallel.DaskRounds(client, s, s.seed, settings.max_decisions_per_episode)
+    elif parallel.wants_cluster(workers, scheduler) and scheduler is None and not processes:
+        with threads.ThreadRounds(s, s.seed, settings.max_decisions_per_episode, workers) as rounds:
+            yield rounds
     elif parallel.wants_cluster(workers, scheduler):
         # locally this process is one of the `workers`: it plays a block of every round
         # beside the cluster's workers - 1 (parallel.task_pool, DaskRounds driver_plays)

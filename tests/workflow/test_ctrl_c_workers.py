@@ -1,7 +1,8 @@
-"""Issue 21: Ctrl-C during `train --workers 2`, sent to the whole process group as a terminal
-sends it, is exit 130 with a checkpoint, as without workers (it was "the Dask cluster
-failed", exit 3, with the workers' KeyboardInterrupt tracebacks), and --resume finishes with
-the tables of a run that never stopped."""
+"""Issue 21: Ctrl-C during `train --workers 2` (threads, and `--processes`: a Dask cluster),
+sent to the whole process group as a terminal sends it, is exit 130 with a checkpoint, as
+without workers (under Dask it was "the Dask cluster failed", exit 3, with the workers'
+KeyboardInterrupt tracebacks), and --resume finishes with the tables of a run that never
+stopped."""
 
 from __future__ import annotations
 
@@ -23,14 +24,16 @@ ROOT = Path(__file__).resolve().parents[2]
 N_EPISODES = 40
 
 
-def test_ctrl_c_of_the_process_group_under_dask_is_exit_130_with_a_checkpoint(tmp_path):
-    pytest.importorskip("distributed")
+@pytest.mark.parametrize("kind", [[], ["--processes"]], ids=["threads", "dask-processes"])
+def test_ctrl_c_of_the_process_group_with_workers_is_exit_130_with_a_checkpoint(tmp_path, kind):
+    if kind:
+        pytest.importorskip("distributed")
     text = (ROOT / "scenarios" / "case1.yaml").read_text()
     old = "  patience_episodes: 50\n"
     case = tmp_path / "case1.yaml"
     case.write_text(text.replace(old, old + "  round_episodes: 4\n  checkpoint_every_episodes: 4\n"))
     results = tmp_path / "results"
-    args = ["train", case, "--results-dir", results, "--max-episodes", N_EPISODES, "--workers", 2, "-v"]
+    args = ["train", case, "--results-dir", results, "--max-episodes", N_EPISODES, "--workers", 2, "-v", *kind]
     proc = subprocess.Popen(
         [sys.executable, "-m", "rlspaace.cli.commands", *map(str, args)],
         env={**os.environ, "PYTHONPATH": str(ROOT)},

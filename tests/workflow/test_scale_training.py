@@ -466,6 +466,7 @@ def test_round_size_note_when_local_workers_get_too_few_episodes(scenario):
     rounds = scenario.training.round_episodes
     assert workflows.parallel_notes(scenario, rounds) == [parallel.round_size_note(rounds, rounds)]
     assert workflows.parallel_notes(scenario, None) == []
+    assert workflows.parallel_notes(scenario, rounds, processes=False) == []  # threads: no exchange
 
 
 def test_extra_seeds_on_the_cluster_give_the_files_and_rows_of_one_process(client, scenario, tmp_path):
@@ -828,7 +829,7 @@ def test_a_round_started_ahead_on_a_lost_worker_is_a_cluster_error(scenario, ref
 
 
 def test_a_cluster_that_fails_to_start_while_training_keeps_the_rounds_played(scenario, tmp_path, monkeypatch):
-    """`train --workers 2` plays while its cluster starts (parallel.Starting). A start that
+    """`train --workers 2 --processes` plays while its cluster starts (parallel.Starting). A start that
     fails ends the run as a ClusterError naming why, with a checkpoint of the rounds played
     meanwhile, and --resume gives the tables of one uninterrupted process."""
     import multiprocessing
@@ -850,7 +851,7 @@ def test_a_cluster_that_fails_to_start_while_training_keeps_the_rounds_played(sc
     monkeypatch.setattr(parallel, "check_workers", lambda n, oversubscribe=False: None)  # any core count
     monkeypatch.setattr(parallel, "local_rounds", _counting(parallel.local_rounds, played))
     with pytest.raises(ClusterError, match=r"did not start \(OSError: no ports left\); checkpoint .* --resume"):
-        workflows.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES, workers=2)
+        workflows.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES, workers=2, processes=True)
     monkeypatch.undo()
     out = workflows.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES, resume=True)
     ref = workflows.train(scenario, results_dir=tmp_path / "one", max_episodes=N_EPISODES)

@@ -1,0 +1,82 @@
+"""Training rounds on threads of this process: `train --workers N` on one machine.
+
+The compiled loop releases the GIL (rlspaace.engine.loop.run, `nogil=True`), so threads of
+one process play a round's episodes side by side with nothing to start: no worker process,
+no imports, no tables sent, the round's start tables read in place. Each thread has its own
+TrainingEpisodes (a plant is mutable state); a round's episodes are cut into one contiguous
+block per thread (parallel.split) and come back in episode order, so the trainer's result is
+that of one process, bit for bit. The calling thread plays the first block.
+
+The Python part of an episode (its set-up, the stop rule's checks, its delta) holds the GIL,
+so threads gain less than processes per core and stop gaining near 2x whatever their
+number; a Dask cluster of processes (parallel.DaskRounds) is the path past that.
+docs/scaling.md has the measured speed-ups of both.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor, wait
+
+from rlspaace.rl.trainer import local_rounds
+from rlspaace.sim.runner import TrainingEpisodes, validation_runs
+from rlspaace.workflows.parallel import split
+
+
+class ThreadRounds:
+    """map_round on `n` threads of this process (the caller's and n - 1 more); a context
+    manager that stops the extra threads on exit."""
+
+    def __init__(self, s, seed: int, max_decisions: int, n: int):
+        if n < 1:
+            raise ValueError(f"ThreadRounds needs n >= 1 threads, got {n}")
+        self.s, self.seed, self.n_workers = s, int(seed), int(n)
+        self.episodes = [TrainingEpisodes(s) for _ in range(self.n_workers)]
+        self._play = [local_rounds(e.run_episode, e.sample, self.seed, int(max_decisions)) for e in self.episodes]
+        self._pool = ThreadPoolExecutor(self.n_workers - 1, "rlspaace-worker") if self.n_workers > 1 else None
+
+    def __enter__(self) -> ThreadRounds:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the extra threads (a block still playing finishes first)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def __call__(self, tables, jobs: list) -> list:
+        calls = [lambda k=k, b=b: self._play[k](tables, b) for k, b in enumerate(split(jobs, self.n_workers))]
+        return [r for got in self._spread(calls) for r in got]
+
+    def validation(self, seed: int, n: int) -> Callable:
+        """Validation.map_runs (rlspaace.sim.runner) on these threads: the runs split in
+        contiguous blocks, each thread's drawn from its own episodes (the same runs)."""
+        runs = [validation_runs(e, seed, n) for e in self.episodes]
+        ks = split(list(range(int(n))), self.n_workers)
+
+        def block(k: int, tables, floor: bool) -> tuple:
+            ep = self.episodes[k]
+            mine = [runs[k][i] for i in ks[k]]
+            rows = [ep.event_metrics(run, tables, ep.rows) for run in mine]
+            return rows, ([ep.floor_metrics(run) for run in mine] if floor else None)
+
+        def map_runs(tables, floor: bool = False) -> tuple:
+            got = self._spread([lambda k=k: block(k, tables, floor) for k in range(len(ks))])
+            rows = [r for per, _ in got for r in per]
+            return rows, ([r for _, base in got for r in base] if floor else None)
+
+        return map_runs
+
+    def _spread(self, calls: list) -> list:
+        """[call() for call in calls], the first in this thread, the others on the pool. Every
+        block finishes before anything is returned or raised (none then reads tables the
+        caller goes on with); an error is the first failing block's, in block order: the
+        earliest episode's, as in one process."""
+        futures = [self._pool.submit(c) for c in calls[1:]] if len(calls) > 1 else []
+        try:
+            first = calls[0]()
+        finally:
+            wait(futures)
+        return [first, *(f.result() for f in futures)]
