@@ -618,10 +618,10 @@ def _write_numba_cache(tmp, scenario: str) -> None:
 
 
 def parallel_train_command(case: str = "case1", repeats: int = 5) -> dict:
-    """The whole `rlspaace train CASE --workers 2` command against `--workers 1`, each a fresh
-    command (interpreter, cluster start, the actors' warm-up and join, the writes included),
-    alternated `repeats` times: what a user waits for, where parallel_training times the
-    rounds alone on a warm cluster. `speedup_2w` is the median of the pairs' ratios."""
+    """The whole `rlspaace train CASE --workers 2` command (2 threads) against `--workers 1`,
+    each a fresh command (interpreter, imports, kernels, the writes and the summary
+    included), alternated `repeats` times: what a user waits for, where parallel_training
+    times the rounds alone, warm. `speedup_2w` is the median of the pairs' ratios."""
     from rlspaace import store
 
     scenario = str(bench_scenario_path(f"{case}.yaml"))

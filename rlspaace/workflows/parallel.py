@@ -837,7 +837,7 @@ def check_workers(n: int, *, oversubscribe: bool = False) -> None:
     if n > cores and not oversubscribe:
         raise UserError(
             f"--workers {n}: this machine lets rlspaace use {cores} core(s); at most {cores} workers "
-            "run side by side (each is one single-threaded process). Use --workers "
+            "run side by side (each worker is a process or a thread busy on one core). Use --workers "
             f"{cores}, or --scheduler to use a cluster"
         )
     available = _available_memory_bytes()

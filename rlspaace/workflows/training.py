@@ -362,7 +362,7 @@ def _map_round(s, settings, workers, scheduler, client, processes: bool = False)
     the given client / a new cluster."""
     if client is not None:
         yield parallel.DaskRounds(client, s, s.seed, settings.max_decisions_per_episode)
-    elif parallel.wants_cluster(workers, scheduler) and scheduler is None and not processes:
+    elif scheduler is None and workers is not None and workers > 1 and not processes:
         with threads.ThreadRounds(s, s.seed, settings.max_decisions_per_episode, workers) as rounds:
             yield rounds
     elif parallel.wants_cluster(workers, scheduler):
