@@ -376,6 +376,7 @@ def merge_round(
     gamma: np.ndarray,
     update: RoundUpdate = RoundUpdate(),
     solved: Callable | None = None,
+    planner: Callable = plan,
 ) -> np.ndarray | None:
     """End of a round: add the episodes' `deltas` in episode order, then update Q: planning
     "converge" solves eq. 3 on the whole model to `update.plan_residual` (rl.planning: every
@@ -386,7 +387,8 @@ def merge_round(
 
     `solved() -> (q, report)` gives the Q and report that another process computed with this
     very function from the same tables and deltas (DaskRounds.ahead): they are taken instead
-    of computing them again."""
+    of computing them again. `planner` is rl.planning.plan or one that gives its very bits
+    (ThreadRounds.plan: the (agent, paradigm) pairs on threads)."""
     for delta in deltas:
         merge_delta(tables, delta)
     if solved is not None:
@@ -394,7 +396,7 @@ def merge_round(
         tables.q[...] = q
         return report
     if update.planning == "converge":
-        return plan(tables, n_actions, gamma, update.plan_residual, update.plan_max_sweeps)
+        return planner(tables, n_actions, gamma, update.plan_residual, update.plan_max_sweeps)
     pairs = unique_pairs([d.pair for d in deltas], tables.n_sa.shape)
     for _ in range(update.backup_sweeps):
         backup_pairs(tables, pairs, n_actions, gamma)
@@ -449,7 +451,8 @@ def _round(st, tables, map_round, ahead, settings, n_actions, gamma, update, val
         # and plan the deltas, no episodes: the validation then finds their tables equal to
         # these and runs on them and here at once, neither side waiting out the other's block
         solved = ahead([] if due else round_jobs(settings, last))
-    report = merge_round(tables, [d for _, d in outcomes], n_actions, gamma, update, solved)
+    planner = getattr(map_round, "plan", plan)  # threads solve the pairs side by side
+    report = merge_round(tables, [d for _, d in outcomes], n_actions, gamma, update, solved, planner)
     sweeps = int(report[..., 0].max()) if report is not None and report.size else settings.backup_sweeps
 
     dm = tables.decision_matrices()

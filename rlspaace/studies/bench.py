@@ -531,8 +531,9 @@ def parallel_training(
             spent["rounds"] += 1
             return res
 
-        # a round started ahead (DaskRounds.ahead) as `train` does; its wait counts as play
-        for name in ("ahead", "quiesce", "settle"):
+        # a round started ahead (DaskRounds.ahead) as `train` does, its wait counting as play;
+        # the threads' planning (ThreadRounds.plan)
+        for name in ("ahead", "quiesce", "settle", "plan"):
             if hasattr(map_round, name):
                 setattr(wrapped, name, getattr(map_round, name))
 

@@ -5,7 +5,9 @@ one process play a round's episodes side by side with nothing to start: no worke
 no imports, no tables sent, the round's start tables read in place. Each thread has its own
 TrainingEpisodes (a plant is mutable state); a round's episodes are cut into one contiguous
 block per thread (parallel.split) and come back in episode order, so the trainer's result is
-that of one process, bit for bit. The calling thread plays the first block.
+that of one process, bit for bit. The calling thread plays the first block. The round's
+planning is shared the same way, by (agent, paradigm) pair (`plan`), and so are the
+validation runs (`validation`).
 
 The Python part of an episode (its set-up, the stop rule's checks, its delta) holds the GIL,
 so threads gain less than processes per core and stop gaining near 2x whatever their
@@ -18,6 +20,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, wait
 
+import numpy as np
+
+from rlspaace.rl.planning import plan
 from rlspaace.rl.trainer import local_rounds
 from rlspaace.sim.runner import TrainingEpisodes, validation_runs
 from rlspaace.workflows.parallel import split
@@ -49,6 +54,30 @@ class ThreadRounds:
     def __call__(self, tables, jobs: list) -> list:
         calls = [lambda k=k, b=b: self._play[k](tables, b) for k, b in enumerate(split(jobs, self.n_workers))]
         return [r for got in self._spread(calls) for r in got]
+
+    def plan(self, tables, n_actions, gamma, residual: float, max_sweeps: int) -> np.ndarray:
+        """rl.planning.plan with the (agent, paradigm) pairs shared among the threads. No pair
+        reads another's values, so Q and the report are one process's, bit for bit. Largest
+        pair first, to the least loaded thread (weight: the pair's tried (s, a) count)."""
+        n_actions = np.asarray(n_actions)
+        pairs = [(g, p) for g in range(n_actions.shape[0]) for p in range(n_actions.shape[1]) if n_actions[g, p] > 0]
+        if self.n_workers < 2 or len(pairs) < 2:
+            return plan(tables, n_actions, gamma, residual, max_sweeps)
+        weight = {gp: int(np.count_nonzero(tables.n_sa[gp])) for gp in pairs}
+        groups, load = [[] for _ in range(self.n_workers)], [0] * self.n_workers
+        for gp in sorted(pairs, key=lambda gp: (-weight[gp], gp)):
+            k = min(range(self.n_workers), key=lambda k: (load[k], k))
+            groups[k].append(gp)
+            load[k] += weight[gp]
+
+        def solve(group: list) -> np.ndarray:
+            mine = np.zeros_like(n_actions)  # plan skips the pairs without actions
+            for g, p in group:
+                mine[g, p] = n_actions[g, p]
+            return plan(tables, mine, gamma, residual, max_sweeps)
+
+        # each pair's report is non-zero in one group's only: the sum is exact
+        return sum(self._spread([lambda grp=grp: solve(grp) for grp in groups if grp]))
 
     def validation(self, seed: int, n: int) -> Callable:
         """Validation.map_runs (rlspaace.sim.runner) on these threads: the runs split in

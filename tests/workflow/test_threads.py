@@ -39,6 +39,9 @@ def _threaded(s, n: int):
 def test_threads_give_the_tables_of_one_process_bit_for_bit(scenario, reference, n_threads):
     ref_tables, ref, _ = reference
     rounds, validation = _threaded(scenario, n_threads)
+    planned = []
+    real_plan = rounds.plan
+    rounds.plan = lambda *args: planned.append(1) or real_plan(*args)  # the trainer plans on the threads
     with rounds:
         tables, result, _ = api.train_tables(
             scenario, max_episodes=N_EPISODES, map_round=rounds, map_validation=validation
@@ -47,6 +50,7 @@ def test_threads_give_the_tables_of_one_process_bit_for_bit(scenario, reference,
     assert all(np.array_equal(result.curve[k], ref.curve[k]) for k in ref.curve)
     assert result.kept_episode == ref.kept_episode and result.validations == ref.validations
     assert result.stop_rule == ref.stop_rule
+    assert len(planned) == -(-N_EPISODES // scenario.training.round_episodes)  # every round
 
 
 def test_a_round_is_played_on_two_threads_at_once(scenario, reference):
@@ -155,3 +159,45 @@ def test_validation_on_threads_gives_the_rows_of_one_process(scenario, reference
     want = [r for run in here.runs for r in here.episodes.event_metrics(run, tables, here.episodes.rows)]
     assert [r["peak"] for per_run in rows for r in per_run] == [r["peak"] for r in want]
     assert len(rows) == len(base) == n
+
+
+def _random_two_agent_model(seed: int, n: int = 3000):
+    """Tables of 2 agents x 3 paradigms, each pair with its own random transitions."""
+    from rlspaace.rl.model import record_transition
+    from rlspaace.rl.tables import AgentTables
+
+    rng = np.random.default_rng(seed)
+    n_s, n_a = 8, 4
+    t = AgentTables.allocate(2, n_s, n_a, pool_capacity=3 * n_s * n_a * (n_s + 1))
+    for _ in range(n):
+        g, p, s, a = int(rng.integers(2)), int(rng.integers(3)), int(rng.integers(n_s)), int(rng.integers(n_a))
+        s2 = n_s if rng.random() < 0.05 else int(rng.integers(n_s))
+        r = -float(abs(s2 - 3)) - 0.1 * a - 5.0 * p
+        args = (t.n_sa, t.r_sum, t.head, t.succ_state, t.succ_count, t.succ_next, t.pool_used)
+        assert record_transition(*args, g, p, s, a, s2, r) == 0
+    return t, np.array([[n_a, n_a, 3], [n_a, 2, n_a]]), np.array([0.99, 0.95])
+
+
+def test_planning_on_threads_gives_the_bits_of_one_process(scenario, monkeypatch):
+    """ThreadRounds.plan: the (agent, paradigm) pairs are shared between two threads, and
+    Q and the report are rl.planning.plan's, bit for bit."""
+    from rlspaace.rl.merge import copy_tables
+    from rlspaace.rl.planning import plan
+
+    t, n_actions, gamma = _random_two_agent_model(5)
+    here = copy_tables(t)
+    want = plan(here, n_actions, gamma, 1e-8, 10_000)
+    seen = []
+
+    def recorded(tables, mine, *args):
+        seen.append((threading.get_ident(), {(int(g), int(p)) for g, p in zip(*np.nonzero(mine))}))
+        return plan(tables, mine, *args)
+
+    monkeypatch.setattr(threads, "plan", recorded)
+    rounds, _ = _threaded(scenario, 2)
+    with rounds:
+        got = rounds.plan(t, n_actions, gamma, 1e-8, 10_000)
+    assert np.array_equal(t.q, here.q) and np.array_equal(got, want)
+    assert len({ident for ident, _ in seen}) == 2  # both threads planned
+    groups = [g for _, g in seen]
+    assert set().union(*groups) == {(g, p) for g in range(2) for p in range(3)} and sum(map(len, groups)) == 6
