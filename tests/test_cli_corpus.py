@@ -808,6 +808,20 @@ def test_workers_beyond_memory_are_refused(monkeypatch):
     parallel.check_workers(3)
     with pytest.raises(parallel.UserError, match="use at most 3"):
         parallel.check_workers(4)
+    parallel.check_workers(4, processes=False)  # threads of one process: no memory per worker
+
+
+def test_train_on_threads_is_not_refused_for_the_memory_of_worker_processes(monkeypatch, trained, tmp_path):
+    """Memory for one worker process only: `train --workers 2` (threads) runs, `--processes`
+    is refused before anything is written."""
+    from rlspaace.workflows import parallel
+
+    monkeypatch.setattr(parallel, "_available_memory_bytes", lambda: parallel.WORKER_MEMORY_BYTES + 1)
+    args = ("train", trained["scenario"], "--max-episodes", 2, "--workers", 2)
+    check(invoke(*args, "--results-dir", tmp_path / "threads"), 0)
+    r = invoke(*args, "--processes", "--results-dir", tmp_path / "processes")
+    check(r, 2, "error:", "--workers 2", "MiB")
+    assert not (tmp_path / "processes").exists()
 
 
 # -- seeds near the largest seed (issue 21: `train --seeds` overflowed an int64 column) -----------

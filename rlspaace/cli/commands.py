@@ -230,7 +230,7 @@ def _scale_options(
 
     if workers is not None and scheduler is not None:
         raise UserError("--workers and --scheduler exclude each other: a scheduler's cluster has its own workers")
-    check_scale(workers, scheduler)
+    check_scale(workers, scheduler, processes=fork_server)  # else threads: no memory per process
     if fork_server and scheduler is None and workers is not None and workers > 1:
         start_worker_server(from_here=True)  # a fork of this process: its imports are done
     out: dict[str, Any] = {}

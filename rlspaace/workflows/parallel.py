@@ -827,10 +827,11 @@ def usable_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def check_workers(n: int, *, oversubscribe: bool = False) -> None:
+def check_workers(n: int, *, oversubscribe: bool = False, processes: bool = True) -> None:
     """Refuse before any process starts: fewer than 1 worker, more than the usable cores
-    (`--workers 64` on 2 cores started 64 processes and was killed after 190 s), or more
-    workers than the available memory holds at WORKER_MEMORY_BYTES each."""
+    (`--workers 64` on 2 cores started 64 processes and was killed after 190 s), or, for
+    worker `processes`, more than the available memory holds at WORKER_MEMORY_BYTES each
+    (a thread adds only its own plants, rlspaace.workflows.threads)."""
     if n < 1:
         raise UserError(f"--workers must be >= 1, got {n}")
     cores = usable_cores()
@@ -840,7 +841,7 @@ def check_workers(n: int, *, oversubscribe: bool = False) -> None:
             "run side by side (each worker is a process or a thread busy on one core). Use --workers "
             f"{cores}, or --scheduler to use a cluster"
         )
-    available = _available_memory_bytes()
+    available = _available_memory_bytes() if processes else None
     if available is not None and n * WORKER_MEMORY_BYTES > available:
         raise UserError(
             f"--workers {n}: each worker process needs about {WORKER_MEMORY_BYTES >> 20} MiB and "
@@ -857,13 +858,14 @@ def _available_memory_bytes() -> int | None:
     return None
 
 
-def check_scale(workers: int | None, scheduler: str | None) -> None:
+def check_scale(workers: int | None, scheduler: str | None, processes: bool = True) -> None:
     """The checks a cluster start makes of --workers / --scheduler, made before anything is
-    written (a refused run left an empty results folder behind)."""
+    written (a refused run left an empty results folder behind); `processes`: the local
+    workers are processes, not threads (check_workers)."""
     if scheduler is not None:
         check_scheduler_address(scheduler)
     elif workers is not None:
-        check_workers(workers)
+        check_workers(workers, processes=processes)
 
 
 def wants_cluster(workers: int | None, scheduler: str | None) -> bool:

@@ -172,7 +172,7 @@ def train(
     settings = trainer_settings(s, max_episodes)  # once, for the checks, the trainer and the file
     preflight.check_training(s, results_dir=results_dir, max_episodes=max_episodes, settings=settings)
     if client is None:
-        parallel.check_scale(workers, scheduler)  # before the results folder is made
+        parallel.check_scale(workers, scheduler, processes)  # before the results folder is made
     out = store.training_file(results_dir, s.name)
     ckpt = store.checkpoint_file(results_dir, s.name)
     key = resume_key(s, settings)

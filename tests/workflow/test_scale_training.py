@@ -848,7 +848,7 @@ def test_a_cluster_that_fails_to_start_while_training_keeps_the_rounds_played(sc
         raise OSError("no ports left")
 
     monkeypatch.setattr(parallel, "_local_cluster", refuse)
-    monkeypatch.setattr(parallel, "check_workers", lambda n, oversubscribe=False: None)  # any core count
+    monkeypatch.setattr(parallel, "check_workers", lambda n, **kw: None)  # any core count
     monkeypatch.setattr(parallel, "local_rounds", _counting(parallel.local_rounds, played))
     with pytest.raises(ClusterError, match=r"did not start \(OSError: no ports left\); checkpoint .* --resume"):
         workflows.train(scenario, results_dir=tmp_path, max_episodes=N_EPISODES, workers=2, processes=True)

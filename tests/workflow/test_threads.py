@@ -125,7 +125,7 @@ def test_train_with_workers_starts_no_cluster(scenario, tmp_path, monkeypatch):
         raise AssertionError("a Dask cluster was started")
 
     monkeypatch.setattr(parallel, "task_pool", no_cluster)
-    monkeypatch.setattr(parallel, "check_workers", lambda n, oversubscribe=False: None)  # any core count
+    monkeypatch.setattr(parallel, "check_workers", lambda n, **kw: None)  # any core count
     out = workflows.train(scenario, results_dir=tmp_path / "two", max_episodes=N_EPISODES, workers=2)
     ref = workflows.train(scenario, results_dir=tmp_path / "one", max_episodes=N_EPISODES)
     assert arrays_equal(store.read_tables(out), store.read_tables(ref))
