@@ -221,17 +221,17 @@ def _train_seeds_side_by_side(s, results_dir: Path, max_episodes, seeds: int, ve
 
 
 def _scale_options(
-    workers: Optional[int], scheduler: Optional[str], resume: bool = False, fork_server: bool = True
+    workers: Optional[int], scheduler: Optional[str], resume: bool = False, processes: bool = True
 ) -> dict:
     """The keyword arguments of --workers / --scheduler / --resume that were given, checked
-    before any command writes; with `fork_server` (local Dask workers to come) their fork
-    server is started now."""
+    before any command writes. `processes`: the local workers will be Dask processes (each
+    charged its memory, their fork server started now), else threads of this process."""
     from rlspaace.workflows.parallel import check_scale, start_worker_server
 
     if workers is not None and scheduler is not None:
         raise UserError("--workers and --scheduler exclude each other: a scheduler's cluster has its own workers")
-    check_scale(workers, scheduler, processes=fork_server)  # else threads: no memory per process
-    if fork_server and scheduler is None and workers is not None and workers > 1:
+    check_scale(workers, scheduler, processes=processes)
+    if processes and scheduler is None and workers is not None and workers > 1:
         start_worker_server(from_here=True)  # a fork of this process: its imports are done
     out: dict[str, Any] = {}
     if workers is not None:
@@ -366,7 +366,7 @@ def train(
     if processes and (workers is None or workers < 2):
         raise UserError("--processes: an option of --workers N with N > 1 (the kind of the local workers)")
     several = seeds is not None and seeds > 1  # seeds side by side run on a Dask cluster
-    scale = _scale_options(workers, scheduler, resume, fork_server=processes or several)
+    scale = _scale_options(workers, scheduler, resume, processes=processes or several)
     if several and not resume and wants_cluster(workers, scheduler):
         _train_seeds_side_by_side(s, results_dir, max_episodes, seeds, verbose, scale)
         return

@@ -499,16 +499,20 @@ def validation_rows(s, seed: int, n: int, k: int, tables, floor: bool = False) -
 
 
 def _validation_block(s, seed: int, n: int, ks: list, tables, floor: bool = False) -> tuple:
-    """(the metric rows of validation runs `ks` of `n` with the greedy policy of `tables`,
-    with `floor` the baseline's rows of the same runs, else None)."""
+    """validation_block of validation runs `ks` of `n` on this process's episodes."""
     ep = training_episodes(s)
-    runs = [_validation_run(s, ep, seed, n, k) for k in ks]
+    return validation_block(ep, [_validation_run(s, ep, seed, n, k) for k in ks], tables, floor)
+
+
+def validation_block(ep, runs: list, tables, floor: bool = False) -> tuple:
+    """(the metric rows of `runs` on TrainingEpisodes `ep` with the greedy policy of `tables`,
+    with `floor` the baseline's rows of the same runs, else None)."""
     rows = [ep.event_metrics(run, tables, ep.rows) for run in runs]
     return rows, ([ep.floor_metrics(run) for run in runs] if floor else None)
 
 
-def _joined(blocks: list[tuple]) -> tuple:
-    """One (rows, baseline rows or None) of _validation_block results in run order."""
+def joined_blocks(blocks: list[tuple]) -> tuple:
+    """One (rows, baseline rows or None) of validation_block results in run order."""
     rows = [r for got, _ in blocks for r in got]
     if blocks[0][1] is None:
         return rows, None
@@ -564,7 +568,7 @@ class DaskValidation:
         got = [f.result() for f in futures]
         if any(g is None for g in got):
             return None  # an actor's copy is not these tables (e.g. before its first update)
-        return _joined([mine, *got])
+        return joined_blocks([mine, *got])
 
     def _as_tasks(self, tables, floor: bool) -> tuple:
         # hash=False: equal tables would share a content key, and an earlier call's release of
@@ -574,7 +578,7 @@ class DaskValidation:
         futures = [
             client.submit(validation_rows, self.s, self.seed, self.n, k, ref, floor, pure=False) for k in range(self.n)
         ]
-        return _joined([f.result() for f in futures])
+        return joined_blocks([f.result() for f in futures])
 
 
 #: episodes per worker and round below which parallel training is not expected to gain

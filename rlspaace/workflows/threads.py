@@ -25,7 +25,7 @@ import numpy as np
 from rlspaace.rl.planning import plan
 from rlspaace.rl.trainer import local_rounds
 from rlspaace.sim.runner import TrainingEpisodes, validation_runs
-from rlspaace.workflows.parallel import split
+from rlspaace.workflows.parallel import joined_blocks, split, validation_block
 
 
 class ThreadRounds:
@@ -86,15 +86,10 @@ class ThreadRounds:
         ks = split(list(range(int(n))), self.n_workers)
 
         def block(k: int, tables, floor: bool) -> tuple:
-            ep = self.episodes[k]
-            mine = [runs[k][i] for i in ks[k]]
-            rows = [ep.event_metrics(run, tables, ep.rows) for run in mine]
-            return rows, ([ep.floor_metrics(run) for run in mine] if floor else None)
+            return validation_block(self.episodes[k], [runs[k][i] for i in ks[k]], tables, floor)
 
         def map_runs(tables, floor: bool = False) -> tuple:
-            got = self._spread([lambda k=k: block(k, tables, floor) for k in range(len(ks))])
-            rows = [r for per, _ in got for r in per]
-            return rows, ([r for _, base in got for r in base] if floor else None)
+            return joined_blocks(self._spread([lambda k=k: block(k, tables, floor) for k in range(len(ks))]))
 
         return map_runs
 
