@@ -70,8 +70,11 @@ def _fill(folder: Path) -> Path:
     return filler
 
 
+@pytest.mark.parametrize("workers", [[], ["--workers", "2"]], ids=["one-process", "two-threads"])
 @pytest.mark.parametrize("how", ["simulated", "tmpfs"])
-def test_the_disk_filling_during_train_is_exit_2_and_resume_finishes_it(tmp_path, request, monkeypatch, reference, how):
+def test_the_disk_filling_during_train_is_exit_2_and_resume_finishes_it(
+    tmp_path, request, monkeypatch, reference, how, workers
+):
     disk = request.getfixturevalue("tmpfs") if how == "tmpfs" else tmp_path / "disk"
     case = tiny_case(tmp_path)
     results = disk / "results"
@@ -103,7 +106,7 @@ def test_the_disk_filling_during_train_is_exit_2_and_resume_finishes_it(tmp_path
 
     monkeypatch.setattr(store_training, "write_training", write_training)
     monkeypatch.setattr(store, "write_training", write_training)
-    args = ["train", str(case), "--results-dir", str(results), "--max-episodes", str(N_EPISODES)]
+    args = ["train", str(case), "--results-dir", str(results), "--max-episodes", str(N_EPISODES), *workers]
     r = CliRunner().invoke(cli.app, args)
     assert r.exit_code == 2, r.output
     assert "Traceback" not in r.output and (r.exception is None or isinstance(r.exception, SystemExit))
